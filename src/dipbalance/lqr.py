@@ -1,0 +1,98 @@
+"""Linear quadratic regulator of eqs. (5)-(7).
+
+Imports python-control lazily so that importing :mod:`dipbalance` stays cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .model import BodyParams, SingleParams, linearize
+
+__all__ = ["r_matrix", "lqr_gain", "Gains", "design", "design_single", "mirror_poles"]
+
+
+def r_matrix(alpha: float, beta: float) -> np.ndarray:
+    """Input weighting ``R = alpha diag(beta, 1/beta)`` of eq. (7)."""
+    if not (alpha > 0 and beta > 0):
+        raise ValueError(f"alpha and beta must be > 0, got alpha={alpha!r}, beta={beta!r}")
+    return alpha * np.diag([beta, 1.0 / beta])
+
+
+def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Optimal gain ``K`` minimising eq. (5), from python-control's ``lqr``.
+
+    The control law is eq. (6), ``tau_ctl = -K x``.
+    """
+    import control  # noqa: PLC0415 - heavy import kept out of trial jobs
+
+    K, _, _ = control.lqr(A, B, Q, R)
+    return np.asarray(K, dtype=float)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """LQR design for one parameter set.
+
+    Attributes
+    ----------
+    K : ndarray, shape (n_inputs, n_states)
+        Gain of eq. (6).
+    A, B : ndarray
+        Linearised plant of eq. (4).
+    poles_open, poles_closed : ndarray of complex
+        Eigenvalues of ``A`` and ``A - B K``.
+    """
+
+    K: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    poles_open: np.ndarray
+    poles_closed: np.ndarray
+
+    def as_dict(self) -> dict:
+        """Plain-Python form for JSON (complex poles as ``[re, im]`` pairs)."""
+
+        def cplx(v):
+            return [[float(z.real), float(z.imag)] for z in np.sort_complex(v)]
+
+        return {
+            "K": self.K.tolist(),
+            "A_lin": self.A.tolist(),
+            "B_lin": self.B.tolist(),
+            "poles_open": cplx(self.poles_open),
+            "poles_closed": cplx(self.poles_closed),
+        }
+
+
+def _design(A, B, Q, R) -> Gains:
+    K = lqr_gain(A, B, Q, R)
+    return Gains(K=K, A=A, B=B, poles_open=np.linalg.eigvals(A), poles_closed=np.linalg.eigvals(A - B @ K))
+
+
+def design(body: BodyParams, alpha: float, beta: float, Q: Sequence | None = None) -> Gains:
+    """LQR for the double inverted pendulum with ``Q`` (default ``I4``) and
+    ``R = alpha diag(beta, 1/beta)`` (eqs. 5-7)."""
+    A, B = linearize(body)
+    Qm = np.eye(4) if Q is None else np.asarray(Q, dtype=float)
+    return _design(A, B, Qm, r_matrix(alpha, beta))
+
+
+def design_single(sip: SingleParams, alpha: float, Q: Sequence | None = None) -> Gains:
+    """LQR for the single inverted pendulum of Appendix 1 (``R = alpha``)."""
+    A, B = sip.linearize()
+    Qm = np.eye(2) if Q is None else np.asarray(Q, dtype=float)
+    return _design(A, B, Qm, np.array([[float(alpha)]]))
+
+
+def mirror_poles(poles: np.ndarray) -> np.ndarray:
+    """Reflect right-half-plane poles into the left half plane (``-conj(p)``).
+
+    The "minimal control" limit of the Discussion: for large ``alpha`` the LQR
+    closed-loop poles are the open-loop poles with unstable ones mirrored.
+    """
+    p = np.asarray(poles, dtype=complex)
+    return np.where(p.real > 0, -np.conj(p), p)

@@ -1,0 +1,123 @@
+"""Statistics of "Comparison of Simulation and Human Experimental Results".
+
+Per band across trials: n, mean, SD, t-based 95% CI of the mean and a
+one-sample t-test of IP/CoM against 1. Between curves: the average difference
+over a frequency window (1.2-2.6 Hz: 7 bands 1.3 ... 2.5; 3-8 Hz: 25 bands
+3.1 ... 7.9), the high-frequency asymptote and the crossing frequency.
+
+Sign: the paper prints "Human - Simulation", but its reported values
+(0.245 for sigma_r = 2, -0.154 for sigma_r = 0.5) have the sign of
+simulation - human, which is what the authors' code computes; ``sign`` selects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BandStats", "drop_outliers", "band_stats", "window_mask", "mean_ci",
+           "average_difference", "asymptote", "crossing_frequency"]
+
+
+@dataclass(frozen=True)
+class BandStats:
+    """Per-band statistics of IP/CoM across trials (arrays over bands)."""
+
+    n: np.ndarray
+    mean: np.ndarray
+    sd: np.ndarray
+    ci_low: np.ndarray
+    ci_high: np.ndarray
+    t_stat: np.ndarray
+    p_value: np.ndarray
+
+
+def drop_outliers(values: np.ndarray, n_sd: float | None) -> np.ndarray:
+    """Replace per-trial values more than ``n_sd`` SD from the band's mean over
+    trials by NaN (authors' code: 3 SD; ``None`` keeps everything, as the paper's text)."""
+    v = np.asarray(values, dtype=float).copy()
+    if n_sd is None:
+        return v
+    m = np.nanmean(v, axis=0)
+    s = np.nanstd(v, axis=0, ddof=1)
+    v[np.abs(v - m) > n_sd * s] = np.nan
+    return v
+
+
+def band_stats(ratio: np.ndarray, reference: float = 1.0, outlier_sd: float | None = None,
+               confidence: float = 0.95) -> BandStats:
+    """Statistics per band of ``ratio`` (shape ``(n_trials, n_bands)``).
+
+    CI: ``mean +/- t_{(1+confidence)/2, n-1} SD / sqrt(n)``; t-test:
+    ``scipy.stats.ttest_1samp(ratio, reference)`` (two-sided), NaNs omitted.
+    """
+    from scipy import stats  # noqa: PLC0415
+
+    v = drop_outliers(np.atleast_2d(ratio), outlier_sd)
+    n = np.sum(np.isfinite(v), axis=0)
+    mean = np.nanmean(v, axis=0)
+    sd = np.nanstd(v, axis=0, ddof=1)
+    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * sd / np.sqrt(n)
+    t = stats.ttest_1samp(v, reference, axis=0, nan_policy="omit")
+    return BandStats(n=n, mean=mean, sd=sd, ci_low=mean - half, ci_high=mean + half,
+                     t_stat=np.asarray(t.statistic, dtype=float), p_value=np.asarray(t.pvalue, dtype=float))
+
+
+def window_mask(centers, lo: float, hi: float) -> np.ndarray:
+    """Bands whose centre lies strictly inside ``(lo, hi)`` Hz
+    (1.2-2.6 Hz -> 1.3 ... 2.5, N = 7; 3-8 Hz -> 3.1 ... 7.9, N = 25)."""
+    c = np.asarray(centers, dtype=float)
+    eps = 1e-9
+    return (c > lo + eps) & (c < hi - eps)
+
+
+def mean_ci(values, method: str = "t", confidence: float = 0.95) -> tuple[float, float]:
+    """Mean and CI half-width of ``values`` across bands.
+
+    ``method="t"``: ``t_{n-1} SD / sqrt(n)``; ``method="normal"``: ``z SD / sqrt(n)``
+    (``z = 1.96`` at 95 %, the authors' code).
+    """
+    from scipy import stats  # noqa: PLC0415
+
+    v = np.asarray(values, dtype=float)
+    n = v.size
+    q = 0.5 + confidence / 2
+    crit = stats.t.ppf(q, n - 1) if method == "t" else stats.norm.ppf(q)
+    return float(v.mean()), float(crit * v.std(ddof=1) / np.sqrt(n))
+
+
+def average_difference(sim, human, centers, lo: float, hi: float, sign: str = "sim_minus_human",
+                       ci_method: str = "t", confidence: float = 0.95) -> tuple[float, float]:
+    """Average band-wise difference between two curves over ``(lo, hi)`` Hz
+    with its CI half-width ("Comparison of Simulation and Human Experimental Results")."""
+    sim, human = np.asarray(sim, dtype=float), np.asarray(human, dtype=float)
+    d = sim - human if sign == "sim_minus_human" else human - sim
+    return mean_ci(d[window_mask(centers, lo, hi)], ci_method, confidence)
+
+
+def asymptote(curve, centers, lo: float = 3.0, hi: float = 8.0, ci_method: str = "t",
+              confidence: float = 0.95) -> tuple[float, float]:
+    """High-frequency asymptote: mean of the curve over ``(lo, hi)`` Hz with CI half-width."""
+    c = np.asarray(curve, dtype=float)
+    return mean_ci(c[window_mask(centers, lo, hi)], ci_method, confidence)
+
+
+def crossing_frequency(curve, centers, level: float = 1.0) -> tuple[float, float]:
+    """Frequency where the curve first falls below ``level`` (the CoM height).
+
+    Returns ``(first_band_below, interpolated)``: the centre of the first band
+    below ``level`` (as the paper reports crossings), and the linear
+    interpolation between that band and the one before it. NaN if the curve
+    never falls below (or starts below, for the interpolation).
+    """
+    c = np.asarray(curve, dtype=float)
+    f = np.asarray(centers, dtype=float)
+    below = np.flatnonzero(c < level)
+    if below.size == 0:
+        return float("nan"), float("nan")
+    i = int(below[0])
+    if i == 0:
+        return float(f[0]), float("nan")
+    f_interp = f[i - 1] + (c[i - 1] - level) * (f[i] - f[i - 1]) / (c[i - 1] - c[i])
+    return float(f[i]), float(f_interp)
