@@ -69,9 +69,11 @@ def write_trial(path, columns: Mapping[str, np.ndarray], metadata: Mapping) -> N
 
     arrays, fields = [], []
     for name, values in columns.items():
-        dtype = np.float64 if name == "t" else np.float32
-        arrays.append(pa.array(np.asarray(values, dtype=dtype)))
-        fields.append(pa.field(name, pa.float64() if name == "t" else pa.float32()))
+        dtype, patype = (np.float64, pa.float64()) if name == "t" else (np.float32, pa.float32())
+        v = np.ascontiguousarray(values, dtype=dtype)
+        # from_buffers rather than pa.array: pa.array imports pandas (~0.2 s per trial job)
+        arrays.append(pa.Array.from_buffers(patype, len(v), [None, pa.py_buffer(v)]))
+        fields.append(pa.field(name, patype))
     schema = pa.schema(fields, metadata={META_KEY: json.dumps(metadata, sort_keys=True).encode()})
     table = pa.Table.from_arrays(arrays, schema=schema)
     with atomic_path(path) as tmp:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .model import BodyParams, SingleParams, linearize
 
-__all__ = ["r_matrix", "lqr_gain", "Gains", "design", "design_single", "mirror_poles"]
+__all__ = ["r_matrix", "lqr_gain", "Gains", "state_weight", "design", "design_single", "mirror_poles"]
 
 
 def r_matrix(alpha: float, beta: float) -> np.ndarray:
@@ -68,6 +68,18 @@ class Gains:
         }
 
 
+def state_weight(Q, n: int) -> np.ndarray:
+    """``Q`` of eq. (5): ``None`` -> ``I_n``; a length-``n`` vector -> ``diag(Q)``; else an n x n matrix."""
+    if Q is None:
+        return np.eye(n)
+    Qm = np.asarray(Q, dtype=float)
+    if Qm.ndim == 1:
+        Qm = np.diag(Qm)
+    if Qm.shape != (n, n):
+        raise ValueError(f"controller.Q: shape {Qm.shape} given; a length-{n} diagonal or an {n}x{n} matrix is required")
+    return Qm
+
+
 def _design(A, B, Q, R) -> Gains:
     K = lqr_gain(A, B, Q, R)
     return Gains(K=K, A=A, B=B, poles_open=np.linalg.eigvals(A), poles_closed=np.linalg.eigvals(A - B @ K))
@@ -77,15 +89,13 @@ def design(body: BodyParams, alpha: float, beta: float, Q: Sequence | None = Non
     """LQR for the double inverted pendulum with ``Q`` (default ``I4``) and
     ``R = alpha diag(beta, 1/beta)`` (eqs. 5-7)."""
     A, B = linearize(body)
-    Qm = np.eye(4) if Q is None else np.asarray(Q, dtype=float)
-    return _design(A, B, Qm, r_matrix(alpha, beta))
+    return _design(A, B, state_weight(Q, 4), r_matrix(alpha, beta))
 
 
 def design_single(sip: SingleParams, alpha: float, Q: Sequence | None = None) -> Gains:
     """LQR for the single inverted pendulum of Appendix 1 (``R = alpha``)."""
     A, B = sip.linearize()
-    Qm = np.eye(2) if Q is None else np.asarray(Q, dtype=float)
-    return _design(A, B, Qm, np.array([[float(alpha)]]))
+    return _design(A, B, state_weight(Q, 2), np.array([[float(alpha)]]))
 
 
 def mirror_poles(poles: np.ndarray) -> np.ndarray:

@@ -1,0 +1,20 @@
+# Reproduction of Shiozawa, Lee, Russo, Sternad & Hogan (2021), J NeuroEngineering Rehabil.
+# `snakemake --cores all` runs the default study in config/config.yaml; see README.md.
+
+# A config given with --configfile replaces the default instead of being merged into it
+# (Snakemake merges nested keys, which would mix the default sweeps into a user's study).
+if not config:
+
+    configfile: "config/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/analysis.smk"
+include: "workflow/rules/figures.smk"
+
+
+rule all:
+    input:
+        FINAL_TARGETS,
+    default_target: True

@@ -1,0 +1,59 @@
+# Config validation, parameter sets and input functions. No science here.
+import hashlib
+import sys
+from pathlib import Path
+
+from dipbalance import __version__ as PACKAGE_VERSION
+from dipbalance.configcheck import check_config
+from dipbalance.study import ConfigError
+
+SRC = Path(workflow.basedir) / "src" / "dipbalance"
+PYTHON = sys.executable
+
+try:
+    STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
+except ConfigError as err:
+    raise WorkflowError(f"Invalid config: {err}") from None
+
+PSETS = STUDY.by_id()
+PSET_IDS = list(PSETS)
+N_TRIALS = int(config["simulation"]["trials"])
+FORMATS = list(config["figures"]["formats"])
+
+
+wildcard_constraints:
+    pset=r"[A-Za-z0-9_\-]+/alpha=[^/]+",
+    trial=r"\d+",
+
+
+def source_digest(*names):
+    """Digest of library sources: a rule that declares it reruns when they change."""
+    h = hashlib.sha256(PACKAGE_VERSION.encode())
+    for n in names:
+        h.update((SRC / n).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def pset_params(wildcards):
+    return PSETS[wildcards.pset].as_dict()
+
+
+def body_spec(wildcards):
+    return dict(config["body_models"][PSETS[wildcards.pset].body_model])
+
+
+def trial_files(wildcards):
+    return [f"results/sim/{wildcards.pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
+
+
+def figure_files(name):
+    return [f"results/figures/{name}.{ext}" for ext in FORMATS]
+
+
+FINAL_TARGETS = [
+    "results/tables/ip_summary.csv",
+    "results/tables/ip_summary.parquet",
+    "results/tables/human_comparison.csv",
+    "results/closed_form/ip_curves.parquet",
+    *[f for name in ("fig4", "fig5", "fig6", "figA1") for f in figure_files(name)],
+]

@@ -1,0 +1,56 @@
+# One rule and one script per figure of the paper.
+
+
+rule fig4:
+    input:
+        summary="results/tables/ip_summary.parquet",
+        comparison="results/tables/human_comparison.csv",
+        curves="results/closed_form/ip_curves.parquet",
+        human=config["human_data"],
+    output:
+        report(figure_files("fig4"), caption="../report/fig4.rst", category="Figures"),
+    params:
+        figures=config["figures"],
+        comparison=config["comparison"],
+        code=source_digest("figures.py"),
+    script:
+        "../scripts/fig4.py"
+
+
+rule fig5:
+    input:
+        summary="results/tables/ip_summary.parquet",
+        comparison="results/tables/human_comparison.csv",
+        curves="results/closed_form/ip_curves.parquet",
+    output:
+        report(figure_files("fig5"), caption="../report/fig5.rst", category="Figures"),
+    params:
+        figures=config["figures"],
+        comparison=config["comparison"],
+        code=source_digest("figures.py"),
+    script:
+        "../scripts/fig5.py"
+
+
+rule fig6:
+    input:
+        curves="results/closed_form/ip_curves.parquet",
+    output:
+        report(figure_files("fig6"), caption="../report/fig6.rst", category="Figures"),
+    params:
+        figures=config["figures"],
+        code=source_digest("figures.py"),
+    script:
+        "../scripts/fig6.py"
+
+
+rule figA1:
+    input:
+        table="results/appendix1/single_pendulum_ip.parquet",
+    output:
+        report(figure_files("figA1"), caption="../report/figA1.rst", category="Figures"),
+    params:
+        figures=config["figures"],
+        code=source_digest("figures.py"),
+    script:
+        "../scripts/figA1.py"

@@ -1,0 +1,5 @@
+"""Rule ip: band-wise intersection point of every trial of one set (eqs. 9-10)."""
+from dipbalance.stages import analyse_set
+
+analyse_set(snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis,
+            snakemake.output.bands, snakemake.output.summary)

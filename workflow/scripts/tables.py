@@ -1,0 +1,6 @@
+"""Rule tables: study-wide band statistics and the comparison with the human curve."""
+from dipbalance.stages import build_tables
+
+build_tables(snakemake.input.summaries, snakemake.input.human, snakemake.params.analysis,
+             snakemake.params.comparison, snakemake.output.summary_csv, snakemake.output.summary_parquet,
+             snakemake.output.comparison)
