@@ -1,1 +1,765 @@
-"""Figures (placeholder while being written)."""
+"""Figures of Shiozawa et al. (2021): Figs. 4, 5 and 6 and the Appendix 1 figure.
+
+Two layers:
+
+- ``plot_fig4``, ``plot_fig5``, ``plot_fig6``, ``plot_figA1`` are pure: they
+  take DataFrames (and the config mappings) and return a
+  :class:`matplotlib.figure.Figure`; they read and write nothing.
+- ``render_fig4`` ... ``render_figA1`` read the workflow artifacts, call the
+  plotting function and write the figure once per requested format with
+  :func:`save_figure` (atomic: temporary file in the target directory, then
+  ``os.replace``). The rule scripts in ``workflow/scripts`` call these.
+
+Every number that selects what is shown comes from the config (``figures``:
+``body_model``, ``best_fit``, ``formats``; ``comparison``: ``low_window``,
+``high_window``, ``confidence``) or from the data. Presentation constants are
+collected in :data:`DEFAULT_STYLE`; an optional ``figures["style"]`` mapping
+overrides any of them.
+
+Failed sets (``status != "ok"``) are never drawn; a figure that would show one
+carries a red note ``failed: <pset>`` (see :func:`figure_texts`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["DEFAULT_STYLE", "plot_fig4", "plot_fig5", "plot_fig6", "plot_figA1", "render_fig4", "render_fig5",
+           "render_fig6", "render_figA1", "save_figure", "figure_texts"]
+
+#: Presentation defaults; override any key with ``figures: {style: {...}}``.
+DEFAULT_STYLE = {
+    "dpi": 200,                      # raster resolution of PNG output
+    "panel_size": [4.2, 3.3],        # inches (width, height) of one panel
+    "font_size": 8.5,
+    "cmap": "viridis",               # colour map of swept parameter values
+    "cmap_range": [0.0, 0.85],       # part of the map used (the bright end is hard to see on white)
+    "body_colors": ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple"],
+    "human_color": "black",
+    "sim_linewidth": 1.4,
+    "closed_form_linewidth": 0.8,
+    "closed_form_alpha": 0.9,
+    "marker_size": 2.5,
+    "capsize": 1.5,
+    "errorbar_linewidth": 0.7,
+    "ci_alpha": 0.2,                 # opacity of shaded CIs
+    "window_color": "0.88",          # shading of the low window
+    "failed_color": "tab:red",
+}
+
+# Roles and kinds of results/closed_form/ip_curves.parquet (dipbalance.stages.closed_form_curves).
+_ROLE_SET, _ROLE_B0, _ROLE_BINF = "set", "bound_sigma_r_0", "bound_sigma_r_inf"
+
+
+# ============================================================================ helpers
+def _style(figures: Mapping | None) -> dict:
+    st = dict(DEFAULT_STYLE)
+    st.update((figures or {}).get("style", {}) or {})
+    return st
+
+
+def _new_figure(st: dict, ncols: float, nrows: float):
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    w, h = st["panel_size"]
+    fig = Figure(figsize=(w * ncols, h * nrows), dpi=st["dpi"], layout="constrained")
+    return fig
+
+
+def _rc(st: dict) -> dict:
+    fs = st["font_size"]
+    return {"font.size": fs, "axes.titlesize": fs + 1, "axes.labelsize": fs, "legend.fontsize": fs - 1.5,
+            "xtick.labelsize": fs - 0.5, "ytick.labelsize": fs - 0.5, "svg.hashsalt": "dipbalance",
+            "axes.titlelocation": "left"}
+
+
+def _same(values, target) -> np.ndarray:
+    """Float equality as used to match config values with table values (inf-safe)."""
+    v = np.asarray(values, dtype=float)
+    t = float(target)
+    if math.isinf(t):
+        return np.isinf(v) & (np.sign(v) == np.sign(t))
+    return np.isclose(v, t, rtol=1e-9, atol=0.0)
+
+
+def _select(df, **params):
+    """Rows of ``df`` whose columns equal ``params`` (floats compared with a relative tolerance)."""
+    mask = np.ones(len(df), dtype=bool)
+    for k, v in params.items():
+        if v is None:
+            continue
+        mask &= (df[k].astype(str).to_numpy() == v) if isinstance(v, str) else _same(df[k], v)
+    return df[mask]
+
+
+def _is_ok(status) -> bool:
+    return str(status) == "ok"
+
+
+def _set_status(summary) -> dict:
+    """``{pset: status}`` of every set in ``summary`` (first row per set)."""
+    if summary is None or len(summary) == 0:
+        return {}
+    return summary.groupby("pset", sort=False)["status"].first().astype(str).to_dict()
+
+
+def _fmt(v: float) -> str:
+    """Parameter value for labels: powers of ten >= 1e3 or <= 1e-3 as 10^k, else %g."""
+    v = float(v)
+    if math.isinf(v):
+        return r"$\infty$"
+    if v > 0:
+        k = math.log10(v)
+        if abs(k - round(k)) < 1e-9 and abs(k) >= 3:
+            return rf"$10^{{{int(round(k))}}}$"
+    return f"{v:g}"
+
+
+_SYM = {"alpha": r"$\alpha$", "beta": r"$\beta$", "sigma_r": r"$\sigma_r$"}
+
+
+def _colors(values: Sequence[float], st: dict) -> dict:
+    """A colour per sorted unique value, from ``st["cmap"]`` restricted to ``st["cmap_range"]``."""
+    import matplotlib  # noqa: PLC0415
+
+    vals = sorted({float(v) for v in values})
+    cmap = matplotlib.colormaps[st["cmap"]]
+    lo, hi = st["cmap_range"]
+    pos = np.linspace(lo, hi, len(vals)) if len(vals) > 1 else [lo]
+    return {v: cmap(p) for v, p in zip(vals, pos)}
+
+
+def _body_color(i: int, st: dict):
+    cols = st["body_colors"]
+    return cols[i % len(cols)]
+
+
+def _com_line(ax, label: bool = True) -> None:
+    ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1, label="CoM height" if label else None)
+
+
+def _low_window(ax, comp: Mapping | None, st: dict, label: bool = True) -> None:
+    if comp and comp.get("low_window"):
+        lo, hi = comp["low_window"]
+        ax.axvspan(lo, hi, color=st["window_color"], zorder=0, lw=0,
+                   label=f"{lo:g}–{hi:g} Hz (human IP ≈ CoM)" if label else None)
+
+
+def _freq_axes(ax, ylabel: str = "IP height / CoM height") -> None:
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, lw=0.3, color="0.9", zorder=0)
+    ax.set_axisbelow(True)
+
+
+def _freq_limits(ax, freqs: Iterable[np.ndarray]) -> None:
+    f = np.concatenate([np.asarray(x, dtype=float) for x in freqs if len(x)] or [np.array([0.0, 1.0])])
+    f = np.unique(f[np.isfinite(f)])
+    pad = float(np.min(np.diff(f))) if f.size > 1 else 0.5
+    ax.set_xlim(max(0.0, f.min() - pad), f.max() + pad)
+
+
+def _ylim_from(ax, values, floor: float | None = 0.0) -> None:
+    """y limits that show the plotted mean curves (not the CI whiskers, which
+    with few trials can be orders of magnitude wider), padded by 8 %."""
+    v = np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in values] or [np.array([0.0, 1.0])])
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return
+    lo, hi = float(min(v.min(), 1.0)), float(max(v.max(), 1.0))
+    pad = 0.08 * (hi - lo)
+    lo = floor if (floor is not None and lo >= floor) else lo - pad
+    ax.set_ylim(lo, hi + pad)
+
+
+def _failed_note(fig, failed: Sequence[str], st: dict) -> None:
+    """Red note ``failed: <pset>`` (one line per set) in the bottom-left corner."""
+    failed = list(dict.fromkeys(failed))
+    if not failed:
+        return
+    text = "\n".join(f"failed: {p} (not plotted)" for p in failed)
+    fig.text(0.005, 0.005, text, ha="left", va="bottom", color=st["failed_color"], fontsize=st["font_size"] - 1)
+    # reserve room under the panels for the note
+    frac = min(0.4, (len(failed) + 0.8) * st["font_size"] * 1.25 / 72 / fig.get_figheight())
+    fig.get_layout_engine().set(rect=(0, frac, 1, 1 - frac))
+
+
+def _empty_note(ax, text: str) -> None:
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", color="0.4", wrap=True)
+
+
+def _closed_form_of(curves, pset: str):
+    """(f, IP/CoM) of the set's closed-form curve: band-weighted if present, else pointwise; None if absent."""
+    if curves is None or len(curves) == 0:
+        return None
+    rows = curves[(curves["role"].astype(str) == _ROLE_SET) & (curves["pset"].astype(str) == pset)]
+    for kind in ("band_weighted", "pointwise"):
+        r = rows[rows["kind"].astype(str) == kind].sort_values("f_hz")
+        if len(r):
+            return r["f_hz"].to_numpy(float), r["ip_ratio"].to_numpy(float)
+    return None
+
+
+def _sim_curve(ax, rows, curves, color, label, st, errorbars: bool = True, shade: bool = False):
+    """Mean +/- CI of one set (error bars or a shaded band), its closed form as a thin line.
+
+    Returns the band centres and the plotted curve values (mean, closed form) for axis limits."""
+    r = rows.sort_values("f_center_hz")
+    f = r["f_center_hz"].to_numpy(float)
+    m = r["ip_ratio_mean"].to_numpy(float)
+    lo = r["ip_ratio_ci95_low"].to_numpy(float)
+    hi = r["ip_ratio_ci95_high"].to_numpy(float)
+    if errorbars:
+        ax.errorbar(f, m, yerr=[m - lo, hi - m], color=color, lw=st["sim_linewidth"], marker="o",
+                    ms=st["marker_size"], capsize=st["capsize"], elinewidth=st["errorbar_linewidth"],
+                    label=label, zorder=3)
+    else:
+        ax.plot(f, m, color=color, lw=st["sim_linewidth"], marker="o", ms=st["marker_size"], label=label, zorder=3)
+    if shade:
+        ax.fill_between(f, lo, hi, color=color, alpha=st["ci_alpha"], lw=0, zorder=2)
+    cf = _closed_form_of(curves, str(r["pset"].iloc[0]))
+    if cf is not None:
+        ax.plot(*cf, color=color, lw=st["closed_form_linewidth"], alpha=st["closed_form_alpha"], ls="-",
+                zorder=4, solid_capstyle="butt")
+    return f, [m] + ([cf[1]] if cf is not None else [])
+
+
+def _closed_form_legend(ax, st, **kw) -> None:
+    """Legend with an extra grey entry that explains the thin closed-form lines."""
+    from matplotlib.lines import Line2D  # noqa: PLC0415
+
+    h, lab = ax.get_legend_handles_labels()
+    h.append(Line2D([], [], color="0.4", lw=st["closed_form_linewidth"]))
+    lab.append("thin: closed form (App. 4)")
+    ax.legend(h, lab, **kw)
+
+
+def _asym_band(ax, mean, ci, window, color, st) -> None:
+    """Asymptote mean over the high window, drawn across it with its CI as a band."""
+    if window is None or not np.isfinite(mean):
+        return
+    lo, hi = window
+    ci = ci if np.isfinite(ci) else 0.0
+    ax.fill_between([lo, hi], [mean - ci] * 2, [mean + ci] * 2, color=color, alpha=st["ci_alpha"], lw=0, zorder=2)
+    ax.plot([lo, hi], [mean, mean], color=color, lw=0.8, ls=":", zorder=2)
+
+
+def _pm(mean, ci) -> str:
+    return f"{mean:.3f} ± {ci:.3f}" if np.isfinite(mean) else "n/a"
+
+
+def _row(comparison, pset):
+    if comparison is None or len(comparison) == 0:
+        return None
+    r = comparison[comparison["pset"].astype(str) == pset]
+    return None if r.empty else r.iloc[0]
+
+
+def figure_texts(fig) -> list[str]:
+    """All text strings of a figure (figure texts, titles, axes texts, legends): for tests and checks."""
+    out = [t.get_text() for t in fig.texts]
+    for ax in fig.axes:
+        out += [t.get_text() for t in ax.texts]
+        out.append(ax.get_title())
+        leg = ax.get_legend()
+        if leg is not None:
+            out += [t.get_text() for t in leg.get_texts()]
+    return out
+
+
+# ============================================================================ Fig. 4
+def _best_sets(summary, figures) -> tuple[list, list]:
+    """Best-fit sets per body model: ``[(body_model, pset, rows)]`` for ok sets and the failed psets.
+
+    The configured ``figures.body_model`` comes first, the others follow in table order.
+    """
+    bf = figures["best_fit"]
+    rows = _select(summary, alpha=bf["alpha"], beta=bf["beta"], sigma_r=bf["sigma_r"])
+    bodies = list(dict.fromkeys(rows["body_model"].astype(str)))
+    bodies.sort(key=lambda b: b != figures.get("body_model"))
+    ok, failed = [], []
+    for b in bodies:
+        for pset, r in rows[rows["body_model"].astype(str) == b].groupby("pset", sort=False):
+            (ok if _is_ok(r["status"].iloc[0]) else failed).append((b, pset, r))
+    return ok, [p for _, p, _ in failed]
+
+
+def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_cfg: Mapping | None = None):
+    """Fig. 4 of Shiozawa et al. (2021): human vs. best-fit simulated IP/CoM over frequency.
+
+    Panels: **a** the human curve; **b** the best-fit set (``figures.best_fit``)
+    of every body model that has it: mean IP/CoM with its 95 % CI per band and,
+    as a thin line of the same colour, the closed-form (App. 4) band-weighted
+    curve; **c** the simulated means (shaded CI) overlaid on the human curve.
+    All panels: dashed CoM line (IP/CoM = 1), shaded ``comparison.low_window``
+    and the 3-8 Hz asymptote (``comparison.high_window``) +/- CI from
+    ``human_comparison.csv``, drawn across the window and written in a box.
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        ``results/tables/ip_summary.parquet`` (one row per set x band).
+    comparison : pandas.DataFrame
+        ``results/tables/human_comparison.csv`` (one row per set, plus ``pset == "human"``).
+    curves : pandas.DataFrame
+        ``results/closed_form/ip_curves.parquet``.
+    human : pandas.DataFrame
+        Human curve, columns ``f_center_hz``, ``ip_ratio``.
+    figures : mapping
+        The config's ``figures`` (``body_model``, ``best_fit``, optional ``style``).
+    comparison_cfg : mapping, optional
+        The config's ``comparison`` (``low_window``, ``high_window``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib  # noqa: PLC0415
+
+    st = _style(figures)
+    comp = comparison_cfg or {}
+    hw = comp.get("high_window")
+    ok, failed = _best_sets(summary, figures)
+    bf = figures["best_fit"]
+    with matplotlib.rc_context(_rc(st)):
+        fig = _new_figure(st, 3, 1.05)
+        axs = fig.subplots(1, 3, sharey=True)
+        hf = human.sort_values("f_center_hz")
+        h_f, h_v = hf["f_center_hz"].to_numpy(float), hf["ip_ratio"].to_numpy(float)
+        hrow = _row(comparison, "human")
+        h_asym = (hrow["asymptote_mean"], hrow["asymptote_ci95"]) if hrow is not None else (np.nan, np.nan)
+        hw_txt = f"{hw[0]:g}–{hw[1]:g} Hz asymptote" if hw else "asymptote"
+        freqs, yvals = [h_f], [h_v]
+
+        for k, ax in enumerate(axs):
+            _low_window(ax, comp, st, label=(k == 0))
+            _com_line(ax, label=(k == 0))
+            _freq_axes(ax, ylabel="IP height / CoM height" if k == 0 else "")
+
+        # (a) human
+        ax = axs[0]
+        ax.plot(h_f, h_v, color=st["human_color"], lw=st["sim_linewidth"], marker="o", ms=st["marker_size"],
+                label="human (median, Boehm et al. 2019)", zorder=3)
+        _asym_band(ax, *h_asym, hw, st["human_color"], st)
+        ax.set_title("a  human")
+        box = [f"{hw_txt}:", f"human {_pm(*h_asym)}"]
+        ax.text(0.97, 0.97, "\n".join(box), transform=ax.transAxes, ha="right", va="top",
+                bbox=dict(fc="white", ec="0.7", lw=0.5))
+        ax.legend(loc="upper right", bbox_to_anchor=(1.0, 0.80), frameon=False)
+
+        # (b) simulation, (c) overlay
+        params = f"α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}, $σ_r$ = {_fmt(bf['sigma_r'])}"
+        axs[1].set_title(f"b  simulation ({params})")
+        axs[2].set_title("c  simulation overlaid on human")
+        axs[2].plot(h_f, h_v, color=st["human_color"], lw=st["sim_linewidth"], marker="o", ms=st["marker_size"],
+                    label="human", zorder=3)
+        _asym_band(axs[2], *h_asym, hw, st["human_color"], st)
+        box_b, box_c = [f"{hw_txt}:"], [f"{hw_txt}:", f"human {_pm(*h_asym)}"]
+        for i, (body, pset, rows) in enumerate(ok):
+            col = _body_color(i, st)
+            f_, v_ = _sim_curve(axs[1], rows, curves, col, f"{body} (mean ± 95% CI)", st)
+            freqs.append(f_)
+            yvals += v_
+            _sim_curve(axs[2], rows, curves, col, f"{body}", st, errorbars=False, shade=True)
+            r = _row(comparison, pset)
+            if r is not None and _is_ok(r["status"]):
+                for ax in axs[1:]:
+                    _asym_band(ax, r["asymptote_mean"], r["asymptote_ci95"], hw, col, st)
+                line = f"{body} {_pm(r['asymptote_mean'], r['asymptote_ci95'])}"
+                box_b.append(line)
+                box_c.append(line)
+        if not ok:
+            _empty_note(axs[1], "no best-fit set to show")
+        for ax, box in ((axs[1], box_b), (axs[2], box_c)):
+            if len(box) > 1:
+                ax.text(0.97, 0.97, "\n".join(box), transform=ax.transAxes, ha="right", va="top",
+                        bbox=dict(fc="white", ec="0.7", lw=0.5))
+        nbox = max(len(box_b), len(box_c))
+        anchor = 0.97 - 0.045 * (nbox + 0.6) * st["font_size"] / DEFAULT_STYLE["font_size"]
+        if ok:
+            _closed_form_legend(axs[1], st, loc="upper right", bbox_to_anchor=(1.0, anchor), frameon=False)
+        axs[2].legend(loc="upper right", bbox_to_anchor=(1.0, anchor), frameon=False)
+        for ax in axs:
+            _freq_limits(ax, freqs)
+        _ylim_from(axs[0], yvals)
+        _failed_note(fig, failed, st)
+    return fig
+
+
+# ============================================================================ Fig. 5
+def plot_fig5(summary, comparison, curves, figures: Mapping, comparison_cfg: Mapping | None = None):
+    """Fig. 5 of Shiozawa et al. (2021): effect of alpha, beta and sigma_r on the IP curve.
+
+    All panels use ``figures.body_model``; the fixed parameters are those of
+    ``figures.best_fit``. **a** alpha sweep (beta, sigma_r fixed); **b** beta
+    sweep (alpha, sigma_r fixed); **c** sigma_r sweep (alpha, beta fixed):
+    mean IP/CoM with 95 % CI error bars, the closed-form band-weighted curve as
+    a thin line of the same colour, dashed CoM line and shaded low window.
+    **d** mean difference (simulation - human, ``human_comparison.csv``) over
+    the low window vs. beta, one line per alpha, at the best-fit sigma_r;
+    **e** mean difference over the high window vs. sigma_r, one line per alpha,
+    at the best-fit beta; error bars: CI of the mean difference. A sweep with
+    one set or none draws what exists.
+
+    Parameters
+    ----------
+    summary, comparison, curves : pandas.DataFrame
+        ``ip_summary.parquet``, ``human_comparison.csv``, ``ip_curves.parquet``.
+    figures : mapping
+        The config's ``figures`` (``body_model``, ``best_fit``, optional ``style``).
+    comparison_cfg : mapping, optional
+        The config's ``comparison`` (``low_window``, ``high_window``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib  # noqa: PLC0415
+
+    st = _style(figures)
+    comp = comparison_cfg or {}
+    body = figures["body_model"]
+    bf = figures["best_fit"]
+    summ = _select(summary, body_model=body)
+    cmp_ = _select(comparison[comparison["pset"].astype(str) != "human"], body_model=body) \
+        if comparison is not None and len(comparison) else comparison
+    status = _set_status(summ)
+    failed: list[str] = []
+    alpha_colors = _colors(summ["alpha"], st)
+
+    with matplotlib.rc_context(_rc(st)):
+        fig = _new_figure(st, 3, 2.05)
+        axd = fig.subplot_mosaic([["a", "a", "b", "b", "c", "c"], ["d", "d", "d", "e", "e", "e"]])
+        sweeps = [("a", "alpha", {"beta": bf["beta"], "sigma_r": bf["sigma_r"]}),
+                  ("b", "beta", {"alpha": bf["alpha"], "sigma_r": bf["sigma_r"]}),
+                  ("c", "sigma_r", {"alpha": bf["alpha"], "beta": bf["beta"]})]
+        freqs, yvals = [], []
+        for key, var, fixed in sweeps:
+            ax = axd[key]
+            _low_window(ax, comp, st, label=(key == "a"))
+            _com_line(ax, label=(key == "a"))
+            _freq_axes(ax, ylabel="IP height / CoM height" if key == "a" else "")
+            rows = _select(summ, **fixed)
+            vals = sorted(rows[var].unique())
+            colors = alpha_colors if var == "alpha" else _colors(vals, st)
+            n_ok = 0
+            for v in vals:
+                r = _select(rows, **{var: v})
+                for pset, rr in r.groupby("pset", sort=False):
+                    if not _is_ok(status.get(pset)):
+                        failed.append(pset)
+                        continue
+                    best = _same([v], bf[var])[0]
+                    lab = f"{_SYM[var]} = {_fmt(v)}" + (" (best fit)" if best else "")
+                    f_, v_ = _sim_curve(ax, rr, curves, colors[float(v)], lab, st)
+                    freqs.append(f_)
+                    yvals += v_
+                    n_ok += 1
+            fixed_txt = ", ".join(f"{_SYM[k]} = {_fmt(v)}" for k, v in fixed.items())
+            ax.set_title(f"{key}  {_SYM[var]} varied ({fixed_txt})")
+            if n_ok:
+                _closed_form_legend(ax, st, loc="upper right", frameon=False)
+            else:
+                _empty_note(ax, "no set in this sweep")
+        for key in "abc":
+            _freq_limits(axd[key], freqs)
+            _ylim_from(axd[key], yvals)
+
+        # (d), (e): differences from the human curve
+        diffs = [("d", "beta", "diff_low", {"sigma_r": bf["sigma_r"]}, comp.get("low_window")),
+                 ("e", "sigma_r", "diff_high", {"beta": bf["beta"]}, comp.get("high_window"))]
+        for key, var, col, fixed, win in diffs:
+            ax = axd[key]
+            ax.axhline(0.0, color="0.3", ls="--", lw=0.9, zorder=1)
+            ax.axvline(bf[var], color="0.6", ls=":", lw=0.9, zorder=1, label=f"best fit {_SYM[var]}")
+            rows = _select(cmp_, **fixed) if cmp_ is not None and len(cmp_) else cmp_
+            n_ok = 0
+            if rows is not None and len(rows):
+                for a in sorted(rows["alpha"].unique()):
+                    ra = _select(rows, alpha=a)
+                    bad = ~ra["status"].astype(str).eq("ok")
+                    failed += ra.loc[bad, "pset"].astype(str).tolist()
+                    ra = ra[~bad].sort_values(var)
+                    if ra.empty:
+                        continue
+                    ax.errorbar(ra[var].to_numpy(float), ra[f"{col}_mean"].to_numpy(float),
+                                yerr=ra[f"{col}_ci95"].to_numpy(float), color=alpha_colors.get(float(a), "k"),
+                                marker="o", ms=st["marker_size"] + 1, lw=st["sim_linewidth"],
+                                capsize=st["capsize"] + 1, elinewidth=st["errorbar_linewidth"],
+                                label=f"α = {_fmt(a)}", zorder=3)
+                    n_ok += 1
+            ax.set_xscale("log")
+            ax.set_xlabel(_SYM[var])
+            wtxt = f"{win[0]:g}–{win[1]:g} Hz" if win else ""
+            ax.set_ylabel(f"mean difference, {wtxt}\n(simulation − human, IP/CoM)")
+            fixed_txt = ", ".join(f"{_SYM[k]} = {_fmt(v)}" for k, v in fixed.items())
+            ax.set_title(f"{key}  {wtxt} difference vs. {_SYM[var]} ({fixed_txt})")
+            ax.grid(True, which="both", lw=0.3, color="0.9")
+            ax.set_axisbelow(True)
+            if n_ok:
+                xs = rows[var].to_numpy(float)
+                _log_ticks(ax, xs)
+                ax.legend(loc="best", frameon=False)
+            else:
+                _empty_note(ax, "no set to compare")
+        _failed_note(fig, [f for f in failed], st)
+    return fig
+
+
+def _log_ticks(ax, xs) -> None:
+    """Ticks at the tested parameter values of a log axis (few values), default ticks otherwise."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator  # noqa: PLC0415
+
+    xs = np.unique(np.asarray(xs, dtype=float))
+    xs = xs[np.isfinite(xs) & (xs > 0)]
+    if xs.size == 0:
+        return
+    span = np.log10(xs.max() / xs.min()) if xs.size > 1 else 0.0
+    pad = 10 ** max(0.08, 0.06 * span)
+    ax.set_xlim(xs.min() / pad, xs.max() * pad)
+    if xs.size <= 12:
+        ax.xaxis.set_major_locator(FixedLocator(xs))
+        ax.xaxis.set_major_formatter(matplotlib_formatter(xs))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def matplotlib_formatter(xs):
+    """Tick formatter printing the tested values with :func:`_fmt`."""
+    from matplotlib.ticker import FuncFormatter  # noqa: PLC0415
+
+    return FuncFormatter(lambda x, _pos: _fmt(x))
+
+
+# ============================================================================ Fig. 6
+def plot_fig6(curves, figures: Mapping, summary=None):
+    """Fig. 6 of Shiozawa et al. (2021) (App. 4): closed-form IP/CoM bounds
+    sigma_r = 0 (hip noise only) and sigma_r = inf (ankle noise only).
+
+    For ``figures.best_fit`` alpha and beta, one panel per body model that has
+    them: the two pointwise bounds (roles ``bound_sigma_r_0`` and
+    ``bound_sigma_r_inf``) and, between them, the pointwise closed-form curves
+    of every tested sigma_r at that (body model, alpha, beta); dashed CoM line.
+
+    Parameters
+    ----------
+    curves : pandas.DataFrame
+        ``results/closed_form/ip_curves.parquet``.
+    figures : mapping
+        The config's ``figures`` (``best_fit``, ``body_model``, optional ``style``).
+    summary : pandas.DataFrame, optional
+        ``ip_summary.parquet``; if given, sets whose simulation failed are
+        left out and named in a note.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib  # noqa: PLC0415
+
+    st = _style(figures)
+    bf = figures["best_fit"]
+    status = _set_status(summary)
+    rows = _select(curves, alpha=bf["alpha"], beta=bf["beta"]) if len(curves) else curves
+    pw = rows[rows["kind"].astype(str) == "pointwise"] if len(rows) else rows
+    bodies = list(dict.fromkeys(pw["body_model"].astype(str))) if len(pw) else []
+    bodies.sort(key=lambda b: b != figures.get("body_model"))
+    failed: list[str] = []
+    with matplotlib.rc_context(_rc(st)):
+        n = max(1, len(bodies))
+        fig = _new_figure(st, n, 1.1)
+        axs = np.atleast_1d(fig.subplots(1, n, sharey=True, squeeze=False)[0])
+        if not bodies:
+            _empty_note(axs[0], f"no closed-form curves for α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
+        ymax = []
+        for k, (ax, body) in enumerate(zip(axs, bodies)):
+            r = pw[pw["body_model"].astype(str) == body]
+            _com_line(ax)
+            _freq_axes(ax, ylabel="IP height / CoM height" if k == 0 else "")
+            sets = r[r["role"].astype(str) == _ROLE_SET]
+            sig = sorted(sets["sigma_r"].unique())
+            colors = _colors(sig, st)
+            for s in sig:
+                for pset, rs in _select(sets, sigma_r=s).groupby("pset", sort=False):
+                    if summary is not None and not _is_ok(status.get(pset, "ok")):
+                        failed.append(pset)
+                        continue
+                    rs = rs.sort_values("f_hz")
+                    best = _same([s], bf["sigma_r"])[0]
+                    ax.plot(rs["f_hz"], rs["ip_ratio"], color=colors[float(s)], lw=st["sim_linewidth"] * 0.8,
+                            label=rf"$\sigma_r$ = {_fmt(s)}" + (" (best fit)" if best else ""), zorder=3)
+            for role, lab, ls in ((_ROLE_B0, r"$\sigma_r = 0$ (hip noise only)", "-"),
+                                  (_ROLE_BINF, r"$\sigma_r = \infty$ (ankle noise only)", "-.")):
+                rb = r[r["role"].astype(str) == role].sort_values("f_hz")
+                if len(rb):
+                    ax.plot(rb["f_hz"], rb["ip_ratio"], color="black", lw=st["sim_linewidth"] * 1.3, ls=ls,
+                            label=lab, zorder=4)
+                    ymax.append(_robust_top(rb))
+            _freq_limits(ax, [r["f_hz"].to_numpy(float)])
+            ax.set_title(f"{'abcdefgh'[k % 8]}  {body}: α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
+            ax.legend(loc="upper right", frameon=False)
+        if ymax:
+            top = max(ymax)
+            bottom = min(0.0, float(np.nanmin(pw["ip_ratio"])))
+            axs[0].set_ylim(bottom, top)
+        _failed_note(fig, failed, st)
+    return fig
+
+
+def _robust_top(rows) -> float:
+    """Upper y limit that shows a curve from its second frequency decile on (its
+    pointwise low-frequency branch rises without bound towards 0 Hz)."""
+    f = rows["f_hz"].to_numpy(float)
+    v = rows["ip_ratio"].to_numpy(float)
+    sel = f >= np.quantile(f, 0.1)
+    top = np.nanmax(v[sel]) if sel.any() else np.nanmax(v)
+    return float(top * 1.1)
+
+
+# ============================================================================ App. 1
+def plot_figA1(table, meta: Mapping, figures: Mapping, confidence: float = 0.95):
+    """Appendix 1 of Shiozawa et al. (2021): IP/CoM of the single inverted pendulum.
+
+    Simulated band-wise IP/CoM (mean +/- z * SE, z the normal quantile of
+    ``confidence``: 1.96 at 95 %) for each LQR controller alpha, the closed form
+    ``(j' W^2 + m g c) / (m c W^2) / c``, its high-frequency asymptote
+    ``(c + j / (m c)) / c`` (always > 1) and the dashed CoM line.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        ``results/appendix1/single_pendulum_ip.parquet`` (``kind`` ``simulated`` / ``closed_form``).
+    meta : mapping
+        Its ``dipbalance`` metadata: ``m``, ``c``, ``j``, ``g``, ``ip_high_frequency``.
+    figures : mapping
+        The config's ``figures`` (optional ``style``).
+    confidence : float
+        Confidence of the error bars.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib  # noqa: PLC0415
+    from scipy.stats import norm  # noqa: PLC0415
+
+    st = _style(figures)
+    z = float(norm.ppf(0.5 + confidence / 2))
+    c = float(meta["c"])
+    asym = (c + float(meta["j"]) / (float(meta["m"]) * c)) / c
+    sim = table[table["kind"].astype(str) == "simulated"]
+    cf = table[table["kind"].astype(str) == "closed_form"].sort_values("f_hz")
+    alphas = sorted(sim["alpha"].unique())
+    colors = _colors(alphas, st)
+    with matplotlib.rc_context(_rc(st)):
+        fig = _new_figure(st, 1.5, 1.25)
+        ax = fig.subplots()
+        _com_line(ax)
+        _freq_axes(ax)
+        ax.axhline(asym, color="tab:red", lw=1.0, ls=":", zorder=1,
+                   label=f"asymptote (c + j/(mc))/c = {asym:.3f}")
+        for a in alphas:
+            r = _select(sim, alpha=a).sort_values("f_hz")
+            ax.errorbar(r["f_hz"], r["ip_ratio"], yerr=z * r["ip_m_se"].to_numpy(float) / c, color=colors[float(a)],
+                        marker="o", ms=st["marker_size"], lw=st["sim_linewidth"] * 0.7, capsize=st["capsize"],
+                        elinewidth=st["errorbar_linewidth"], label=f"simulated, α = {_fmt(a)}", zorder=3)
+        if len(cf):
+            ax.plot(cf["f_hz"], cf["ip_ratio"], color="black", lw=st["sim_linewidth"], zorder=4,
+                    label=r"closed form $(j'\Omega^2 + mgc)/(mc\Omega^2)$ / c")
+        _freq_limits(ax, [sim["f_hz"].to_numpy(float)])
+        if len(sim):
+            f0 = sim["f_hz"].min()
+            vis = np.concatenate([sim["ip_ratio"].to_numpy(float) + z * sim["ip_m_se"].to_numpy(float) / c,
+                                  cf.loc[cf["f_hz"] >= f0, "ip_ratio"].to_numpy(float), [asym]])
+            ax.set_ylim(0.0, float(np.nanmax(vis)) * 1.08)
+        ax.set_title(f"Single inverted pendulum (App. 1): IP/CoM, mean ± {z:.2f} SE "
+                     f"({int(sim['n_trials'].max()) if len(sim) else 0} trials)")
+        ax.legend(loc="upper right", frameon=False)
+    return fig
+
+
+# ============================================================================ output
+def save_figure(fig, paths: Sequence) -> None:
+    """Write ``fig`` to every path, in the format given by its extension, atomically.
+
+    Each file is first written as ``.<stem>.tmp.<ext>`` in the target directory
+    and then renamed with :func:`os.replace`. PDF and SVG are written without a
+    creation date, so that reruns give identical files.
+    """
+    for p in paths:
+        p = Path(p)
+        ext = p.suffix.lstrip(".").lower()
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_name(f".{p.stem}.tmp.{ext}")
+        meta = {"pdf": {"CreationDate": None, "ModDate": None}, "svg": {"Date": None}}.get(ext)
+        try:
+            import matplotlib  # noqa: PLC0415
+
+            with matplotlib.rc_context({"svg.hashsalt": "dipbalance"}):
+                fig.savefig(tmp, format=ext, metadata=meta)
+            os.replace(tmp, p)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+
+
+def _read_summary(path):
+    from .io import read_table  # noqa: PLC0415
+
+    return read_table(path)
+
+
+def render_fig4(summary, comparison, curves, human, figures: Mapping, comparison_cfg: Mapping, outputs: Sequence):
+    """Read the artifacts, draw :func:`plot_fig4` and save it to ``outputs`` (one file per format).
+
+    Parameters
+    ----------
+    summary, comparison, curves, human : path
+        ``ip_summary.parquet``, ``human_comparison.csv``, ``ip_curves.parquet``, the human CSV.
+    figures, comparison_cfg : mapping
+        The config's ``figures`` and ``comparison``.
+    outputs : sequence of path
+        Output files; the extension selects the format.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .io import read_table  # noqa: PLC0415
+
+    fig = plot_fig4(read_table(summary), read_table(comparison), read_table(curves), read_table(human),
+                    figures, comparison_cfg)
+    save_figure(fig, outputs)
+    return fig
+
+
+def render_fig5(summary, comparison, curves, figures: Mapping, comparison_cfg: Mapping, outputs: Sequence):
+    """Read the artifacts, draw :func:`plot_fig5` (Fig. 5) and save it to ``outputs``."""
+    from .io import read_table  # noqa: PLC0415
+
+    fig = plot_fig5(read_table(summary), read_table(comparison), read_table(curves), figures, comparison_cfg)
+    save_figure(fig, outputs)
+    return fig
+
+
+def render_fig6(curves, figures: Mapping, outputs: Sequence, summary=None):
+    """Read the artifacts, draw :func:`plot_fig6` (Fig. 6, App. 4) and save it to ``outputs``."""
+    from .io import read_table  # noqa: PLC0415
+
+    fig = plot_fig6(read_table(curves), figures, None if summary is None else read_table(summary))
+    save_figure(fig, outputs)
+    return fig
+
+
+def render_figA1(table, figures: Mapping, outputs: Sequence):
+    """Read the Appendix 1 table and its metadata, draw :func:`plot_figA1` and save it to ``outputs``."""
+    from .io import read_metadata, read_table  # noqa: PLC0415
+
+    fig = plot_figA1(read_table(table), read_metadata(table), figures)
+    save_figure(fig, outputs)
+    return fig

@@ -69,12 +69,12 @@ def expand_sweeps(sweeps: Mapping, body_models: Mapping) -> list[PSet]:
     """
     seen: dict[str, PSet] = {}
     for name, sw in sweeps.items():
-        key = f"sweeps.{name}"
+        key = f"config key sweeps.{name}"
         bodies = sw["body_model"]
         bodies = [bodies] if isinstance(bodies, str) else list(bodies)
         for b in bodies:
             if b not in body_models:
-                raise ConfigError(f"{key}.body_model: {b!r} is not a defined body model; "
+                raise ConfigError(f"{key}.body_model: value {b!r} is not a defined body model; "
                                   f"allowed: {sorted(body_models)}")
         if "points" in sw:
             triples = [(p["alpha"], p["beta"], p["sigma_r"]) for p in sw["points"]]

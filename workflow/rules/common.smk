@@ -3,11 +3,12 @@ import hashlib
 import sys
 from pathlib import Path
 
+import dipbalance
 from dipbalance import __version__ as PACKAGE_VERSION
 from dipbalance.configcheck import check_config
 from dipbalance.study import ConfigError
 
-SRC = Path(workflow.basedir) / "src" / "dipbalance"
+SRC = Path(dipbalance.__file__).parent  # the installed library's sources
 PYTHON = sys.executable
 
 try:

@@ -13,6 +13,8 @@ rule fig4:
         figures=config["figures"],
         comparison=config["comparison"],
         code=source_digest("figures.py"),
+    log:
+        "logs/fig4.log",
     script:
         "../scripts/fig4.py"
 
@@ -28,6 +30,8 @@ rule fig5:
         figures=config["figures"],
         comparison=config["comparison"],
         code=source_digest("figures.py"),
+    log:
+        "logs/fig5.log",
     script:
         "../scripts/fig5.py"
 
@@ -40,6 +44,8 @@ rule fig6:
     params:
         figures=config["figures"],
         code=source_digest("figures.py"),
+    log:
+        "logs/fig6.log",
     script:
         "../scripts/fig6.py"
 
@@ -52,5 +58,7 @@ rule figA1:
     params:
         figures=config["figures"],
         code=source_digest("figures.py"),
+    log:
+        "logs/figA1.log",
     script:
         "../scripts/figA1.py"

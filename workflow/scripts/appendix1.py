@@ -1,4 +1,7 @@
 """Rule appendix1: single inverted pendulum IP for several controllers (Appendix 1)."""
+import sys
+
+sys.stderr = open(snakemake.log[0], "w")  # noqa: SIM115 - the rule's log
 from dipbalance.stages import appendix1_table
 
 sim = snakemake.params.sim

@@ -1,0 +1,36 @@
+# The two commands of the README. Both create .venv from environment.lock on first use.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(abspath $(VENV))/bin
+STAMP := $(VENV)/.installed
+CORES ?= all
+
+.PHONY: reproduce test bench report lint lock clean-results
+
+$(STAMP): environment.lock pyproject.toml setup.py
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r environment.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(STAMP)
+
+reproduce: $(STAMP)
+	PATH="$(BIN):$$PATH" snakemake --cores $(CORES)
+	PATH="$(BIN):$$PATH" snakemake --cores 1 --report results/report.html
+	@echo ""
+	@echo "Figures:  results/figures/  (fig4, fig5, fig6, figA1; PNG and PDF)"
+	@echo "Tables:   results/tables/   (ip_summary.csv/.parquet, human_comparison.csv)"
+	@echo "Report:   results/report.html"
+
+test: $(STAMP)
+	PATH="$(BIN):$$PATH" python -m pytest
+
+bench: $(STAMP)
+	PATH="$(BIN):$$PATH" python bench/run.py
+
+lint: $(STAMP)
+	PATH="$(BIN):$$PATH" snakemake --lint
+
+# Regenerate environment.lock from requirements.in (needs uv: pip install uv).
+lock:
+	uv pip compile requirements.in --python-version 3.11 --generate-hashes -o environment.lock

@@ -1,0 +1,5 @@
+"""Rule fig4: human vs. best-fit simulated IP/CoM (Fig. 4)."""
+from dipbalance.figures import render_fig4
+
+render_fig4(snakemake.input.summary, snakemake.input.comparison, snakemake.input.curves, snakemake.input.human,
+            snakemake.params.figures, snakemake.params.comparison, list(snakemake.output))

@@ -1,0 +1,5 @@
+"""Rule fig5: parameter sweeps and differences from the human curve (Fig. 5)."""
+from dipbalance.figures import render_fig5
+
+render_fig5(snakemake.input.summary, snakemake.input.comparison, snakemake.input.curves,
+            snakemake.params.figures, snakemake.params.comparison, list(snakemake.output))

@@ -1,0 +1,5 @@
+"""Rule fig6: closed-form IP bounds sigma_r = 0 and sigma_r = inf (Fig. 6, Appendix 4)."""
+from dipbalance.figures import render_fig6
+
+render_fig6(snakemake.input.curves, snakemake.params.figures, list(snakemake.output),
+            summary=snakemake.input.get("summary"))
