@@ -12,6 +12,8 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/simulate.smk"
 include: "workflow/rules/analysis.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/fit.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:

@@ -83,3 +83,18 @@ appendix1:
   alpha: [1.0e-4, 1.0, 1.0e+2, 1.0e+4, 1.0e+6]
   trials: 8
   sigma: 10.0               # N m per sample, ankle noise SD
+
+# Beyond the paper: grid fit of beta and sigma_r against the human curve with the band-weighted closed form
+# (the authors tuned by hand), body-parameter sensitivity, and a simulated check of each optimum.
+fit:
+  body_models: [table1, authors_code]
+  alpha: 1.0e+6
+  beta: {min: 0.1, max: 2.0, n: 41, include: [0.3, 1.0]}     # log-spaced grid plus the paper's values
+  sigma_r: {min: 0.3, max: 3.0, n: 41, include: [0.9]}
+  rmse_f_min: 1.1        # Hz; RMSE over bands from here up (below it the per-trial estimator is biased)
+  beta_ref: 1.0          # the paper's procedure fits sigma_r at this beta first
+  refine: true           # also locate the optima off the grid
+  sensitivity_rel: 0.02  # relative change of each body parameter in the tornado figure
+  refit_beta: [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.7, 1.0, 1.5, 2.0]
+  refit_sigma_r: [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2, 1.5, 2.0, 3.0]
+  confirm: [paper_procedure, rmse]   # grid optima that the workflow simulates with simulation.trials trials

@@ -24,3 +24,15 @@ sweeps:
 closed_form: {f_grid: [0.2, 8.0, 0.05]}
 figures: {body_model: table1, best_fit: {alpha: 1.0e+6, beta: 0.3, sigma_r: 0.9}, formats: [png]}
 appendix1: {body_model: table1, alpha: [1.0, 1.0e+6], trials: 2, sigma: 10.0}
+fit:
+  body_models: [table1]
+  alpha: 1.0e+6
+  beta: {min: 0.1, max: 2.0, n: 9, include: [0.3, 1.0]}
+  sigma_r: {min: 0.3, max: 3.0, n: 9, include: [0.9]}
+  rmse_f_min: 1.1
+  beta_ref: 1.0
+  refine: false
+  sensitivity_rel: 0.02
+  refit_beta: [0.2, 0.3, 1.0]
+  refit_sigma_r: [0.5, 0.9, 1.5]
+  confirm: [rmse]

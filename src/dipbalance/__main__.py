@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 
 
@@ -75,6 +76,9 @@ def main(argv=None) -> int:
     i = sub.add_parser("inspect", help="print a parquet artifact's metadata, schema and summary")
     i.add_argument("path")
     a = p.parse_args(argv)
+    # SIGTERM (Snakemake or a cluster cancelling the job) unwinds like Ctrl-C, so the temporary
+    # file of an unfinished artifact is removed.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     from .io import ArtifactError
     from .simulate import SimulationError
 

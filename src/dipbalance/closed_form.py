@@ -68,11 +68,19 @@ def ip_closed_form(body: BodyParams, K, f_hz, sigma_r: float) -> np.ndarray:
 
 def ip_band_weighted(body: BodyParams, K, sigma_r: float, fs: float, settings: IPSettings = IPSettings(),
                      df: float = 0.002, f_span: float = 3.0) -> np.ndarray:
-    """IP height (m) per analysis band as the time-domain estimator measures it.
+    """IP height (m) per analysis band: the quantity the time-domain estimator
+    measures, for long records.
 
     The co-spectrum is weighted by ``|H_bp(f)|^4`` of the same zero-lag
     (forward-backward) Butterworth band-pass and integrated over
     ``fc +/- f_span`` Hz on a grid of ``df`` Hz before the eigenvector is taken.
+
+    Not modelled: the finite record. With the paper's Hamming window (end
+    values 0.08) on 50-s records, the band-pass start/stop transients leak
+    broadband theta_F variance into the lowest bands, so the simulated mean
+    falls below this curve there (measured with 40 trials, alpha 1e6: -8 % at
+    0.5 Hz, -3 % at 0.7 Hz, -2 % at 0.9 Hz; alpha 1e-4: -16 %, -8 %, -4.5 %);
+    with a Hann window, or longer records, the two agree (tests/test_closed_form.py).
     """
     from scipy.signal import sosfreqz  # noqa: PLC0415
 

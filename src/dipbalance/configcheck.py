@@ -119,6 +119,10 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
         if config[sect][sub] not in bodies:
             raise ConfigError(f"config key {key}: value {config[sect][sub]!r} is not a defined body model; "
                               f"allowed: {sorted(bodies)}")
+    for i, b in enumerate(config["fit"]["body_models"]):
+        if b not in bodies:
+            raise ConfigError(f"config key fit.body_models[{i}]: value {b!r} is not a defined body model; "
+                              f"allowed: {sorted(bodies)}")
     psets = expand_sweeps(config["sweeps"], bodies)
     hp = Path(base_dir) / config["human_data"]
     if not hp.is_file():

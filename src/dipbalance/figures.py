@@ -47,6 +47,7 @@ DEFAULT_STYLE = {
     "marker_size": 2.5,
     "capsize": 1.5,
     "errorbar_linewidth": 0.7,
+    "dodge_decades": 0.012,          # side-by-side offset of alpha lines in Fig. 5d/e (log10 units)
     "ci_alpha": 0.2,                 # opacity of shaded CIs
     "window_color": "0.88",          # shading of the low window
     "failed_color": "tab:red",
@@ -178,15 +179,12 @@ def _ylim_from(ax, values, floor: float | None = 0.0) -> None:
 
 
 def _failed_note(fig, failed: Sequence[str], st: dict) -> None:
-    """Red note ``failed: <pset>`` (one line per set) in the bottom-left corner."""
+    """Red note ``failed: <pset>`` (one line per set) above the panels (the
+    figure's suptitle, for which the constrained layout makes room)."""
     failed = list(dict.fromkeys(failed))
-    if not failed:
-        return
-    text = "\n".join(f"failed: {p} (not plotted)" for p in failed)
-    fig.text(0.005, 0.005, text, ha="left", va="bottom", color=st["failed_color"], fontsize=st["font_size"] - 1)
-    # reserve room under the panels for the note
-    frac = min(0.4, (len(failed) + 0.8) * st["font_size"] * 1.25 / 72 / fig.get_figheight())
-    fig.get_layout_engine().set(rect=(0, frac, 1, 1 - frac))
+    if failed:
+        fig.suptitle("\n".join(f"failed: {p} (not plotted)" for p in failed), x=0.005, ha="left",
+                     color=st["failed_color"], fontsize=st["font_size"])
 
 
 def _empty_note(ax, text: str) -> None:
@@ -229,14 +227,18 @@ def _sim_curve(ax, rows, curves, color, label, st, errorbars: bool = True, shade
     return f, [m] + ([cf[1]] if cf is not None else [])
 
 
-def _closed_form_legend(ax, st, **kw) -> None:
-    """Legend with an extra grey entry that explains the thin closed-form lines."""
+def _closed_form_handle(st):
+    """Legend entry that explains the thin closed-form lines."""
     from matplotlib.lines import Line2D  # noqa: PLC0415
 
+    return Line2D([], [], color="0.4", lw=st["closed_form_linewidth"]), "thin: closed form (App. 4)"
+
+
+def _closed_form_legend(ax, st, **kw) -> None:
+    """Legend of ``ax`` with an extra grey entry for the thin closed-form lines."""
     h, lab = ax.get_legend_handles_labels()
-    h.append(Line2D([], [], color="0.4", lw=st["closed_form_linewidth"]))
-    lab.append("thin: closed form (App. 4)")
-    ax.legend(h, lab, **kw)
+    ch, cl = _closed_form_handle(st)
+    ax.legend(h + [ch], lab + [cl], **kw)
 
 
 def _asym_band(ax, mean, ci, window, color, st) -> None:
@@ -263,6 +265,8 @@ def _row(comparison, pset):
 def figure_texts(fig) -> list[str]:
     """All text strings of a figure (figure texts, titles, axes texts, legends): for tests and checks."""
     out = [t.get_text() for t in fig.texts]
+    for leg in fig.legends:
+        out += [t.get_text() for t in leg.get_texts()]
     for ax in fig.axes:
         out += [t.get_text() for t in ax.texts]
         out.append(ax.get_title())
@@ -327,7 +331,7 @@ def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_c
     ok, failed = _best_sets(summary, figures)
     bf = figures["best_fit"]
     with matplotlib.rc_context(_rc(st)):
-        fig = _new_figure(st, 3, 1.05)
+        fig = _new_figure(st, 3, 1.15)
         axs = fig.subplots(1, 3, sharey=True)
         hf = human.sort_values("f_center_hz")
         h_f, h_v = hf["f_center_hz"].to_numpy(float), hf["ip_ratio"].to_numpy(float)
@@ -344,20 +348,19 @@ def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_c
         # (a) human
         ax = axs[0]
         ax.plot(h_f, h_v, color=st["human_color"], lw=st["sim_linewidth"], marker="o", ms=st["marker_size"],
-                label="human (median, Boehm et al. 2019)", zorder=3)
+                label="human", zorder=3)
         _asym_band(ax, *h_asym, hw, st["human_color"], st)
         ax.set_title("a  human")
         box = [f"{hw_txt}:", f"human {_pm(*h_asym)}"]
         ax.text(0.97, 0.97, "\n".join(box), transform=ax.transAxes, ha="right", va="top",
                 bbox=dict(fc="white", ec="0.7", lw=0.5))
-        ax.legend(loc="upper right", bbox_to_anchor=(1.0, 0.80), frameon=False)
 
         # (b) simulation, (c) overlay
         params = f"α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}, $σ_r$ = {_fmt(bf['sigma_r'])}"
         axs[1].set_title(f"b  simulation ({params})")
         axs[2].set_title("c  simulation overlaid on human")
         axs[2].plot(h_f, h_v, color=st["human_color"], lw=st["sim_linewidth"], marker="o", ms=st["marker_size"],
-                    label="human", zorder=3)
+                    zorder=5)
         _asym_band(axs[2], *h_asym, hw, st["human_color"], st)
         box_b, box_c = [f"{hw_txt}:"], [f"{hw_txt}:", f"human {_pm(*h_asym)}"]
         for i, (body, pset, rows) in enumerate(ok):
@@ -365,7 +368,7 @@ def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_c
             f_, v_ = _sim_curve(axs[1], rows, curves, col, f"{body} (mean ± 95% CI)", st)
             freqs.append(f_)
             yvals += v_
-            _sim_curve(axs[2], rows, curves, col, f"{body}", st, errorbars=False, shade=True)
+            _sim_curve(axs[2], rows, curves, col, None, st, errorbars=False, shade=True)
             r = _row(comparison, pset)
             if r is not None and _is_ok(r["status"]):
                 for ax in axs[1:]:
@@ -379,11 +382,16 @@ def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_c
             if len(box) > 1:
                 ax.text(0.97, 0.97, "\n".join(box), transform=ax.transAxes, ha="right", va="top",
                         bbox=dict(fc="white", ec="0.7", lw=0.5))
-        nbox = max(len(box_b), len(box_c))
-        anchor = 0.97 - 0.045 * (nbox + 0.6) * st["font_size"] / DEFAULT_STYLE["font_size"]
+        # one legend for the three panels, under them
+        handles, labels = {}, []
+        for ax in axs[:2]:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                handles.setdefault(lab, h)
         if ok:
-            _closed_form_legend(axs[1], st, loc="upper right", bbox_to_anchor=(1.0, anchor), frameon=False)
-        axs[2].legend(loc="upper right", bbox_to_anchor=(1.0, anchor), frameon=False)
+            ch, cl = _closed_form_handle(st)
+            handles[cl] = ch
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncols=min(len(handles), 6),
+                   frameon=False)
         for ax in axs:
             _freq_limits(ax, freqs)
         _ylim_from(axs[0], yvals)
@@ -480,14 +488,17 @@ def plot_fig5(summary, comparison, curves, figures: Mapping, comparison_cfg: Map
             rows = _select(cmp_, **fixed) if cmp_ is not None and len(cmp_) else cmp_
             n_ok = 0
             if rows is not None and len(rows):
-                for a in sorted(rows["alpha"].unique()):
+                alphas = sorted(rows["alpha"].unique())
+                for i, a in enumerate(alphas):
                     ra = _select(rows, alpha=a)
                     bad = ~ra["status"].astype(str).eq("ok")
                     failed += ra.loc[bad, "pset"].astype(str).tolist()
                     ra = ra[~bad].sort_values(var)
                     if ra.empty:
                         continue
-                    ax.errorbar(ra[var].to_numpy(float), ra[f"{col}_mean"].to_numpy(float),
+                    # side-by-side offset on the log axis so that error bars at one value do not overlap
+                    shift = 10 ** (st["dodge_decades"] * (i - (len(alphas) - 1) / 2))
+                    ax.errorbar(ra[var].to_numpy(float) * shift, ra[f"{col}_mean"].to_numpy(float),
                                 yerr=ra[f"{col}_ci95"].to_numpy(float), color=alpha_colors.get(float(a), "k"),
                                 marker="o", ms=st["marker_size"] + 1, lw=st["sim_linewidth"],
                                 capsize=st["capsize"] + 1, elinewidth=st["errorbar_linewidth"],
@@ -496,7 +507,8 @@ def plot_fig5(summary, comparison, curves, figures: Mapping, comparison_cfg: Map
             ax.set_xscale("log")
             ax.set_xlabel(_SYM[var])
             wtxt = f"{win[0]:g}–{win[1]:g} Hz" if win else ""
-            ax.set_ylabel(f"mean difference, {wtxt}\n(simulation − human, IP/CoM)")
+            sign = "human − simulation" if comp.get("sign") == "human_minus_sim" else "simulation − human"
+            ax.set_ylabel(f"mean difference, {wtxt}\n({sign}, IP/CoM)")
             fixed_txt = ", ".join(f"{_SYM[k]} = {_fmt(v)}" for k, v in fixed.items())
             ax.set_title(f"{key}  {wtxt} difference vs. {_SYM[var]} ({fixed_txt})")
             ax.grid(True, which="both", lw=0.3, color="0.9")
@@ -524,12 +536,12 @@ def _log_ticks(ax, xs) -> None:
     ax.set_xlim(xs.min() / pad, xs.max() * pad)
     if xs.size <= 12:
         ax.xaxis.set_major_locator(FixedLocator(xs))
-        ax.xaxis.set_major_formatter(matplotlib_formatter(xs))
+        ax.xaxis.set_major_formatter(_value_formatter())
         ax.xaxis.set_minor_locator(NullLocator())
         ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def matplotlib_formatter(xs):
+def _value_formatter():
     """Tick formatter printing the tested values with :func:`_fmt`."""
     from matplotlib.ticker import FuncFormatter  # noqa: PLC0415
 
@@ -576,14 +588,18 @@ def plot_fig6(curves, figures: Mapping, summary=None):
         axs = np.atleast_1d(fig.subplots(1, n, sharey=True, squeeze=False)[0])
         if not bodies:
             _empty_note(axs[0], f"no closed-form curves for α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
+        # first analysis band centre: the band-weighted rows are at the band centres
+        bw = curves[curves["kind"].astype(str) == "band_weighted"]["f_hz"] if len(curves) else []
+        f_from = float(np.min(bw)) if len(bw) else float(np.quantile(pw["f_hz"], 0.05)) if len(pw) else 0.0
         ymax = []
+        set_rows = pw[pw["role"].astype(str) == _ROLE_SET] if len(pw) else pw
+        colors = _colors(set_rows["sigma_r"] if len(set_rows) else [], st)  # same colours in every panel
         for k, (ax, body) in enumerate(zip(axs, bodies)):
             r = pw[pw["body_model"].astype(str) == body]
             _com_line(ax)
             _freq_axes(ax, ylabel="IP height / CoM height" if k == 0 else "")
             sets = r[r["role"].astype(str) == _ROLE_SET]
             sig = sorted(sets["sigma_r"].unique())
-            colors = _colors(sig, st)
             for s in sig:
                 for pset, rs in _select(sets, sigma_r=s).groupby("pset", sort=False):
                     if summary is not None and not _is_ok(status.get(pset, "ok")):
@@ -599,7 +615,7 @@ def plot_fig6(curves, figures: Mapping, summary=None):
                 if len(rb):
                     ax.plot(rb["f_hz"], rb["ip_ratio"], color="black", lw=st["sim_linewidth"] * 1.3, ls=ls,
                             label=lab, zorder=4)
-                    ymax.append(_robust_top(rb))
+                    ymax.append(_visible_top(rb, f_from))
             _freq_limits(ax, [r["f_hz"].to_numpy(float)])
             ax.set_title(f"{'abcdefgh'[k % 8]}  {body}: α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
             ax.legend(loc="upper right", frameon=False)
@@ -611,14 +627,14 @@ def plot_fig6(curves, figures: Mapping, summary=None):
     return fig
 
 
-def _robust_top(rows) -> float:
-    """Upper y limit that shows a curve from its second frequency decile on (its
-    pointwise low-frequency branch rises without bound towards 0 Hz)."""
+def _visible_top(rows, f_from: float) -> float:
+    """Upper y limit that shows a curve from ``f_from`` Hz on (the pointwise
+    closed form rises without bound towards 0 Hz), padded by 8 %."""
     f = rows["f_hz"].to_numpy(float)
     v = rows["ip_ratio"].to_numpy(float)
-    sel = f >= np.quantile(f, 0.1)
+    sel = f >= f_from - 1e-9
     top = np.nanmax(v[sel]) if sel.any() else np.nanmax(v)
-    return float(top * 1.1)
+    return float(max(top, 1.0) * 1.08)
 
 
 # ============================================================================ App. 1
@@ -669,7 +685,7 @@ def plot_figA1(table, meta: Mapping, figures: Mapping, confidence: float = 0.95)
                         marker="o", ms=st["marker_size"], lw=st["sim_linewidth"] * 0.7, capsize=st["capsize"],
                         elinewidth=st["errorbar_linewidth"], label=f"simulated, α = {_fmt(a)}", zorder=3)
         if len(cf):
-            ax.plot(cf["f_hz"], cf["ip_ratio"], color="black", lw=st["sim_linewidth"], zorder=4,
+            ax.plot(cf["f_hz"], cf["ip_ratio"], color="black", lw=st["closed_form_linewidth"] * 1.5, zorder=2,
                     label=r"closed form $(j'\Omega^2 + mgc)/(mc\Omega^2)$ / c")
         _freq_limits(ax, [sim["f_hz"].to_numpy(float)])
         if len(sim):
@@ -706,12 +722,6 @@ def save_figure(fig, paths: Sequence) -> None:
         finally:
             if tmp.exists():
                 tmp.unlink()
-
-
-def _read_summary(path):
-    from .io import read_table  # noqa: PLC0415
-
-    return read_table(path)
 
 
 def render_fig4(summary, comparison, curves, human, figures: Mapping, comparison_cfg: Mapping, outputs: Sequence):

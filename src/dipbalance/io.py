@@ -17,7 +17,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["ArtifactError", "atomic_path", "write_json", "read_json", "write_trial", "read_trial_columns",
+__all__ = ["ArtifactError", "atomic_path", "rule_log", "write_json", "read_json", "write_trial", "read_trial_columns",
            "read_metadata", "write_table", "read_table", "META_KEY"]
 
 META_KEY = b"dipbalance"
@@ -34,8 +34,11 @@ def atomic_path(path) -> Iterator[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -128,3 +131,31 @@ def read_table(path):
         return pd.read_csv(path, comment="#") if str(path).endswith(".csv") else pd.read_parquet(path)
     except (OSError, ValueError) as e:
         raise ArtifactError(_corrupt_msg(path, e)) from None
+
+
+@contextlib.contextmanager
+def rule_log(log_path):
+    """Run a rule script's body with stderr going to the rule's log.
+
+    Expected failures (a corrupted artifact, a bad config value, a diverged
+    simulation) are written as one line to the log and to the terminal, and
+    the job exits with status 1 instead of printing a stack trace.
+    """
+    import sys  # noqa: PLC0415
+
+    from .simulate import SimulationError  # noqa: PLC0415
+    from .study import ConfigError  # noqa: PLC0415
+
+    terminal = sys.stderr
+    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+    with open(log_path, "w") as log:
+        sys.stderr = log
+        try:
+            yield
+        except (ArtifactError, ConfigError, SimulationError) as e:
+            msg = f"error: {e}"
+            print(msg, file=log)
+            print(msg, file=terminal)
+            raise SystemExit(1) from None
+        finally:
+            sys.stderr = terminal

@@ -136,6 +136,10 @@ def body_from_config(name: str, spec: Mapping) -> BodyParams:
     mass matrix ``M(0)`` to impose. ``M(0) = [[t1 + 2 t2, t3 + t2], [t3 + t2, t3]]``
     gives ``theta3 = M22``, ``theta2 = M12 - M22``, ``theta1 = M11 - 2 theta2``.
     """
+    unknown = sorted(set(spec) - set(_PHYSICAL) - {"mass_matrix_upright"})
+    if unknown:
+        raise ValueError(f"body_models.{name}: unknown key(s) {unknown}; allowed: {sorted(_PHYSICAL)} "
+                         f"and mass_matrix_upright")
     kw = {k: float(spec[k]) for k in _PHYSICAL if k in spec}
     override = None
     m0 = spec.get("mass_matrix_upright")

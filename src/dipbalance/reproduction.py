@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -434,3 +435,136 @@ def render_markdown(claims: Sequence[Claim], models: Sequence[str], contradictio
     for title, body in extra_sections:
         lines += ["", f"## {title}", "", body]
     return "\n".join(lines) + "\n"
+
+
+def fit_section(fits: Mapping[str, Mapping], confirm: Mapping[str, Mapping], best_fit: Mapping) -> str:
+    """Markdown for the systematic fit: per body model, both optima from the
+    band-weighted closed form, the closed-form metrics of the paper's set, and
+    the 40-trial simulations that confirm each optimum.
+
+    ``fits[model]`` is the optimum JSON of the fit rule; ``confirm[model]``
+    maps ``"paper_procedure"`` / ``"rmse"`` to a comparison-table row (dict) of
+    the simulated optimum set, or None.
+    """
+    out = ["Grid search of β and σr at α = 1e6 with the band-weighted closed-form IP (what the time-domain "
+           "estimator measures), against the human curve; each optimum is then simulated with the study's "
+           "trial count by the workflow itself.", ""]
+    out.append("| body model | criterion | β | σr | diff 1.2–2.6 (closed form) | diff 3–8 (closed form) | RMSE ≥ 1.1 Hz | "
+               "simulated diff 1.2–2.6 | simulated diff 3–8 | simulated crossing (Hz) |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    for m, fit in fits.items():
+        for crit in ("paper_procedure", "rmse", "paper_best_fit"):
+            o = fit.get(crit)
+            if not o:
+                continue
+            r = confirm.get(m, {}).get(crit)
+            sim = ("–", "–", "–") if r is None else (_pm(r["diff_low_mean"], r["diff_low_ci95"]),
+                                                   _pm(r["diff_high_mean"], r["diff_high_ci95"]),
+                                                   _f(r["crossing_hz"], 1))
+            label = {"paper_procedure": "paper's procedure (σr on 3–8 Hz at β = 1, then β on 1.2–2.6 Hz)",
+                     "rmse": "overall RMSE", "paper_best_fit": "the paper's best-fit set"}[crit]
+            out.append(f"| {m} | {label} | {o['beta']:g} | {o['sigma_r']:g} | {_f(o.get('diff_low_mean'))} | "
+                       f"{_f(o.get('diff_high_mean'))} | {_f(o.get('rmse'))} | {sim[0]} | {sim[1]} | {sim[2]} |")
+    lines = []
+    for m, fit in fits.items():
+        pp, rm = fit.get("paper_procedure"), fit.get("rmse")
+        if pp and rm:
+            same = (np.isclose(pp["beta"], best_fit["beta"]) and np.isclose(pp["sigma_r"], best_fit["sigma_r"]))
+            lines.append(f"- {m}: the paper's procedure picks β {pp['beta']:g}, σr {pp['sigma_r']:g}"
+                         f" ({'the same as' if same else 'not'} the paper's β {best_fit['beta']:g}, σr "
+                         f"{best_fit['sigma_r']:g}); overall RMSE picks β {rm['beta']:g}, σr {rm['sigma_r']:g}.")
+    return "\n".join(out + [""] + lines)
+
+
+def build_report(comparison_path, summary_path, curves_path, appendix1_path, human_path, analysis: Mapping,
+                 comp_cfg: Mapping, best_fit: Mapping, out, fits: Mapping | None = None,
+                 confirm_rows: Mapping | None = None, sensitivity_md: str = "",
+                 models: Sequence[str] = ("table1", "authors_code")) -> list[Claim]:
+    """Read the workflow's outputs, evaluate the claims and write ``reproduction.md``."""
+    from .io import atomic_path, read_metadata, read_table  # noqa: PLC0415
+    from .stages import ip_settings, load_human  # noqa: PLC0415
+
+    centers = ip_settings(analysis).centers()
+    comparison = read_table(comparison_path)
+    summary = read_table(summary_path)
+    curves = read_table(curves_path)
+    app1 = read_table(appendix1_path)
+    human = load_human(human_path, centers)
+    present = [m for m in models if (summary["body_model"] == m).any()]
+    claims = evaluate_claims(comparison, summary, curves, app1, read_metadata(appendix1_path), human, centers,
+                             best_fit, comp_cfg, present)
+    extra = []
+    if fits:
+        extra.append(("Beyond the paper: a systematic fit", fit_section(fits, confirm_rows or {}, best_fit)))
+    if sensitivity_md:
+        extra.append(("Body-parameter sensitivity", sensitivity_md))
+    text = render_markdown(claims, present, extra_sections=extra)
+    with atomic_path(out) as tmp:
+        Path(tmp).write_text(text)
+    return claims
+
+
+def sensitivity_section(sens: Mapping[str, "object"], best_fit: Mapping) -> str:
+    """Markdown summary of the body-parameter sensitivity (per body model): the
+    largest changes of crossing and asymptote, and the spread of the refitted optima."""
+    lines = []
+    for m, df in sens.items():
+        if df is None or len(df) == 0:
+            continue
+        rel = float(df["rel"].iloc[0])
+        top = df.reindex(df["d_crossing"].abs().sort_values(ascending=False).index).head(3)
+        topa = df.reindex(df["d_asymptote"].abs().sort_values(ascending=False).index).head(3)
+
+        def fmt(rows, col):
+            return ", ".join(f"{r.parameter} {'+' if r.sign > 0 else '−'}{100 * rel:g} %: {getattr(r, col):+.3f}"
+                             for r in rows.itertuples())
+
+        lines.append(f"- **{m}** (α 1e6, β {best_fit['beta']:g}, σr {best_fit['sigma_r']:g}; closed form): "
+                     f"largest crossing shifts (Hz, interpolated) {fmt(top, 'd_crossing')}; largest asymptote "
+                     f"shifts {fmt(topa, 'd_asymptote')}.")
+        for crit, label in (("rmse", "overall-RMSE"), ("paper", "paper-procedure")):
+            kind = "refined" if f"refined_{crit}_beta" in df else "refit"
+            bcol, scol = f"{kind}_{crit}_beta", f"{kind}_{crit}_sigma_r"
+            if bcol in df:
+                hit = bool(((df[bcol] - best_fit["beta"]).abs() < 0.025).any()
+                           and ((df[scol] - best_fit["sigma_r"]).abs() < 0.05).any())
+                lines.append(f"  - refitted {label} optimum under every ±{100 * rel:g} % change: β "
+                             f"{df[bcol].min():.3f}–{df[bcol].max():.3f}, σr {df[scol].min():.3f}–"
+                             f"{df[scol].max():.3f}; the paper's (β {best_fit['beta']:g}, σr "
+                             f"{best_fit['sigma_r']:g}) is {'within reach' if hit else 'never reached'}.")
+    return "\n".join(lines)
+
+
+def report_from_workflow(inp, params, out) -> list[Claim]:
+    """Workflow adapter: gather the fit optima, the simulated confirmation sets
+    and the sensitivity tables, then :func:`build_report`."""
+    import json  # noqa: PLC0415
+
+    from .io import read_table  # noqa: PLC0415
+    from .stages import comparison_row, ip_settings, load_human  # noqa: PLC0415
+
+    centers = ip_settings(params.analysis).centers()
+    human = load_human(inp.human, centers)
+    fits = {}
+    for p in inp.optima:
+        d = json.loads(Path(p).read_text())
+        fits[d["body_model"]] = d
+    summaries = {}
+    for p in inp.confirm:
+        s = read_table(p)
+        summaries[s["pset"].iloc[0]] = s
+    confirm_rows = {}
+    for m, fit in fits.items():
+        for crit in params.confirm:
+            s = summaries.get(fit[crit]["pset"])
+            if s is not None and (s["status"] == "ok").all():
+                row = comparison_row(s.sort_values("f_center_hz")["ip_ratio_mean"].to_numpy(), human, centers,
+                                     params.comparison)
+                confirm_rows.setdefault(m, {})[crit] = row
+    sens = {}
+    for p in inp.sensitivity:
+        df = read_table(p)
+        sens[df["body_model"].iloc[0] if len(df) else p] = df
+    return build_report(inp.comparison, inp.summary, inp.curves, inp.appendix1, inp.human, params.analysis,
+                        params.comparison, params.best_fit, out, fits=fits, confirm_rows=confirm_rows,
+                        sensitivity_md=sensitivity_section(sens, params.best_fit))

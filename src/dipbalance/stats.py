@@ -80,6 +80,8 @@ def mean_ci(values, method: str = "t", confidence: float = 0.95) -> tuple[float,
     """
     from scipy import stats  # noqa: PLC0415
 
+    if method not in ("t", "normal"):
+        raise ValueError(f"comparison.ci_method: {method!r} is not one of 't', 'normal'")
     v = np.asarray(values, dtype=float)
     n = v.size
     q = 0.5 + confidence / 2
@@ -91,6 +93,8 @@ def average_difference(sim, human, centers, lo: float, hi: float, sign: str = "s
                        ci_method: str = "t", confidence: float = 0.95) -> tuple[float, float]:
     """Average band-wise difference between two curves over ``(lo, hi)`` Hz
     with its CI half-width ("Comparison of Simulation and Human Experimental Results")."""
+    if sign not in ("sim_minus_human", "human_minus_sim"):
+        raise ValueError(f"comparison.sign: {sign!r} is not one of 'sim_minus_human', 'human_minus_sim'")
     sim, human = np.asarray(sim, dtype=float), np.asarray(human, dtype=float)
     d = sim - human if sign == "sim_minus_human" else human - sim
     return mean_ci(d[window_mask(centers, lo, hi)], ci_method, confidence)

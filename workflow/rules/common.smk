@@ -6,7 +6,7 @@ from pathlib import Path
 import dipbalance
 from dipbalance import __version__ as PACKAGE_VERSION
 from dipbalance.configcheck import check_config
-from dipbalance.study import ConfigError
+from dipbalance.study import ConfigError, PSet, parse_pset_id
 
 SRC = Path(dipbalance.__file__).parent  # the installed library's sources
 PYTHON = sys.executable
@@ -35,12 +35,28 @@ def source_digest(*names):
     return h.hexdigest()[:16]
 
 
+def pset_of(wildcards):
+    """A configured set, or one named only by its id (the fitted optima of rule fit_grid)."""
+    if wildcards.pset in PSETS:
+        return PSETS[wildcards.pset]
+    p = parse_pset_id(wildcards.pset)
+    if p["body_model"] not in config["body_models"]:
+        raise WorkflowError(f"set {wildcards.pset}: body model {p['body_model']!r} is not in the config")
+    return PSet(**p)
+
+
 def pset_params(wildcards):
-    return PSETS[wildcards.pset].as_dict()
+    return pset_of(wildcards).as_dict()
 
 
 def body_spec(wildcards):
-    return dict(config["body_models"][PSETS[wildcards.pset].body_model])
+    return dict(config["body_models"][pset_of(wildcards).body_model])
+
+
+def read_fit_optimum(path):
+    import json
+
+    return json.loads(Path(path).read_text())
 
 
 def trial_files(wildcards):
@@ -56,5 +72,6 @@ FINAL_TARGETS = [
     "results/tables/ip_summary.parquet",
     "results/tables/human_comparison.csv",
     "results/closed_form/ip_curves.parquet",
-    *[f for name in ("fig4", "fig5", "fig6", "figA1") for f in figure_files(name)],
+    *[f for name in ("fig4", "fig5", "fig6", "figA1", "fit_grid", "tornado") for f in figure_files(name)],
+    "results/report/reproduction.md",
 ]

@@ -2,10 +2,21 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Study definition of the Shiozawa et al. (2021) reproduction (documented in config/README.md)
 type: object
 additionalProperties: false
-required: [body_models, simulation, controller, analysis, comparison, human_data, sweeps, closed_form, figures, appendix1]
+required: [body_models, simulation, controller, analysis, comparison, human_data, sweeps, closed_form, figures, appendix1, fit]
 
 $defs:
   posnum: {type: number, exclusiveMinimum: 0}
+  fitgrid:
+    oneOf:
+      - {type: array, minItems: 1, items: {type: number, exclusiveMinimum: 0}}
+      - type: object
+        additionalProperties: false
+        required: [min, max, n]
+        properties:
+          min: {type: number, exclusiveMinimum: 0}
+          max: {type: number, exclusiveMinimum: 0}
+          n: {type: integer, minimum: 1}
+          include: {type: array, items: {type: number, exclusiveMinimum: 0}}
   window2:
     type: array
     items: {type: number, exclusiveMinimum: 0}
@@ -154,3 +165,22 @@ properties:
       alpha: {type: array, minItems: 1, items: {$ref: "#/$defs/posnum"}}
       trials: {type: integer, minimum: 2}
       sigma: {$ref: "#/$defs/posnum"}
+  fit:
+    type: object
+    additionalProperties: false
+    required: [body_models, alpha, beta, sigma_r, rmse_f_min, beta_ref, refine, sensitivity_rel, refit_beta,
+               refit_sigma_r, confirm]
+    properties:
+      body_models: {type: array, items: {type: string}}
+      alpha: {$ref: "#/$defs/posnum"}
+      beta: {$ref: "#/$defs/fitgrid"}
+      sigma_r: {$ref: "#/$defs/fitgrid"}
+      rmse_f_min: {type: number, minimum: 0}
+      beta_ref: {$ref: "#/$defs/posnum"}
+      refine: {type: boolean}
+      sensitivity_rel: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+      refit_beta: {type: array, minItems: 1, items: {$ref: "#/$defs/posnum"}}
+      refit_sigma_r: {type: array, minItems: 1, items: {$ref: "#/$defs/posnum"}}
+      confirm:
+        type: array
+        items: {enum: [paper_procedure, paper_procedure_iterated, rmse]}

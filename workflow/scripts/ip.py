@@ -1,8 +1,7 @@
 """Rule ip: band-wise intersection point of every trial of one set (eqs. 9-10)."""
-import sys
-
-sys.stderr = open(snakemake.log[0], "w")  # noqa: SIM115 - the rule's log
+from dipbalance.io import rule_log
 from dipbalance.stages import analyse_set
 
-analyse_set(snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis,
-            snakemake.output.bands, snakemake.output.summary)
+with rule_log(snakemake.log[0]):
+    analyse_set(snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis,
+                snakemake.output.bands, snakemake.output.summary)

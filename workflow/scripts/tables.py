@@ -1,9 +1,8 @@
 """Rule tables: study-wide band statistics and the comparison with the human curve."""
-import sys
-
-sys.stderr = open(snakemake.log[0], "w")  # noqa: SIM115 - the rule's log
+from dipbalance.io import rule_log
 from dipbalance.stages import build_tables
 
-build_tables(snakemake.input.summaries, snakemake.input.human, snakemake.params.analysis,
-             snakemake.params.comparison, snakemake.output.summary_csv, snakemake.output.summary_parquet,
-             snakemake.output.comparison)
+with rule_log(snakemake.log[0]):
+    build_tables(snakemake.input.summaries, snakemake.input.human, snakemake.params.analysis,
+                 snakemake.params.comparison, snakemake.output.summary_csv, snakemake.output.summary_parquet,
+                 snakemake.output.comparison)

@@ -1,0 +1,167 @@
+"""Tests of dipbalance.stats against hand formulas, planted outliers, the band
+windows of the paper and the published human data (Boehm et al. 2019)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from dipbalance.ip import band_centers
+from dipbalance.stats import (asymptote, average_difference, band_stats, crossing_frequency, drop_outliers, mean_ci,
+                              window_mask)
+
+CENTERS = np.round(0.5 + 0.2 * np.arange(38), 9)  # 0.5 ... 7.9 Hz, typed independently of band_centers
+
+# Human IP/CoM medians per band, 0.5 ... 7.9 Hz (Boehm et al. 2019, as used by the paper)
+HUMAN = np.array([2.355, 1.7913, 1.4936, 1.3306, 1.125, 1.0543, 0.9658, 0.9588, 0.8809, 0.8598, 0.7394, 0.6331,
+                  0.6652, 0.5909, 0.5875, 0.6195, 0.6126, 0.4957, 0.5065, 0.5882, 0.5032, 0.4608, 0.4609, 0.415,
+                  0.4364, 0.4117, 0.3941, 0.4404, 0.4334, 0.4229, 0.5046, 0.4409, 0.4517, 0.5015, 0.452, 0.4309,
+                  0.4416, 0.3815])
+
+
+def test_centers_agree():
+    np.testing.assert_array_equal(band_centers(), CENTERS)
+    assert len(HUMAN) == len(CENTERS)
+
+
+def test_band_stats_ci_and_t_test_by_hand(rng):
+    x = rng.normal(1.1, 0.2, size=(40, 6))
+    bs = band_stats(x, reference=1.0)
+    n = 40
+    mean = x.sum(axis=0) / n
+    sd = np.sqrt(((x - mean) ** 2).sum(axis=0) / (n - 1))
+    tcrit = sps.t.ppf(0.975, n - 1)
+    np.testing.assert_array_equal(bs.n, np.full(6, 40))
+    np.testing.assert_allclose(bs.mean, mean, rtol=1e-13)
+    np.testing.assert_allclose(bs.sd, sd, rtol=1e-12)
+    np.testing.assert_allclose(bs.ci_low, mean - tcrit * sd / math.sqrt(n), rtol=1e-12)
+    np.testing.assert_allclose(bs.ci_high, mean + tcrit * sd / math.sqrt(n), rtol=1e-12)
+    t = (mean - 1.0) / (sd / math.sqrt(n))
+    np.testing.assert_allclose(bs.t_stat, t, rtol=1e-10)
+    np.testing.assert_allclose(bs.p_value, 2 * sps.t.sf(np.abs(t), n - 1), rtol=1e-8)
+    # another confidence level
+    bs90 = band_stats(x, confidence=0.90)
+    np.testing.assert_allclose(bs90.ci_high - bs90.mean, sps.t.ppf(0.95, n - 1) * sd / math.sqrt(n), rtol=1e-12)
+
+
+def test_band_stats_omits_nan(rng):
+    x = rng.normal(1.0, 0.1, size=(10, 3))
+    x[2, 1] = np.nan
+    bs = band_stats(x)
+    np.testing.assert_array_equal(bs.n, [10, 9, 10])
+    col = np.delete(x[:, 1], 2)
+    assert bs.mean[1] == pytest.approx(col.mean(), rel=1e-13)
+    assert bs.sd[1] == pytest.approx(col.std(ddof=1), rel=1e-12)
+    half = sps.t.ppf(0.975, 8) * col.std(ddof=1) / 3.0
+    assert bs.ci_high[1] - bs.mean[1] == pytest.approx(half, rel=1e-12)
+    t = (col.mean() - 1.0) / (col.std(ddof=1) / 3.0)
+    assert bs.t_stat[1] == pytest.approx(t, rel=1e-10)
+
+
+def test_drop_outliers_removes_planted_outlier_only(rng):
+    x = rng.normal(0.8, 0.05, size=(40, 5))
+    clean = x.copy()
+    sd_others = np.delete(x[:, 3], 17).std(ddof=1)
+    x[17, 3] = np.delete(x[:, 3], 17).mean() + 10 * sd_others
+    out = drop_outliers(x, 3.0)
+    assert np.isnan(out[17, 3])
+    mask = np.isnan(out)
+    assert mask.sum() == 1
+    np.testing.assert_array_equal(out[~mask], x[~mask])
+    # None keeps everything and returns a copy
+    kept = drop_outliers(x, None)
+    np.testing.assert_array_equal(kept, x)
+    assert kept is not x
+    # clean normal data (40 draws): nothing beyond 4 SD
+    assert not np.isnan(drop_outliers(clean, 4.0)).any()
+    # band_stats with the outlier rule sees n - 1 trials in that band
+    bs = band_stats(x, outlier_sd=3.0)
+    np.testing.assert_array_equal(bs.n, [40, 40, 40, 39, 40])
+    assert bs.mean[3] == pytest.approx(np.delete(x[:, 3], 17).mean(), rel=1e-13)
+
+
+def test_window_mask():
+    m1 = window_mask(CENTERS, 1.2, 2.6)
+    assert m1.sum() == 7
+    np.testing.assert_allclose(CENTERS[m1], [1.3, 1.5, 1.7, 1.9, 2.1, 2.3, 2.5], atol=1e-12)
+    m2 = window_mask(CENTERS, 3.0, 8.0)
+    assert m2.sum() == 25
+    assert CENTERS[m2][0] == pytest.approx(3.1) and CENTERS[m2][-1] == pytest.approx(7.9)
+    # strict interior: a centre exactly on an edge is excluded
+    assert window_mask(CENTERS, 1.3, 2.5).sum() == 5
+
+
+def test_mean_ci_by_hand():
+    v = np.array([1.0, 2.0, 4.0, 7.0])
+    mean, sd, n = 3.5, np.sqrt(((v - 3.5) ** 2).sum() / 3), 4
+    m, h = mean_ci(v, "t")
+    assert m == pytest.approx(mean) and h == pytest.approx(sps.t.ppf(0.975, 3) * sd / 2, rel=1e-12)
+    m, h = mean_ci(v, "normal")
+    assert h == pytest.approx(1.959963984540054 * sd / 2, rel=1e-12)
+
+
+def test_human_asymptote():
+    x = HUMAN[13:]  # 3.1 ... 7.9 Hz: 25 bands
+    assert len(x) == 25
+    sd = x.std(ddof=1)
+    mean_n, half_n = asymptote(HUMAN, CENTERS, 3.0, 8.0, ci_method="normal")
+    mean_t, half_t = asymptote(HUMAN, CENTERS, 3.0, 8.0, ci_method="t")
+    assert round(mean_n, 3) == 0.479 and round(mean_t, 3) == 0.479
+    assert mean_n == pytest.approx(x.mean(), rel=1e-14)
+    assert half_n == pytest.approx(1.96 * sd / 5, rel=1e-4)   # ~0.0275
+    assert half_t == pytest.approx(sps.t.ppf(0.975, 24) * sd / 5, rel=1e-12)  # ~0.0289
+    # The paper prints 0.028. Neither rule gives 0.028 exactly: the normal rule rounds
+    # to 0.027 and the t rule to 0.029; both lie in [0.027, 0.029].
+    for h in (half_n, half_t):
+        assert 0.027 <= h <= 0.029
+
+
+def test_average_difference_sign_convention():
+    sim = np.linspace(2.0, 0.5, 38)
+    d = 0.01 * np.arange(38) - 0.1
+    human = sim - d  # sim - human = d
+    mask = (CENTERS > 1.2) & (CENTERS < 2.6)
+    m, h = average_difference(sim, human, CENTERS, 1.2, 2.6)
+    assert m == pytest.approx(d[mask].mean(), rel=1e-12)
+    assert h == pytest.approx(sps.t.ppf(0.975, 6) * d[mask].std(ddof=1) / math.sqrt(7), rel=1e-10)
+    m2, h2 = average_difference(sim, human, CENTERS, 1.2, 2.6, sign="human_minus_sim")
+    assert m2 == pytest.approx(-d[mask].mean(), rel=1e-12) and h2 == pytest.approx(h, rel=1e-12)
+    # simulation above the human curve -> positive (as the paper's reported values)
+    assert average_difference(human + 0.245, human, CENTERS, 1.2, 2.6)[0] == pytest.approx(0.245)
+
+
+def test_crossing_frequency_linear_curve():
+    # crosses 1 at f = 1.95 exactly; first band below is 2.1, linear interpolation exact
+    curve = 1.0 + 0.8 * (1.95 - CENTERS)
+    first, interp = crossing_frequency(curve, CENTERS)
+    assert first == pytest.approx(2.1)
+    assert interp == pytest.approx(1.95, abs=1e-12)
+
+
+def test_crossing_frequency_decreasing_exponential():
+    curve = 0.4 + 2.0 * np.exp(-CENTERS / 1.2)
+    f_true = 1.2 * math.log(2.0 / 0.6)  # 1.4448 Hz
+    first, interp = crossing_frequency(curve, CENTERS)
+    assert first == pytest.approx(1.5)
+    c13, c15 = 0.4 + 2 * math.exp(-1.3 / 1.2), 0.4 + 2 * math.exp(-1.5 / 1.2)
+    assert interp == pytest.approx(1.3 + (c13 - 1.0) * 0.2 / (c13 - c15), rel=1e-12)
+    assert abs(interp - f_true) < 0.01
+    # other level
+    first2, _ = crossing_frequency(curve, CENTERS, level=0.5)
+    assert 1.2 * math.log(2.0 / 0.1) == pytest.approx(3.595, abs=1e-3)  # true crossing
+    assert first2 == pytest.approx(3.7)
+
+
+def test_crossing_frequency_edge_cases():
+    never = np.full(38, 1.5)
+    f, fi = crossing_frequency(never, CENTERS)
+    assert math.isnan(f) and math.isnan(fi)
+    below = np.full(38, 0.5)
+    f, fi = crossing_frequency(below, CENTERS)
+    assert f == pytest.approx(0.5) and math.isnan(fi)
+    # the human curve crosses the CoM height in the paper's 1.2-2.6 Hz range
+    f, fi = crossing_frequency(HUMAN, CENTERS)
+    assert 1.2 < fi < f < 2.6

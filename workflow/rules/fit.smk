@@ -1,0 +1,78 @@
+# Beyond the paper: closed-form grid fit, body-parameter sensitivity and their figures.
+
+FIT_BODIES = list(config["fit"]["body_models"])
+FIT_CFG = {**config["fit"], "paper_best_fit": dict(config["figures"]["best_fit"])}
+FIT_CODE = source_digest("fit.py", "closed_form.py", "lqr.py", "model.py", "ip.py", "stats.py")
+
+
+def fit_params(wildcards):
+    return dict(config["body_models"][wildcards.body])
+
+
+checkpoint fit_grid:
+    input:
+        human=config["human_data"],
+    output:
+        grid="results/fit/{body}/grid.parquet",
+        optimum="results/fit/{body}/optimum.json",
+    params:
+        body_spec=fit_params,
+        body_name="{body}",
+        fit=FIT_CFG,
+        analysis=config["analysis"],
+        comparison=config["comparison"],
+        fs=config["simulation"]["fs"],
+        Q=config["controller"]["Q"],
+        code=FIT_CODE,
+    log:
+        "logs/fit/{body}/grid.log",
+    script:
+        "../scripts/fit_grid.py"
+
+
+rule sensitivity:
+    input:
+        human=config["human_data"],
+    output:
+        "results/fit/{body}/sensitivity.parquet",
+    params:
+        body_spec=fit_params,
+        body_name="{body}",
+        fit=FIT_CFG,
+        analysis=config["analysis"],
+        comparison=config["comparison"],
+        fs=config["simulation"]["fs"],
+        Q=config["controller"]["Q"],
+        code=FIT_CODE,
+    log:
+        "logs/fit/{body}/sensitivity.log",
+    script:
+        "../scripts/sensitivity.py"
+
+
+rule fig_fit:
+    input:
+        grid=expand("results/fit/{body}/grid.parquet", body=FIT_BODIES),
+        optimum=expand("results/fit/{body}/optimum.json", body=FIT_BODIES),
+    output:
+        report(figure_files("fit_grid"), caption="../report/fit_grid.rst", category="Beyond the paper"),
+    params:
+        comparison=config["comparison"],
+        code=source_digest("fitplots.py"),
+    log:
+        "logs/fig_fit.log",
+    script:
+        "../scripts/fig_fit.py"
+
+
+rule fig_tornado:
+    input:
+        sensitivity=expand("results/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
+    output:
+        report(figure_files("tornado"), caption="../report/tornado.rst", category="Beyond the paper"),
+    params:
+        code=source_digest("fitplots.py"),
+    log:
+        "logs/fig_tornado.log",
+    script:
+        "../scripts/fig_tornado.py"
