@@ -229,7 +229,8 @@ def test_scripts_and_figures(tmp_path):
                "sensitivity_rel": 0.02}
     grids, optima, sens = [], [], []
     for name, spec in (("table1", TABLE1), ("authors_code", {**TABLE1, "mass_matrix_upright": AUTHORS_M0})):
-        p = {"body_spec": spec, "body_name": name, "fit": fit_cfg, "analysis": analysis, "comparison": COMP, "fs": FS}
+        p = {"body_spec": spec, "body_name": name, "fit": fit_cfg, "analysis": analysis, "comparison": COMP, "fs": FS,
+             "Q": [1.0, 1.0, 1.0, 1.0]}
         g, o, s = tmp_path / f"{name}_grid.parquet", tmp_path / f"{name}_opt.json", tmp_path / f"{name}_sens.parquet"
         _run("fit_grid.py", _fake(p, {"human": str(HUMAN_CSV)}, {"grid": str(g), "optimum": str(o)},
                                   tmp_path / f"{name}_fit.log"))
@@ -250,7 +251,7 @@ def test_scripts_and_figures(tmp_path):
     _run("fig_fit.py", _fake({"comparison": COMP}, {"grid": grids, "optimum": optima}, [str(p) for p in outs],
                              tmp_path / "ff.log"))
     touts = [tmp_path / "fig" / "tornado.png", tmp_path / "fig" / "tornado.pdf"]
-    _run("fig_tornado.py", _fake({}, sens, [str(p) for p in touts], tmp_path / "ft.log"))
+    _run("fig_tornado.py", _fake({}, {"sensitivity": sens}, [str(p) for p in touts], tmp_path / "ft.log"))
     for p in outs + touts:
         data = p.read_bytes()
         assert len(data) > 5000

@@ -121,7 +121,10 @@ def test_adding_a_trial_runs_only_the_new_trial(study):
     new["simulation"]["trials"] = n + 1
     counts, outputs = dry_run_jobs(wd, write_config(wd, new, "more.yaml"))
     sims = [o for o in outputs if o.startswith("results/sim/")]
-    assert counts["simulate"] == len(_psets(cfg))
+    # every simulated set: the configured ones plus the fitted optimum the workflow adds
+    n_sets = len(list((wd / "results/sim").glob("*/*")))
+    assert n_sets == len(_psets(cfg)) + 1
+    assert counts["simulate"] == n_sets
     assert all(s.endswith(f"trial_{n:02d}.parquet") for s in sims)
 
 

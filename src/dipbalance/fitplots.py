@@ -346,3 +346,22 @@ def _refit_panel(ax, d, pre: str, body: str, letter: str) -> None:
     ax.set_title(f"{letter}  {body}: refitted optima ({src})")
     ax.grid(True, which="both", lw=0.3, color="0.9")
     ax.legend(loc="best", frameon=False, fontsize=6)
+
+
+def render_heat_map(grid_paths, optimum_paths, out_paths, comparison=None):
+    """Read the fit grids and optima of rule ``fit_grid`` and draw :func:`heat_map`."""
+    import pandas as pd  # noqa: PLC0415
+
+    from .io import read_json, read_table  # noqa: PLC0415
+
+    grid = pd.concat([read_table(f) for f in grid_paths], ignore_index=True)
+    return heat_map(grid, [read_json(f) for f in optimum_paths], out_paths=out_paths, comparison=comparison)
+
+
+def render_tornado(sensitivity_paths, out_paths):
+    """Read the sensitivity tables of rule ``sensitivity`` and draw :func:`tornado`."""
+    import pandas as pd  # noqa: PLC0415
+
+    from .io import read_table  # noqa: PLC0415
+
+    return tornado(pd.concat([read_table(f) for f in sensitivity_paths], ignore_index=True), out_paths=out_paths)

@@ -59,6 +59,24 @@ def read_fit_optimum(path):
     return json.loads(Path(path).read_text())
 
 
+FIT_BODIES = list(config["fit"]["body_models"])
+FIT_CFG = {**config["fit"], "paper_best_fit": dict(config["figures"]["best_fit"])}
+
+
+def fit_params(wildcards):
+    return dict(config["body_models"][wildcards.body])
+
+
+def confirm_sets(wildcards):
+    """Summaries of the fitted optima, simulated like any other set (read from the fit checkpoints)."""
+    out = []
+    for body in FIT_BODIES:
+        opt = read_fit_optimum(checkpoints.fit_grid.get(body=body).output.optimum)
+        for key in config["fit"]["confirm"]:
+            out.append(f"results/ip/{opt[key]['pset']}/summary.parquet")
+    return sorted(set(out))
+
+
 def trial_files(wildcards):
     return [f"results/sim/{wildcards.pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
 

@@ -39,6 +39,7 @@ rule fig5:
 rule fig6:
     input:
         curves="results/closed_form/ip_curves.parquet",
+        summary="results/tables/ip_summary.parquet",
     output:
         report(figure_files("fig6"), caption="../report/fig6.rst", category="Figures"),
     params:

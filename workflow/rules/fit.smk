@@ -1,14 +1,5 @@
 # Beyond the paper: closed-form grid fit, body-parameter sensitivity and their figures.
 
-FIT_BODIES = list(config["fit"]["body_models"])
-FIT_CFG = {**config["fit"], "paper_best_fit": dict(config["figures"]["best_fit"])}
-FIT_CODE = source_digest("fit.py", "closed_form.py", "lqr.py", "model.py", "ip.py", "stats.py")
-
-
-def fit_params(wildcards):
-    return dict(config["body_models"][wildcards.body])
-
-
 checkpoint fit_grid:
     input:
         human=config["human_data"],
@@ -23,7 +14,7 @@ checkpoint fit_grid:
         comparison=config["comparison"],
         fs=config["simulation"]["fs"],
         Q=config["controller"]["Q"],
-        code=FIT_CODE,
+        code=source_digest("fit.py", "closed_form.py", "lqr.py", "model.py", "ip.py", "stats.py"),
     log:
         "logs/fit/{body}/grid.log",
     script:
@@ -43,7 +34,7 @@ rule sensitivity:
         comparison=config["comparison"],
         fs=config["simulation"]["fs"],
         Q=config["controller"]["Q"],
-        code=FIT_CODE,
+        code=source_digest("fit.py", "closed_form.py", "lqr.py", "model.py", "ip.py", "stats.py"),
     log:
         "logs/fit/{body}/sensitivity.log",
     script:

@@ -1,16 +1,6 @@
 # The reproduction report: every quantitative claim of the paper, checked against the outputs.
 
 
-def confirm_sets(wildcards):
-    """Summaries of the fitted optima, simulated like any other set (read from the fit checkpoints)."""
-    out = []
-    for body in FIT_BODIES:
-        opt = read_fit_optimum(checkpoints.fit_grid.get(body=body).output.optimum)
-        for key in config["fit"]["confirm"]:
-            out.append(f"results/ip/{opt[key]['pset']}/summary.parquet")
-    return sorted(set(out))
-
-
 rule reproduction:
     input:
         comparison="results/tables/human_comparison.csv",

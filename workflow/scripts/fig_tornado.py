@@ -1,12 +1,6 @@
-"""Rule fig_tornado: sensitivity of crossing frequency and asymptote to the body parameters (tornado chart)."""
-import sys
+"""Rule fig_tornado: sensitivity of crossing frequency and asymptote to the body parameters."""
+from dipbalance.fitplots import render_tornado
+from dipbalance.io import rule_log
 
-sys.stderr = open(snakemake.log[0], "w")  # noqa: SIM115 - the rule's log
-import pandas as pd
-
-from dipbalance.fitplots import tornado
-from dipbalance.io import read_table
-
-files = snakemake.input.sensitivity if hasattr(snakemake.input, "sensitivity") else snakemake.input
-files = [files] if isinstance(files, str) else list(files)
-tornado(pd.concat([read_table(f) for f in files], ignore_index=True), out_paths=list(snakemake.output))
+with rule_log(snakemake.log[0]):
+    render_tornado(list(snakemake.input.sensitivity), list(snakemake.output))
