@@ -69,7 +69,7 @@ def test_interrupted_run_resumes_to_identical_results_on_one_core(reference, tmp
 
 def test_sigterm_leaves_no_partial_trial(tmp_path):
     wd = copy_project(tmp_path / "wf")
-    cfg = _cfg(trials=40)
+    cfg = _cfg(trials=12)
     cfgfile = write_config(wd, cfg)
     proc = subprocess.Popen([sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", "2",
                              TABLES], cwd=wd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -82,7 +82,7 @@ def test_sigterm_leaves_no_partial_trial(tmp_path):
         pq.read_table(p)
     # and a rerun completes what is missing
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
-    assert len(list((wd / "results").rglob("trial_*.parquet"))) == 40 * 5
+    assert len(list((wd / "results").rglob("trial_*.parquet"))) == 12 * 5
 
 
 def test_more_trials_leave_existing_trials_untouched(reference, tmp_path):

@@ -19,7 +19,7 @@ def copy_project(dest: Path) -> Path:
     """Copy the Snakefile, config and workflow into ``dest`` (the library is the installed one)."""
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copy(ROOT / "Snakefile", dest / "Snakefile")
-    for d in ("config", "workflow"):
+    for d in ("config", "workflow", "profiles"):
         shutil.copytree(ROOT / d, dest / d, dirs_exist_ok=True)
     return dest
 
