@@ -85,7 +85,10 @@ def main(argv=None) -> int:
     try:
         if a.cmd == "simulate":
             return _simulate(a)
-        inspect_file(a.path)
+        try:
+            inspect_file(a.path)
+        except BrokenPipeError:  # output piped into head & co.
+            sys.stderr = None
         return 0
     except (ArtifactError, SimulationError) as e:
         print(f"error: {e}", file=sys.stderr)

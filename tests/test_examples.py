@@ -1,0 +1,70 @@
+"""docs/examples.md, run as written on the tiny study."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+
+import pandas as pd
+import pytest
+
+from workflow_helpers import ROOT, TINY, copy_project, env
+
+DOC = (ROOT / "docs/examples.md").read_text()
+
+
+def _blocks(section: str) -> list[str]:
+    part = DOC.split(f"## {section}", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```sh\n(.*?)```", part, flags=re.S)
+
+
+def _run(wd, script):
+    r = subprocess.run(["bash", "-e", "-c", script], cwd=wd, env=env(), capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, f"{script}\n--- stdout\n{r.stdout[-3000:]}\n--- stderr\n{r.stderr[-3000:]}"
+    return r.stdout
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    """A project copy whose default study is the tiny one, run once (as after `make reproduce`)."""
+    wd = copy_project(tmp_path_factory.mktemp("examples"))
+    shutil.copy(TINY, wd / "config/config.yaml")
+    _run(wd, "snakemake --cores 2 -q")
+    return wd
+
+
+def test_example_1_change_one_parameter(project):
+    (block,) = _blocks("1. Change one parameter")
+    out = _run(project, block)
+    plan = (project / "plan.txt").read_text()
+    n_trials = 3
+    n_alpha = 2  # the tiny study's table1_beta sweep has alpha 1e-4 and 1e6
+    assert re.search(rf"^simulate\s+{n_alpha * n_trials}$", plan, flags=re.M), plan
+    assert re.search(rf"^gains\s+{n_alpha}$", plan, flags=re.M)
+    sims = re.findall(r"output: (results/sim/\S+)", plan)
+    assert sims and all("beta=0.25" in s for s in sims)
+    assert "rows: 38" in out
+    assert "table1/alpha=1e+06_beta=0.25_sigma_r=0.9" in out
+
+
+def test_example_2_own_human_data(project):
+    (block,) = _blocks("2. Bring your own human data")
+    before = {p: p.stat().st_mtime_ns for p in (project / "results/sim").rglob("trial_*.parquet")}
+    out = _run(project, block)
+    for p, m in before.items():
+        assert p.stat().st_mtime_ns == m, f"{p} was simulated again"
+    mine = pd.read_csv(project / "my_human.csv", comment="#")
+    sel = (mine["f_center_hz"] > 3) & (mine["f_center_hz"] < 8)
+    human_row = pd.read_csv(project / "results/tables/human_comparison.csv").iloc[0]
+    assert human_row["pset"] == "human"
+    assert human_row["asymptote_mean"] == pytest.approx(mine.loc[sel, "ip_ratio"].mean(), rel=1e-12)
+    assert "best fit (RMSE):" in out
+
+
+def test_example_3_open_artifacts(project):
+    (block,) = _blocks("3. Open any intermediate artifact")
+    out = _run(project, block)
+    assert "rows: 10000" in out  # tiny study: 10 s at 1 kHz
+    assert "written: trial_00.png" in out
+    assert (project / "trial_00.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
