@@ -18,9 +18,9 @@ reproduce: $(STAMP)
 	PATH="$(BIN):$$PATH" snakemake --cores $(CORES)
 	PATH="$(BIN):$$PATH" snakemake --cores 1 --report results/report.html
 	@echo ""
-	@echo "Figures:  results/figures/  (fig4, fig5, fig6, figA1; PNG and PDF)"
+	@echo "Figures:  results/figures/  (fig4, fig5, fig6, figA1, fit_grid, tornado; PNG and PDF)"
 	@echo "Tables:   results/tables/   (ip_summary.csv/.parquet, human_comparison.csv)"
-	@echo "Report:   results/report.html"
+	@echo "Report:   results/report/reproduction.md and results/report.html"
 
 test: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest
