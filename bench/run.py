@@ -120,7 +120,7 @@ def main(argv=None) -> int:
         res.update(bench_trial_job(cfg, Path(tmp)))
         if not a.quick:
             res.update(bench_workflow(Path(tmp)))
-    print(f"{'measure':<28}{'value':>14}{'goal':>12}")
+    print(f"{'measure':<28}{'value':>16}{'goal':>16}")
     for k, v in res.items():
         if k == "machine" or isinstance(v, bool):
             continue
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         unit = "B" if k.startswith("bytes") else ("" if k.startswith("trials") else "s")
         val = f"{v:,.0f} {unit}" if unit != "s" else f"{v:.3f} s"
         g = "" if goal is None else (f"≤ {goal:,.0f} B" if unit == "B" else f"≤ {goal:g} s")
-        print(f"{k:<28}{val:>14}{g:>12}")
+        print(f"{k:<28}{val:>16}{g:>16}")
     print(f"compiled step loop: {res['compiled_kernel']}")
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(res, indent=2) + "\n")

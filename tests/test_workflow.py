@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 import subprocess
 import sys
 
@@ -148,3 +149,19 @@ def test_lint_has_only_software_deployment_findings(study):
     findings = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("* ")]
     assert findings, "lint printed nothing: the check below would be vacuous"
     assert all("conda environment or container" in f for f in findings), findings
+
+
+def test_reproduction_report_has_every_claim_row(study):
+    wd, _, _ = study
+    text = (wd / "results/report/reproduction.md").read_text()
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.split("|")[1].strip().isdigit()]
+    numbers = sorted({int(r.split("|")[1]) for r in rows})
+    assert numbers == list(range(1, 14))
+    for r in rows:  # a paper value, and for each body model a value and a verdict
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", r.strip().strip("|"))]
+        assert len(cells) == 8 and cells[3]
+        assert cells[5] in ("reproduced", "differs", "n/a") and cells[7] in ("reproduced", "differs", "n/a")
+    assert "## Where the paper contradicts itself" in text
+    assert "## Beyond the paper: a systematic fit" in text and "## Body-parameter sensitivity" in text
+    html = (wd / "results/report.html").read_text(errors="replace")
+    assert "reproduction.md" in html

@@ -1,0 +1,46 @@
+# SLURM execution (snakemake-executor-plugin-slurm, pinned in environment.lock); see docs/slurm.md.
+#   snakemake --workflow-profile profiles/slurm \
+#       --default-resources slurm_partition=<partition> slurm_account=<account>
+# This replaces profiles/default, so its settings are repeated here. Site-specific values (partition,
+# account, status command) are not set here: give them on the command line.
+executor: slurm
+jobs: 50                    # SLURM jobs queued or running at once
+rerun-incomplete: true      # after an interruption, redo what was running instead of stopping
+printshellcmds: false
+latency-wait: 60            # s to wait for outputs to appear on a shared file system
+# The most cores one submission asks for. Every rule here is single-threaded (a rule's threads would
+# be capped at this). It matters for group jobs (below): the executor runs a group's jobs one after
+# the other inside its allocation, so a group of 10 trials asks for 1 core, the summed runtime of its
+# trials and the memory of one; without this cap it would ask for 10 cores and use 1.
+cores: 1
+
+# Every rule has its own entry in set-resources, so that a --default-resources given on the
+# command line (which replaces the list below) only adds partition/account.
+default-resources:
+  mem_mb: 1000
+  runtime: 30               # minutes
+
+set-resources:
+  gains: {mem_mb: 500, runtime: 5}
+  simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.5 s and ~150 MB at 50 s x 1 kHz
+  ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once (~2 GB)
+  tables: {mem_mb: 2000, runtime: 10}
+  closed_form: {mem_mb: 2000, runtime: 30}
+  appendix1: {mem_mb: 1000, runtime: 20}
+  fit_grid: {mem_mb: 2000, runtime: 30}
+  sensitivity: {mem_mb: 2000, runtime: 30}
+  fig4: {mem_mb: 2000, runtime: 10}
+  fig5: {mem_mb: 2000, runtime: 10}
+  fig6: {mem_mb: 2000, runtime: 10}
+  figA1: {mem_mb: 1000, runtime: 10}
+  fig_fit: {mem_mb: 1000, runtime: 10}
+  fig_tornado: {mem_mb: 1000, runtime: 10}
+  reproduction: {mem_mb: 2000, runtime: 10}
+
+# Pack the trial jobs: all simulate jobs form group "trials", and one submission takes 10 of its
+# connected components (each trial is its own component), so 40 trials of a set need 4 submissions,
+# not 40. Chunks are cut across sets, so a submission may hold trials of two sets.
+groups:
+  simulate: trials
+group-components:
+  trials: 10
