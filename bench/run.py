@@ -4,7 +4,7 @@ Prints a table and writes ``results/bench.json``. Not part of the tests.
 
 Measured:
 - per-trial simulation (50 s at 1 kHz, in process: noise, step loop, outputs);
-- per-trial IP analysis (40 trials filtered together, divided by 40);
+- per-trial IP analysis (40 trials filtered together, divided by 40; 2 threads as in rule ip, and 1);
 - one trial job's wall time including interpreter start (``python -m dipbalance simulate``);
 - bytes per trial artifact;
 - the full default study from an empty ``results/`` with ``--cores 2``, a no-op rerun,
@@ -64,8 +64,10 @@ def bench_library(cfg) -> dict:
     cop = np.array([t["cop"] for t in trials])
     th = np.array([t["theta_f"] for t in trials])
     ips = ip_settings(cfg["analysis"])
-    t_ip = _median_time(lambda: estimate_ip(cop, th, sim["fs"], ips), 3) / len(trials)
-    return {"sim_per_trial_s": t_sim, "analysis_per_trial_s": t_ip, "compiled_kernel": _kernel is not None}
+    t_ip1 = _median_time(lambda: estimate_ip(cop, th, sim["fs"], ips), 3) / len(trials)
+    t_ip2 = _median_time(lambda: estimate_ip(cop, th, sim["fs"], ips, workers=2), 3) / len(trials)
+    return {"sim_per_trial_s": t_sim, "analysis_per_trial_s": t_ip2, "analysis_per_trial_1_thread_s": t_ip1,
+            "compiled_kernel": _kernel is not None}
 
 
 def bench_trial_job(cfg, tmp: Path) -> dict:

@@ -196,3 +196,12 @@ def test_out_of_band_content_and_window_edges(rng):
     hamming = band_covariances(xh, xh, FS, s)[0]
     assert np.all(hann < 1e-12 * v)
     assert np.mean(hamming) > 1e-7 * v
+
+
+def test_threaded_bands_give_identical_results():
+    from dipbalance.ip import estimate_ip
+
+    rng = np.random.default_rng(11)
+    cop = rng.standard_normal((3, 12000))
+    th = 0.7 * cop + 0.2 * rng.standard_normal((3, 12000))
+    assert np.array_equal(estimate_ip(cop, th, 1000.0), estimate_ip(cop, th, 1000.0, workers=2))

@@ -87,7 +87,8 @@ def principal_slope_ip(c_cc, c_tt, c_ct):
     return np.cos(phi) / np.sin(phi)
 
 
-def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: IPSettings = IPSettings()):
+def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: IPSettings = IPSettings(),
+                     workers: int = 1):
     """Covariances of the band-passed (CoP, theta_F) per trial and band.
 
     Parameters
@@ -96,11 +97,16 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
         Centre of pressure (m) and force angle (rad).
     fs : float
         Sampling rate (Hz).
+    workers : int
+        Bands filtered concurrently (scipy's filter loop releases the GIL); the
+        result does not depend on it.
 
     Returns
     -------
     c_cc, c_tt, c_ct : ndarray, shape (n_trials, n_bands)
     """
+    from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+
     from scipy.signal import sosfiltfilt  # noqa: PLC0415
 
     cop = np.atleast_2d(np.asarray(cop, dtype=float))
@@ -113,20 +119,30 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
                           theta_f - theta_f.mean(axis=1, keepdims=True)]) * win
     centers = settings.centers()
     out = np.empty((3, n_tr, len(centers)))
-    for b, fc in enumerate(centers):
-        y = sosfiltfilt(bandpass_sos(fc, settings.bandwidth, settings.filter_order, fs), sig, axis=-1)
+
+    def one_band(b):
+        y = sosfiltfilt(bandpass_sos(centers[b], settings.bandwidth, settings.filter_order, fs), sig, axis=-1)
         yc, yt = y[:n_tr], y[n_tr:]
         yc = yc - yc.mean(axis=1, keepdims=True)
         yt = yt - yt.mean(axis=1, keepdims=True)
         out[0, :, b] = np.mean(yc * yc, axis=1)
         out[1, :, b] = np.mean(yt * yt, axis=1)
         out[2, :, b] = np.mean(yc * yt, axis=1)
+
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(one_band, range(len(centers))))
+    else:
+        for b in range(len(centers)):
+            one_band(b)
     return out[0], out[1], out[2]
 
 
-def estimate_ip(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: IPSettings = IPSettings()) -> np.ndarray:
+def estimate_ip(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: IPSettings = IPSettings(),
+                workers: int = 1) -> np.ndarray:
     """IP height (m) per trial and band, shape ``(n_trials, n_bands)`` (eqs. 9-10).
 
-    All trials and both signals of a band are filtered in one call.
+    All trials and both signals of a band are filtered in one call;
+    ``workers`` bands at a time.
     """
-    return principal_slope_ip(*band_covariances(cop, theta_f, fs, settings))
+    return principal_slope_ip(*band_covariances(cop, theta_f, fs, settings, workers))

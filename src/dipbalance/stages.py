@@ -92,7 +92,7 @@ def simulate_to_file(gains_path, trial: int, fs: float, duration: float, sigma2:
 
 
 # ----------------------------------------------------------------------------- ip per set
-def analyse_set(trial_paths: Sequence, gains_path, settings: Mapping, out_bands, out_summary) -> None:
+def analyse_set(trial_paths: Sequence, gains_path, settings: Mapping, out_bands, out_summary, workers: int = 1) -> None:
     """Band-wise IP of every trial of one set, and per-band statistics.
 
     ``settings``: the config's ``analysis`` mapping (band layout, filter,
@@ -131,7 +131,7 @@ def analyse_set(trial_paths: Sequence, gains_path, settings: Mapping, out_bands,
     cop = np.array([d["cop"] for d in data])
     th = np.array([d["theta_f"] for d in data])
     comz = np.array([d["com_z"] for d in data])
-    ip_m = estimate_ip(cop, th, fs, ips)
+    ip_m = estimate_ip(cop, th, fs, ips, workers=workers)
     if settings.get("com_height", "upright") == "trial_mean":
         h = comz.mean(axis=1)
     else:

@@ -8,6 +8,7 @@ rule ip:
     output:
         bands="results/ip/{pset}/bands.parquet",
         summary="results/ip/{pset}/summary.parquet",
+    threads: 2
     params:
         analysis=config["analysis"],
         code=source_digest("ip.py", "stats.py"),

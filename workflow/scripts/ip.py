@@ -4,4 +4,4 @@ from dipbalance.stages import analyse_set
 
 with rule_log(snakemake.log[0]):
     analyse_set(snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis,
-                snakemake.output.bands, snakemake.output.summary)
+                snakemake.output.bands, snakemake.output.summary, workers=snakemake.threads)
