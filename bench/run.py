@@ -82,7 +82,8 @@ def bench_trial_job(cfg, tmp: Path) -> dict:
     cmd = [sys.executable, "-m", "dipbalance", "simulate", "--gains", str(gains), "--trial", "0", "--fs",
            str(sim["fs"]), "--duration", str(sim["duration"]), "--sigma2", str(sim["sigma2"]), "--base-seed",
            str(sim["base_seed"]), "--angle-bound", str(sim["angle_bound"]), "--out", str(out)]
-    t = _median_time(lambda: subprocess.run(cmd, check=True), 10)
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # as rule simulate runs it
+    t = _median_time(lambda: subprocess.run(cmd, check=True, env=env), 10)
     return {"trial_job_wall_s": t, "bytes_per_trial": out.stat().st_size}
 
 

@@ -32,7 +32,9 @@ rule simulate:
     log:
         "logs/simulate/{pset}/trial_{trial}.log",
     shell:
-        "{params.python} -m dipbalance simulate --gains {input.gains} --trial {wildcards.trial}"
+        # one-threaded BLAS: a trial needs none, and starting its thread pool costs ~0.05 s per job
+        "OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1"
+        " {params.python} -m dipbalance simulate --gains {input.gains} --trial {wildcards.trial}"
         " --fs {params.fs} --duration {params.duration} --sigma2 {params.sigma2}"
         " --base-seed {params.seed} --angle-bound {params.bound} --on-failure {params.on_failure}"
         " --out {output} 2> {log}"
