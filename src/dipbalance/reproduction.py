@@ -204,47 +204,35 @@ def evaluate_claims(comparison, summary, curves, appendix1, appendix1_meta: Mapp
     claims.append(c)
     claims[-1].paper += "; the human half cannot be checked from a median curve (no per-subject data)"
 
-    # 6 -- alpha and the crossing
-    c = Claim(6, "Effect of α", f"crossing frequency for α = 1e4 and 1e6 (β {b0:g}, σr {s0:g}); "
-              "α = 1e-4 reported beside them", "1e4: 3.9 Hz, 1e6: 1.5 Hz")
-    for m, S in sets.items():
-        parts, verdicts, why = [], [], []
-        for a in (1e-4, 1e4, 1e6):
-            r = S.row(a, b0, s0)
-            if r is None:
-                parts.append(f"{a:g}: –")
-                continue
-            parts.append(f"{a:g}: {_f(r['crossing_hz'], 1)} Hz ({_f(r['crossing_interp_hz'], 2)} interp.)")
-            if a in PAPER["crossing_alpha"]:
-                ok = np.isclose(r["crossing_hz"], PAPER["crossing_alpha"][a])
-                verdicts.append(ok)
-                if not ok:
-                    why.append(f"α {a:g} crosses at {_f(r['crossing_hz'], 1)} Hz, not {PAPER['crossing_alpha'][a]} Hz")
-        c.ours[m] = "; ".join(parts)
-        c.verdict[m] = NA if not verdicts else (REPRODUCED if all(verdicts) else DIFFERS)
-        if why:
-            c.why[m] = "; ".join(why)
-    claims.append(c)
+    def crossing_claim(c, cases):
+        """``cases``: (label, alpha, beta, paper value or None) per curve; fills ``c`` for every model."""
+        for m, S in sets.items():
+            parts, verdicts, why = [], [], []
+            for label, a, b, pv in cases:
+                r = S.row(a, b, s0)
+                if r is None:
+                    parts.append(f"{label}: –")
+                    continue
+                parts.append(f"{label}: {_f(r['crossing_hz'], 1)} Hz ({_f(r['crossing_interp_hz'], 2)} interp.)")
+                if pv is not None:
+                    ok = bool(np.isclose(r["crossing_hz"], pv))
+                    verdicts.append(ok)
+                    if not ok:
+                        why.append(f"{label} crosses at {_f(r['crossing_hz'], 1)} Hz, not {pv} Hz")
+            c.ours[m] = "; ".join(parts)
+            c.verdict[m] = NA if not verdicts else (REPRODUCED if all(verdicts) else DIFFERS)
+            if why:
+                c.why[m] = "; ".join(why)
+        claims.append(c)
 
+    # 6 -- alpha and the crossing
+    crossing_claim(Claim(6, "Effect of α", f"crossing frequency for α = 1e4 and 1e6 (β {b0:g}, σr {s0:g}); "
+                         "α = 1e-4 reported beside them", "1e4: 3.9 Hz, 1e6: 1.5 Hz"),
+                   [(f"α {a:g}", a, b0, PAPER["crossing_alpha"].get(a)) for a in (1e-4, 1e4, 1e6)])
     # 7 -- beta and the crossing
-    c = Claim(7, "Effect of β", f"crossing frequency for β = 1 and 0.3 (α {a0:g}, σr {s0:g})", "1: 1.1 Hz, 0.3: 1.5 Hz")
-    for m, S in sets.items():
-        parts, verdicts, why = [], [], []
-        for b, pv in PAPER["crossing_beta"].items():
-            r = S.row(a0, b, s0)
-            if r is None:
-                parts.append(f"{b:g}: –")
-                continue
-            parts.append(f"{b:g}: {_f(r['crossing_hz'], 1)} Hz ({_f(r['crossing_interp_hz'], 2)} interp.)")
-            ok = np.isclose(r["crossing_hz"], pv)
-            verdicts.append(ok)
-            if not ok:
-                why.append(f"β {b:g} crosses at {_f(r['crossing_hz'], 1)} Hz, not {pv} Hz")
-        c.ours[m] = "; ".join(parts)
-        c.verdict[m] = NA if not verdicts else (REPRODUCED if all(verdicts) else DIFFERS)
-        if why:
-            c.why[m] = "; ".join(why)
-    claims.append(c)
+    crossing_claim(Claim(7, "Effect of β", f"crossing frequency for β = 1 and 0.3 (α {a0:g}, σr {s0:g})",
+                         "1: 1.1 Hz, 0.3: 1.5 Hz"),
+                   [(f"β {b:g}", a0, b, pv) for b, pv in PAPER["crossing_beta"].items()])
 
     # 8 -- beta and the differences
     c = Claim(8, "Effect of β", "β 0.2 gives the smallest 1.2–2.6 Hz |difference| (0.024); β 0.2 and 0.1 worsen "

@@ -1,6 +1,7 @@
 """Compare the results/ trees of the SLURM run and the local run of tests/slurm/run.sh.
 
-Every parquet file must hold the same table (pyarrow ``Table.equals``: same schema and values; file
+Every parquet file must hold the same table (pyarrow ``Table.equals``: same schema, schema metadata
+and values; file
 bytes may differ), every CSV and JSON file the same content, and both trees the same set of files.
 Also checks that the simulate jobs were submitted as group jobs of ``--group-components`` trials.
 Exit code 0 when everything matches, 1 otherwise.
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
             x, y = args.slurm / rel, args.local / rel
             if suffix == ".parquet":
                 tx, ty = pq.read_table(x), pq.read_table(y)
-                if not tx.equals(ty):
+                if not tx.equals(ty, check_metadata=True):
                     problems.append(f"parquet data differ: {rel}")
             elif suffix == ".csv":
                 if x.read_text() != y.read_text():
