@@ -5,7 +5,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 CORES ?= all
 
-.PHONY: reproduce test bench report lint lock clean-results
+.PHONY: reproduce test test-slurm bench lint lock
 
 $(STAMP): environment.lock pyproject.toml setup.py
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
@@ -24,6 +24,10 @@ reproduce: $(STAMP)
 
 test: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest
+
+# The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
+test-slurm: $(STAMP)
+	PATH="$(BIN):$$PATH" bash tests/slurm/run.sh
 
 bench: $(STAMP)
 	PATH="$(BIN):$$PATH" python bench/run.py

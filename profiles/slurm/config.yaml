@@ -1,6 +1,7 @@
-# SLURM execution (snakemake-executor-plugin-slurm, pinned in environment.lock); see docs/slurm.md.
-#   snakemake --workflow-profile profiles/slurm \
-#       --default-resources slurm_partition=<partition> slurm_account=<account>
+# SLURM execution (snakemake-executor-plugin-slurm, pinned in environment.lock); see docs/slurm.md,
+# which also says why the default study is best run in three steps:
+#   S="snakemake --workflow-profile profiles/slurm --default-resources slurm_partition=<p> slurm_account=<a>"
+#   $S results/tables/human_comparison.csv && $S --until fit_grid && $S
 # This replaces profiles/default, so its settings are repeated here. Site-specific values (partition,
 # account, status command) are not set here: give them on the command line.
 executor: slurm
@@ -8,10 +9,10 @@ jobs: 50                    # SLURM jobs queued or running at once
 rerun-incomplete: true      # after an interruption, redo what was running instead of stopping
 printshellcmds: false
 latency-wait: 60            # s to wait for outputs to appear on a shared file system
-# The most cores one submission asks for. Every rule here is single-threaded (a rule's threads would
-# be capped at this). It matters for group jobs (below): the executor runs a group's jobs one after
-# the other inside its allocation, so a group of 10 trials asks for 1 core, the summed runtime of its
-# trials and the memory of one; without this cap it would ask for 10 cores and use 1.
+# The most cores one submission asks for. It matters for group jobs (below): the executor runs a
+# group's jobs one after the other inside its allocation, so a group of 10 trials asks for 1 core,
+# the summed runtime of its trials and the memory of one; without this cap it would ask for 10 cores
+# and use 1. It also caps threads: rule ip (threads: 2) runs on 1 thread here, with the same result.
 cores: 1
 
 # Every rule has its own entry in set-resources, so that a --default-resources given on the
@@ -39,7 +40,9 @@ set-resources:
 
 # Pack the trial jobs: all simulate jobs form group "trials", and one submission takes 10 of its
 # connected components (each trial is its own component), so 40 trials of a set need 4 submissions,
-# not 40. Chunks are cut across sets, so a submission may hold trials of two sets.
+# not 40. Chunks are cut across sets, so a submission may hold trials of two sets. Snakemake 9.27
+# packs more than 10 once the DAG holds the fit checkpoint's dependants, and a checkpoint that
+# finishes while group jobs are pending makes it submit trials twice and stop: hence the steps above.
 groups:
   simulate: trials
 group-components:

@@ -1,10 +1,15 @@
 """Compare the results/ trees of the SLURM run and the local run of tests/slurm/run.sh.
 
-Every parquet file must hold the same table (pyarrow ``Table.equals``: same schema, schema metadata
-and values; file
-bytes may differ), every CSV and JSON file the same content, and both trees the same set of files.
-Also checks that the simulate jobs were submitted as group jobs of ``--group-components`` trials.
-Exit code 0 when everything matches, 1 otherwise.
+- both trees hold the same parquet, CSV, JSON and Markdown files;
+- every parquet file holds the same table (pyarrow ``Table.equals``: same schema and values; the
+  file bytes may differ), and the same schema metadata once the wall/CPU timings are dropped;
+- every CSV and Markdown file has the same text, every JSON file the same content once the timings
+  are dropped (``seconds``, ``cpu_seconds``: the fit records how long it took);
+- the simulate jobs went to SLURM in group jobs: ``--packed-trials`` trials in
+  ceil(packed_trials / group_components) submissions, and no simulate job on its own.
+
+PNG figures are not compared (they are drawn from the compared tables). Exit code 0 when everything
+matches, 1 otherwise.
 """
 
 from __future__ import annotations
@@ -17,55 +22,87 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+TIMING_KEYS = {"seconds", "cpu_seconds"}
+SUFFIXES = (".parquet", ".csv", ".json", ".md")
+
 
 def _files(root: Path, suffix: str) -> set[Path]:
     return {p.relative_to(root) for p in root.rglob(f"*{suffix}") if p.is_file()}
 
 
+def _drop_timings(obj):
+    if isinstance(obj, dict):
+        return {k: _drop_timings(v) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, list):
+        return [_drop_timings(v) for v in obj]
+    return obj
+
+
+def _metadata(table) -> dict:
+    out = {}
+    for key, value in (table.schema.metadata or {}).items():
+        try:
+            out[key] = _drop_timings(json.loads(value))
+        except ValueError:
+            out[key] = value
+    return out
+
+
+def _same(suffix: str, x: Path, y: Path) -> str | None:
+    """None when x and y hold the same thing, else what differs."""
+    if suffix == ".parquet":
+        tx, ty = pq.read_table(x), pq.read_table(y)
+        if not tx.equals(ty):
+            return "parquet data differ"
+        if _metadata(tx) != _metadata(ty):
+            return "parquet metadata differ"
+    elif suffix == ".json":
+        if _drop_timings(json.loads(x.read_text())) != _drop_timings(json.loads(y.read_text())):
+            return "JSON differs"
+    elif x.read_text() != y.read_text():
+        return f"{suffix[1:].upper()} text differs"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("slurm", type=Path)
-    ap.add_argument("local", type=Path)
-    ap.add_argument("--group-components", type=int, required=True)
-    ap.add_argument("--simulate-submissions", type=int, required=True,
-                    help="number of SLURM submissions of the simulate group")
-    ap.add_argument("--ungrouped-simulate", type=int, default=0,
-                    help="number of simulate jobs submitted on their own")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("slurm", type=Path, help="results/ of the SLURM run")
+    ap.add_argument("local", type=Path, help="results/ of the local run")
+    ap.add_argument("--group-components", type=int, required=True, help="trials per group job")
+    ap.add_argument("--packed-trials", type=int, required=True,
+                    help="trials simulated in the run that is checked for packing")
+    ap.add_argument("--packed-submissions", type=int, required=True,
+                    help="SLURM submissions of the simulate group in that run")
+    ap.add_argument("--lone-simulate", type=int, default=0,
+                    help="simulate jobs submitted on their own (in all runs)")
     args = ap.parse_args(argv)
     problems: list[str] = []
 
     counts = {}
-    for suffix in (".parquet", ".csv", ".json"):
+    for suffix in SUFFIXES:
         a, b = _files(args.slurm, suffix), _files(args.local, suffix)
-        for p in sorted(a - b):
-            problems.append(f"only in the SLURM run: {p}")
-        for p in sorted(b - a):
-            problems.append(f"only in the local run: {p}")
+        problems += [f"only in the SLURM run: {p}" for p in sorted(a - b)]
+        problems += [f"only in the local run: {p}" for p in sorted(b - a)]
         same = sorted(a & b)
         counts[suffix] = len(same)
         for rel in same:
-            x, y = args.slurm / rel, args.local / rel
-            if suffix == ".parquet":
-                tx, ty = pq.read_table(x), pq.read_table(y)
-                if not tx.equals(ty, check_metadata=True):
-                    problems.append(f"parquet data differ: {rel}")
-            elif suffix == ".csv":
-                if x.read_text() != y.read_text():
-                    problems.append(f"CSV differs: {rel}")
-            elif json.loads(x.read_text()) != json.loads(y.read_text()):
-                problems.append(f"JSON differs: {rel}")
+            why = _same(suffix, args.slurm / rel, args.local / rel)
+            if why:
+                problems.append(f"{why}: {rel}")
     if counts[".parquet"] == 0:
         problems.append("no parquet files to compare")
 
-    trials = len(_files(args.slurm / "sim", ".parquet")) if (args.slurm / "sim").is_dir() else 0
+    trials = args.packed_trials
     expected = math.ceil(trials / args.group_components)
-    print(f"compared {counts['.parquet']} parquet, {counts['.csv']} CSV, {counts['.json']} JSON files; "
-          f"{trials} trials in {args.simulate_submissions} simulate submissions "
-          f"(expected {expected} = ceil({trials}/{args.group_components}))")
-    if args.ungrouped_simulate:
-        problems.append(f"{args.ungrouped_simulate} simulate jobs were submitted on their own, not grouped")
-    if trials and args.simulate_submissions != expected:
-        problems.append(f"{args.simulate_submissions} simulate submissions, expected {expected}")
+    print("compared " + ", ".join(f"{counts[s]} {s[1:]}" for s in SUFFIXES) + " files; "
+          f"{trials} trials went in {args.packed_submissions} group jobs "
+          f"(expected ceil({trials}/{args.group_components}) = {expected})")
+    if trials == 0:
+        problems.append("no trials were simulated")
+    if args.lone_simulate:
+        problems.append(f"{args.lone_simulate} simulate jobs were submitted on their own, not grouped")
+    if args.packed_submissions != expected:
+        problems.append(f"{args.packed_submissions} group jobs for {trials} trials, expected {expected}")
 
     for p in problems:
         print("  " + p)

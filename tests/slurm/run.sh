@@ -7,14 +7,18 @@
 # 2. starts a private munged, slurmctld and slurmd whose config, state, spool, pid and log files all
 #    live in one temporary directory (SLURM_CONF points there; nothing under /etc is changed);
 # 3. runs the tiny study (config/test/tiny.yaml) through the SLURM executor with
-#    --workflow-profile profiles/slurm in one temporary copy of the project, and checks that every
-#    job completed and that the simulate trials were packed into group jobs;
-# 4. runs the same targets locally (--cores 2) in a second copy and checks that both give the same
-#    data (pyarrow Table.equals for every parquet file, equal CSV tables and JSON gains);
+#    --workflow-profile profiles/slurm in a temporary copy of the project, in the three steps that
+#    docs/slurm.md gives (tables; --until fit_grid; the default target), checks that every SLURM
+#    job completed and that step 1 packed the trials 10 per submission;
+# 4. runs the default target locally (--cores 2) in a second copy and checks with
+#    tests/slurm/compare.py that both give the same data (pyarrow Table.equals for every parquet
+#    file; same CSV, JSON and Markdown files; recorded wall/CPU timings aside);
 # 5. stops every daemon it started (trap on EXIT) and prints the elapsed time and PASS or FAIL.
 #
-# Environment: SLURM_TEST_KEEP=1 keeps the temporary directory (its path is printed);
-# SLURM_TEST_TARGETS overrides the targets (default below).
+# Environment: SLURM_TEST_TARGETS="a b" runs only step 1, with these targets (they must not depend
+# on the fit, e.g. results/tables/human_comparison.csv: ~2 min faster); SLURM_TEST_ARGS adds
+# arguments to the SLURM runs; SLURM_TEST_TIMEOUT (s, default 1800) bounds each snakemake run;
+# SLURM_TEST_KEEP=1 keeps the temporary directory (also kept on failure under CI).
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -23,18 +27,17 @@ if [[ -x "$ROOT/.venv/bin/snakemake" ]]; then
     export PATH="$ROOT/.venv/bin:$PATH"
 fi
 PYTHON="$(command -v python)"
-# Exercises gains, simulate (grouped), ip and tables; closed_form and appendix1 are one job each.
-TARGETS=(${SLURM_TEST_TARGETS:-results/tables/human_comparison.csv results/tables/ip_summary.parquet
-         results/closed_form/ip_curves.parquet results/appendix1/single_pendulum_ip.parquet})
+read -r -a TARGETS <<<"${SLURM_TEST_TARGETS:-}"   # empty: the three steps and the default target
+TIMEOUT="${SLURM_TEST_TIMEOUT:-1800}"
 CONFIG=config/test/tiny.yaml
 PARTITION=debug          # the generated cluster's one partition, passed on the command line below
-GROUP_COMPONENTS=10      # must match group-components in profiles/slurm/config.yaml
 
 START=$(date +%s)
 STATUS=FAIL
 WORK=""
 DAEMON_PIDS=()           # slurmd, slurmctld (killed in this order)
 MUNGED_PID=""
+CHILD=""                 # the snakemake run in progress (timeout's pid)
 
 log() { printf '[slurm-test %s] %s\n' "$(date +%H:%M:%S)" "$*"; }
 fail() { log "ERROR: $*"; exit 1; }
@@ -42,6 +45,14 @@ fail() { log "ERROR: $*"; exit 1; }
 cleanup() {
     local rc=$?
     set +e
+    if [[ -n $CHILD ]] && kill -0 "$CHILD" 2>/dev/null; then
+        # interrupted during a run: let snakemake cancel its SLURM jobs and stop (timeout passes
+        # SIGTERM on), then SIGKILL whatever is left of it
+        log "stopping snakemake (pid $CHILD)"
+        kill -TERM "$CHILD" 2>/dev/null
+        for _ in $(seq 300); do kill -0 "$CHILD" 2>/dev/null || break; sleep 0.1; done
+        kill -KILL "$CHILD" 2>/dev/null
+    fi
     if [[ -n "${SLURM_CONF:-}" && -f "${SLURM_CONF:-}" ]] && ((${#DAEMON_PIDS[@]})); then
         # cancel whatever is still queued or running on the test cluster (only ours: SLURM_CONF)
         scancel --quiet --state=PENDING,RUNNING --full 2>/dev/null
@@ -93,15 +104,17 @@ trap 'exit 143' TERM
 
 [[ $EUID -eq 0 ]] || fail "must run as root (it installs packages and starts slurmd)"
 command -v snakemake >/dev/null || fail "snakemake not on PATH (run 'make test-slurm', or activate .venv)"
+# trials per group job, as the profile sets it
+GROUP_COMPONENTS="$("$PYTHON" -c 'import sys, yaml; print(yaml.safe_load(open(sys.argv[1]))["group-components"]["trials"])' \
+    "$ROOT/profiles/slurm/config.yaml")"
 
 # ---------------------------------------------------------------- 1. packages, munge key
-need=()
-for exe in slurmctld slurmd sbatch squeue sinfo scontrol scancel; do
-    command -v "$exe" >/dev/null || need=(slurm-wlm)
+missing=""
+for exe in slurmctld slurmd sbatch srun squeue sinfo scontrol scancel munged munge unmunge; do
+    command -v "$exe" >/dev/null || missing+=" $exe"
 done
-command -v munged >/dev/null || need+=(munge)
-if ((${#need[@]})); then
-    log "installing ${need[*]} (apt-get)"
+if [[ -n $missing ]]; then
+    log "missing:$missing; installing slurm-wlm and munge with apt-get"
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
     apt-get install -y -qq --no-install-recommends slurm-wlm munge >/dev/null
@@ -129,6 +142,10 @@ chown munge:munge "$WORK/munge"
 
 # a private munged (its own socket, pid, log and seed in $WORK), run as 'munge' like the packaged
 # service; it forks into the background and writes its pid file
+if ! runuser -u munge -- test -r "$KEY"; then        # e.g. a key owned by root: use a copy
+    install -o munge -g munge -m 0600 "$KEY" "$WORK/munge/munge.key"
+    KEY="$WORK/munge/munge.key"
+fi
 runuser -u munge -- munged --socket="$WORK/munge/munge.socket.2" --pid-file="$WORK/munge/munged.pid" \
     --log-file="$WORK/munge/munged.log" --seed-file="$WORK/munge/munged.seed" --key-file="$KEY" \
     2>"$WORK/log/munged.err" || fail "munged did not start: $(cat "$WORK/log/munged.err")"
@@ -196,7 +213,7 @@ slurmctld -D -i >"$WORK/log/slurmctld.out" 2>&1 &
 DAEMON_PIDS=($!)
 for _ in $(seq 100); do scontrol ping >/dev/null 2>&1 && break; sleep 0.2; done
 scontrol ping | grep -q UP || fail "slurmctld did not come up"
-slurmd -D >"$WORK/log/slurmd.out" 2>&1 &
+slurmd -D -N "$NODE" >"$WORK/log/slurmd.out" 2>&1 &
 DAEMON_PIDS=($! "${DAEMON_PIDS[@]}")
 state=""
 for _ in $(seq 150); do
@@ -229,44 +246,81 @@ EOF
 chmod 0755 "$WORK/bin/srun"
 export TEST_CLUSTER_SLURM_CONF="$SLURM_CONF"
 
-log "SLURM run: snakemake --workflow-profile profiles/slurm ... ${TARGETS[*]}"
-T0=$(date +%s)
-(
-    cd "$WORK/slurm"
-    export PATH="$WORK/bin:$PATH"
-    # Test-only settings on the command line, not in the profile: no accounting here, so poll with
-    # squeue (MinJobAge above keeps finished jobs listed) and a short first poll. No account is given: the
-    # plugin tries to guess one with sacct, fails (no accounting) and submits without.
-    snakemake --workflow-profile profiles/slurm --configfile "$CONFIG" \
-        --default-resources "slurm_partition=$PARTITION" \
-        --slurm-status-command squeue \
-        --slurm-keep-successful-logs --slurm-init-seconds-before-status-checks 5 \
-        "${TARGETS[@]}"
-) >"$WORK/slurm.log" 2>&1 || { tail -n 60 "$WORK/slurm.log"; fail "snakemake on SLURM failed"; }
-SLURM_SECONDS=$(($(date +%s) - T0))
-log "SLURM run finished in $SLURM_SECONDS s"
+# Runs go in the background so that a signal reaches the trap at once (bash runs traps only
+# between commands); the trap then stops the run.
+wait_child() {
+    CHILD=$1
+    local rc=0
+    wait "$CHILD" || rc=$?
+    CHILD=""
+    return $rc
+}
 
-# every submission of this run, with its state and comment (rule_<name>[_wildcards_...])
-squeue -h --states=all -o '%i|%T|%k' >"$WORK/squeue.txt"
-N_SUB=$(wc -l <"$WORK/squeue.txt")
-N_BAD=$(grep -vc '|COMPLETED|' "$WORK/squeue.txt" || true)
-N_SIM_SUB=$(grep -c '|rule_trials' "$WORK/squeue.txt" || true)
-N_SIM_UNGROUPED=$(grep -c '|rule_simulate' "$WORK/squeue.txt" || true)
-log "submissions: $N_SUB in all, $N_SIM_SUB group jobs of simulate, $N_SIM_UNGROUPED single simulate jobs"
-cut -d'|' -f3 "$WORK/squeue.txt" | sed -E 's/_wildcards_.*//' | sort | uniq -c | sed 's/^/    /'
+# Test-only settings on the command line, not in the profile: no accounting here, so poll with
+# squeue (MinJobAge above keeps finished jobs listed) and a short first poll. No account is given:
+# the plugin tries to guess one with sacct, fails (no accounting) and submits without.
+SLURM_STEP=0
+slurm_snakemake() {
+    SLURM_STEP=$((SLURM_STEP + 1))
+    log "SLURM step $SLURM_STEP: snakemake --workflow-profile profiles/slurm ... ${*:-(default target)}"
+    (
+        cd "$WORK/slurm"
+        export PATH="$WORK/bin:$PATH"
+        # shellcheck disable=SC2086
+        exec timeout --kill-after=60 "$TIMEOUT" snakemake --workflow-profile profiles/slurm --configfile "$CONFIG" \
+            --default-resources "slurm_partition=$PARTITION" \
+            --slurm-status-command squeue \
+            --slurm-keep-successful-logs --slurm-init-seconds-before-status-checks 5 \
+            ${SLURM_TEST_ARGS:-} "$@"
+    ) >"$WORK/slurm-$SLURM_STEP.log" 2>&1 &
+    wait_child $! || { tail -n 60 "$WORK/slurm-$SLURM_STEP.log"; fail "SLURM step $SLURM_STEP failed (log: slurm-$SLURM_STEP.log)"; }
+}
+# every SLURM job so far: id|state|comment|CPUs|memory|time limit (comment: rule_<rule or group>[_wildcards_...])
+jobs_so_far() { squeue -h --states=all -o '%i|%T|%k|%C|%m|%l'; }
+count() { grep -c "$@" || true; }
+
+T0=$(date +%s)
+# Step 1 builds the tables of every configured set: all trials of the study, packed 10 a job.
+if ((${#TARGETS[@]})); then
+    slurm_snakemake "${TARGETS[@]}"
+else
+    slurm_snakemake results/tables/human_comparison.csv results/tables/ip_summary.parquet
+fi
+STEP1_TRIALS=$(find "$WORK/slurm/results/sim" -name '*.parquet' 2>/dev/null | wc -l)
+STEP1_GROUPS=$(jobs_so_far | count '|rule_trials_simulate')
+if ((${#TARGETS[@]} == 0)); then
+    # Steps 2 and 3: the fit checkpoint on its own (a checkpoint that finishes while group jobs are
+    # pending makes Snakemake 9 regroup them, submit trials twice and stop with a KeyError), then
+    # the rest: figures, the fitted optima's sets and the report.
+    slurm_snakemake --until fit_grid
+    slurm_snakemake
+fi
+SLURM_SECONDS=$(($(date +%s) - T0))
+log "SLURM steps finished in $SLURM_SECONDS s"
+
+jobs_so_far >"$WORK/squeue.txt"
+N_SUB=$(cut -d'|' -f1 "$WORK/squeue.txt" | sort -u | wc -l)
+N_BAD=$(count -v '|COMPLETED|' <"$WORK/squeue.txt")
+N_GROUPS=$(count '|rule_trials_simulate' <"$WORK/squeue.txt")
+N_LONE=$(count '|rule_simulate' <"$WORK/squeue.txt")
+log "$N_SUB SLURM jobs: $N_GROUPS group jobs of simulate ($STEP1_GROUPS in step 1, for $STEP1_TRIALS trials), $N_LONE lone simulate jobs"
+cut -d'|' -f3- "$WORK/squeue.txt" | sed -E 's/_wildcards_[^|]*//' | sort | uniq -c \
+    | awk -F'|' '{printf "    %-28s %s CPU, %s, %s\n", $1, $2, $3, $4}'
 ((N_BAD == 0)) || { cat "$WORK/squeue.txt"; fail "$N_BAD SLURM jobs did not complete"; }
 
-# ---------------------------------------------------------------- 4. the same targets locally
-log "local run: snakemake --cores 2 ..."
+# ---------------------------------------------------------------- 4. the same target locally
+log "local run: snakemake --configfile $CONFIG --cores 2 ${TARGETS[*]:-(default target)}"
 T0=$(date +%s)
-(cd "$WORK/local" && snakemake --configfile "$CONFIG" --cores 2 "${TARGETS[@]}") >"$WORK/local.log" 2>&1 \
-    || { tail -n 60 "$WORK/local.log"; fail "local snakemake failed"; }
+(cd "$WORK/local" && exec timeout --kill-after=60 "$TIMEOUT" snakemake --configfile "$CONFIG" --cores 2 "${TARGETS[@]}") \
+    >"$WORK/local.log" 2>&1 &
+wait_child $! || { tail -n 60 "$WORK/local.log"; fail "local snakemake failed"; }
 LOCAL_SECONDS=$(($(date +%s) - T0))
 log "local run finished in $LOCAL_SECONDS s"
 
 "$PYTHON" "$HERE/compare.py" "$WORK/slurm/results" "$WORK/local/results" \
-    --group-components "$GROUP_COMPONENTS" --simulate-submissions "$N_SIM_SUB" \
-    --ungrouped-simulate "$N_SIM_UNGROUPED" || fail "SLURM and local results differ (or grouping is off)"
+    --group-components "$GROUP_COMPONENTS" --packed-trials "$STEP1_TRIALS" \
+    --packed-submissions "$STEP1_GROUPS" --lone-simulate "$N_LONE" \
+    || fail "SLURM and local results differ, or the trials were not packed as configured"
 
 STATUS=PASS
-log "SLURM ${SLURM_SECONDS} s, local ${LOCAL_SECONDS} s, $N_SUB submissions"
+log "SLURM ${SLURM_SECONDS} s ($N_SUB jobs), local ${LOCAL_SECONDS} s"
