@@ -27,13 +27,13 @@ def inspect_file(path: str, out=sys.stdout) -> None:
     import numpy as np
     import pyarrow.parquet as pq
 
-    from .io import ArtifactError, read_metadata
+    from .io import ArtifactError, _corrupt_msg, read_metadata
 
     meta = read_metadata(path)
     try:
         table = pq.read_table(path)
     except (OSError, ValueError) as e:
-        raise ArtifactError(f"cannot read artifact {path}: {e}. Delete it and rerun the workflow.") from None
+        raise ArtifactError(_corrupt_msg(path, e)) from None
     print(f"file: {path}", file=out)
     print(f"rows: {table.num_rows}", file=out)
     if "t" in table.column_names and table.num_rows > 1:

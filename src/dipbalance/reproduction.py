@@ -69,6 +69,14 @@ def _inside(value, mean, half) -> bool:
     return bool(np.isfinite(mean) and np.isfinite(half) and abs(value - mean) <= half)
 
 
+def _settle(c: "Claim", model: str, parts, checks, why) -> None:
+    """Fill one model's cells of a claim from its value texts, per-item checks and reasons."""
+    c.ours[model] = "; ".join(parts) if parts else "sets not run"
+    c.verdict[model] = NA if not checks else (REPRODUCED if all(checks) else DIFFERS)
+    if why:
+        c.why[model] = "; ".join(why)
+
+
 class _Sets:
     """Look-ups in the comparison and summary tables for one body model."""
 
@@ -219,10 +227,7 @@ def evaluate_claims(comparison, summary, curves, appendix1, appendix1_meta: Mapp
                     verdicts.append(ok)
                     if not ok:
                         why.append(f"{label} crosses at {_f(r['crossing_hz'], 1)} Hz, not {pv} Hz")
-            c.ours[m] = "; ".join(parts)
-            c.verdict[m] = NA if not verdicts else (REPRODUCED if all(verdicts) else DIFFERS)
-            if why:
-                c.why[m] = "; ".join(why)
+            _settle(c, m, parts, verdicts, why)
         claims.append(c)
 
     # 6 -- alpha and the crossing
@@ -290,10 +295,7 @@ def evaluate_claims(comparison, summary, curves, appendix1, appendix1_meta: Mapp
             checks.append(abs(ch - pv) <= tol)
             if abs(ch - pv) > tol:
                 why.append(f"σr {s:g}: {100 * ch:+.0f} % vs {100 * pv:+.0f} %")
-        c.ours[m] = "; ".join(parts) if parts else "sets not run"
-        c.verdict[m] = NA if not checks else (REPRODUCED if all(checks) else DIFFERS)
-        if why:
-            c.why[m] = "; ".join(why)
+        _settle(c, m, parts, checks, why)
     claims.append(c)
 
     # 10 -- sigma_r and the 3-8 Hz difference
@@ -309,10 +311,7 @@ def evaluate_claims(comparison, summary, curves, appendix1, appendix1_meta: Mapp
             checks.append(ok)
             if not ok:
                 why.append(f"σr {s:g}: {r['diff_high_mean']:+.3f} vs {pv:+.3f}")
-        c.ours[m] = "; ".join(parts) if parts else "sets not run"
-        c.verdict[m] = NA if not checks else (REPRODUCED if all(checks) else DIFFERS)
-        if why:
-            c.why[m] = "; ".join(why)
+        _settle(c, m, parts, checks, why)
     claims.append(c)
 
     # 11 -- single inverted pendulum (body: appendix1 config)
