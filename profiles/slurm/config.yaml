@@ -8,11 +8,12 @@ executor: slurm
 jobs: 50                    # SLURM jobs queued or running at once
 rerun-incomplete: true      # after an interruption, redo what was running instead of stopping
 printshellcmds: false
+scheduler: greedy           # as in profiles/default: the ILP scheduler is slow with thousands of jobs
 latency-wait: 60            # s to wait for outputs to appear on a shared file system
 # The most cores one submission asks for. It matters for group jobs (below): the executor runs a
 # group's jobs one after the other inside its allocation, so a group of 10 trials asks for 1 core,
 # the summed runtime of its trials and the memory of one; without this cap it would ask for 10 cores
-# and use 1. It also caps threads: rule ip (threads: 2) runs on 1 thread here, with the same result.
+# and use 1.
 cores: 1
 
 # Every rule has its own entry in set-resources, so that a --default-resources given on the
@@ -23,8 +24,8 @@ default-resources:
 
 set-resources:
   gains: {mem_mb: 500, runtime: 5}
-  simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.5 s and ~150 MB at 50 s x 1 kHz
-  ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once (~2 GB)
+  simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.1 s and ~30 MB at 50 s x 1 kHz
+  ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once
   tables: {mem_mb: 2000, runtime: 10}
   closed_form: {mem_mb: 2000, runtime: 30}
   appendix1: {mem_mb: 1000, runtime: 20}
