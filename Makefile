@@ -7,14 +7,17 @@ CORES ?= all
 
 .PHONY: reproduce test test-slurm bench lint lock
 
-$(STAMP): environment.lock pyproject.toml setup.py
+$(STAMP): environment.lock pyproject.toml setup.py src/dipbalance/_kernel.c
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r environment.lock
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# Bytecode of the package, written once: where PYTHONDONTWRITEBYTECODE is set (as on our machines)
+# each of the ~2,000 trial jobs would otherwise compile the modules it imports (~0.01 s each).
 reproduce: $(STAMP)
+	$(BIN)/python -m compileall -q src/dipbalance
 	PATH="$(BIN):$$PATH" snakemake --cores $(CORES)
 	PATH="$(BIN):$$PATH" snakemake --cores 1 --report results/report.html
 	@echo ""
@@ -30,6 +33,7 @@ test-slurm: $(STAMP)
 	PATH="$(BIN):$$PATH" bash tests/slurm/run.sh
 
 bench: $(STAMP)
+	$(BIN)/python -m compileall -q src/dipbalance
 	PATH="$(BIN):$$PATH" python bench/run.py
 
 lint: $(STAMP)

@@ -2,4 +2,4 @@
 from setuptools import Extension, setup
 
 setup(ext_modules=[Extension("dipbalance._kernel", ["src/dipbalance/_kernel.c"],
-                             extra_compile_args=["-O2"], optional=True)])
+                             extra_compile_args=["-O3", "-ffp-contract=off"], optional=True)])

@@ -16,7 +16,7 @@ simulation:
   fs: 1000              # Hz, sampling and integration rate ("Simulation protocol")
   duration: 50.0        # s per trial
   trials: 40            # trials per parameter set
-  base_seed: 20210601   # base of every trial's SeedSequence
+  base_seed: 20210601   # hashed with the set id and trial index into each trial's noise seed
   sigma2: 10.0          # N m per sample, hip noise SD (not in the paper; the authors' code uses 10)
   angle_bound: 1.0      # rad; a joint angle beyond this marks the trial as diverged
   on_failure: record    # record: a diverged trial is written as failed and reported in the tables; error: the job fails

@@ -205,3 +205,38 @@ def test_threaded_bands_give_identical_results():
     cop = rng.standard_normal((3, 12000))
     th = 0.7 * cop + 0.2 * rng.standard_normal((3, 12000))
     assert np.array_equal(estimate_ip(cop, th, 1000.0), estimate_ip(cop, th, 1000.0, workers=2))
+
+
+@pytest.mark.parametrize("order,bandwidth", [(2, 0.2), (3, 0.4), (1, 1.0)])
+def test_compiled_filter_matches_scipy_sosfiltfilt(order, bandwidth, monkeypatch):
+    """The kernel's forward-backward filter and covariances against scipy.signal.sosfiltfilt
+    and numpy, over several band layouts (2, 3 and 1 sections), signals with an offset and
+    a short record (the odd extension is a large part of it)."""
+    from dipbalance import ip
+
+    assert ip._kernel is not None, "compiled kernel dipbalance._kernel is not built"
+    rng = np.random.default_rng(order)
+    for n in (3000, 20000):
+        cop = rng.standard_normal((5, n)) * 1e-2 + 0.03
+        th = 0.6 * cop + 1e-3 * rng.standard_normal((5, n))
+        s = IPSettings(bandwidth=bandwidth, filter_order=order, f_min=0.7, f_max=7.9, f_step=0.8)
+        compiled = band_covariances(cop, th, FS, s)
+        with monkeypatch.context() as m:
+            m.setattr(ip, "_kernel", None)
+            reference = band_covariances(cop, th, FS, s)
+        for a, b in zip(compiled, reference):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=0)
+
+
+def test_sosfiltfilt_padlen_is_scipys_default():
+    from scipy.signal import sosfiltfilt
+
+    from dipbalance.ip import sosfiltfilt_padlen
+
+    for order in (1, 2, 3):
+        sos = bandpass_sos(2.0, 0.2, order, FS)
+        p = sosfiltfilt_padlen(sos)
+        x = np.random.default_rng(0).standard_normal(200)
+        # scipy's default equals the explicit padlen, and one sample fewer is a different filter
+        np.testing.assert_array_equal(sosfiltfilt(sos, x), sosfiltfilt(sos, x, padlen=p))
+        assert not np.array_equal(sosfiltfilt(sos, x), sosfiltfilt(sos, x, padlen=p - 1))

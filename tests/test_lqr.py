@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
+from scipy.linalg import solve_continuous_lyapunov
 
 from dipbalance.lqr import design, design_single, lqr_gain, mirror_poles, r_matrix
 from dipbalance.model import BodyParams, linearize, single_from_body
@@ -31,8 +31,10 @@ def test_r_matrix_rejects_nonpositive(alpha, beta):
 
 
 def _care_gain(A, B, Q, R):
-    """K = R^-1 B^T P with P from scipy's ARE solver (an independent solver)."""
-    return np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))
+    """K from python-control's lqr (its own input checks and formula; a second implementation)."""
+    import control
+
+    return np.asarray(control.lqr(A, B, Q, R)[0], dtype=float)
 
 
 def _closed_loop_cost(A, B, Q, R, K):

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_lyapunov
 
-from dipbalance import simulate
+from dipbalance import noise, simulate
 from dipbalance.lqr import design, design_single
 from dipbalance.model import BodyParams, com_position, forward_dynamics, linearize, single_from_body
-from dipbalance.simulate import (COLUMNS, SimulationError, draw_noise, simulate_single, simulate_trial,
-                                 step_loop_python, trial_seed)
+from dipbalance.simulate import (COLUMNS, SimulationError, draw_noise, outputs_python, simulate_single,
+                                 simulate_trial, step_loop_python, trial_seed)
 
 from conftest import TABLE1, ref_com
 
@@ -39,21 +39,48 @@ def trial(gains):
 # ----------------------------------------------------------------------------- seeds and noise
 
 
-def test_trial_seed_deterministic_and_distinct():
-    a = trial_seed(3, "alpha=1e6", 5).generate_state(8)
-    b = trial_seed(3, "alpha=1e6", 5).generate_state(8)
-    np.testing.assert_array_equal(a, b)
-    states = {}
-    for base in (3, 4):
-        for pid in ("alpha=1e6", "alpha=1e-4", "beta=2"):
-            for t in range(6):
-                states[(base, pid, t)] = tuple(trial_seed(base, pid, t).generate_state(4))
-    assert len(set(states.values())) == len(states)
-    # seeding one trial does not depend on having seeded others (pure function of its arguments)
-    fresh = tuple(trial_seed(4, "beta=2", 3).generate_state(4))
-    assert fresh == states[(4, "beta=2", 3)]
+def test_trial_seed_is_the_documented_hash():
+    import hashlib
+
+    assert trial_seed(3, "alpha=1e6", 5) == hashlib.sha256(b"dipbalance-noise/3/alpha=1e6/5").digest()
+    seeds = {(base, pid, t): trial_seed(base, pid, t)
+             for base in (3, 4) for pid in ("alpha=1e6", "alpha=1e-4", "beta=2") for t in range(6)}
+    assert len(set(seeds.values())) == len(seeds)
+    assert trial_seed(4, "beta=2", 3) == seeds[(4, "beta=2", 3)]  # a pure function of its arguments
     with pytest.raises(ValueError):
         trial_seed(3, "x", -1)
+
+
+def test_xoshiro256pp_first_outputs_by_hand():
+    # state (1, 2, 3, 4): out = rotl(s0 + s3, 23) + s0 = 5 * 2^23 + 1; the update then gives
+    # s = (7, 0, 2 ^ 2^18, 6 * 2^45), so out = rotl(7 + 6 * 2^45, 23) + 7 = 7 * 2^23 + 6 * 2^4 + 7
+    state = [1, 2, 3, 4]
+    assert noise.xoshiro256pp(state) == 5 * 2**23 + 1
+    assert state == [7, 0, 2 ^ 2**18, 6 * 2**45]
+    assert noise.xoshiro256pp(state) == 7 * 2**23 + 96 + 7
+
+
+def test_compiled_noise_matches_python_reference():
+    assert noise._kernel is not None, "compiled kernel dipbalance._kernel is not built"
+    seed = trial_seed(8, "ref", 1)
+    w = draw_noise(seed, 3000, 0.7, 2.5)
+    np.testing.assert_array_equal(w, np.array(noise.noise_python(seed, 3000, 0.7 * 2.5, 2.5)))
+    with pytest.raises(ValueError, match="32 bytes"):
+        noise.noise_python(b"short", 1, 1.0, 1.0)
+    with pytest.raises(ValueError, match="all zero"):
+        draw_noise(bytes(32), 4, 1.0, 1.0)
+
+
+def test_noise_is_gaussian():
+    from scipy import stats
+
+    n = 200_000
+    z = draw_noise(trial_seed(6, "gauss", 0), n, 1.0, 1.0).ravel()
+    # Kolmogorov-Smirnov against N(0, 1), and the tail mass beyond 3 SD against its binomial SE
+    assert stats.kstest(z, "norm").pvalue > 1e-3
+    p3 = 2 * stats.norm.sf(3.0)
+    assert abs(np.mean(np.abs(z) > 3.0) - p3) < 4 * math.sqrt(p3 * (1 - p3) / z.size)
+    assert abs(stats.kurtosis(z)) < 4 * math.sqrt(24 / z.size)  # excess kurtosis SE sqrt(24/n)
 
 
 def test_trial_noise_streams_uncorrelated():
@@ -74,10 +101,12 @@ def test_draw_noise_statistics():
     assert np.all(np.abs(w.std(axis=0, ddof=1) - sig) < 4 * sig / math.sqrt(2 * n))
     r = np.corrcoef(w.T)[0, 1]
     assert abs(r) < 4 / math.sqrt(n)
-    # white: lag-1 autocorrelation
+    # white: autocorrelation at lags 1..5 and the cross-correlation of w1 and w2 at lag 1
     for k in range(2):
         x = w[:, k]
-        assert abs(np.corrcoef(x[1:], x[:-1])[0, 1]) < 4 / math.sqrt(n)
+        for lag in range(1, 6):
+            assert abs(np.corrcoef(x[lag:], x[:-lag])[0, 1]) < 4 / math.sqrt(n)
+    assert abs(np.corrcoef(w[1:, 0], w[:-1, 1])[0, 1]) < 4 / math.sqrt(n)
     # same seed, same noise
     np.testing.assert_array_equal(w, draw_noise(trial_seed(5, "noise", 0), n, sr, s2))
 
@@ -97,6 +126,18 @@ def test_compiled_kernel_matches_python_reference(trial, gains):
         np.testing.assert_array_equal(sub[name], out[name][:n])  # prefix of the longer trial
     np.testing.assert_allclose(sub["tau_ctl1"], tau[:, 0], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(sub["tau_ctl2"], tau[:, 1], rtol=1e-12, atol=1e-12)
+
+
+def test_compiled_outputs_match_model(trial, gains):
+    # the kernel's CoM, force, CoP and theta_F against model.com_position / com_acceleration
+    body, w, out = trial
+    x = np.column_stack([out["q1"], out["q2"], out["dq1"], out["dq2"]])
+    _, ddq, tau, fail = simulate._step_loop(body.kernel_constants(), gains, w, DT, math.pi / 2)
+    ref = outputs_python(body, x, ddq, tau, w, DT)
+    assert list(out) == list(COLUMNS) == list(ref)
+    for name in COLUMNS:
+        scale = np.max(np.abs(ref[name]))
+        np.testing.assert_allclose(out[name], ref[name], rtol=1e-12, atol=1e-13 * scale, err_msg=name)
 
 
 def test_semi_implicit_euler_update(trial, gains):

@@ -62,7 +62,7 @@ def test_trial_files_have_columns_metadata_and_size(study):
             assert meta["pset"] == ps.id and meta["trial"] == k and meta["status"] == "ok"
             assert meta["alpha"] == ps.alpha and meta["beta"] == ps.beta and meta["sigma_r"] == ps.sigma_r
             assert meta["fs"] == sim["fs"] and meta["duration"] == sim["duration"]
-            assert np.asarray(meta["K"]).shape == (2, 4) and "package_version" in meta and "seed_entropy" in meta
+            assert np.asarray(meta["K"]).shape == (2, 4) and "package_version" in meta and "seed_sha256" in meta
 
 
 def test_tables_cover_every_set_and_band(study):

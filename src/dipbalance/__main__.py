@@ -1,7 +1,7 @@
 """Command line: ``python -m dipbalance {simulate,inspect} ...``.
 
-``simulate`` is the workflow's per-trial job (kept free of scipy, pandas and
-python-control imports so that its start-up is short); ``inspect`` prints a
+``simulate`` is the workflow's per-trial job (:mod:`dipbalance.trial`; it imports
+neither numpy nor pyarrow, so that its start-up is short); ``inspect`` prints a
 parquet artifact's metadata, schema and a per-column summary.
 """
 
@@ -14,7 +14,7 @@ import sys
 
 
 def _simulate(a) -> int:
-    from .stages import simulate_to_file
+    from .trial import simulate_to_file
 
     simulate_to_file(a.gains, a.trial, a.fs, a.duration, a.sigma2, a.base_seed, a.angle_bound, a.out,
                      on_failure=a.on_failure)
@@ -79,8 +79,7 @@ def main(argv=None) -> int:
     # SIGTERM (Snakemake or a cluster cancelling the job) unwinds like Ctrl-C, so the temporary
     # file of an unfinished artifact is removed.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
-    from .io import ArtifactError
-    from .simulate import SimulationError
+    from .errors import ArtifactError, SimulationError
 
     try:
         if a.cmd == "simulate":

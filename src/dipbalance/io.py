@@ -3,7 +3,10 @@
 Every writer goes through a temporary file in the target directory followed by
 ``os.replace``, so an interrupted job never leaves a file that looks complete.
 Trial time series are stored as float32 (7 significant digits; ``t`` as
-float64), which keeps a 50-s, 1-kHz trial under 3 MB.
+float64), which keeps a 50-s, 1-kHz trial under 3 MB; they are written by
+:mod:`dipbalance._parquet` and read with pyarrow. This module imports numpy,
+pandas and pyarrow only inside the functions that need them, because the
+trial job imports it.
 """
 
 from __future__ import annotations
@@ -15,16 +18,12 @@ import tempfile
 from pathlib import Path
 from typing import Iterator, Mapping
 
-import numpy as np
+from .errors import ArtifactError
 
 __all__ = ["ArtifactError", "atomic_path", "rule_log", "write_json", "read_json", "write_trial", "read_trial_columns",
            "read_metadata", "write_table", "read_table", "META_KEY"]
 
 META_KEY = b"dipbalance"
-
-
-class ArtifactError(RuntimeError):
-    """An artifact on disk is missing, truncated or corrupted."""
 
 
 @contextlib.contextmanager
@@ -64,24 +63,23 @@ def _corrupt_msg(path, err) -> str:
             f"delete it and rerun the workflow to recreate it.")
 
 
-def write_trial(path, columns: Mapping[str, np.ndarray], metadata: Mapping) -> None:
-    """Write one trial's time series (one row per sample) with ``metadata``
-    stored as JSON under the parquet key ``dipbalance``."""
-    import pyarrow as pa  # noqa: PLC0415
-    import pyarrow.parquet as pq  # noqa: PLC0415
+def write_trial(path, columns: Mapping, metadata: Mapping) -> None:
+    """Write one trial's time series (one row per sample; ``t`` as float64, the
+    other columns as float32) with ``metadata`` stored as JSON under the parquet
+    key ``dipbalance``, atomically."""
+    import numpy as np  # noqa: PLC0415
 
-    arrays, fields = [], []
+    from .trial import write_trial_file  # noqa: PLC0415
+
+    cols, n = [], None
     for name, values in columns.items():
-        dtype, patype = (np.float64, pa.float64()) if name == "t" else (np.float32, pa.float32())
+        kind, dtype = ("double", "<f8") if name == "t" else ("float", "<f4")
         v = np.ascontiguousarray(values, dtype=dtype)
-        # from_buffers rather than pa.array: pa.array imports pandas (~0.2 s per trial job)
-        arrays.append(pa.Array.from_buffers(patype, len(v), [None, pa.py_buffer(v)]))
-        fields.append(pa.field(name, patype))
-    schema = pa.schema(fields, metadata={META_KEY: json.dumps(metadata, sort_keys=True).encode()})
-    table = pa.Table.from_arrays(arrays, schema=schema)
-    with atomic_path(path) as tmp:
-        pq.write_table(table, tmp, compression="zstd", use_dictionary=False,
-                       use_byte_stream_split=True, write_statistics=False)
+        if n is not None and len(v) != n:
+            raise ValueError(f"column {name!r} has {len(v)} rows, the others {n}")
+        n = len(v)
+        cols.append((name, kind, v.tobytes()))
+    write_trial_file(path, cols, n or 0, metadata)
 
 
 def read_metadata(path) -> dict:
@@ -97,6 +95,7 @@ def read_metadata(path) -> dict:
 
 def read_trial_columns(path, names) -> dict[str, np.ndarray]:
     """Read some columns of a trial file as float64 arrays."""
+    import numpy as np  # noqa: PLC0415
     import pyarrow.parquet as pq  # noqa: PLC0415
 
     try:
@@ -143,7 +142,7 @@ def rule_log(log_path):
     """
     import sys  # noqa: PLC0415
 
-    from .simulate import SimulationError  # noqa: PLC0415
+    from .errors import SimulationError  # noqa: PLC0415
     from .study import ConfigError  # noqa: PLC0415
 
     terminal = sys.stderr

@@ -15,7 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["IPSettings", "band_centers", "bandpass_sos", "window", "principal_slope_ip",
+try:  # compiled filter loop (built by `pip install`); scipy otherwise
+    from . import _kernel
+except ImportError:  # pragma: no cover - exercised only without a compiler
+    _kernel = None
+
+__all__ = ["IPSettings", "band_centers", "bandpass_sos", "sosfiltfilt_padlen", "window", "principal_slope_ip",
            "estimate_ip", "band_covariances"]
 
 
@@ -64,6 +69,13 @@ def bandpass_sos(fc: float, bandwidth: float, order: int, fs: float) -> np.ndarr
     return butter(order, [fc - bandwidth / 2, fc + bandwidth / 2], btype="bandpass", fs=fs, output="sos")
 
 
+def sosfiltfilt_padlen(sos: np.ndarray) -> int:
+    """Default odd-extension length of ``scipy.signal.sosfiltfilt``:
+    ``3 (2 n_sections + 1 - min(#(b2 == 0), #(a2 == 0)))``."""
+    ntaps = 2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    return 3 * ntaps
+
+
 def window(kind: str, n: int) -> np.ndarray:
     """Symmetric window of length ``n`` over the whole record."""
     if kind == "hamming":
@@ -98,7 +110,7 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
     fs : float
         Sampling rate (Hz).
     workers : int
-        Bands filtered concurrently (scipy's filter loop releases the GIL); the
+        Bands filtered concurrently (the filter loops release the GIL); the
         result does not depend on it.
 
     Returns
@@ -107,7 +119,7 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
     """
     from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
 
-    from scipy.signal import sosfiltfilt  # noqa: PLC0415
+    from scipy.signal import sosfilt_zi, sosfiltfilt  # noqa: PLC0415
 
     cop = np.atleast_2d(np.asarray(cop, dtype=float))
     theta_f = np.atleast_2d(np.asarray(theta_f, dtype=float))
@@ -120,7 +132,7 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
     centers = settings.centers()
     out = np.empty((3, n_tr, len(centers)))
 
-    def one_band(b):
+    def one_band_scipy(b):
         y = sosfiltfilt(bandpass_sos(centers[b], settings.bandwidth, settings.filter_order, fs), sig, axis=-1)
         yc, yt = y[:n_tr], y[n_tr:]
         yc = yc - yc.mean(axis=1, keepdims=True)
@@ -128,6 +140,17 @@ def band_covariances(cop: np.ndarray, theta_f: np.ndarray, fs: float, settings: 
         out[0, :, b] = np.mean(yc * yc, axis=1)
         out[1, :, b] = np.mean(yt * yt, axis=1)
         out[2, :, b] = np.mean(yc * yt, axis=1)
+
+    if _kernel is not None:
+        sig_t = np.ascontiguousarray(sig.T)  # samples x signals: the kernel runs all signals side by side
+
+        def one_band(b):
+            sos = np.ascontiguousarray(bandpass_sos(centers[b], settings.bandwidth, settings.filter_order, fs))
+            res = np.empty(3 * n_tr)
+            _kernel.band_cov(sos, np.ascontiguousarray(sosfilt_zi(sos)), sosfiltfilt_padlen(sos), sig_t, n_tr, res)
+            out[:, :, b] = res.reshape(3, n_tr)
+    else:
+        one_band = one_band_scipy
 
     if workers > 1:
         with ThreadPoolExecutor(workers) as pool:

@@ -1,6 +1,8 @@
 """Linear quadratic regulator of eqs. (5)-(7).
 
-Imports python-control lazily so that importing :mod:`dipbalance` stays cheap.
+The gain comes from scipy's Riccati solver, which is also what python-control's
+``lqr`` calls when slycot is not installed; importing python-control alone takes
+1.5 s, once per set in rule ``gains``. The tests compare with python-control.
 """
 
 from __future__ import annotations
@@ -23,14 +25,16 @@ def r_matrix(alpha: float, beta: float) -> np.ndarray:
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Optimal gain ``K`` minimising eq. (5), from python-control's ``lqr``.
+    """Optimal gain ``K`` minimising eq. (5): ``K = R^-1 B^T P`` with ``P`` the
+    stabilising solution of ``A^T P + P A - P B R^-1 B^T P + Q = 0``
+    (``scipy.linalg.solve_continuous_are``).
 
     The control law is eq. (6), ``tau_ctl = -K x``.
     """
-    import control  # noqa: PLC0415 - heavy import kept out of trial jobs
+    from scipy.linalg import solve_continuous_are  # noqa: PLC0415
 
-    K, _, _ = control.lqr(A, B, Q, R)
-    return np.asarray(K, dtype=float)
+    A, B, Q, R = (np.asarray(v, dtype=float) for v in (A, B, Q, R))
+    return np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))
 
 
 @dataclass(frozen=True)

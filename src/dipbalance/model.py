@@ -120,6 +120,13 @@ class BodyParams:
         determine the dynamics of eq. (1); passed to the compiled step loop."""
         return np.array([*self.theta, *self.gravity_constants], dtype=float)
 
+    def output_constants(self) -> np.ndarray:
+        """``[b1, b2, m, g]`` with ``b1 = M1 c1 + M2 l1``, ``b2 = M2 c2``: the CoM is
+        ``r = (-(b1 sin q1 + b2 sin(q1+q2)), b1 cos q1 + b2 cos(q1+q2))``
+        (:func:`com_position`); passed to the compiled outputs of eq. (8)."""
+        M1, M2 = self.mass_fractions
+        return np.array([M1 * self.c1 + M2 * self.l1, M2 * self.c2, self.m, self.g], dtype=float)
+
     def as_dict(self) -> dict:
         """Plain-Python description (for metadata and JSON)."""
         d = {k: float(getattr(self, k)) for k in _PHYSICAL}

@@ -8,17 +8,23 @@ Semi-implicit Euler on the nonlinear double inverted pendulum at ``fs`` from
 
 with ``w_k ~ N(0, diag(sigma1^2, sigma2^2))`` drawn per sample and
 ``sigma1 = sigma_r sigma2`` (``sigma2`` per sample, not scaled by ``dt``, as in
-the authors' public code). Only numpy is imported: a trial job's start-up
-matters, and the gains come precomputed.
+the authors' public code). The noise comes from :mod:`dipbalance.noise`. The
+step loop and the outputs run in the compiled ``dipbalance._kernel`` when it is
+built; :func:`step_loop_python` and :func:`outputs_python` (from
+:mod:`dipbalance.model`) are the references the tests compare it with, and the
+fallback otherwise. The workflow's trial job is :mod:`dipbalance.trial`.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
+
 import numpy as np
 
+from .errors import SimulationError
 from .model import BodyParams, SingleParams, com_acceleration, com_position
+from .noise import noise_into, trial_seed
+from .trial import COLUMNS, divergence_message
 
 __all__ = [
     "SimulationError",
@@ -27,11 +33,9 @@ __all__ = [
     "simulate_trial",
     "simulate_single",
     "step_loop_python",
+    "outputs_python",
     "COLUMNS",
 ]
-
-COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "tau_ctl1", "tau_ctl2", "w1", "w2",
-           "com_x", "com_z", "fx", "fz", "cop", "theta_f")
 
 try:  # compiled step loop (built by `pip install`); Python fallback otherwise
     from . import _kernel
@@ -39,30 +43,15 @@ except ImportError:  # pragma: no cover - exercised only without a compiler
     _kernel = None
 
 
-class SimulationError(RuntimeError):
-    """A trial's state became non-finite or left the configured angle bound."""
+def draw_noise(seed: bytes, n: int, sigma_r: float, sigma2: float) -> np.ndarray:
+    """Actuation noise ``w`` of eq. (3), shape ``(n, 2)``: ``sigma1 = sigma_r sigma2``.
 
-
-def _words(text: str) -> list[int]:
-    digest = hashlib.sha256(text.encode("utf-8")).digest()
-    return [int.from_bytes(digest[i:i + 4], "little") for i in range(0, 16, 4)]
-
-
-def trial_seed(base_seed: int, pset_id: str, trial: int) -> np.random.SeedSequence:
-    """Seed of one trial: ``SeedSequence([base_seed, *sha256(pset_id)[:16]], spawn_key=(trial,))``.
-
-    Depends only on the three arguments, so a trial is bit-identical whenever it
-    is re-run, whatever other sets or trials exist.
+    ``seed``: 32 bytes from :func:`~dipbalance.noise.trial_seed`; the generator
+    is described in :mod:`dipbalance.noise`.
     """
-    if trial < 0:
-        raise ValueError(f"trial index must be >= 0, got {trial}")
-    return np.random.SeedSequence([int(base_seed), *_words(pset_id)], spawn_key=(int(trial),))
-
-
-def draw_noise(seed: np.random.SeedSequence, n: int, sigma_r: float, sigma2: float) -> np.ndarray:
-    """Actuation noise ``w`` of eq. (3), shape ``(n, 2)``: ``sigma1 = sigma_r sigma2``."""
-    z = np.random.default_rng(seed).standard_normal((n, 2))
-    return z * np.array([sigma_r * sigma2, sigma2])
+    w = np.empty((int(n), 2))
+    noise_into(seed, float(sigma_r) * float(sigma2), float(sigma2), w)
+    return w
 
 
 def step_loop_python(consts, K, w, dt, bound):
@@ -151,13 +140,24 @@ def simulate_trial(body: BodyParams, K, w: np.ndarray, fs: float, angle_bound: f
         If the state becomes non-finite or exceeds ``angle_bound``.
     """
     dt = 1.0 / fs
-    w = np.asarray(w, dtype=float)
+    w = np.ascontiguousarray(w, dtype=float)
     x, ddq, tau_ctl, fail = _step_loop(body.kernel_constants(), K, w, dt, angle_bound)
     if fail >= 0:
-        raise SimulationError(
-            f"{label}: state became non-finite or exceeded the angle bound {angle_bound:g} rad "
-            f"at t = {fail * dt:.3f} s (sample {fail}); the controller does not stabilise this set")
-    q1, q2, dq1, dq2 = x.T
+        raise SimulationError(divergence_message(label, angle_bound, fail, dt))
+    if _kernel is None:
+        return outputs_python(body, x, ddq, tau_ctl, w, dt)
+    cols = np.empty((len(COLUMNS), len(w)))
+    _kernel.outputs(body.output_constants(), float(dt), x, ddq, tau_ctl, w, cols)
+    return dict(zip(COLUMNS, cols))
+
+
+def outputs_python(body: BodyParams, x, ddq, tau_ctl, w, dt: float) -> dict[str, np.ndarray]:
+    """The outputs of :func:`simulate_trial` from states ``x`` (n, 4), accelerations
+    ``ddq`` (n, 2), control torques (n, 2) and noise (n, 2), with
+    :func:`~dipbalance.model.com_position` and
+    :func:`~dipbalance.model.com_acceleration` (eq. 8)."""
+    q1, q2, dq1, dq2 = np.asarray(x).T
+    ddq, tau_ctl, w = np.asarray(ddq), np.asarray(tau_ctl), np.asarray(w)
     rx, rz = com_position(body, q1, q2)
     ax, az = com_acceleration(body, q1, q2, dq1, dq2, ddq[:, 0], ddq[:, 1])
     fx = body.m * ax

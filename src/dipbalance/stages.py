@@ -1,8 +1,9 @@
 """One function per workflow stage: each reads artifacts, calls the science
 modules and writes artifacts. Rule scripts are thin adapters to these.
 
-Heavy imports (scipy, pandas, python-control) happen inside the functions, so
-the trial job (:func:`simulate_to_file`) imports only numpy and pyarrow.
+Heavy imports (scipy, pandas, python-control) happen inside the functions; the
+trial job (:func:`simulate_to_file`, from :mod:`dipbalance.trial`) imports
+none of them, nor numpy.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from . import __version__
-from .io import ArtifactError, read_json, read_metadata, read_trial_columns, write_json, write_table, write_trial
+from .io import ArtifactError, read_json, read_metadata, read_trial_columns, write_json, write_table
 from .model import BodyParams, body_from_config
+from .trial import simulate_to_file
 
 __all__ = ["gains_for_set", "simulate_to_file", "analyse_set", "load_human", "build_tables",
            "closed_form_curves", "appendix1_table", "body_from_dict"]
@@ -42,7 +44,8 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path) -> dict
     body = body_from_config(pset["body_model"], body_spec)
     rec = {"pset": pset["pset"], "body_model": pset["body_model"], "alpha": float(pset["alpha"]),
            "beta": float(pset["beta"]), "sigma_r": float(pset["sigma_r"]), "body": body.as_dict(),
-           "Q": np.asarray(Q, dtype=float).tolist(), "package_version": __version__}
+           "Q": np.asarray(Q, dtype=float).tolist(), "package_version": __version__,
+           "kernel_constants": body.kernel_constants().tolist(), "output_constants": body.output_constants().tolist()}
     try:
         g = design(body, pset["alpha"], pset["beta"], Q)
         if not np.all(np.isfinite(g.K)) or np.any(g.poles_closed.real >= 0):
@@ -55,40 +58,8 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path) -> dict
 
 
 # ----------------------------------------------------------------------------- simulate
-def simulate_to_file(gains_path, trial: int, fs: float, duration: float, sigma2: float, base_seed: int,
-                     angle_bound: float, out, on_failure: str = "record") -> dict:
-    """Simulate one seeded trial of a set and write its parquet time series.
-
-    Metadata: the set's parameters, trial index, seed, fs, duration, sigma2,
-    package version, K and ``status``. A diverging run raises
-    :class:`~dipbalance.simulate.SimulationError` if ``on_failure == "error"``;
-    with ``"record"`` it writes a zero-row file whose metadata says
-    ``status: failed`` and why, so the set's tables report the failure.
-    """
-    from .simulate import COLUMNS, SimulationError, draw_noise, simulate_trial, trial_seed  # noqa: PLC0415
-
-    g = read_json(gains_path)
-    n = int(round(fs * duration))
-    seed = trial_seed(base_seed, g["pset"], trial)
-    meta = {k: g[k] for k in ("pset", "body_model", "alpha", "beta", "sigma_r")}
-    meta.update(trial=int(trial), base_seed=int(base_seed), seed_entropy=[int(v) for v in seed.entropy],
-                seed_spawn_key=[int(v) for v in seed.spawn_key], fs=float(fs), duration=float(duration),
-                n_samples=n, sigma2=float(sigma2), angle_bound=float(angle_bound),
-                package_version=__version__, K=g.get("K"), body=g["body"])
-    label = f"set {g['pset']}, trial {trial}"
-    try:
-        if g["status"] != "ok":
-            raise SimulationError(f"{label}: not simulated because {g['message']}")
-        w = draw_noise(seed, n, g["sigma_r"], sigma2)
-        cols = simulate_trial(body_from_dict(g["body"]), np.asarray(g["K"]), w, fs, angle_bound, label=label)
-        meta.update(status="ok", message="")
-    except SimulationError as e:
-        if on_failure == "error":
-            raise
-        cols = {c: np.zeros(0) for c in COLUMNS}
-        meta.update(status="failed", message=str(e))
-    write_trial(out, cols, meta)
-    return meta
+# The trial job, :func:`dipbalance.trial.simulate_to_file`, lives in a module that imports
+# neither numpy nor pyarrow (see there); it is re-exported here with the other stages.
 
 
 # ----------------------------------------------------------------------------- ip per set
@@ -265,10 +236,14 @@ def closed_form_curves(gains_paths: Sequence, fs: float, analysis: Mapping, f_gr
     """
     import pandas as pd  # noqa: PLC0415
 
-    from .closed_form import ip_band_weighted, ip_closed_form  # noqa: PLC0415
+    from .closed_form import ip_closed_form  # noqa: PLC0415
+    from .fit import band_weights, ip_from_components, noise_components  # noqa: PLC0415
 
     ips = ip_settings(analysis)
     centers = ips.centers()
+    # closed_form.ip_band_weighted for every set, with the band weights computed once and one
+    # frequency response per set (equal to it: tests/test_fit.py)
+    weights = band_weights(fs, ips)
     f = np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
     frames, done_bounds = [], set()
     for p in gains_paths:
@@ -288,7 +263,7 @@ def closed_form_curves(gains_paths: Sequence, fs: float, analysis: Mapping, f_gr
             v = ip_closed_form(body, K, f, s)
             frames.append(pd.DataFrame({**base, "kind": "pointwise", "f_hz": f, "ip_m": v, "ip_ratio": v / h}))
             if role == "set":
-                vb = ip_band_weighted(body, K, s, fs, ips)
+                vb = ip_from_components(*noise_components(body, K, weights), [s])[0]
                 frames.append(pd.DataFrame({**base, "kind": "band_weighted", "f_hz": centers, "ip_m": vb,
                                             "ip_ratio": vb / h}))
     cols = ["pset", "body_model", "alpha", "beta", "sigma_r", "role", "kind", "f_hz", "ip_m", "ip_ratio"]
@@ -307,7 +282,7 @@ def appendix1_table(body_spec: Mapping, body_name: str, alphas: Sequence, trials
     from .ip import estimate_ip  # noqa: PLC0415
     from .lqr import design_single  # noqa: PLC0415
     from .model import single_from_body  # noqa: PLC0415
-    from .simulate import simulate_single, trial_seed  # noqa: PLC0415
+    from .simulate import draw_noise, simulate_single, trial_seed  # noqa: PLC0415
 
     sip = single_from_body(body_from_config(body_name, body_spec))
     ips = ip_settings(analysis)
@@ -318,8 +293,8 @@ def appendix1_table(body_spec: Mapping, body_name: str, alphas: Sequence, trials
         K = design_single(sip, a).K
         cops, ths = [], []
         for k in range(trials):
-            rng = np.random.default_rng(trial_seed(base_seed, f"single/{body_name}/alpha={a:g}", k))
-            r = simulate_single(sip, K, sigma * rng.standard_normal(n), fs, angle_bound,
+            w = draw_noise(trial_seed(base_seed, f"single/{body_name}/alpha={a:g}", k), n, 1.0, sigma)[:, 1]
+            r = simulate_single(sip, K, w, fs, angle_bound,
                                 label=f"single pendulum alpha={a:g}, trial {k}")
             cops.append(r["cop"])
             ths.append(r["theta_f"])

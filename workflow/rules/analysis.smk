@@ -8,7 +8,9 @@ rule ip:
     output:
         bands="results/ip/{pset}/bands.parquet",
         summary="results/ip/{pset}/summary.parquet",
-    threads: 2
+    # the band filters are ~0.7 s of a ~2-s job (imports and reading are the rest), so one thread keeps
+    # the other cores on trials; --set-threads ip=N filters N bands at a time, with the same result
+    threads: 1
     params:
         analysis=config["analysis"],
         code=source_digest("ip.py", "stats.py"),
@@ -46,7 +48,7 @@ rule closed_form:
         fs=config["simulation"]["fs"],
         analysis=config["analysis"],
         f_grid=config["closed_form"]["f_grid"],
-        code=source_digest("closed_form.py", "model.py", "ip.py"),
+        code=source_digest("closed_form.py", "model.py", "ip.py", "fit.py"),
     log:
         "logs/closed_form.log",
     script:

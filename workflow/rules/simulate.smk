@@ -28,13 +28,12 @@ rule simulate:
         seed=config["simulation"]["base_seed"],
         bound=config["simulation"]["angle_bound"],
         on_failure=config["simulation"]["on_failure"],
-        code=source_digest("model.py", "simulate.py", "_kernel.c"),
+        code=source_digest("trial.py", "noise.py", "_parquet.py", "_kernel.c", "io.py", "errors.py", "simulate.py"),
     log:
         "logs/simulate/{pset}/trial_{trial}.log",
     shell:
-        # one-threaded BLAS: a trial needs none, and starting its thread pool costs ~0.05 s per job
-        "OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1"
-        " {params.python} -m dipbalance simulate --gains {input.gains} --trial {wildcards.trial}"
+        # dipbalance.trial: standard library and the compiled kernel only, so the job starts fast
+        "{params.python} -m dipbalance simulate --gains {input.gains} --trial {wildcards.trial}"
         " --fs {params.fs} --duration {params.duration} --sigma2 {params.sigma2}"
         " --base-seed {params.seed} --angle-bound {params.bound} --on-failure {params.on_failure}"
         " --out {output} 2> {log}"
