@@ -7,8 +7,9 @@ Measured:
 - per-trial IP analysis (40 trials filtered together, divided by 40; 2 threads as in rule ip, and 1);
 - one trial job's wall time including interpreter start (``python -m dipbalance simulate``);
 - bytes per trial artifact;
-- the full default study from an empty ``results/`` with ``--cores 2``, a no-op rerun,
-  and the rerun after one sweep edit (in a temporary copy of the project).
+- the full default study from an empty ``results/`` with ``--cores 2`` (wall time, CPU time of all
+  processes, and of Snakemake's own process), a no-op rerun, and the rerun after one sweep edit
+  (in a temporary copy of the project).
   ``--quick`` skips these three.
 """
 
@@ -18,6 +19,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
@@ -82,17 +84,31 @@ def bench_trial_job(cfg, tmp: Path) -> dict:
     cmd = [sys.executable, "-m", "dipbalance", "simulate", "--gains", str(gains), "--trial", "0", "--fs",
            str(sim["fs"]), "--duration", str(sim["duration"]), "--sigma2", str(sim["sigma2"]), "--base-seed",
            str(sim["base_seed"]), "--angle-bound", str(sim["angle_bound"]), "--out", str(out)]
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")  # as rule simulate runs it
-    t = _median_time(lambda: subprocess.run(cmd, check=True, env=env), 10)
+    t = _median_time(lambda: subprocess.run(cmd, check=True), 10)
     return {"trial_job_wall_s": t, "bytes_per_trial": out.stat().st_size}
 
 
 def _snakemake(wd, *args):
+    """Run snakemake in ``wd``; return wall time, CPU time of it and all its jobs, and of its own process."""
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "snakemake", *args],
-                   cwd=wd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    p = subprocess.Popen([sys.executable, "-m", "snakemake", *args],
+                         cwd=wd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    own = None
+    while p.poll() is None:  # the process's own user + system time, read from /proc while it runs
+        try:
+            fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            pass
+        time.sleep(0.5)
+    wall = time.perf_counter() - t
+    if p.returncode:
+        raise subprocess.CalledProcessError(p.returncode, ["snakemake", *args])
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, own
 
 
 def bench_workflow(tmp: Path) -> dict:
@@ -101,14 +117,15 @@ def bench_workflow(tmp: Path) -> dict:
     shutil.copy(ROOT / "Snakefile", wd)
     for d in ("config", "workflow", "profiles"):
         shutil.copytree(ROOT / d, wd / d)
-    full = _snakemake(wd, "--cores", "2")
-    noop = _snakemake(wd, "--cores", "2")
+    full, full_cpu, full_own = _snakemake(wd, "--cores", "2")
+    noop = _snakemake(wd, "--cores", "2")[0]
     cfg = yaml.safe_load((wd / "config/config.yaml").read_text())
     cfg["sweeps"]["table1_beta"]["beta"][0] = 0.12  # one value of one sweep -> 3 new sets (one per alpha)
     (wd / "edited.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
-    edit = _snakemake(wd, "--cores", "2", "--configfile", "edited.yaml")
+    edit = _snakemake(wd, "--cores", "2", "--configfile", "edited.yaml")[0]
     n_trials = len(list((wd / "results/sim").rglob("trial_*.parquet")))
-    return {"full_study_s": full, "noop_s": noop, "sweep_edit_rerun_s": edit, "trials_in_study": n_trials}
+    return {"full_study_s": full, "full_study_cpu_s": full_cpu, "full_study_snakemake_cpu_s": full_own,
+            "noop_s": noop, "sweep_edit_rerun_s": edit, "trials_in_study": n_trials}
 
 
 def main(argv=None) -> int:
@@ -125,7 +142,7 @@ def main(argv=None) -> int:
             res.update(bench_workflow(Path(tmp)))
     print(f"{'measure':<28}{'value':>16}{'goal':>16}")
     for k, v in res.items():
-        if k == "machine" or isinstance(v, bool):
+        if k == "machine" or isinstance(v, bool) or v is None:
             continue
         goal = GOALS.get(k)
         unit = "B" if k.startswith("bytes") else ("" if k.startswith("trials") else "s")
