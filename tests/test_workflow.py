@@ -6,6 +6,7 @@ import copy
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -16,6 +17,7 @@ from dipbalance.io import read_metadata
 from dipbalance.simulate import COLUMNS
 from dipbalance.study import expand_sweeps
 
+import workflow_helpers
 from workflow_helpers import dry_run_jobs, load_tiny, snakemake, write_config, copy_project
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -92,6 +94,18 @@ def test_noop_rerun_does_nothing(study):
     wd, _, cfgfile = study
     counts, _ = dry_run_jobs(wd, cfgfile)
     assert counts == {}
+
+
+def test_noop_whichever_interpreter_name_starts_snakemake(study):
+    # python, python3 and the `snakemake` script of the same environment name one interpreter;
+    # the trial rule's params must not change with the name, or every trial would rerun
+    wd, _, cfgfile = study
+    bindir = Path(sys.executable).parent
+    for cmd in ([str(bindir / "python3"), "-m", "snakemake"], [str(bindir / "snakemake")]):
+        r = subprocess.run([*cmd, "--configfile", str(cfgfile), "-n", "--cores", "1"], cwd=wd,
+                           env=workflow_helpers.env(), capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert "Nothing to be done" in r.stdout + r.stderr, (cmd, (r.stdout + r.stderr)[-3000:])
 
 
 def test_changing_one_set_reruns_only_its_trials(study):

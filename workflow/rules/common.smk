@@ -9,7 +9,11 @@ from dipbalance.configcheck import check_config
 from dipbalance.study import ConfigError, PSet, parse_pset_id
 
 SRC = Path(dipbalance.__file__).parent  # the installed library's sources
-PYTHON = sys.executable
+# The environment's interpreter, named the same however Snakemake was started (`snakemake`,
+# `python -m snakemake`, `python3 -m snakemake`): it is a param of rule simulate, and a param that
+# changes reruns every trial.
+_python = Path(sys.prefix) / "bin" / "python"
+PYTHON = str(_python) if _python.exists() else sys.executable
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
