@@ -4,7 +4,7 @@ Prints a table and writes ``results/bench.json``. Not part of the tests.
 
 Measured:
 - per-trial simulation (50 s at 1 kHz, in process: noise, step loop, outputs);
-- per-trial IP analysis (40 trials filtered together, divided by 40; 2 threads as in rule ip, and 1);
+- per-trial IP analysis (40 trials filtered together, divided by 40; 1 thread as in rule ip, and 2);
 - one trial job's wall time including interpreter start (``python -m dipbalance simulate``);
 - bytes per trial artifact;
 - the full default study from an empty ``results/`` with ``--cores 2`` (wall time, CPU time of all
@@ -68,7 +68,7 @@ def bench_library(cfg) -> dict:
     ips = ip_settings(cfg["analysis"])
     t_ip1 = _median_time(lambda: estimate_ip(cop, th, sim["fs"], ips), 3) / len(trials)
     t_ip2 = _median_time(lambda: estimate_ip(cop, th, sim["fs"], ips, workers=2), 3) / len(trials)
-    return {"sim_per_trial_s": t_sim, "analysis_per_trial_s": t_ip2, "analysis_per_trial_1_thread_s": t_ip1,
+    return {"sim_per_trial_s": t_sim, "analysis_per_trial_s": t_ip1, "analysis_per_trial_2_threads_s": t_ip2,
             "compiled_kernel": _kernel is not None}
 
 
@@ -118,12 +118,12 @@ def bench_workflow(tmp: Path) -> dict:
     for d in ("config", "workflow", "profiles"):
         shutil.copytree(ROOT / d, wd / d)
     full, full_cpu, full_own = _snakemake(wd, "--cores", "2")
+    n_trials = len(list((wd / "results/sim").rglob("trial_*.parquet")))
     noop = _snakemake(wd, "--cores", "2")[0]
     cfg = yaml.safe_load((wd / "config/config.yaml").read_text())
     cfg["sweeps"]["table1_beta"]["beta"][0] = 0.12  # one value of one sweep -> 3 new sets (one per alpha)
     (wd / "edited.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
     edit = _snakemake(wd, "--cores", "2", "--configfile", "edited.yaml")[0]
-    n_trials = len(list((wd / "results/sim").rglob("trial_*.parquet")))
     return {"full_study_s": full, "full_study_cpu_s": full_cpu, "full_study_snakemake_cpu_s": full_own,
             "noop_s": noop, "sweep_edit_rerun_s": edit, "trials_in_study": n_trials}
 
