@@ -17,9 +17,12 @@ import pytest
 from workflow_helpers import copy_project, env, load_tiny, snakemake, write_config
 
 TABLES = "results/tables/human_comparison.csv"
+# trials per set of the reference study (5 sets): enough that an interrupt lands mid-run even though
+# a 10-s trial job takes only ~0.1 s
+REF_TRIALS = 10
 
 
-def _cfg(trials=3):
+def _cfg(trials=REF_TRIALS):
     cfg = load_tiny()
     cfg["simulation"]["trials"] = trials
     return cfg
@@ -55,7 +58,7 @@ def test_interrupted_run_resumes_to_identical_results_on_one_core(reference, tmp
     proc.send_signal(signal.SIGINT)
     proc.wait(timeout=120)
     done = list((wd / "results").rglob("trial_*.parquet"))
-    assert 4 <= len(done) < 15, "the interrupt came too late to test anything"
+    assert 4 <= len(done) < 5 * REF_TRIALS, "the interrupt came too late to test anything"
     assert not (wd / TABLES).exists()
     for p in done:  # nothing that exists is partial
         pq.read_table(p)
@@ -91,12 +94,13 @@ def test_more_trials_leave_existing_trials_untouched(reference, tmp_path):
     # start from a copy of the reference results
     subprocess.run(["cp", "-a", str(ref / "results"), str(ref / ".snakemake"), str(wd)], check=True)
     before = {p: p.stat().st_mtime_ns for p in (wd / "results").rglob("trial_*.parquet")}
-    cfgfile = write_config(wd, _cfg(trials=4))
+    cfgfile = write_config(wd, _cfg(trials=REF_TRIALS + 1))
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
     for p, m in before.items():
         assert p.stat().st_mtime_ns == m, f"{p} was rewritten"
         assert _same_data(ref, wd, p.relative_to(wd))
-    assert len(list((wd / "results").rglob("trial_03.parquet"))) == 5
+    assert len(before) == 5 * REF_TRIALS
+    assert len(list((wd / "results").rglob(f"trial_{REF_TRIALS:02d}.parquet"))) == 5
 
 
 def _diverging(cfg, on_failure):
