@@ -51,7 +51,10 @@ def test_interrupted_run_resumes_to_identical_results_on_one_core(reference, tmp
     wd = copy_project(tmp_path / "wf")
     cfgfile = write_config(wd, _cfg())
     cmd = [sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", "1", TABLES]
-    proc = subprocess.Popen(cmd, cwd=wd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # default SIGINT handling, as under a terminal's Ctrl-C: a shell that starts the suite in the
+    # background (no job control) passes SIGINT on as ignored, and Python then installs no handler
+    proc = subprocess.Popen(cmd, cwd=wd, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and len(list((wd / "results").rglob("trial_*.parquet"))) < 4:
         time.sleep(0.05)
