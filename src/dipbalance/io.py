@@ -67,19 +67,9 @@ def write_trial(path, columns: Mapping, metadata: Mapping) -> None:
     """Write one trial's time series (one row per sample; ``t`` as float64, the
     other columns as float32) with ``metadata`` stored as JSON under the parquet
     key ``dipbalance``, atomically."""
-    import numpy as np  # noqa: PLC0415
+    from .trial import encode_columns, write_trial_file  # noqa: PLC0415
 
-    from .trial import write_trial_file  # noqa: PLC0415
-
-    cols, n = [], None
-    for name, values in columns.items():
-        kind, dtype = ("double", "<f8") if name == "t" else ("float", "<f4")
-        v = np.ascontiguousarray(values, dtype=dtype)
-        if n is not None and len(v) != n:
-            raise ValueError(f"column {name!r} has {len(v)} rows, the others {n}")
-        n = len(v)
-        cols.append((name, kind, v.tobytes()))
-    write_trial_file(path, cols, n or 0, metadata)
+    write_trial_file(path, *encode_columns(columns), metadata)
 
 
 def read_metadata(path) -> dict:

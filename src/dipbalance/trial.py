@@ -6,16 +6,16 @@ standard library and the compiled kernel: the gains JSON (rule ``gains``)
 carries K and the body's kernel and output constants from
 :mod:`dipbalance.model`, :mod:`dipbalance.noise` draws the noise, the kernel
 steps the model and forms the outputs, and :mod:`dipbalance._parquet` writes
-the file. Without numpy and pyarrow a job starts in a few hundredths of a
-second instead of about 0.15 s. Where the kernel is not built, the numpy
+the file. Without numpy and pyarrow a job takes about 0.1 s instead of
+about 0.25 s. Where the kernel is not built, the numpy
 implementation in :mod:`dipbalance.simulate` is used instead.
 """
 
 from __future__ import annotations
 
-import io as _bytes_io
 import json
 import struct
+from typing import Mapping
 
 from . import __version__
 from ._parquet import write_columns
@@ -28,13 +28,35 @@ try:
 except ImportError:  # pragma: no cover - exercised only without a compiler
     _kernel = None
 
-__all__ = ["COLUMNS", "simulate_to_file", "divergence_message", "columns_from_kernel"]
+__all__ = ["COLUMNS", "simulate_to_file", "divergence_message", "columns_from_kernel", "column_kind",
+           "encode_columns", "write_trial_file"]
 
 #: Columns of a trial file, in order (see :func:`dipbalance.simulate.simulate_trial`).
 COLUMNS = ("t", "q1", "q2", "dq1", "dq2", "tau_ctl1", "tau_ctl2", "w1", "w2",
            "com_x", "com_z", "fx", "fz", "cop", "theta_f")
 #: Generator of the noise, recorded in every trial's metadata.
 RNG = "xoshiro256++ seeded with sha256(dipbalance-noise/{base_seed}/{set}/{trial}); Box-Muller"
+
+
+def column_kind(name: str) -> str:
+    """Storage type of a trial column: ``"double"`` for ``t``, ``"float"`` (float32) otherwise."""
+    return "double" if name == "t" else "float"
+
+
+def encode_columns(columns: Mapping) -> tuple[list, int]:
+    """Arrays by column name -> ``([(name, kind, little-endian bytes), ...], n_rows)`` for
+    :func:`write_trial_file` (imports numpy; the compiled path does not need it)."""
+    import numpy as np  # noqa: PLC0415
+
+    cols, n = [], None
+    for name, values in columns.items():
+        kind = column_kind(name)
+        v = np.ascontiguousarray(values, dtype="<f8" if kind == "double" else "<f4")
+        if n is not None and len(v) != n:
+            raise ValueError(f"column {name!r} has {len(v)} rows, the others {n}")
+        n = len(v)
+        cols.append((name, kind, v.tobytes()))
+    return cols, n or 0
 
 
 def divergence_message(label: str, angle_bound: float, fail: int, dt: float) -> str:
@@ -70,19 +92,16 @@ def _columns_numpy(g, seed, n, sigma2, fs, angle_bound, label):
     from .stages import body_from_dict  # noqa: PLC0415
 
     w = draw_noise(seed, n, g["sigma_r"], sigma2)
-    cols = simulate_trial(body_from_dict(g["body"]), np.asarray(g["K"]), w, fs, angle_bound, label=label)
-    return [(c, "double", np.ascontiguousarray(cols[c], dtype="<f8").tobytes()) if c == "t"
-            else (c, "float", np.ascontiguousarray(cols[c], dtype="<f4").tobytes()) for c in COLUMNS]
+    return encode_columns(simulate_trial(body_from_dict(g["body"]), np.asarray(g["K"]), w, fs, angle_bound,
+                                         label=label))[0]
 
 
 def write_trial_file(path, columns, n_rows: int, metadata) -> None:
     """Write ``[(name, "float" | "double", bytes), ...]`` with ``metadata`` as JSON
     under the key ``dipbalance``, atomically."""
-    buf = _bytes_io.BytesIO()
-    write_columns(buf, columns, n_rows, {META_KEY.decode(): json.dumps(metadata, sort_keys=True)},
-                  created_by=f"dipbalance {__version__}")
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(buf.getvalue())
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        write_columns(f, columns, n_rows, {META_KEY.decode(): json.dumps(metadata, sort_keys=True)},
+                      created_by=f"dipbalance {__version__}")
 
 
 def simulate_to_file(gains_path, trial: int, fs: float, duration: float, sigma2: float, base_seed: int,
@@ -111,15 +130,18 @@ def simulate_to_file(gains_path, trial: int, fs: float, duration: float, sigma2:
             buf = memoryview(columns_from_kernel(g["kernel_constants"], g["output_constants"], g["K"], seed, n,
                                                  float(g["sigma_r"]) * float(sigma2), float(sigma2), fs,
                                                  angle_bound, label))
-            cols = [(c, "double", buf[:8 * n]) if c == "t" else (c, "float", _kernel.float32(buf[8 * n * i:8 * n * (i + 1)]))
-                    for i, c in enumerate(COLUMNS)]
+            cols = []
+            for i, c in enumerate(COLUMNS):
+                values = buf[8 * n * i:8 * n * (i + 1)]
+                kind = column_kind(c)
+                cols.append((c, kind, values if kind == "double" else _kernel.float32(values)))
         else:
             cols = _columns_numpy(g, seed, n, sigma2, fs, angle_bound, label)
         meta.update(status="ok", message="")
     except SimulationError as e:
         if on_failure == "error":
             raise
-        cols, n = [(c, "double" if c == "t" else "float", b"") for c in COLUMNS], 0
+        cols, n = [(c, column_kind(c), b"") for c in COLUMNS], 0
         meta.update(status="failed", message=str(e))
     write_trial_file(out, cols, n, meta)
     return meta

@@ -28,7 +28,8 @@ rule simulate:
         seed=config["simulation"]["base_seed"],
         bound=config["simulation"]["angle_bound"],
         on_failure=config["simulation"]["on_failure"],
-        code=source_digest("trial.py", "noise.py", "_parquet.py", "_kernel.c", "io.py", "errors.py", "simulate.py"),
+        code=source_digest("trial.py", "noise.py", "_parquet.py", "_kernel.c", "io.py", "errors.py", "simulate.py",
+                           "model.py"),
     log:
         "logs/simulate/{pset}/trial_{trial}.log",
     shell:
