@@ -10,7 +10,7 @@ setup(
         Extension(
             "dipbalance.core._kernel",
             ["src/dipbalance/core/_kernel.c"],
-            extra_compile_args=["-O3", "-ffp-contract=off"],
+            extra_compile_args=["-O3", "-ffp-contract=off", "-Wno-psabi"],
             optional=False,
         )
     ]

@@ -4,13 +4,18 @@ signals whose intersection point is known."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.signal import butter, sosfiltfilt, sosfreqz
+from scipy.signal import butter, sosfilt_zi, sosfiltfilt, sosfreqz
 
-from dipbalance.core import bands
+from dipbalance.core import _kernel, bands
 from dipbalance.core.ip import (
     IPSettings,
     band_centers,
@@ -280,6 +285,47 @@ def test_compiled_filter_matches_scipy_sosfiltfilt(order, bandwidth, n, win):
     one = band_covariances(cop[2], th[2], FS, s)
     for a, b in zip(one, reference):
         np.testing.assert_allclose(a[0], b[2], rtol=1e-10, atol=0)
+
+
+@pytest.mark.parametrize("n_trials", [1, 4, 8, 9])
+@pytest.mark.parametrize("order", [2, 8])
+def test_compiled_filter_strips_of_pairs(n_trials, order):
+    """The helper filters four signal pairs side by side: pair counts that fill its strips
+    exactly (4, 8) and that leave a partial strip (1, 9), and the schema's largest order (8
+    sections), against scipy.signal.sosfiltfilt; every pair must get its own covariances."""
+    rng = np.random.default_rng(7 * n_trials + order)
+    n = 4000
+    cop = rng.standard_normal((n_trials, n)) * 1e-2 * np.arange(1, n_trials + 1)[:, None]
+    th = 0.5 * cop + 1e-3 * rng.standard_normal((n_trials, n))
+    s = IPSettings(bandwidth=1.0, filter_order=order, f_min=2.0, f_max=6.0, f_step=2.0, window="hamming")
+    compiled = band_covariances(cop, th, FS, s)
+    reference = _reference_band_covariances(cop, th, FS, s)
+    for a, b, name in zip(compiled, reference, ("c_cc", "c_tt", "c_ct")):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=0, err_msg=name)
+
+
+def test_vector_clones_agree_bit_for_bit(tmp_path):
+    """On x86-64 the helper's filter is compiled twice (AVX2 and the baseline instruction
+    set) and picked at load time. A build with only the baseline (DIPBALANCE_BASELINE_ONLY)
+    must give the installed module's covariances bit for bit (no fused multiply-add, the
+    same order of operations per signal)."""
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "CFLAGS": "-DDIPBALANCE_BASELINE_ONLY"}
+    cmd = [sys.executable, "setup.py", "-q", "build_ext", "--build-lib", str(tmp_path / "lib")]
+    subprocess.run(cmd + ["--build-temp", str(tmp_path / "tmp")], cwd=root, env=env, check=True, capture_output=True)
+    (built,) = (tmp_path / "lib").rglob("_kernel*")
+    spec = importlib.util.spec_from_file_location("baseline._kernel", built)
+    baseline = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(baseline)
+    rng = np.random.default_rng(5)
+    sig = np.ascontiguousarray(rng.standard_normal((2 * 6, 3000)))
+    sos = np.array([bandpass_sos(fc, 0.2, 2, FS) for fc in (0.5, 3.1, 7.9)])
+    zi = np.array([sosfilt_zi(x) for x in sos])
+    pad = np.full(3, filtfilt_padlen(sos[0]), dtype=np.int64)
+    out = [np.empty((3, 3, 6)) for _ in range(2)]
+    for module, o in zip((_kernel, baseline), out):
+        module.band_cov(sos, zi, 2, pad, sig, 6, o)
+    assert np.array_equal(out[0], out[1])
 
 
 def test_band_covariances_rejects_too_short_record():

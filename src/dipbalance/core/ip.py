@@ -115,11 +115,12 @@ def band_covariances(
 
     Each trial's signals have their mean removed and the window applied over
     the whole record; each band's filter (:func:`bandpass_sos`) runs forward
-    and backward over all trials at once in the compiled helper
-    ``dipbalance.core._kernel.band_cov`` (the arithmetic of
-    ``scipy.signal.sosfiltfilt(sos, x, padlen=filtfilt_padlen(sos))``, checked
-    against it in the tests; about 5x faster because the recursions of all
-    signals run side by side).
+    and backward in the compiled helper ``dipbalance.core._kernel.band_cov``
+    (the arithmetic of ``scipy.signal.sosfiltfilt(sos, x, padlen=filtfilt_padlen(sos))``,
+    checked against it in the tests). The helper runs the recursions of four
+    trials side by side and takes each group of four through all bands while
+    its record is in the caches: 38 bands of 40 trials took 0.29 s on our
+    machine, ``sosfiltfilt`` over the same 80 records 3.4 s.
 
     Parameters
     ----------
@@ -129,8 +130,8 @@ def band_covariances(
         Sampling rate (Hz).
     settings : IPSettings
     workers : int
-        Bands filtered concurrently (the helper releases the GIL); the result
-        does not depend on it.
+        Threads, each filtering its share of the bands (the helper releases
+        the GIL); the result does not depend on it.
 
     Returns
     -------
@@ -142,23 +143,29 @@ def band_covariances(
         raise ValueError(f"cop {cop.shape} and theta_f {theta_f.shape} differ in shape")
     n_tr, n = cop.shape
     win = window(settings.window, n)
-    sig = np.concatenate([cop - cop.mean(axis=1, keepdims=True), theta_f - theta_f.mean(axis=1, keepdims=True)]) * win
-    sig_t = np.ascontiguousarray(sig.T)  # samples x signals: the helper runs all signals side by side
-    centers = settings.centers()
-    out = np.empty((3, n_tr, len(centers)))
+    # signal-major rows: the n_tr CoP records, then the n_tr theta_F records (pair j is rows j, n_tr + j)
+    sig = np.ascontiguousarray(
+        np.concatenate([cop - cop.mean(axis=1, keepdims=True), theta_f - theta_f.mean(axis=1, keepdims=True)]) * win
+    )
+    sos = np.array(
+        [bandpass_sos(fc, settings.bandwidth, settings.filter_order, fs) for fc in settings.centers()], dtype=float
+    )
+    zi = np.array([sosfilt_zi(s) for s in sos], dtype=float)
+    padlen = np.array([filtfilt_padlen(s) for s in sos], dtype=np.int64)
+    n_sections = sos.shape[1]
+    out = np.empty((len(sos), 3, n_tr))
 
-    def one_band(b):
-        sos = np.ascontiguousarray(bandpass_sos(centers[b], settings.bandwidth, settings.filter_order, fs))
-        res = np.empty(3 * n_tr)
-        _kernel.band_cov(sos, np.ascontiguousarray(sosfilt_zi(sos)), filtfilt_padlen(sos), sig_t, n_tr, res)
-        out[:, :, b] = res.reshape(3, n_tr)
+    def some_bands(part):  # part: a slice of the bands, so every argument is a contiguous buffer
+        _kernel.band_cov(sos[part], zi[part], n_sections, padlen[part], sig, n_tr, out[part])
 
-    if workers > 1:
-        with ThreadPoolExecutor(workers) as pool:
-            list(pool.map(one_band, range(len(centers))))
+    split = np.array_split(np.arange(len(sos)), max(1, min(workers, len(sos))))
+    parts = [slice(int(p[0]), int(p[-1]) + 1) for p in split]
+    if len(parts) > 1:
+        with ThreadPoolExecutor(len(parts)) as pool:
+            list(pool.map(some_bands, parts))
     else:
-        for b in range(len(centers)):
-            one_band(b)
+        some_bands(parts[0])
+    out = out.transpose(1, 2, 0)  # (3, n_trials, n_bands)
     return out[0], out[1], out[2]
 
 
@@ -167,7 +174,6 @@ def estimate_ip(
 ) -> np.ndarray:
     """IP height (m) per trial and band, shape ``(n_trials, n_bands)`` (eqs. 9-10).
 
-    All trials and both signals of a band are filtered in one call;
-    ``workers`` bands at a time.
+    The bands are shared among ``workers`` threads.
     """
     return principal_slope_ip(*band_covariances(cop, theta_f, fs, settings, workers))
