@@ -30,15 +30,9 @@ rule all:
         FINAL_TARGETS,
 
 
-# Snakemake 9.27's SIGTERM handler (JobScheduler.exit_gracefully) takes the scheduler's lock; when the
-# signal lands while the main thread holds that lock (it does while it records a finished job, which
-# with in-process jobs is most of the time) the process hangs until SIGKILL. Taking the lock from
-# another thread does the same graceful stop without the deadlock (tests/test_robustness.py).
+# Two workarounds for Snakemake 9's scheduler (a SIGTERM deadlock, and scheduling rounds that multiply
+# with the default job rate limiter), on the running scheduler: see dipbalance/pipeline/scheduler.py.
 onstart:
-    import signal as _signal, threading as _threading
+    from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds
 
-    _scheduler = workflow.scheduler
-    _signal.signal(
-        _signal.SIGTERM,
-        lambda *_: _threading.Thread(target=_scheduler.exit_gracefully, daemon=True).start(),
-    )
+    _install_scheduler_workarounds(workflow.scheduler)

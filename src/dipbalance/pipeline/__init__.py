@@ -15,4 +15,5 @@ blocks are thin adapters to these functions.
 - :mod:`~dipbalance.pipeline.fit` -- rules ``fit_grid`` and ``sensitivity``
 - :mod:`~dipbalance.pipeline.figures` -- the figure rules
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
+- :mod:`~dipbalance.pipeline.scheduler` -- two workarounds for Snakemake's scheduler (``onstart``)
 """

@@ -1,0 +1,68 @@
+"""Two workarounds for Snakemake 9's job scheduler, installed by the ``Snakefile``'s ``onstart``.
+
+Both patch the running ``JobScheduler`` instance (``workflow.scheduler``), not the class, and
+touch nothing else. Each is a no-op when the scheduler does not have the method it replaces, so
+a Snakemake release that renames it runs unpatched; ``tests/test_scheduler.py`` checks that the
+installed Snakemake still has them.
+
+1. :func:`graceful_sigterm`. Snakemake 9.27's SIGTERM handler (``JobScheduler.exit_gracefully``)
+   takes the scheduler's lock. When the signal lands while the main thread holds that lock (it
+   does while it records a finished job, which with in-process jobs is most of the time) the
+   process hangs until SIGKILL. Taking the lock from another thread does the same graceful stop
+   without the deadlock (``tests/test_robustness.py``).
+2. :func:`one_pending_reevaluation`. With the default ``--max-jobs-per-timespan`` (100/1s) every
+   scheduling round starts a timer that triggers another round after the timespan, and that
+   round starts another timer; every finished job starts such a chain (known upstream:
+   snakemake/snakemake#3744). In the paper's study this made 25,749 rounds for 1,993 jobs, each
+   re-examining the ~1,800 ready trials (cProfile of Snakemake's main thread, ``docs/speed.md``).
+   With one pending timer at a time the rate limiter still gets its re-check, and a finished
+   job still triggers a round of its own. The timer is a daemon thread, so it never delays the
+   exit.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+
+__all__ = ["graceful_sigterm", "one_pending_reevaluation", "install"]
+
+
+def graceful_sigterm(scheduler) -> None:
+    """On SIGTERM, call ``scheduler.exit_gracefully`` from a new daemon thread (workaround 1)."""
+    if hasattr(scheduler, "exit_gracefully"):
+        signal.signal(
+            signal.SIGTERM, lambda *_: threading.Thread(target=scheduler.exit_gracefully, daemon=True).start()
+        )
+
+
+def one_pending_reevaluation(scheduler) -> None:
+    """Replace ``scheduler._schedule_reevalutation`` (sic) by one that keeps at most one timer
+    pending (workaround 2). The replacement releases ``scheduler._open_jobs`` once when its
+    timer fires, as the original does."""
+    if not (hasattr(scheduler, "_schedule_reevalutation") and hasattr(scheduler, "_open_jobs")):
+        return
+    lock = threading.Lock()
+    pending = [False]
+
+    def fire():
+        with lock:
+            pending[0] = False  # before the release, so that no wake-up is lost
+        scheduler._open_jobs.release()
+
+    def reevaluate_once(delay: float) -> None:
+        with lock:
+            if pending[0]:
+                return
+            pending[0] = True
+        timer = threading.Timer(delay, fire)
+        timer.daemon = True
+        timer.start()
+
+    scheduler._schedule_reevalutation = reevaluate_once
+
+
+def install(scheduler) -> None:
+    """Both workarounds on a running Snakemake ``JobScheduler``."""
+    graceful_sigterm(scheduler)
+    one_pending_reevaluation(scheduler)

@@ -1,0 +1,93 @@
+"""Tests of dipbalance.pipeline.scheduler: the workaround for Snakemake's multiplying
+reevaluation timers, on a stand-in scheduler and against the installed Snakemake's own
+method (the SIGTERM workaround is tested on real runs in test_robustness.py)."""
+
+from __future__ import annotations
+
+import inspect
+import signal
+import threading
+import time
+import types
+
+from snakemake.scheduling.job_scheduler import JobScheduler
+
+from dipbalance.pipeline.scheduler import graceful_sigterm, install, one_pending_reevaluation
+
+DELAY = 0.05
+
+
+def _stand_in():
+    """An object with the two attributes the workaround uses, and Snakemake's own method."""
+    s = types.SimpleNamespace(_open_jobs=threading.Semaphore(0))
+    s._schedule_reevalutation = types.MethodType(JobScheduler._schedule_reevalutation, s)
+    return s
+
+
+def _releases(sem: threading.Semaphore) -> int:
+    n = 0
+    while sem.acquire(blocking=False):
+        n += 1
+    return n
+
+
+def test_snakemake_starts_one_timer_per_round():
+    """The behaviour the workaround replaces: the installed Snakemake's method starts a timer
+    on every call, so n rounds in quick succession cause n more rounds."""
+    s = _stand_in()
+    for _ in range(5):
+        s._schedule_reevalutation(DELAY)
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 5
+
+
+def test_one_pending_timer_at_a_time():
+    s = _stand_in()
+    one_pending_reevaluation(s)
+    for _ in range(50):
+        s._schedule_reevalutation(DELAY)
+    timers = [t for t in threading.enumerate() if isinstance(t, threading.Timer)]
+    assert len(timers) == 1 and timers[0].daemon
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 1
+    # once it has fired, the next round gets its re-check again
+    s._schedule_reevalutation(DELAY)
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 1
+
+
+def test_concurrent_rounds_never_lose_the_wake_up():
+    """Calls from many threads: every burst of calls (shorter than the timer's delay) is
+    followed by exactly one release, also right after the previous timer has fired."""
+    s = _stand_in()
+    one_pending_reevaluation(s)
+    for _ in range(5):
+        threads = [threading.Thread(target=s._schedule_reevalutation, args=(0.25,)) for _ in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        time.sleep(0.4)
+        assert _releases(s._open_jobs) == 1
+
+
+def test_workarounds_need_the_installed_snakemakes_names():
+    """Each workaround is a no-op when its method is missing; the installed Snakemake must still
+    have the names they replace, or they would silently stop working after an upgrade."""
+    assert callable(JobScheduler._schedule_reevalutation) and callable(JobScheduler.exit_gracefully)
+    assert "self._open_jobs = threading.Semaphore(0)" in inspect.getsource(JobScheduler.__init__)
+    bare = types.SimpleNamespace()
+    install(bare)  # neither method present: nothing is added
+    assert vars(bare) == {}
+
+
+def test_sigterm_handler_stops_from_another_thread():
+    called = threading.Event()
+    s = types.SimpleNamespace(exit_gracefully=lambda: called.set() if threading.current_thread().daemon else None)
+    old = signal.getsignal(signal.SIGTERM)
+    try:
+        graceful_sigterm(s)
+        signal.getsignal(signal.SIGTERM)(signal.SIGTERM, None)
+        assert called.wait(2.0)
+    finally:
+        signal.signal(signal.SIGTERM, old)
