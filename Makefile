@@ -14,6 +14,21 @@ $(STAMP): environment.lock pyproject.toml setup.py src/dipbalance/core/_kernel.c
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
 
+# The same environment plus the SLURM executor plugin (environment-slurm.lock), kept apart because
+# Snakemake imports every installed executor plugin at each start (see requirements-slurm.in).
+SLURM_VENV := .venv-slurm
+SLURM_BIN := $(abspath $(SLURM_VENV))/bin
+SLURM_STAMP := $(SLURM_VENV)/.installed
+$(SLURM_STAMP): environment-slurm.lock pyproject.toml setup.py src/dipbalance/core/_kernel.c
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
+	test -x $(SLURM_BIN)/python || $(PYTHON) -m venv $(SLURM_VENV)
+	$(SLURM_BIN)/python -m pip install --quiet --require-hashes --no-deps -r environment-slurm.lock
+	$(SLURM_BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(SLURM_STAMP)
+
+.PHONY: slurm-env
+slurm-env: $(SLURM_STAMP)
+
 reproduce: $(STAMP)
 	PATH="$(BIN):$$PATH" snakemake --cores $(CORES)
 	PATH="$(BIN):$$PATH" snakemake --cores 1 --report results/report.html
@@ -26,8 +41,8 @@ test: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest
 
 # The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
-test-slurm: $(STAMP)
-	PATH="$(BIN):$$PATH" bash tests/slurm/run.sh
+test-slurm: $(SLURM_STAMP)
+	PATH="$(SLURM_BIN):$$PATH" bash tests/slurm/run.sh
 
 # make bench [ARGS=--quick | ARGS=--scale]; bench-scale: the 250-set scale sweep alone (~8 min on 2 cores),
 # compared with the default study already in results/bench.json (see bench/run.py).
@@ -52,6 +67,8 @@ format: $(STAMP)
 	$(BIN)/ruff format $(LINT_PY)
 	$(BIN)/snakefmt Snakefile workflow/rules
 
-# Regenerate environment.lock from requirements.in (needs uv: pip install uv).
+# Regenerate environment.lock and environment-slurm.lock from requirements*.in (needs uv: pip install uv).
 lock:
 	uv pip compile requirements.in --python-version 3.11 --generate-hashes -o environment.lock
+	uv pip compile requirements-slurm.in -c environment.lock --python-version 3.11 --generate-hashes \
+		-o environment-slurm.lock

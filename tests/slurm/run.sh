@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # End-to-end test of profiles/slurm on a throw-away single-node SLURM cluster on this machine.
 #
-#   bash tests/slurm/run.sh            (as root; `make test-slurm` runs it with .venv on PATH)
+#   bash tests/slurm/run.sh            (as root; `make test-slurm` runs it with .venv-slurm on PATH)
 #
 # 1. installs Debian's slurm-wlm and munge if missing, creates a munge key if there is none;
 # 2. starts a private munged, slurmctld and slurmd whose config, state, spool, pid and log files all
@@ -23,8 +23,8 @@ set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 HERE="$ROOT/tests/slurm"
-if [[ -x "$ROOT/.venv/bin/snakemake" ]]; then
-    export PATH="$ROOT/.venv/bin:$PATH"
+if [[ -x "$ROOT/.venv-slurm/bin/snakemake" ]]; then
+    export PATH="$ROOT/.venv-slurm/bin:$PATH"
 fi
 PYTHON="$(command -v python)"
 read -r -a TARGETS <<<"${SLURM_TEST_TARGETS:-}"   # empty: the three steps and the default target
@@ -103,7 +103,7 @@ trap 'exit 130' INT
 trap 'exit 143' TERM
 
 [[ $EUID -eq 0 ]] || fail "must run as root (it installs packages and starts slurmd)"
-command -v snakemake >/dev/null || fail "snakemake not on PATH (run 'make test-slurm', or activate .venv)"
+command -v snakemake >/dev/null || fail "snakemake not on PATH (run 'make test-slurm', or activate .venv-slurm)"
 # trials per group job, as the profile sets it
 GROUP_COMPONENTS="$("$PYTHON" -c 'import sys, yaml; print(yaml.safe_load(open(sys.argv[1]))["group-components"]["trials"])' \
     "$ROOT/profiles/slurm/config.yaml")"
