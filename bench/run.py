@@ -17,14 +17,16 @@ skipped by ``--quick``):
 
 - ``paper_study_*``: the paper's study (issue 11's scope: the default config without the co-spectral
   estimator, the delay study and the two extra human groups; :func:`paper_scope`) from an empty
-  ``results/``, in its own copy: wall time (goal 120 s, aim 90 s) and the measures below;
+  ``results/``, in its own copy: wall time (goal 120 s, aim 90 s) and the measures below, and its
+  no-op rerun (``paper_study_noop_s``, median of three);
 - ``full_study_*``: the full default study from an empty ``results/``: wall time, CPU time of all processes (children
   rusage), CPU time of Snakemake's own process (from /proc/PID/stat; with ``run:`` jobs under
   ``--force-use-threads`` it includes the gains, simulate and ip work), jobs (``Finished jobid`` lines of
   the run's .snakemake/log), trials (trial files, counted before any later run), Snakemake CPU per job,
   wall per trial job (study wall / trials) and the same for the simulate phase alone (log timestamps of
   the first simulate job's start and the last one's end; 1-s resolution);
-- a no-op rerun, and the rerun after one sweep edit (one beta value of the first grid sweep);
+- three no-op reruns (``noop_s``: their median; ``noop_runs_s``: each), and the rerun after one sweep edit
+  (one beta value of the first grid sweep);
 - ``--scale``: a 250-set sweep (10 beta log-spaced 0.1-2 x 25 sigma_r log-spaced 0.3-3, 3 significant
   digits, alpha 1e6, table1, 40 trials: 10,000 trials) up to results/tables/human_comparison.csv, with
   the default config's other sections: wall, CPU per trial, Snakemake CPU per job, peak memory of
@@ -68,6 +70,7 @@ PROJECT_FILES = ("Snakefile", "config", "workflow", "profiles")
 CORES = "2"
 SCALE_TARGET = "results/tables/human_comparison.csv"
 POLL_S = 0.25
+NOOP_RUNS = 3  # a no-op rerun varied by 1 s or more between runs on our machine; the median is reported
 #: key -> (upper bound, aim or None). Every other measure is reported without a goal.
 GOALS = {
     "sim_per_trial_s": (0.05, None),
@@ -76,6 +79,7 @@ GOALS = {
     "paper_study_s": (120.0, 90.0),
     "paper_study_wall_per_trial_s": (0.05, None),
     "noop_s": (3.0, None),
+    "paper_study_noop_s": (3.0, None),
     "scale_wall_s": (480.0, None),
     "scale_cost_ratio": (1.5, None),
 }
@@ -299,7 +303,7 @@ def bench_study(project: Path, tmp: Path, config: str | None, targets: list[str]
     full = run_snakemake(wd, *targets, "--cores", CORES, *cfg_args)
     res = study_measures("full_study", full, count_trials(wd))  # trials counted before any later run
     res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
-    res["noop_s"] = run_snakemake(wd, *targets, "--cores", CORES, *cfg_args)["wall_s"]
+    res.update(noop_measures("noop", wd, *targets, "--cores", CORES, *cfg_args))
     cfg = yaml.safe_load((wd / (config or "config/config.yaml")).read_text())
     edited, added = edit_one_sweep(cfg)
     (wd / "edited.yaml").write_text(yaml.safe_dump(edited, sort_keys=False))
@@ -335,7 +339,15 @@ def bench_paper_study(project: Path, tmp: Path) -> dict:
     cfg = yaml.safe_load((wd / "config/config.yaml").read_text())
     (wd / "paper.yaml").write_text(yaml.safe_dump(paper_scope(cfg), sort_keys=False))
     run = run_snakemake(wd, "--cores", CORES, "--configfile", "paper.yaml")
-    return study_measures("paper_study", run, count_trials(wd))
+    res = study_measures("paper_study", run, count_trials(wd))
+    res.update(noop_measures("paper_study_noop", wd, "--cores", CORES, "--configfile", "paper.yaml"))
+    return res
+
+
+def noop_measures(key: str, wd: Path, *args: str) -> dict:
+    """``NOOP_RUNS`` no-op reruns: ``key + '_s'`` their median wall time, ``key + '_runs_s'`` each."""
+    walls = [run_snakemake(wd, *args)["wall_s"] for _ in range(NOOP_RUNS)]
+    return {f"{key}_s": statistics.median(walls), f"{key}_runs_s": walls}
 
 
 # ============================================================================ scale sweep
