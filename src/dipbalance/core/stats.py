@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import stats as _st
@@ -94,9 +95,14 @@ def mean_ci(values, method: str = "t", confidence: float = 0.95) -> tuple[float,
         raise ValueError(f"comparison.ci_method: {method!r} is not one of 't', 'normal'")
     v = np.asarray(values, dtype=float)
     n = v.size
-    q = 0.5 + confidence / 2
-    crit = _st.t.ppf(q, n - 1) if method == "t" else _st.norm.ppf(q)
-    return float(v.mean()), float(crit * v.std(ddof=1) / np.sqrt(n))
+    return float(v.mean()), float(_critical_value(method, 0.5 + confidence / 2, n - 1) * v.std(ddof=1) / np.sqrt(n))
+
+
+@lru_cache(maxsize=256)
+def _critical_value(method: str, q: float, dof: int) -> float:
+    """``t_dof`` or standard-normal quantile ``q``, computed once per argument set (a fit evaluates
+    :func:`mean_ci` thousands of times with the same few)."""
+    return float(_st.t.ppf(q, dof) if method == "t" else _st.norm.ppf(q))
 
 
 def average_difference(
