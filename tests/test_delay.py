@@ -48,6 +48,7 @@ from dipbalance.core.study import DelayStudy, PSet, parse_pset_id, pset_id
 from dipbalance.fit.delay import DelayEvaluator, refit
 from dipbalance.fit.grid import Evaluator, grid_table, optimum_paper_procedure, optimum_rmse
 from dipbalance.io import read_human_curve, read_metadata, read_trial_columns
+from dipbalance.pipeline.closed_form import closed_form_curves, frequency_grid
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.gains import gains_for_set
 from dipbalance.pipeline.trials import simulate_to_file
@@ -280,6 +281,36 @@ def test_trial_file_applies_and_records_the_rounded_delay(tmp_path, K):
     np.testing.assert_array_equal(c0["w1"], c["w1"])
     np.testing.assert_array_equal(c0["w2"], c["w2"])
     assert not np.array_equal(c0["q1"], c["q1"])
+
+
+def test_closed_form_stage_models_each_sets_feedback(tmp_path):
+    """Rule closed_form's curves: a set with a delay and sensory noise gets the curves of its own loop,
+    with the delay the simulation applies (12.5 ms rounds to 13 samples), the paper's set those of the
+    paper's loop, and the sigma_r bounds (paper's loop) appear once per (body, alpha, beta)."""
+    opt = PSet("table1", 1e6, 0.3, 0.9, 0.0125, (1e-4, 1e-4, 1e-3, 1e-3), "white")
+    paths = [tmp_path / "g0.json", tmp_path / "g1.json"]
+    for ps, path in zip((BEST, opt), paths):
+        gains_for_set(ps.as_dict(), SPEC, [1.0] * 4, path, fs=FS)
+    analysis = {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "bandwidth": 0.2, "filter_order": 2, "window": "hamming"}
+    closed_form_curves(paths, FS, analysis, [0.2, 8.0, 0.02], tmp_path / "c.parquet", sigma2=10.0)
+    df = pd.read_parquet(tmp_path / "c.parquet")
+    body = body_from_config("table1", SPEC)
+    Kb, f = design(body, 1e6, 0.3).K, frequency_grid([0.2, 8.0, 0.02])
+    fb = Feedback(0.013, opt.sensory_sd, "white", 10.0, FS)
+
+    def curve(pset, kind):
+        return df[(df.pset == pset) & (df.kind == kind)]["ip_m"].to_numpy()
+
+    np.testing.assert_allclose(curve(BEST.id, "band_weighted"), ip_band_weighted(body, Kb, 0.9, FS), rtol=1e-12)
+    np.testing.assert_allclose(curve(BEST.id, "pointwise"), ip_closed_form(body, Kb, f, 0.9), rtol=1e-12)
+    bw = curve(opt.id, "band_weighted")
+    np.testing.assert_allclose(bw, ip_band_weighted(body, Kb, 0.9, FS, feedback=fb), rtol=1e-12)
+    np.testing.assert_allclose(curve(opt.id, "pointwise"), ip_closed_form(body, Kb, f, 0.9, fb), rtol=1e-12)
+    assert np.max(np.abs(bw / curve(BEST.id, "band_weighted") - 1)) > 0.01  # the options matter
+    as_configured = ip_band_weighted(body, Kb, 0.9, FS, feedback=Feedback(0.0125, opt.sensory_sd, "white", 10.0, FS))
+    assert not np.allclose(bw, as_configured, rtol=1e-9, atol=0)  # 13 samples, not 12.5
+    bounds = df[df.role != "set"].groupby(["role", "kind"]).size()
+    assert dict(bounds) == {("bound_sigma_r_0", "pointwise"): len(f), ("bound_sigma_r_inf", "pointwise"): len(f)}
 
 
 def test_random_walk_sensory_noise_is_integrated_angles():

@@ -53,9 +53,12 @@ rule closed_form:
         "logs/closed_form.log",
     params:
         fs=config["simulation"]["fs"],
+        sigma2=config["simulation"]["sigma2"],
         analysis=config["analysis"],
         f_grid=config["closed_form"]["f_grid"],
-        code=source_digest("core/closed_form.py", "core/model.py", "core/ip.py", "pipeline/closed_form.py"),
+        code=source_digest(
+            "core/closed_form.py", "core/delay.py", "core/model.py", "core/ip.py", "pipeline/closed_form.py"
+        ),
     script:
         "../scripts/closed_form.py"
 

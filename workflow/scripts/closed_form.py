@@ -10,4 +10,5 @@ with rule_log(snakemake.log[0]):
         snakemake.params.analysis,
         snakemake.params.f_grid,
         snakemake.output[0],
+        sigma2=snakemake.params.sigma2,
     )

@@ -8,12 +8,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..core.closed_form import band_weights, ip_closed_form, ip_from_components, noise_components
+from ..core.closed_form import band_weights, feedback_components, ip_closed_form, ip_from_components
+from ..core.delay import Feedback
 from ..core.ip import IPSettings
 from ..core.model import BodyParams
 from ..io import read_json, write_table
 
-__all__ = ["closed_form_curves", "frequency_grid"]
+__all__ = ["closed_form_curves", "frequency_grid", "set_feedback"]
 
 
 def frequency_grid(f_grid: Sequence) -> np.ndarray:
@@ -21,13 +22,31 @@ def frequency_grid(f_grid: Sequence) -> np.ndarray:
     return np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
 
 
-def closed_form_curves(gains_paths: Sequence, fs: float, analysis: Mapping, f_grid: Sequence, out) -> None:
+def set_feedback(gains: Mapping, sigma2: float, fs: float) -> Feedback:
+    """The feedback path of a set from its gains file: the delay the simulation applies
+    (``delay_applied``, whole samples) and its sensory noise; the paper's loop (no delay,
+    no sensory noise) for a set without these options."""
+    return Feedback(
+        float(gains.get("delay_applied", 0.0)),
+        tuple(gains.get("sensory_sd", (0.0,) * 4)),
+        str(gains.get("sensory_kind", "white")),
+        float(sigma2),
+        float(fs),
+    )
+
+
+def closed_form_curves(
+    gains_paths: Sequence, fs: float, analysis: Mapping, f_grid: Sequence, out, sigma2: float = 10.0
+) -> None:
     """Closed-form IP curves (App. 4) of every set, plus the two bounds
     (``sigma_r = 0`` and ``sigma_r = inf``) of every (body model, alpha, beta).
 
     Rows: ``kind = "pointwise"`` on the grid ``f_grid = [f_lo, f_hi, df]`` and
     ``kind = "band_weighted"`` at the analysis band centres (what the
-    time-domain estimator measures).
+    time-domain estimator measures). A set with a feedback delay or sensory noise
+    (:func:`set_feedback`; ``sigma2`` is ``simulation.sigma2``, the unit of the
+    sensory noise) gets the curves of that loop; the bounds are always those of the
+    paper's loop (no delay, no sensory noise), one pair per (body model, alpha, beta).
     """
     ips = IPSettings.from_config(analysis)
     centers = ips.centers()
@@ -41,6 +60,7 @@ def closed_form_curves(gains_paths: Sequence, fs: float, analysis: Mapping, f_gr
             continue
         body, K = BodyParams.from_dict(g["body"]), np.asarray(g["K"])
         h = body.com_height_upright
+        fb = set_feedback(g, sigma2, fs)
         sig = [(g["sigma_r"], "set")]
         key = (g["body_model"], g["alpha"], g["beta"])
         if key not in done_bounds:
@@ -55,10 +75,11 @@ def closed_form_curves(gains_paths: Sequence, fs: float, analysis: Mapping, f_gr
                 "sigma_r": s,
                 "role": role,
             }
-            v = ip_closed_form(body, K, f, s)
+            loop = fb if role == "set" else None
+            v = ip_closed_form(body, K, f, s, loop)
             frames.append(pd.DataFrame({**base, "kind": "pointwise", "f_hz": f, "ip_m": v, "ip_ratio": v / h}))
             if role == "set":
-                vb = ip_from_components(*noise_components(body, K, weights), [s])[0]
+                vb = ip_from_components(*feedback_components(body, K, weights, loop), [s])[0]
                 frames.append(
                     pd.DataFrame({**base, "kind": "band_weighted", "f_hz": centers, "ip_m": vb, "ip_ratio": vb / h})
                 )
