@@ -36,7 +36,7 @@ def set_feedback(gains: Mapping, sigma2: float, fs: float) -> Feedback:
 
 
 def closed_form_curves(
-    gains_paths: Sequence, fs: float, analysis: Mapping, f_grid: Sequence, out, sigma2: float = 10.0
+    gains_paths: Sequence, fs: float, analysis: Mapping, f_grid: Sequence, out, *, sigma2: float
 ) -> None:
     """Closed-form IP curves (App. 4) of every set, plus the two bounds
     (``sigma_r = 0`` and ``sigma_r = inf``) of every (body model, alpha, beta).
