@@ -164,12 +164,13 @@ static inline __attribute__((always_inline)) void pass_ns(const int NS, const do
             sp += y[0] * y[1];
         }
     }
-    if (backward)
+    if (backward) {
         for (int v = 0; v < 2; v++) {
             store4(sums + LANES * v, s1[v]);
             store4(sums + 2 * LANES + LANES * v, s2[v]);
-            if (v == 0) store4(sums + 4 * LANES, sp);
         }
+        store4(sums + 4 * LANES, sp);
+    }
 }
 
 #if defined(__GNUC__) && defined(__x86_64__) && defined(__has_attribute) && !defined(DIPBALANCE_BASELINE_ONLY)
@@ -197,8 +198,12 @@ static void gather_strip(const double *x, Py_ssize_t n, Py_ssize_t np_, Py_ssize
     for (int v = 0; v < 2; v++)
         for (int l = 0; l < LANES; l++) {
             const Py_ssize_t p = p0 + l, c = LANES * v + l;
+            if (p >= np_) {
+                for (Py_ssize_t k = 0; k < n; k++) xs[k * 2 * LANES + c] = 0.0;
+                continue;
+            }
             const double *xr = x + (v ? np_ + p : p) * n;
-            for (Py_ssize_t k = 0; k < n; k++) xs[k * 2 * LANES + c] = p < np_ ? xr[k] : 0.0;
+            for (Py_ssize_t k = 0; k < n; k++) xs[k * 2 * LANES + c] = xr[k];
         }
 }
 
