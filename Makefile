@@ -7,24 +7,26 @@ CORES ?= all
 
 .PHONY: reproduce test test-slurm bench lint lock
 
-$(STAMP): environment.lock pyproject.toml setup.py src/dipbalance/core/_kernel.c
+# $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
+PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c
+define venv
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --require-hashes --no-deps -r environment.lock
-	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
-	touch $(STAMP)
+	test -x $(abspath $(1))/bin/python || $(PYTHON) -m venv $(1)
+	$(abspath $(1))/bin/python -m pip install --quiet --require-hashes --no-deps -r $(2)
+	$(abspath $(1))/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $(1)/.installed
+endef
+
+$(STAMP): environment.lock $(PKG_SOURCES)
+	$(call venv,$(VENV),environment.lock)
 
 # The same environment plus the SLURM executor plugin (environment-slurm.lock), kept apart because
 # Snakemake imports every installed executor plugin at each start (see requirements-slurm.in).
 SLURM_VENV := .venv-slurm
 SLURM_BIN := $(abspath $(SLURM_VENV))/bin
 SLURM_STAMP := $(SLURM_VENV)/.installed
-$(SLURM_STAMP): environment-slurm.lock pyproject.toml setup.py src/dipbalance/core/_kernel.c
-	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
-	test -x $(SLURM_BIN)/python || $(PYTHON) -m venv $(SLURM_VENV)
-	$(SLURM_BIN)/python -m pip install --quiet --require-hashes --no-deps -r environment-slurm.lock
-	$(SLURM_BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
-	touch $(SLURM_STAMP)
+$(SLURM_STAMP): environment-slurm.lock $(PKG_SOURCES)
+	$(call venv,$(SLURM_VENV),environment-slurm.lock)
 
 .PHONY: slurm-env
 slurm-env: $(SLURM_STAMP)
