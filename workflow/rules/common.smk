@@ -8,6 +8,10 @@ from dipbalance import __version__ as PACKAGE_VERSION
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.persistence import lazy_pandas_params
+
+# Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
+lazy_pandas_params()
 
 SRC = Path(dipbalance.__file__).parent  # the installed library's sources
 

@@ -1,0 +1,45 @@
+"""A workaround for Snakemake 9's job metadata, installed by ``workflow/rules/common.smk``.
+
+To compare a job's params with those recorded for its outputs, Snakemake 9 serialises each param
+with ``PersistenceBase._serialize_param``. Whenever pandas is installed that is
+``_serialize_param_pandas``, which starts with ``import pandas`` so that DataFrames, Series and
+Indexes can be hashed. A workflow whose params are plain Python values (as ours are) thereby
+imports pandas in every Snakemake run, 0.3 s of a 3-s no-op rerun (``python -X importtime -m
+snakemake``, ``docs/speed.md``).
+
+:func:`lazy_pandas_params` replaces the property by one that hashes a value with pandas only
+when pandas has already been imported: a value cannot be a pandas object otherwise. Every value
+is serialised exactly as before (``tests/test_scheduler.py`` compares the two). The patch is on
+the class, because the persistence object does not exist yet when the Snakefile is parsed, and
+it is a no-op when the class lacks the methods it uses.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from snakemake.persistence import PersistenceBase
+
+__all__ = ["lazy_pandas_params"]
+
+
+def _lazy_serializer(persistence):
+    """The serialiser of ``persistence``'s params: pandas' hash only for pandas objects."""
+
+    def serialize(value):
+        pd = sys.modules.get("pandas")
+        if pd is not None and isinstance(value, (pd.DataFrame, pd.Series, pd.Index)):
+            return persistence._serialize_param_pandas(value)
+        return persistence._serialize_param_builtin(value)
+
+    return serialize
+
+
+def lazy_pandas_params(persistence_class: type = PersistenceBase) -> bool:
+    """Patch ``persistence_class`` (default: Snakemake's ``PersistenceBase``) so that serialising
+    params imports pandas only if it is already imported. Returns whether it patched."""
+    needed = ("_serialize_param", "_serialize_param_pandas", "_serialize_param_builtin")
+    if not all(hasattr(persistence_class, name) for name in needed):
+        return False
+    persistence_class._serialize_param = property(_lazy_serializer)
+    return True
