@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 
 import duckdb
 import numpy as np
@@ -192,6 +194,23 @@ def test_atomic_path_success_and_failure(tmp_path):
             raise KeyError("x")
     assert target.read_text() == "complete"
     assert not _leftovers(tmp_path)
+
+
+def test_atomic_path_never_sets_the_umask(tmp_path, monkeypatch):
+    """Jobs write on several of Snakemake's threads at once, and reading the umask means setting it
+    (to 0, for a moment, for every thread of the process): atomic writes must not touch it, and
+    still give each file the usual 0666 minus the umask."""
+    mask = os.umask(0)
+    os.umask(mask)
+
+    def no_umask(_):
+        raise AssertionError("os.umask called while other threads may be creating files")
+
+    monkeypatch.setattr(os, "umask", no_umask)
+    for i in range(3):
+        with atomic_path(tmp_path / f"f{i}.txt") as tmp:
+            tmp.write_text("x")
+    assert {stat.S_IMODE(p.stat().st_mode) for p in tmp_path.glob("f*.txt")} == {0o666 & ~mask}
 
 
 def test_truncated_parquet_raises_artifact_error(tmp_path, trial_columns):
