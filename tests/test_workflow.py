@@ -266,6 +266,7 @@ def test_inspect_prints_metadata_schema_and_summary(study):
 
 
 def test_lint_has_only_software_deployment_findings(study):
+    """``snakemake --lint`` finds nothing but, at most, rules without a conda env or container."""
     wd, _, cfgfile = study
     r = snakemake(wd, "--configfile", str(cfgfile), "--lint", check=False)
     text = r.stdout + r.stderr
@@ -275,7 +276,9 @@ def test_lint_has_only_software_deployment_findings(study):
             where = ln[len("Lints for ") :].split(" (")[0].rstrip(":")
         elif ln.strip().startswith("* "):
             findings.append((where, ln.strip()[2:].rstrip(":")))
-    assert findings, "lint printed nothing: the check below would be vacuous"
+    # every rule is a run: block now, so Snakemake has no script or shell job to ask a conda env for
+    clean = "your workflow is in a good condition" in text
+    assert findings or clean, f"lint printed neither findings nor its all-clear:\n{text[-2000:]}"
     others = [f"{w}: {f}" for w, f in findings if "conda environment or container" not in f]
     assert not others, "\n".join(others)
 

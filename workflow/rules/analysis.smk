@@ -40,8 +40,9 @@ rule tables:
         analysis=config["analysis"],
         comparison=config["comparison"],
         code=source_digest("core/stats.py", "io.py", "pipeline/analysis.py"),
-    script:
-        "../scripts/tables.py"
+        script=script_digest("tables.py"),
+    run:
+        warm_script("tables.py", input, output, params, wildcards, threads, log)
 
 
 rule closed_form:
@@ -59,8 +60,9 @@ rule closed_form:
         code=source_digest(
             "core/closed_form.py", "core/delay.py", "core/model.py", "core/ip.py", "pipeline/closed_form.py"
         ),
-    script:
-        "../scripts/closed_form.py"
+        script=script_digest("closed_form.py"),
+    run:
+        warm_script("closed_form.py", input, output, params, wildcards, threads, log)
 
 
 rule appendix1:
@@ -86,8 +88,9 @@ rule appendix1:
             "core/lqr.py",
             "pipeline/appendix1.py",
         ),
-    script:
-        "../scripts/appendix1.py"
+        script=script_digest("appendix1.py"),
+    run:
+        warm_script("appendix1.py", input, output, params, wildcards, threads, log)
 
 
 rule spectral:

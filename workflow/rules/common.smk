@@ -9,6 +9,7 @@ from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
+from dipbalance.pipeline.runner import RuleJob, run_script
 
 # Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
 lazy_pandas_params()
@@ -47,6 +48,20 @@ def source_digest(*names):
     for n in names:
         h.update((SRC / n).read_bytes())
     return h.hexdigest()[:16]
+
+
+SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
+
+
+def script_digest(name):
+    """Digest of ``workflow/scripts/<name>`` (a param, so that editing the script reruns its rule)."""
+    return hashlib.sha256((SCRIPTS / name).read_bytes()).hexdigest()[:16]
+
+
+def warm_script(name, input, output, params, wildcards, threads, log):
+    """Run ``workflow/scripts/<name>`` for a ``run:`` job in a process forked from a warm server
+    (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter."""
+    run_script(SCRIPTS / name, RuleJob.of(input, output, params, wildcards, threads, log))
 
 
 def pset_of(wildcards):

@@ -43,8 +43,9 @@ rule delay_effect:
             "io.py",
             "pipeline/delay.py",
         ),
-    script:
-        "../scripts/delay_effect.py"
+        script=script_digest("delay_effect.py"),
+    run:
+        warm_script("delay_effect.py", input, output, params, wildcards, threads, log)
 
 
 rule fig_delay:
@@ -58,8 +59,9 @@ rule fig_delay:
     params:
         figures=config["figures"],
         code=source_digest("plots/delay.py", "plots/style.py", "pipeline/delay.py"),
-    script:
-        "../scripts/delay_figure.py"
+        script=script_digest("delay_figure.py"),
+    run:
+        warm_script("delay_figure.py", input, output, params, wildcards, threads, log)
 
 
 rule delay_report:
@@ -72,8 +74,9 @@ rule delay_report:
         "logs/delay/report.log",
     params:
         code=source_digest("pipeline/delay.py", "io.py"),
-    script:
-        "../scripts/delay_report.py"
+        script=script_digest("delay_report.py"),
+    run:
+        warm_script("delay_report.py", input, output, params, wildcards, threads, log)
 
 
 if DELAY_STUDY:

@@ -15,8 +15,9 @@ rule fig4:
         figures=config["figures"],
         comparison=config["comparison"],
         code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/fig4.py"
+        script=script_digest("fig4.py"),
+    run:
+        warm_script("fig4.py", input, output, params, wildcards, threads, log)
 
 
 rule fig5:
@@ -32,8 +33,9 @@ rule fig5:
         figures=config["figures"],
         comparison=config["comparison"],
         code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/fig5.py"
+        script=script_digest("fig5.py"),
+    run:
+        warm_script("fig5.py", input, output, params, wildcards, threads, log)
 
 
 rule fig6:
@@ -47,8 +49,9 @@ rule fig6:
     params:
         figures=config["figures"],
         code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/fig6.py"
+        script=script_digest("fig6.py"),
+    run:
+        warm_script("fig6.py", input, output, params, wildcards, threads, log)
 
 
 rule figA1:
@@ -61,5 +64,6 @@ rule figA1:
     params:
         figures=config["figures"],
         code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/figA1.py"
+        script=script_digest("figA1.py"),
+    run:
+        warm_script("figA1.py", input, output, params, wildcards, threads, log)

@@ -18,8 +18,9 @@ checkpoint fit_grid:
         fs=config["simulation"]["fs"],
         Q=config["controller"]["Q"],
         code=source_digest(*FIT_SOURCES),
-    script:
-        "../scripts/fit_grid.py"
+        script=script_digest("fit_grid.py"),
+    run:
+        warm_script("fit_grid.py", input, output, params, wildcards, threads, log)
 
 
 rule sensitivity:
@@ -38,8 +39,9 @@ rule sensitivity:
         fs=config["simulation"]["fs"],
         Q=config["controller"]["Q"],
         code=source_digest(*FIT_SOURCES),
-    script:
-        "../scripts/sensitivity.py"
+        script=script_digest("sensitivity.py"),
+    run:
+        warm_script("sensitivity.py", input, output, params, wildcards, threads, log)
 
 
 rule fig_fit:
@@ -53,8 +55,9 @@ rule fig_fit:
     params:
         comparison=config["comparison"],
         code=source_digest("plots/fit.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/fig_fit.py"
+        script=script_digest("fig_fit.py"),
+    run:
+        warm_script("fig_fit.py", input, output, params, wildcards, threads, log)
 
 
 rule fig_tornado:
@@ -66,5 +69,6 @@ rule fig_tornado:
         "logs/fig_tornado.log",
     params:
         code=source_digest("plots/fit.py", "plots/style.py", "pipeline/figures.py"),
-    script:
-        "../scripts/fig_tornado.py"
+        script=script_digest("fig_tornado.py"),
+    run:
+        warm_script("fig_tornado.py", input, output, params, wildcards, threads, log)

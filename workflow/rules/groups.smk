@@ -43,8 +43,9 @@ checkpoint group_fit:
         fs=config["simulation"]["fs"],
         Q=config["controller"]["Q"],
         code=source_digest(*GROUP_SOURCES),
-    script:
-        "../scripts/group_fit.py"
+        script=script_digest("group_fit.py"),
+    run:
+        warm_script("group_fit.py", input, output, params, wildcards, threads, log)
 
 
 rule group_fits:
@@ -62,8 +63,9 @@ rule group_fits:
         analysis=config["analysis"],
         figures=config["figures"],
         code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS),
-    script:
-        "../scripts/group_fits.py"
+        script=script_digest("group_fits.py"),
+    run:
+        warm_script("group_fits.py", input, output, params, wildcards, threads, log)
 
 
 rule subject_fits:
@@ -91,8 +93,9 @@ rule subject_fits:
         Q=config["controller"]["Q"],
         figures=config["figures"],
         code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS),
-    script:
-        "../scripts/subject_fits.py"
+        script=script_digest("subject_fits.py"),
+    run:
+        warm_script("subject_fits.py", input, output, params, wildcards, threads, log)
 
 
 rule estimator_bias:
@@ -114,8 +117,9 @@ rule estimator_bias:
         analysis=config["analysis"],
         figures=config["figures"],
         code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS, "core/_kernel.c"),
-    script:
-        "../scripts/estimator_bias.py"
+        script=script_digest("estimator_bias.py"),
+    run:
+        warm_script("estimator_bias.py", input, output, params, wildcards, threads, log)
 
 
 rule groups_report:
@@ -134,8 +138,9 @@ rule groups_report:
         "logs/groups_report.log",
     params:
         code=source_digest("pipeline/groups.py", "fit/groups.py", "plots/groups.py"),
-    script:
-        "../scripts/groups_report.py"
+        script=script_digest("groups_report.py"),
+    run:
+        warm_script("groups_report.py", input, output, params, wildcards, threads, log)
 
 
 REPORT_SECTIONS.append("results/report/groups.md")  # a section of results/report/reproduction.md

@@ -40,5 +40,6 @@ rule reproduction:
             "core/stats.py",
             "core/bands.py",
         ),
-    script:
-        "../scripts/reproduction.py"
+        script=script_digest("reproduction.py"),
+    run:
+        warm_script("reproduction.py", input, output, params, wildcards, threads, log)

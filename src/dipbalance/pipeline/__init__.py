@@ -16,4 +16,6 @@ blocks are thin adapters to these functions.
 - :mod:`~dipbalance.pipeline.figures` -- the figure rules
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
 - :mod:`~dipbalance.pipeline.scheduler` -- two workarounds for Snakemake's scheduler (``onstart``)
+- :mod:`~dipbalance.pipeline.persistence` -- params compared without importing pandas (``common.smk``)
+- :mod:`~dipbalance.pipeline.runner` -- rule scripts in processes forked from a warm server
 """
