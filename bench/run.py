@@ -38,6 +38,7 @@ skipped by ``--quick``):
 from __future__ import annotations
 
 import argparse
+import ctypes
 import itertools
 import json
 import os
@@ -182,19 +183,46 @@ def _watch(pid: int) -> tuple[float | None, int]:
     return _own_cpu_s(pid) or own, hwm
 
 
+PR_SET_CHILD_SUBREAPER = 36  # prctl(2), Linux
+
+
+def _adopt_orphans() -> bool:
+    """Make this process the subreaper of its descendants (Linux), so that a process Snakemake
+    started and left to exit after it (the rule-script forkserver, dipbalance/pipeline/runner.py,
+    with the CPU of every rule script) is reaped here and counted in RUSAGE_CHILDREN."""
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _reap_orphans(timeout_s: float = 30.0) -> None:
+    """Wait until every adopted descendant has exited and been reaped."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            if os.waitpid(-1, os.WNOHANG)[0] == 0:
+                time.sleep(POLL_S)
+        except ChildProcessError:
+            return
+
+
 def run_snakemake(wd: Path, *args: str) -> dict:
     """Run ``python -m snakemake ARGS`` in ``wd`` and measure it.
 
     Returns
     -------
     dict
-        ``wall_s``; ``cpu_s`` (Snakemake and every process it started, children rusage);
-        ``own_cpu_s`` (Snakemake's process alone); ``peak_rss_mb`` (its VmHWM, or else the children's
-        ru_maxrss, the largest of any process this benchmark waited for); ``log`` (the run's log).
+        ``wall_s``; ``cpu_s`` (Snakemake and every process it started, children rusage; those
+        that outlive it, such as the rule-script forkserver, are adopted and reaped here);
+        ``own_cpu_s`` (Snakemake's process alone); ``peak_rss_mb`` (its VmHWM, or else the
+        children's ru_maxrss, the largest of any process this benchmark waited for); ``log`` (the
+        run's log).
     """
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
     logs = wd / ".snakemake/log"
     before_logs = set(logs.glob("*.log")) if logs.is_dir() else set()
+    _adopt_orphans()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     with open(wd / "bench_snakemake.out", "w") as out:
@@ -204,6 +232,7 @@ def run_snakemake(wd: Path, *args: str) -> dict:
         own, hwm = _watch(p.pid)
         p.wait()
     wall = time.perf_counter() - t
+    _reap_orphans()
     if p.returncode:
         tail = "\n".join((wd / "bench_snakemake.out").read_text().splitlines()[-25:])
         raise RuntimeError(f"snakemake {' '.join(args)} failed in {wd} (exit {p.returncode}):\n{tail}")
