@@ -87,6 +87,35 @@ assert stand_in(patched)(pd.Series([1.0])).startswith("[")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+def test_params_serialised_while_a_job_imports_pandas():
+    """A job thread may be importing pandas while Snakemake's thread compares params: the
+    serialiser must wait for that import, not use the half-initialised module."""
+    code = """
+import sys, threading, types
+from snakemake.persistence import PersistenceBase
+from dipbalance.pipeline.persistence import lazy_pandas_params
+class Holder:
+    pass
+s = Holder()
+s._serialize_param_builtin = types.MethodType(PersistenceBase._serialize_param_builtin, s)
+s._serialize_param_pandas = types.MethodType(PersistenceBase._serialize_param_pandas, s)
+patched = type("Patched", (PersistenceBase,), {})
+lazy_pandas_params(patched)
+serialize = patched._serialize_param.fget(s)
+assert "pandas" not in sys.modules
+job = threading.Thread(target=__import__, args=("pandas",))
+job.start()
+n = 0
+while job.is_alive() or n == 0:
+    assert serialize({"fs": 1000.0}) == "{'fs': 1000.0}"
+    n += 1
+job.join()
+print(n)
+"""
+    r = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    assert int(r.stdout) > 10  # serialised many times during the import
+
+
 def test_missing_methods_leave_the_class_alone():
     cls = type("Other", (), {"_serialize_param": property(lambda self: None)})
     assert not lazy_pandas_params(cls)

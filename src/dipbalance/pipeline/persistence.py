@@ -7,8 +7,9 @@ Indexes can be hashed. A workflow whose params are plain Python values (as ours 
 imports pandas in every Snakemake run, 0.3 s of a 3-s no-op rerun (``python -X importtime -m
 snakemake``, ``docs/speed.md``).
 
-:func:`lazy_pandas_params` replaces the property by one that hashes a value with pandas only
-when pandas has already been imported: a value cannot be a pandas object otherwise. Every value
+:func:`lazy_pandas_params` replaces the property by one that uses Snakemake's serialiser only
+once pandas has been imported (by a job, say) and the builtin one before: a value cannot be a
+pandas object otherwise. Every value
 is serialised exactly as before (``tests/test_scheduler.py`` compares the two). The patch is on
 the class, because the persistence object does not exist yet when the Snakefile is parsed, and
 it is a no-op when the class lacks the methods it uses.
@@ -24,11 +25,13 @@ __all__ = ["lazy_pandas_params"]
 
 
 def _lazy_serializer(persistence):
-    """The serialiser of ``persistence``'s params: pandas' hash only for pandas objects."""
+    """The serialiser of ``persistence``'s params: Snakemake's once pandas is imported, else the
+    builtin one (a value cannot be a pandas object before pandas starts to be imported)."""
 
     def serialize(value):
-        pd = sys.modules.get("pandas")
-        if pd is not None and isinstance(value, (pd.DataFrame, pd.Series, pd.Index)):
+        if "pandas" in sys.modules:
+            # Snakemake's own; its ``import pandas`` waits for an import another thread (a job)
+            # has begun, where the module would still lack ``DataFrame``
             return persistence._serialize_param_pandas(value)
         return persistence._serialize_param_builtin(value)
 
