@@ -184,6 +184,21 @@ def test_analysis_change_reruns_no_simulation(study):
     assert counts["ip"] == len(_psets(cfg))
 
 
+def test_editing_a_rule_script_reruns_only_its_rule(study):
+    """Scripts run through warm_script (a run: block), so Snakemake does not see them as code; the
+    rule's script=script_digest(...) param makes an edit rerun the rule (and only what follows)."""
+    wd, _, cfgfile = study
+    script = wd / "workflow/scripts/fig5.py"
+    original = script.read_text()
+    try:
+        script.write_text(original + "# an edit\n")
+        counts, _ = dry_run_jobs(wd, cfgfile)
+    finally:
+        script.write_text(original)
+    assert counts == {"fig5": 1, "all": 1}
+    assert dry_run_jobs(wd, cfgfile)[0] == {}
+
+
 def test_adding_a_trial_runs_only_the_new_trial(study):
     wd, cfg, _ = study
     new = copy.deepcopy(cfg)
