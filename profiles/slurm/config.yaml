@@ -9,7 +9,7 @@ jobs: 50                    # SLURM jobs queued or running at once
 rerun-incomplete: true      # after an interruption, redo what was running instead of stopping
 printshellcmds: false
 scheduler: greedy           # as in profiles/default: the ILP scheduler is slow with thousands of jobs
-force-use-threads: true     # as in profiles/default: `run:` jobs (gains, simulate, ip) in the job's own Snakemake process
+force-use-threads: true     # as in profiles/default: every `run:` job in the job step's own Snakemake process
 latency-wait: 60            # s to wait for outputs to appear on a shared file system
 # The most cores one submission asks for. It matters for group jobs (below): the executor runs a
 # group's jobs one after the other inside its allocation, so a group of 10 trials asks for 1 core,
