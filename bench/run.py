@@ -374,7 +374,12 @@ def bench_paper_study(project: Path, tmp: Path) -> dict:
 
 
 def noop_measures(key: str, wd: Path, *args: str) -> dict:
-    """``NOOP_RUNS`` no-op reruns: ``key + '_s'`` their median wall time, ``key + '_runs_s'`` each."""
+    """``NOOP_RUNS`` no-op reruns: ``key + '_s'`` their median wall time, ``key + '_runs_s'`` each.
+
+    They start after ``os.sync()``: a study has just written 4-6 GB of trial files, and the
+    kernel's writeback of them would otherwise land in the no-ops (it made them 1-2 s slower and
+    varied by as much)."""
+    os.sync()
     walls = [run_snakemake(wd, *args)["wall_s"] for _ in range(NOOP_RUNS)]
     return {f"{key}_s": statistics.median(walls), f"{key}_runs_s": walls}
 
