@@ -84,16 +84,33 @@ assert "pandas" in sys.modules, "Snakemake's serialiser no longer imports pandas
 import pandas as pd
 assert stand_in(patched)(pd.Series([1.0])).startswith("[")
 """
-    subprocess.run([sys.executable, "-c", code], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def test_params_serialised_while_a_job_imports_pandas():
     """A job thread may be importing pandas while Snakemake's thread compares params: the
-    serialiser must wait for that import, not use the half-initialised module."""
+    serialiser must wait for that import, not use the half-initialised module. In a fresh
+    interpreter, a stand-in "pandas" whose import is held half-way by an event: a serialisation
+    started meanwhile must still be waiting when the import is let go, and then succeed."""
     code = """
-import sys, threading, types
+import importlib.abc, importlib.util, sys, threading, time, types
 from snakemake.persistence import PersistenceBase
 from dipbalance.pipeline.persistence import lazy_pandas_params
+
+started, release = threading.Event(), threading.Event()
+
+class SlowPandas(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    def find_spec(self, name, path=None, target=None):
+        return importlib.util.spec_from_loader(name, self) if name == "pandas" else None
+    def create_module(self, spec):
+        return None
+    def exec_module(self, module):
+        started.set()
+        release.wait()
+        module.DataFrame, module.Series, module.Index = (type(n, (), {}) for n in ("DataFrame", "Series", "Index"))
+
+assert "pandas" not in sys.modules
+sys.meta_path.insert(0, SlowPandas())
 class Holder:
     pass
 s = Holder()
@@ -102,18 +119,27 @@ s._serialize_param_pandas = types.MethodType(PersistenceBase._serialize_param_pa
 patched = type("Patched", (PersistenceBase,), {})
 lazy_pandas_params(patched)
 serialize = patched._serialize_param.fget(s)
-assert "pandas" not in sys.modules
-job = threading.Thread(target=__import__, args=("pandas",))
+
+job = threading.Thread(target=__import__, args=("pandas",), daemon=True)
 job.start()
-n = 0
-while job.is_alive() or n == 0:
-    assert serialize({"fs": 1000.0}) == "{'fs': 1000.0}"
-    n += 1
-job.join()
-print(n)
+assert started.wait(30)  # "pandas" is in sys.modules now, without DataFrame
+out, calling = {}, threading.Event()
+def compare():
+    calling.set()
+    try:
+        out["value"] = serialize({"fs": 1000.0})
+    except Exception as e:
+        out["error"] = repr(e)
+snake = threading.Thread(target=compare, daemon=True)
+snake.start()
+assert calling.wait(30)
+time.sleep(0.3)
+assert snake.is_alive() and not out, f"did not wait for the import: {out}"
+release.set()
+job.join(); snake.join()
+assert out == {"value": "{'fs': 1000.0}"}, out
 """
-    r = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-    assert int(r.stdout) > 10  # serialised many times during the import
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def test_missing_methods_leave_the_class_alone():
