@@ -15,6 +15,11 @@ standard library's ``forkserver`` (:mod:`multiprocessing`) is started once per w
 of its own (a crash, a stray global or the process-wide matplotlib state cannot reach another
 job or Snakemake), gets a ``snakemake`` object with the attributes the scripts use
 (:class:`RuleJob`), and its script runs unchanged, as under ``script:``.
+
+multiprocessing requires that the main module of the process that starts the jobs can be
+imported without side effects (its "safe importing of the main module"): Snakemake's
+``snakemake`` command guards its ``main()``, and ``python -m snakemake`` is skipped by
+multiprocessing; a launcher script of one's own must guard its entry point in the same way.
 """
 
 from __future__ import annotations
