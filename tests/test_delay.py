@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 import yaml
 from conftest import TABLE1
-from workflow_helpers import ROOT, copy_project, load_tiny, snakemake, write_config
+from workflow_helpers import ROOT, copy_project, job_counts, load_tiny, snakemake, write_config
 
 from dipbalance.core.closed_form import (
     band_weights,
@@ -506,3 +506,10 @@ def test_workflow_delay_study(tmp_path):
     assert "74.7 ms" in text and "## Beyond the paper: neural transmission delay and sensory noise" in text
     r = snakemake(wd, "--configfile", str(cfgfile), "-n", "--cores", "1", "--", "results/tables/delay_effect.csv")
     assert "Nothing to be done" in r.stdout + r.stderr
+    # the closed form needs no simulation (so it runs while the trials do): new IP summaries rerun
+    # only the join with them
+    r = snakemake(
+        wd, "--configfile", str(cfgfile), "-n", "--cores", "1", "-R", "ip", "--", "results/tables/delay_effect.csv"
+    )
+    counts = job_counts(r.stdout + r.stderr)
+    assert counts.get("delay_effect") == 1 and counts.get("ip", 0) >= 1 and "delay_closed_form" not in counts

@@ -1,6 +1,7 @@
 # Beyond the paper (its Limitations): feedback delay and sensory noise (config delay_study). The simulated cells
 # are ordinary parameter sets (ids ending in _delay=... / _sn=... / _snrw=...) that rules gains, simulate and ip
-# make like any other; rule delay_effect adds the closed form, the stability and the refit of every cell.
+# make like any other; rule delay_closed_form computes the closed form, the stability and the refit of every
+# cell (while the trials run: it needs none of them), and rule delay_effect adds the simulated cells' metrics.
 from dipbalance.core.study import DelayStudy
 
 DELAY_CFG = config.get("delay_study")
@@ -8,20 +9,17 @@ DELAY_STUDY = DelayStudy.from_config(DELAY_CFG, config["body_models"]) if DELAY_
 DELAY_SIM_IDS = [p.id for p in DELAY_STUDY.simulated()] if DELAY_STUDY else []
 
 
-rule delay_effect:
+rule delay_closed_form:
     input:
         human=HUMAN_FILE,
-        summaries=expand("results/ip/{pset}/summary.parquet", pset=DELAY_SIM_IDS),
     output:
-        csv=report("results/tables/delay_effect.csv", caption="../report/delay_effect.rst", category="Beyond the paper"),
-        parquet="results/tables/delay_effect.parquet",
-        curves="results/delay/ip_curves.parquet",
+        cells="results/delay/closed_form.parquet",
+        curves="results/delay/closed_form_curves.parquet",
         margins="results/tables/delay_margin.csv",
     log:
-        "logs/delay/effect.log",
+        "logs/delay/closed_form.log",
     params:
         delay=DELAY_CFG,
-        ids=DELAY_SIM_IDS,
         body_models=config["body_models"],
         sim=config["simulation"],
         analysis=config["analysis"],
@@ -43,6 +41,29 @@ rule delay_effect:
             "io.py",
             "pipeline/delay.py",
         ),
+        script=script_digest("delay_closed_form.py"),
+    run:
+        warm_script("delay_closed_form.py", input, output, params, wildcards, threads, log)
+
+
+rule delay_effect:
+    input:
+        human=HUMAN_FILE,
+        cells="results/delay/closed_form.parquet",
+        curves="results/delay/closed_form_curves.parquet",
+        summaries=expand("results/ip/{pset}/summary.parquet", pset=DELAY_SIM_IDS),
+    output:
+        csv=report("results/tables/delay_effect.csv", caption="../report/delay_effect.rst", category="Beyond the paper"),
+        parquet="results/tables/delay_effect.parquet",
+        curves="results/delay/ip_curves.parquet",
+    log:
+        "logs/delay/effect.log",
+    params:
+        ids=DELAY_SIM_IDS,
+        analysis=config["analysis"],
+        comparison=config["comparison"],
+        fit=config["fit"],
+        code=source_digest("core/ip.py", "core/stats.py", "io.py", "pipeline/delay.py"),
         script=script_digest("delay_effect.py"),
     run:
         warm_script("delay_effect.py", input, output, params, wildcards, threads, log)

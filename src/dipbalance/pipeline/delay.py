@@ -1,4 +1,5 @@
-"""Rules ``delay_effect``, ``fig_delay`` and ``delay_report``: the delay and sensory-noise study.
+"""Rules ``delay_closed_form``, ``delay_effect``, ``fig_delay`` and ``delay_report``: the delay and
+sensory-noise study.
 
 Beyond the paper: its Limitations name the neural transmission delay of the
 feedback and sensory noise as left out of the model. For every body model,
@@ -42,7 +43,15 @@ from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
 from .closed_form import frequency_grid
 
-__all__ = ["DELAY_COLUMNS", "run_delay_effect", "render_delay_figure", "write_delay_report", "delay_report"]
+__all__ = [
+    "DELAY_COLUMNS",
+    "CLOSED_FORM_COLUMNS",
+    "run_delay_closed_form",
+    "run_delay_effect",
+    "render_delay_figure",
+    "write_delay_report",
+    "delay_report",
+]
 
 #: Columns of ``results/tables/delay_effect.csv``, one row per body model x delay x sensory level.
 DELAY_COLUMNS = [
@@ -82,6 +91,10 @@ DELAY_COLUMNS = [
     "sim_max_abs_z",
 ]
 _NAN = float("nan")
+#: Columns of ``results/delay/closed_form.parquet`` (rule ``delay_closed_form``): ``cell`` (the
+#: cell's position in the study) and every column of :data:`DELAY_COLUMNS` before the simulated ones.
+CLOSED_FORM_COLUMNS = ["cell", *DELAY_COLUMNS[: DELAY_COLUMNS.index("simulated")]]
+_CURVE_COLUMNS = ["kind", "f_hz", "ip_ratio", "body_model", "pset", "delay_s", "sensory_level"]
 
 
 @dataclass(frozen=True)
@@ -99,6 +112,15 @@ class _Ctx:
     rmse_f_min: float
     beta_ref: float
     Q: object
+
+
+@dataclass(frozen=True)
+class _SimCtx:
+    """What the simulated cells' metrics need (rule ``delay_effect``)."""
+
+    human: np.ndarray
+    comparison: Mapping
+    rmse_f_min: float
 
 
 def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path) -> _Ctx:
@@ -132,7 +154,7 @@ def _metrics(ratio, human, centers, comparison) -> dict:
     }
 
 
-def _sim_columns(ctx: _Ctx, path, cf_ratio) -> tuple[dict, pd.DataFrame | None]:
+def _sim_columns(ctx: _SimCtx, path, cf_ratio) -> tuple[dict, pd.DataFrame | None]:
     """Metrics of a simulated cell's Monte Carlo mean, and its curve; NaN if not simulated or failed."""
     out = {
         "simulated": path is not None,
@@ -171,10 +193,9 @@ def _sim_columns(ctx: _Ctx, path, cf_ratio) -> tuple[dict, pd.DataFrame | None]:
     return out, curve
 
 
-def _cell(
-    ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int, margin: float, summaries: Mapping
-) -> tuple[dict, list]:
-    """One row of the table (one body model, delay, sensory level) and its curves."""
+def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int, margin: float) -> tuple[dict, list]:
+    """The closed-form part of one row of the table (one body model, delay, sensory level) and its
+    closed-form curves (none if the delayed loop is unstable)."""
     d = delay_samples(ps.delay, ctx.fs)
     fb = Feedback(d / ctx.fs, ps.sensory_sd, ps.sensory_kind, ctx.sigma2, ctx.fs)
     stable = fb.delay == 0 or delay_stability(body, K, fb.delay).stable  # the Nyquist test itself, as rule gains
@@ -230,9 +251,6 @@ def _cell(
         {k: fit[k] for k in ("beta_fit", "sigma_r_fit", "rmse_fit", "beta_fit_paper", "sigma_r_fit_paper")},
         n_stable_betas=fit["n_stable"],
     )
-    sim, curve = _sim_columns(ctx, summaries.get(ps.id), bw)
-    row.update(sim)
-    frames += [curve] if curve is not None else []
     tag = {"body_model": ps.body_model, "pset": ps.id, "delay_s": ps.delay, "sensory_level": level}
     return row, [fr.assign(**tag) for fr in frames]
 
@@ -264,7 +282,8 @@ def _margins(ctx: _Ctx, name: str, loops: LoopCache) -> list[dict]:
     return rows
 
 
-def _body_cells(ctx: _Ctx, name: str, spec: Mapping, summaries: Mapping):
+def _body_cells(ctx: _Ctx, name: str, spec: Mapping) -> tuple[list[tuple[dict, list]], list[dict]]:
+    """The cells of one body model (each its closed-form row and curves) and its delay margins."""
     body = body_from_config(name, spec)
     loops = LoopCache(body, ctx.study.alpha, ctx.Q, ctx.weights, ctx.fs)
     K = loops.gain(ctx.study.beta)
@@ -273,16 +292,11 @@ def _body_cells(ctx: _Ctx, name: str, spec: Mapping, summaries: Mapping):
             f"delay_study: the LQR design of {name} at alpha={ctx.study.alpha:g}, beta={ctx.study.beta:g} is not stable"
         )
     margin = loops.margin(ctx.study.beta)
-    rows, frames = [], []
-    for b, _d, level, ps in ctx.study.cells():
-        if b == name:
-            row, fr = _cell(ctx, body, K, loops, ps, level, margin, summaries)
-            rows.append(row)
-            frames += fr
-    return rows, frames, _margins(ctx, name, loops)
+    cells = [_cell(ctx, body, K, loops, ps, level, margin) for b, _d, level, ps in ctx.study.cells() if b == name]
+    return cells, _margins(ctx, name, loops)
 
 
-def run_delay_effect(
+def run_delay_closed_form(
     delay_cfg: Mapping,
     body_models: Mapping,
     sim: Mapping,
@@ -292,29 +306,66 @@ def run_delay_effect(
     Q,
     f_grid: Sequence,
     human_path,
+    out_cells,
+    out_curves,
+    out_margins,
+) -> pd.DataFrame:
+    """Workflow stage (rule ``delay_closed_form``): what the delay study computes without the
+    simulations, so that it runs while they do. Every cell's stability, closed form and refit ->
+    ``out_cells`` (:data:`CLOSED_FORM_COLUMNS`), its closed-form curves (pointwise and
+    band-weighted, ``kind``) -> ``out_curves``, the delay margins per beta -> ``out_margins``.
+    """
+    ctx = _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path)
+    cells, margins = [], []
+    for name in ctx.study.body_models:
+        c, m = _body_cells(ctx, name, body_models[name])
+        cells, margins = cells + c, margins + m
+    table = pd.DataFrame([{"cell": k, **row} for k, (row, _) in enumerate(cells)], columns=CLOSED_FORM_COLUMNS)
+    frames = [fr.assign(cell=k) for k, (_, frs) in enumerate(cells) for fr in frs]
+    curves = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=[*_CURVE_COLUMNS, "cell"])
+    write_table(table, out_cells)
+    write_table(curves, out_curves)
+    write_table(pd.DataFrame(margins), out_margins)
+    return table
+
+
+def run_delay_effect(
+    cells_path,
+    curves_path,
+    analysis: Mapping,
+    comparison: Mapping,
+    fit_cfg: Mapping,
+    human_path,
     summaries: Mapping,
     out_csv,
     out_parquet,
     out_curves,
-    out_margins,
 ) -> pd.DataFrame:
-    """Workflow stage: the delay and sensory-noise study -> ``delay_effect.csv``/``.parquet``
-    (:data:`DELAY_COLUMNS`), the curves (closed form pointwise and band-weighted, simulated
-    means with CI, and the human curve; ``kind`` says which) and the delay margins per beta.
+    """Workflow stage (rule ``delay_effect``): the closed-form cells and curves of
+    :func:`run_delay_closed_form` with the simulated cells' metrics -> ``delay_effect.csv``/
+    ``.parquet`` (:data:`DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
+    the human curve; ``kind`` says which) -> ``out_curves``.
 
     ``summaries`` maps the id of every simulated cell to its ``summary.parquet``.
     """
-    ctx = _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path)
-    rows, frames, margins = [], [], []
-    for name in ctx.study.body_models:
-        r, f, m = _body_cells(ctx, name, body_models[name], summaries)
-        rows, frames, margins = rows + r, frames + f, margins + m
-    frames.append(pd.DataFrame({"kind": "human", "f_hz": ctx.ips.centers(), "ip_ratio": ctx.human, "pset": "human"}))
+    ips = IPSettings.from_config(analysis)
+    sc = _SimCtx(read_human_curve(human_path, ips.centers()), comparison, float(fit_cfg.get("rmse_f_min", 1.1)))
+    cf = read_table(curves_path)
+    rows, frames = [], []
+    for cell in read_table(cells_path).to_dict("records"):
+        own = cf[cf["cell"] == cell.pop("cell")].drop(columns="cell")
+        bw = own.loc[own["kind"] == "band_weighted", "ip_ratio"].to_numpy(float)
+        bw = bw if bw.size else np.full(len(ips.centers()), _NAN)  # an unstable cell has no closed form
+        sim_cols, curve = _sim_columns(sc, summaries.get(cell["pset"]), bw)
+        rows.append({**cell, **sim_cols})
+        frames += [own] if len(own) else []
+        if curve is not None:
+            frames.append(curve.assign(**{k: cell[k] for k in ("body_model", "pset", "delay_s", "sensory_level")}))
+    frames.append(pd.DataFrame({"kind": "human", "f_hz": ips.centers(), "ip_ratio": sc.human, "pset": "human"}))
     table = pd.DataFrame(rows, columns=DELAY_COLUMNS)
     write_table(table, out_csv)
     write_table(table, out_parquet)
     write_table(pd.concat(frames, ignore_index=True), out_curves)
-    write_table(pd.DataFrame(margins), out_margins)
     return table
 
 
