@@ -6,7 +6,11 @@ from __future__ import annotations
 import ast
 import json
 import os
+import signal
+import subprocess
+import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -17,7 +21,20 @@ from dipbalance.pipeline.runner import PRELOAD, SCRIPT_ENV, Named, RuleJob, Rule
 ROOT = Path(__file__).resolve().parents[1]
 
 ECHO = """
-import json, os, sys
+import ctypes, json, os, sys
+import numpy, scipy.linalg
+
+def blas_threads():
+    \"\"\"{library: its pool size}, asked of every OpenBLAS numpy and scipy have loaded.\"\"\"
+    out = {}
+    for path in {line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line}:
+        lib = ctypes.CDLL(path)
+        for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads", "openblas_get_num_threads"):
+            if hasattr(lib, name):
+                out[os.path.basename(path)] = getattr(lib, name)()
+                break
+    return out
+
 s = snakemake
 out = {
     "input": list(s.input), "human": s.input.human, "trials": s.input.trials,
@@ -26,6 +43,8 @@ out = {
     "pid": os.getpid(), "preloaded": [m for m in PRELOAD if m in sys.modules],
     "env": {k: os.environ.get(k) for k in SCRIPT_ENV},
     "types": sorted({type(v).__name__ for v in [*s.input, *s.input.trials, s.output.table]}),
+    "argv": sys.argv,
+    "blas_threads": blas_threads(),
 }
 open(s.output.table, "w").write(json.dumps(out))
 """.replace("PRELOAD", repr(list(PRELOAD))).replace("SCRIPT_ENV", repr(list(SCRIPT_ENV)))
@@ -64,6 +83,7 @@ def test_script_sees_the_job_as_snakemake_gives_it(tmp_path):
     assert got["params"] == got["first_param"] == {"fmin": 0.5, "bands": [1, 2]}
     assert (got["pset"], got["threads"], got["log"]) == ("table1/alpha=1e6", 2, str(tmp_path / "job.log"))
     assert got["types"] == ["str"]  # Snakemake's path objects arrive as plain strings
+    assert got["argv"] == [str(tmp_path / "script.py")]  # as under script:, not Snakemake's arguments
 
 
 def test_job_has_own_process_preloaded_library_and_one_blas_thread(tmp_path):
@@ -72,6 +92,8 @@ def test_job_has_own_process_preloaded_library_and_one_blas_thread(tmp_path):
     assert got["pid"] != os.getpid()
     assert got["preloaded"] == list(PRELOAD)
     assert got["env"] == SCRIPT_ENV
+    # the pools themselves, numpy's and scipy's OpenBLAS (default: one thread per core)
+    assert len(got["blas_threads"]) >= 1 and set(got["blas_threads"].values()) == {1}, got["blas_threads"]
 
 
 def test_jobs_do_not_share_state(tmp_path):
@@ -99,6 +121,18 @@ with rule_log(snakemake.log[0]):
     assert (tmp_path / "job.log").read_text() == "error: key 'x': value 3 is not allowed\n"
 
 
+def test_unexpected_exception_has_its_traceback_in_the_log(tmp_path):
+    text = """
+from dipbalance.io import rule_log
+with rule_log(snakemake.log[0]):
+    raise KeyError("boom")
+"""
+    with pytest.raises(RuleScriptError, match="exit status 1"):
+        run_script(_script(tmp_path, text), _job(tmp_path))
+    log = (tmp_path / "job.log").read_text()
+    assert log.startswith("Traceback (most recent call last)") and log.endswith("KeyError: 'boom'\n")
+
+
 def test_unexpected_exception_and_signal_fail_the_job(tmp_path):
     with pytest.raises(RuleScriptError, match="exit status 1"):
         run_script(_script(tmp_path, "raise KeyError('boom')\n"), _job(tmp_path))
@@ -108,28 +142,111 @@ def test_unexpected_exception_and_signal_fail_the_job(tmp_path):
 
 def test_concurrent_jobs_each_get_their_own_status(tmp_path):
     """Jobs started and finished on many threads at once (as Snakemake's job threads do): every
-    failing job fails, every other succeeds and wrote its output."""
-    ok = _script(tmp_path, "import time; time.sleep(0.05); open(snakemake.output[0], 'w').write('ok')\n", "ok.py")
-    bad = _script(tmp_path, "import time; time.sleep(0.05); raise SystemExit(3)\n", "bad.py")
+    failing job fails with its own status, every other succeeds and wrote its output. Without the
+    lock around start and join, about 1 in 70 of these jobs read another's status or 255."""
+    ok = _script(tmp_path, "open(snakemake.output[0], 'w').write('ok')\n", "ok.py")
+    bad = _script(tmp_path, "raise SystemExit(3)\n", "bad.py")
     results = {}
 
-    def one(k):
-        try:
-            run_script(bad if k % 2 else ok, _job(tmp_path, out=f"out{k}.txt"))
-            results[k] = "ok"
-        except RuleScriptError as e:
-            results[k] = str(e)
+    def one(t):
+        for k in range(t * 20, t * 20 + 20):
+            try:
+                run_script(bad if k % 2 else ok, _job(tmp_path, out=f"out{k}.txt"))
+                results[k] = "ok"
+            except RuleScriptError as e:
+                results[k] = str(e)
 
-    threads = [threading.Thread(target=one, args=(k,)) for k in range(16)]
+    threads = [threading.Thread(target=one, args=(t,)) for t in range(16)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    for k in range(16):
-        if k % 2:
-            assert "exit status 3" in results[k]
-        else:
-            assert results[k] == "ok" and (tmp_path / f"out{k}.txt").read_text() == "ok"
+    wrong = {
+        k: r
+        for k, r in results.items()
+        if (k % 2 and "exit status 3" not in r)
+        or (not k % 2 and (r != "ok" or not (tmp_path / f"out{k}.txt").exists()))
+    }
+    assert len(results) == 320 and not wrong, wrong
+
+
+def test_a_lost_server_stops_its_scripts_and_the_next_job_gets_a_new_one(tmp_path):
+    """The forkserver killed while a script runs: the job fails saying so, the script is stopped
+    (it must not write its output after its job has failed), and the next job runs."""
+    text = """
+import os, time
+open(snakemake.output[0] + ".started", "w").write(f"{os.getpid()} {os.getppid()}")
+while not os.path.exists(snakemake.output[0] + ".go"):
+    time.sleep(0.01)
+open(snakemake.output[0], "w").write("written after its job failed")
+"""
+    script, out = _script(tmp_path, text), tmp_path / "out.json"
+    errors = []
+
+    def job():
+        try:
+            run_script(script, _job(tmp_path))
+        except RuleScriptError as e:
+            errors.append(str(e))
+
+    t = threading.Thread(target=job)
+    t.start()
+    started = Path(f"{out}.started")
+    for _ in range(3000):
+        if started.exists() and started.read_text():
+            break
+        time.sleep(0.01)
+    pid, server = map(int, started.read_text().split())
+    os.kill(server, signal.SIGKILL)
+    t.join(30)
+    assert not t.is_alive() and len(errors) == 1 and "ended while the script ran" in errors[0], errors
+    Path(f"{out}.go").write_text("")
+    time.sleep(0.3)
+    assert not out.exists()
+    state = Path(f"/proc/{pid}/stat")
+    assert not state.exists() or state.read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    run_script(_script(tmp_path, ECHO, "echo.py"), _job(tmp_path))
+    assert json.loads(out.read_text())["pid"] != pid
+
+
+def test_a_module_that_fails_to_preload_fails_only_the_scripts_that_import_it(tmp_path):
+    """In a fresh interpreter whose every Python (the forkserver's too) finds a preloaded module
+    that raises at import: the server survives, names it on stderr, and only a script that imports
+    the module fails, with the module's own error."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(
+        """
+import importlib.abc, importlib.util, sys
+class Broken(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    def find_spec(self, name, path=None, target=None):
+        return importlib.util.spec_from_loader(name, self) if name == "dipbalance.pipeline.report" else None
+    def create_module(self, spec):
+        return None
+    def exec_module(self, module):
+        raise ValueError("a bug in the module")
+sys.meta_path.insert(0, Broken())
+"""
+    )
+    code = f"""
+from pathlib import Path
+from dipbalance.pipeline.runner import RuleJob, RuleScriptError, Named, run_script
+d = Path({str(tmp_path)!r})
+(d / "light.py").write_text("import dipbalance.io; open(snakemake.output[0], 'w').write('ok')")
+(d / "needs.py").write_text("import dipbalance.pipeline.report")
+run_script(d / "light.py", RuleJob(output=Named([str(d / "light.txt")])))
+assert (d / "light.txt").read_text() == "ok"
+try:
+    run_script(d / "needs.py", RuleJob())
+except RuleScriptError as e:
+    print("failed:", e)
+"""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "failed: rule script needs.py failed with exit status 1" in r.stdout
+    assert "could not preload dipbalance.pipeline.report (ValueError: a bug in the module)" in r.stderr
+    assert r.stderr.count("ValueError: a bug in the module") == 2  # the notice, and the script's own error
 
 
 def test_preload_covers_every_module_the_rule_scripts_import():

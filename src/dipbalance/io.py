@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import tempfile
+import traceback
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
@@ -282,7 +283,8 @@ def rule_log(log_path, own_process: bool = True):
     job exits with status 1 instead of printing a stack trace.
     ``own_process=False`` (a job run in Snakemake's process): stderr is left
     alone (it is shared by every job), the failure is written to the log and
-    re-raised for Snakemake to report.
+    re-raised for Snakemake to report. Any other exception is re-raised in
+    both modes, with its traceback written to the log as well.
     """
     Path(log_path).parent.mkdir(parents=True, exist_ok=True)
     terminal = sys.stderr
@@ -297,6 +299,9 @@ def rule_log(log_path, own_process: bool = True):
                 raise
             print(f"error: {e}", file=terminal)
             raise SystemExit(1) from None
+        except Exception:
+            traceback.print_exc(file=log)  # the log has the traceback too, not only the terminal
+            raise
         finally:
             sys.stderr = terminal
 

@@ -16,6 +16,11 @@ of its own (a crash, a stray global or the process-wide matplotlib state cannot 
 job or Snakemake), gets a ``snakemake`` object with the attributes the scripts use
 (:class:`RuleJob`), and its script runs unchanged, as under ``script:``.
 
+The forkserver is not single-threaded as multiprocessing assumes: pyarrow's allocator
+(jemalloc) keeps a background thread in it. jemalloc registers its own fork handlers, and no hang
+has been seen; a preloaded library that held a lock in another thread at fork time could hang a
+job.
+
 multiprocessing requires that the main module of the process that starts the jobs can be
 imported without side effects (its "safe importing of the main module"): Snakemake's
 ``snakemake`` command guards its ``main()``, and ``python -m snakemake`` is skipped by
@@ -27,7 +32,11 @@ from __future__ import annotations
 import functools
 import multiprocessing
 import multiprocessing.connection
+import os
 import runpy
+import select
+import signal
+import sys
 import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -35,8 +44,10 @@ from pathlib import Path
 
 __all__ = ["PRELOAD", "Named", "RuleJob", "RuleScriptError", "run_script"]
 
-#: The environment of the forkserver and so of every rule script: one BLAS/OpenMP thread, as
-#: Snakemake sets for a ``script:`` job of one thread (set by :mod:`._script_env`, before numpy loads).
+#: The environment of the forkserver and so of every rule script: one BLAS/OpenMP thread (set by
+#: :mod:`._preload` before numpy loads). Snakemake gives a ``script:`` job as many as its
+#: ``threads``; one for every job keeps the numbers independent of ``--cores``, and the one rule with
+#: more threads (``estimator_bias``) spends them on its own pool of workers.
 SCRIPT_ENV = {
     name: "1"
     for name in (
@@ -49,12 +60,11 @@ SCRIPT_ENV = {
     )
 }
 
-#: What the forkserver imports before forking any job: the thread settings, then every module
-#: the rule scripts import (``tests/test_runner.py`` checks that the list covers
-#: workflow/scripts/), then Snakemake's command line, which multiprocessing would otherwise
+#: What the forkserver imports (through :mod:`._preload`, after the thread settings) before forking
+#: any job: every module the rule scripts import (``tests/test_runner.py`` checks that the list
+#: covers workflow/scripts/), then Snakemake's command line, which multiprocessing would otherwise
 #: import in every job when Snakemake was started as the ``snakemake`` command.
 PRELOAD = (
-    "dipbalance.pipeline._script_env",
     "dipbalance.io",
     "dipbalance.pipeline.analysis",
     "dipbalance.pipeline.appendix1",
@@ -69,7 +79,8 @@ PRELOAD = (
 
 
 class RuleScriptError(RuntimeError):
-    """A rule script exited with a non-zero status (its message is in the job's log and on stderr)."""
+    """A rule script exited with a non-zero status, or its process was lost (the message or
+    traceback of a script run under :func:`dipbalance.io.rule_log` is in the job's log and on stderr)."""
 
 
 class Named(list):
@@ -126,12 +137,38 @@ _LOCK = threading.Lock()
 @functools.cache
 def _context():
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(list(PRELOAD))
+    ctx.set_forkserver_preload(["dipbalance.pipeline._preload"])
     return ctx
 
 
 def _exec_script(path: str, job: RuleJob) -> None:
+    sys.argv = [path]  # as under ``script:``, not Snakemake's command line
     runpy.run_path(path, init_globals={"snakemake": job}, run_name="__main__")
+
+
+#: The exit status multiprocessing gives a process whose forkserver died before reporting it.
+_LOST = 255
+
+
+def _pidfd(pid: int) -> int | None:
+    """A descriptor of the job's process (Linux's pidfd: it names that process even after its pid
+    is reused), or None if the process has already ended."""
+    try:
+        return os.pidfd_open(pid)
+    except ProcessLookupError:
+        return None
+
+
+def _stop(fd: int) -> bool:
+    """Kill the process of ``fd`` and wait until it has ended; False if it had ended already."""
+    if select.select([fd], [], [], 0)[0]:
+        return False
+    try:
+        signal.pidfd_send_signal(fd, signal.SIGKILL)
+    except ProcessLookupError:
+        return False
+    select.select([fd], [], [], 10.0)  # readable once the process has ended
+    return True
 
 
 def run_script(path, job: RuleJob) -> None:
@@ -142,18 +179,30 @@ def run_script(path, job: RuleJob) -> None:
     ------
     RuleScriptError
         If the script's process exits with a non-zero status (an exception, ``SystemExit(1)`` from
-        :func:`dipbalance.io.rule_log`, or a signal).
+        :func:`dipbalance.io.rule_log`, or a signal), or if the forkserver ends while the script
+        runs (killed, say): the script's process is then stopped, so that it cannot write outputs
+        after its job has failed. The next job starts a new forkserver.
     """
     path = Path(path).resolve()
     ctx = _context()
     with _LOCK:
         proc = ctx.Process(target=_exec_script, args=(str(path), job), name=f"rule script {path.name}")
         proc.start()
-    multiprocessing.connection.wait([proc.sentinel])  # without the lock: other jobs start meanwhile
-    with _LOCK:
-        proc.join()
-        status = proc.exitcode
-        proc.close()
+        pid, fd = proc.pid, _pidfd(proc.pid)
+    try:
+        multiprocessing.connection.wait([proc.sentinel])  # without the lock: other jobs start meanwhile
+        with _LOCK:
+            proc.join()
+            status = proc.exitcode
+            proc.close()
+        if status == _LOST and fd is not None and _stop(fd):  # the status was lost with the server
+            raise RuleScriptError(
+                f"rule script {path.name}: the server that runs rule scripts (a multiprocessing"
+                f" forkserver) ended while the script ran; its process {pid} was stopped"
+            )
+    finally:
+        if fd is not None:
+            os.close(fd)
     if status != 0:
         where = f"; see {job.log[0]}" if job.log else ""
         raise RuleScriptError(f"rule script {path.name} failed with exit status {status}{where}")
