@@ -60,6 +60,15 @@ def test_every_value_serialised_as_before(value):
     )
 
 
+@pytest.mark.parametrize("value", VALUES[:11], ids=lambda v: type(v).__name__)
+def test_builtin_serialiser_agrees_for_every_value_but_pandas_objects(value):
+    """Before pandas is imported the patch uses Snakemake's builtin serialiser: for any value that
+    is not a pandas object it must give what the pandas serialiser gives."""
+    s = _stand_in(PersistenceBase)
+    assert not isinstance(value, pd.DataFrame | pd.Series | pd.Index)
+    assert PersistenceBase._serialize_param_builtin(s, value) == PersistenceBase._serialize_param_pandas(s, value)
+
+
 def test_plain_params_do_not_import_pandas():
     """In a fresh interpreter: Snakemake's serialiser imports pandas, the patched one does not,
     and the patched one still hashes a DataFrame once pandas is imported."""

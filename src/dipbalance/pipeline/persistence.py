@@ -10,7 +10,7 @@ snakemake``, ``docs/speed.md``).
 :func:`lazy_pandas_params` replaces the property by one that uses Snakemake's serialiser only
 once pandas has been imported (by a job, say) and the builtin one before: a value cannot be a
 pandas object otherwise. Every value
-is serialised exactly as before (``tests/test_scheduler.py`` compares the two). The patch is on
+is serialised exactly as before (``tests/test_persistence.py`` compares the serialisers). The patch is on
 the class, because the persistence object does not exist yet when the Snakefile is parsed, and
 it is a no-op when the class lacks the methods it uses.
 """
