@@ -513,3 +513,19 @@ def test_workflow_delay_study(tmp_path):
     )
     counts = job_counts(r.stdout + r.stderr)
     assert counts.get("delay_effect") == 1 and counts.get("ip", 0) >= 1 and "delay_closed_form" not in counts
+    # ... and a rerun of the closed form reruns the join, without any trial or IP job
+    r = snakemake(
+        wd,
+        "--configfile",
+        str(cfgfile),
+        "-n",
+        "--cores",
+        "1",
+        "-R",
+        "delay_closed_form",
+        "--",
+        "results/tables/delay_effect.csv",
+    )
+    counts = job_counts(r.stdout + r.stderr)
+    assert counts.get("delay_closed_form") == 1 and counts.get("delay_effect") == 1
+    assert not {"simulate", "ip", "gains"} & set(counts)
