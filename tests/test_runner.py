@@ -209,6 +209,15 @@ open(snakemake.output[0], "w").write("written after its job failed")
     assert json.loads(out.read_text())["pid"] != pid
 
 
+def test_scripts_run_where_the_system_has_no_pidfds(tmp_path, monkeypatch):
+    """macOS has no ``os.pidfd_open``: jobs run as before, only a lost server's are not stopped."""
+    monkeypatch.delattr(os, "pidfd_open")
+    run_script(_script(tmp_path, ECHO), _job(tmp_path))
+    assert json.loads((tmp_path / "out.json").read_text())["threads"] == 2
+    with pytest.raises(RuleScriptError, match="exit status 3"):
+        run_script(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
+
+
 def test_a_module_that_fails_to_preload_fails_only_the_scripts_that_import_it(tmp_path):
     """In a fresh interpreter whose every Python (the forkserver's too) finds a preloaded module
     that raises at import: the server survives, names it on stderr, and only a script that imports

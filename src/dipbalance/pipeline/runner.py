@@ -152,7 +152,10 @@ _LOST = 255
 
 def _pidfd(pid: int) -> int | None:
     """A descriptor of the job's process (Linux's pidfd: it names that process even after its pid
-    is reused), or None if the process has already ended."""
+    is reused), or None if the process has already ended or the system has no pidfds (macOS: a
+    lost server's scripts are then not stopped, though their jobs still fail)."""
+    if not hasattr(os, "pidfd_open"):
+        return None
     try:
         return os.pidfd_open(pid)
     except ProcessLookupError:
@@ -180,8 +183,8 @@ def run_script(path, job: RuleJob) -> None:
     RuleScriptError
         If the script's process exits with a non-zero status (an exception, ``SystemExit(1)`` from
         :func:`dipbalance.io.rule_log`, or a signal), or if the forkserver ends while the script
-        runs (killed, say): the script's process is then stopped, so that it cannot write outputs
-        after its job has failed. The next job starts a new forkserver.
+        runs (killed, say): the script's process is then stopped (on Linux), so that it cannot
+        write outputs after its job has failed. The next job starts a new forkserver.
     """
     path = Path(path).resolve()
     ctx = _context()
