@@ -62,7 +62,7 @@ rule delay_effect:
         ids=DELAY_SIM_IDS,
         analysis=config["analysis"],
         comparison=config["comparison"],
-        fit=config["fit"],
+        rmse_f_min=config["fit"]["rmse_f_min"],
         code=source_digest("core/ip.py", "core/stats.py", "io.py", "pipeline/delay.py"),
         script=script_digest("delay_effect.py"),
     run:

@@ -334,7 +334,7 @@ def run_delay_effect(
     curves_path,
     analysis: Mapping,
     comparison: Mapping,
-    fit_cfg: Mapping,
+    rmse_f_min: float,
     human_path,
     summaries: Mapping,
     out_csv,
@@ -346,10 +346,11 @@ def run_delay_effect(
     ``.parquet`` (:data:`DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
     the human curve; ``kind`` says which) -> ``out_curves``.
 
-    ``summaries`` maps the id of every simulated cell to its ``summary.parquet``.
+    ``summaries`` maps the id of every simulated cell to its ``summary.parquet``; ``rmse_f_min``
+    is ``fit.rmse_f_min`` (the simulated mean's largest z is taken over bands from there up).
     """
     ips = IPSettings.from_config(analysis)
-    sc = _SimCtx(read_human_curve(human_path, ips.centers()), comparison, float(fit_cfg.get("rmse_f_min", 1.1)))
+    sc = _SimCtx(read_human_curve(human_path, ips.centers()), comparison, float(rmse_f_min))
     cf = read_table(curves_path)
     rows, frames = [], []
     for cell in read_table(cells_path).to_dict("records"):
