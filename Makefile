@@ -5,7 +5,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 CORES ?= all
 
-.PHONY: reproduce test test-slurm bench lint lock
+.PHONY: reproduce test test-fast test-reruns test-slurm bench lint lock
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
 PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c
@@ -39,8 +39,17 @@ reproduce: $(STAMP)
 	@echo "Tables:   results/tables/   (ip_summary, human_comparison, claims, spectral_summary, group_fits, subject_fits, estimator_bias, delay_effect)"
 	@echo "Report:   results/report/reproduction.md and results/report.html"
 
+# make test: the whole suite but the exhaustive rerun matrix; it lists its 15 slowest tests at the end.
 test: $(STAMP)
-	PATH="$(BIN):$$PATH" python -m pytest
+	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns"
+
+# Without the tests that run Snakemake (marker workflow): about a minute.
+test-fast: $(STAMP)
+	PATH="$(BIN):$$PATH" python -m pytest -m "not workflow"
+
+# Every config key and every library module of the tiny study against a real dry run (several minutes).
+test-reruns: $(STAMP)
+	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_stages.py
 
 # The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
 test-slurm: $(SLURM_STAMP)

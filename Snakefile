@@ -5,9 +5,9 @@ from snakemake.utils import min_version
 
 min_version("9.0")
 
-# A config given with --configfile replaces the default instead of being merged into it
-# (Snakemake merges nested keys, which would mix the default sweeps into a user's study).
-if not config:
+# A config given with --configfile replaces the default instead of being merged into it (Snakemake merges
+# nested keys, which would mix the default sweeps into a user's study); --config k=v alone edits the default.
+if not workflow.overwrite_configfiles:
 
     configfile: "config/config.yaml"
 
@@ -30,9 +30,21 @@ rule all:
         FINAL_TARGETS,
 
 
+# every rule passes its own stage's settings and code (dipbalance/pipeline/stages.py)
+try:
+    check_rules(workflow.rules, config, workflow.basedir)
+except ConfigError as err:
+    raise WorkflowError(str(err)) from None
+
+
 # Two workarounds for Snakemake 9's scheduler (a SIGTERM deadlock, and scheduling rounds that multiply
 # with the default job rate limiter), on the running scheduler: see dipbalance/pipeline/scheduler.py.
+# And the modules the run: blocks call are imported here, once, before any job: two job threads importing
+# scipy at once can fail in CPython 3.11 ("partially initialized module", seen in tests/test_robustness.py).
 onstart:
+    import importlib
     from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds
 
     _install_scheduler_workarounds(workflow.scheduler)
+    for _m in RUN_MODULES:
+        importlib.import_module(_m)

@@ -89,3 +89,23 @@ def ref_lagrangian_ddq(P, x, tau, hq=1e-6):
 
     dL_dq = np.array([(L(q + hq * e) - L(q - hq * e)) / (2 * hq) for e in E])
     return np.linalg.solve(Mfd, np.asarray(tau, dtype=float) + dL_dq - Ndq), Mfd
+
+
+# ---------------------------------------------------------------------------
+# The tiny study (config/test/tiny.yaml), run once per test session and shared by the workflow tests
+# (marker ``workflow``; `make test-fast` deselects them).
+# ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def tiny_study(tmp_path_factory):
+    """A project copy with the tiny study run to completion once, plus its HTML report:
+    ``(workdir, config, configfile)``. Tests must not change its results (copy it first)."""
+    from workflow_helpers import copy_project, load_tiny, snakemake, write_config
+
+    wd = copy_project(tmp_path_factory.mktemp("tiny"))
+    cfg = load_tiny()
+    cfgfile = write_config(wd, cfg)
+    snakemake(wd, "--configfile", str(cfgfile), "--cores", "2")
+    snakemake(wd, "--configfile", str(cfgfile), "--cores", "1", "--report", "results/report.html")
+    return wd, cfg, cfgfile

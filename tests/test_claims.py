@@ -588,7 +588,7 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
     rs = reproduction_report(
         **paths,
         bands=bands,
-        analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2},
+        analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
         comparison_cfg=COMPARISON,
         best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
         out_md=out_md,
@@ -624,7 +624,7 @@ def test_workflow_adapter_refuses_stale_bands(tmp_path):
             paths["appendix1"],
             paths["human"],
             bands,
-            {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2},
+            {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
         )
 
 

@@ -141,6 +141,7 @@ def test_sets_shared_by_sweeps_are_kept_once():
     assert [p.id for p in ps] == ["table1/alpha=1_beta=0.3_sigma_r=0.9", "table1/alpha=1_beta=1_sigma_r=0.9"]
 
 
+@pytest.mark.workflow
 def test_snakemake_stops_before_any_job_with_the_message(tmp_path):
     wd = copy_project(tmp_path / "wf")
     cfg = _set(copy.deepcopy(DEFAULT), "simulation.trials", 1)

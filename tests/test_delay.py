@@ -23,7 +23,7 @@ import pandas as pd
 import pytest
 import yaml
 from conftest import TABLE1
-from workflow_helpers import ROOT, copy_project, job_counts, load_tiny, snakemake, write_config
+from workflow_helpers import ROOT, job_counts, snakemake
 
 from dipbalance.core.closed_form import (
     band_weights,
@@ -174,8 +174,10 @@ def test_delay_study_cells_and_simulated_sets():
     ds = DelayStudy.from_config(
         {
             "body_models": ["table1", "authors_code"],
+            "set": {"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
             "delay": [0.0, 0.05, 0.1],
-            "sensory": [{"sd": [0.001] * 4, "kind": "white"}, {"sd": [0.0] * 4}],
+            "sensory": [{"sd": [0.001] * 4, "kind": "white"}, {"sd": [0.0] * 4, "kind": "white"}],
+            "simulate": "margins",
         },
         {"table1": {}, "authors_code": {}},
     )
@@ -466,27 +468,10 @@ def test_refit_at_zero_delay_is_the_grid_fit(K):
 
 
 # ============================================================================ workflow
-def test_workflow_delay_study(tmp_path):
-    wd = copy_project(tmp_path / "wf")
-    cfg = load_tiny()
-    cfg["delay_study"] = {
-        "body_models": ["table1"],
-        "delay": [0.0, 0.05, 0.1],
-        "sensory": [{"sd": [0.005, 0.005, 0.02, 0.02], "kind": "white"}],
-        "refit": {"beta": [0.2, 0.3, 1.0], "sigma_r": [0.5, 0.9, 1.5]},
-    }
-    cfgfile = write_config(wd, cfg)
-    snakemake(
-        wd,
-        "--configfile",
-        str(cfgfile),
-        "--cores",
-        "2",
-        "--",
-        "results/tables/delay_effect.csv",
-        "results/report/delay.md",
-        "results/figures/delay_effect.png",
-    )
+@pytest.mark.workflow
+def test_workflow_delay_study(tiny_study):
+    """The tiny study's delay_study (table1; delays 0, 50, 100 ms; one sensory level; simulate: margins)."""
+    wd, _, cfgfile = tiny_study
     t = pd.read_csv(wd / "results/tables/delay_effect.csv")
     assert len(t) == 3 * 2 and {
         "crossing_hz",

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
-from pathlib import Path
 
 import pandas as pd
 import pytest
-from workflow_helpers import ROOT, copy_project, env, load_tiny, write_config
+from workflow_helpers import ROOT, env
+
+pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
 
 DOC = (ROOT / "docs/examples.md").read_text()
 
@@ -25,28 +27,14 @@ def _run(wd, script):
 
 
 @pytest.fixture(scope="module")
-def project(tmp_path_factory):
-    """A project copy whose default study is the tiny one, run once (as after `make reproduce`).
-
-    The tiny config names its human curve by path; here it is the same curve as a named group, the
-    form of config/config.yaml that the examples edit.
-    """
-    wd = copy_project(tmp_path_factory.mktemp("examples"))
-    cfg = load_tiny()
-    path = cfg["human_data"]
-    if isinstance(path, str):
-        name = Path(path).stem
-        cfg["human_data"] = {
-            name: {
-                "file": path,
-                "estimator": "filter",
-                "body_model": cfg["figures"]["body_model"],
-                "source": "Boehm et al. (2019), as in config/config.yaml",
-            }
-        }
-        cfg["comparison"]["human_group"] = name
-    write_config(wd, cfg, "config/config.yaml")
-    _run(wd, "snakemake --cores 2 -q")
+def project(tiny_study, tmp_path_factory):
+    """A copy of the session's tiny study whose default config is the tiny one (as after `make reproduce`);
+    the tiny config names its human curves as groups, the form of config/config.yaml that the examples edit."""
+    src, _, cfgfile = tiny_study
+    wd = tmp_path_factory.mktemp("examples") / "wf"
+    shutil.copytree(src, wd, symlinks=True)
+    shutil.copy(cfgfile, wd / "config/config.yaml")
+    _run(wd, "snakemake --cores 2 -q")  # nothing to do: the copy is complete
     return wd
 
 

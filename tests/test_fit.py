@@ -236,7 +236,7 @@ def test_sensitivity_sign_of_inertial_limit(table1, authors, human):
 
 
 # ---------------------------------------------------------------------------- rule scripts, stages, figures
-def _fake(params, inputs, outputs, log):
+def _fake(params, inputs, outputs, log, wildcards=None):
     class NL(list):
         def __init__(self, items=(), **kw):
             super().__init__(items)
@@ -247,6 +247,7 @@ def _fake(params, inputs, outputs, log):
         input=NL(**inputs) if isinstance(inputs, dict) else NL(inputs),
         output=NL(**outputs) if isinstance(outputs, dict) else NL(outputs),
         log=[str(log)],
+        wildcards=NL(**(wildcards or {})),
     )
 
 
@@ -267,27 +268,32 @@ def test_scripts_and_figures(tmp_path):
         "alpha": 1.0e6,
         "beta": [0.2, 0.3, 1.0],
         "sigma_r": [0.7, 0.9, 1.2],
+        "rmse_f_min": 1.1,
+        "beta_ref": 1.0,
         "refine": False,
         "sensitivity_rel": 0.02,
+        "refit_beta": [0.3],
+        "refit_sigma_r": [0.9],
     }
     grids, optima, sens = [], [], []
     for name, spec in (("table1", TABLE1), ("authors_code", {**TABLE1, "mass_matrix_upright": AUTHORS_M0})):
-        p = {
+        p = {  # the rules' params: their stage's settings (dipbalance.pipeline.stages) and the body
             "body_spec": spec,
-            "body_name": name,
             "fit": fit_cfg,
             "analysis": analysis,
             "comparison": COMP,
-            "fs": FS,
-            "Q": [1.0, 1.0, 1.0, 1.0],
+            "simulation": {"fs": FS},
+            "controller": {"Q": [1.0, 1.0, 1.0, 1.0]},
+            "figures": {"best_fit": {"alpha": 1.0e6, "beta": 0.3, "sigma_r": 0.9}},
         }
+        wc = {"body": name}
         g, o, s = tmp_path / f"{name}_grid.parquet", tmp_path / f"{name}_opt.json", tmp_path / f"{name}_sens.parquet"
         _run(
             "fit_grid.py",
-            _fake(p, {"human": str(HUMAN_CSV)}, {"grid": str(g), "optimum": str(o)}, tmp_path / f"{name}_fit.log"),
+            _fake(p, {"human": str(HUMAN_CSV)}, {"grid": str(g), "optimum": str(o)}, tmp_path / f"{name}_fit.log", wc),
         )
         if name == "table1":
-            _run("sensitivity.py", _fake(p, {"human": str(HUMAN_CSV)}, [str(s)], tmp_path / f"{name}_s.log"))
+            _run("sensitivity.py", _fake(p, {"human": str(HUMAN_CSV)}, [str(s)], tmp_path / f"{name}_s.log", wc))
             sens.append(str(s))
         grids.append(str(g))
         optima.append(str(o))
@@ -297,7 +303,7 @@ def test_scripts_and_figures(tmp_path):
         assert (d["paper_best_fit"]["beta"], d["paper_best_fit"]["sigma_r"]) == (0.3, 0.9)
         assert len(pd.read_parquet(g)) == 9
     st = pd.read_parquet(sens[0])
-    assert len(st) == 16 and "refit_paper_beta" not in st
+    assert len(st) == 16 and "refit_paper_beta" in st
 
     # the figures of rules fig_fit and fig_tornado, drawn from these artifacts
     outs = [tmp_path / "fig" / "fit.png", tmp_path / "fig" / "fit.pdf"]

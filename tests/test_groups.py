@@ -4,6 +4,8 @@ and a Monte Carlo check of the co-spectral estimator against its pointwise close
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -40,6 +42,7 @@ from dipbalance.plots.groups import plot_estimator_bias, plot_group_fits, plot_s
 
 FS = 1000.0
 BINS = SpectralSettings().bins()
+SPECTRAL_DEFAULTS = dataclasses.asdict(SpectralSettings())  # the schema's defaults too (test_config)
 BETAS = np.geomspace(0.1, 2.0, 12)
 SIGMAS = np.geomspace(0.3, 3.0, 12)
 
@@ -211,7 +214,7 @@ def test_set_bias_has_every_estimator(body, mc):
         "bandwidth": 0.2,
         "filter_order": 2,
         "window": "hamming",
-        "spectral": {"f_min": 0.45, "f_max": 2.0},
+        "spectral": {**SPECTRAL_DEFAULTS, "f_min": 0.45, "f_max": 2.0},
     }
     df = set_bias(g, cop[:6], theta[:6], FS, analysis)
     assert set(df["estimator"]) == {"filter_hamming", "filter_hann", "spectral", "spectral_pooled"}
@@ -239,11 +242,12 @@ GROUPS = {
         "com_height": 0.8792,
     },
 }
-FIT = {
+FIT = {  # as the validated config gives it: fit.groups filled from fit.beta / fit.sigma_r
     "alpha": 1e6,
     "beta": {"min": 0.1, "max": 3.0, "n": 8},
     "sigma_r": {"min": 0.1, "max": 3.0, "n": 8},
     "refine": False,
+    "groups": {"beta": {"min": 0.1, "max": 3.0, "n": 8}, "sigma_r": {"min": 0.1, "max": 3.0, "n": 8}},
 }
 ANALYSIS = {
     "f_min": 0.5,
@@ -253,7 +257,7 @@ ANALYSIS = {
     "filter_order": 2,
     "window": "hamming",
     "com_height": "upright",
-    "spectral": {},
+    "spectral": SPECTRAL_DEFAULTS,
 }
 
 

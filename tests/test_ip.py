@@ -59,9 +59,9 @@ def test_settings_from_config_ignores_unrelated_keys():
     s = IPSettings.from_config(analysis)
     assert s == IPSettings(f_min=0.7, f_max=5.1, f_step=0.4, bandwidth=0.3, filter_order=3, window="hann")
     np.testing.assert_allclose(s.centers(), [0.7, 1.1, 1.5, 1.9, 2.3, 2.7, 3.1, 3.5, 3.9, 4.3, 4.7, 5.1], atol=1e-12)
-    # missing keys keep the paper's defaults
-    assert IPSettings.from_config({"window": "none", "other": 1}) == IPSettings(window="none")
-    assert IPSettings.from_config({}) == IPSettings()
+    # every key is required: the defaults are the schema's alone
+    with pytest.raises(KeyError, match="f_min"):
+        IPSettings.from_config({"window": "none", "other": 1})
 
 
 @pytest.mark.parametrize("fc", [0.5, 1.1, 3.3, 7.9])

@@ -18,6 +18,8 @@ import pyarrow.parquet as pq
 import pytest
 from workflow_helpers import copy_project, env, load_tiny, snakemake, write_config
 
+pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
+
 TABLES = "results/tables/human_comparison.csv"
 # trials per set of the reference study (5 sets): trial jobs run in Snakemake's own process in a few
 # ms each, so the interrupts below are timed by Snakemake's progress lines, not by the clock

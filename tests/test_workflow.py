@@ -14,7 +14,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 import workflow_helpers
-from workflow_helpers import copy_project, dry_run_jobs, job_counts, load_tiny, snakemake, write_config
+from workflow_helpers import dry_run_jobs, job_counts, snakemake, write_config
 
 from dipbalance.core.noise import MOTOR, motor_noise, set_key, trial_rng
 from dipbalance.core.simulate import COLUMNS
@@ -22,17 +22,17 @@ from dipbalance.core.study import expand_sweeps
 from dipbalance.io import read_metadata
 
 PNG = b"\x89PNG\r\n\x1a\n"
+# what reruns after one set's IP: the tables, the figures drawn from them and the report
+AFTER_A_SET = {"tables": 1, "fig4": 1, "fig5": 1, "fig6": 1, "reproduction": 1, "all": 1}
 
 
-@pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    """The tiny study run to completion once, plus its HTML report."""
-    wd = copy_project(tmp_path_factory.mktemp("wf"))
-    cfg = load_tiny()
-    cfgfile = write_config(wd, cfg)
-    snakemake(wd, "--configfile", str(cfgfile), "--cores", "2")
-    snakemake(wd, "--configfile", str(cfgfile), "--cores", "1", "--report", "results/report.html")
-    return wd, cfg, cfgfile
+pytestmark = pytest.mark.workflow
+
+
+@pytest.fixture
+def study(tiny_study):
+    """The tiny study of the session (tests/conftest.py)."""
+    return tiny_study
 
 
 def _psets(cfg):
@@ -153,19 +153,19 @@ def test_changing_one_set_reruns_only_its_trials(study):
     counts, outputs = dry_run_jobs(wd, write_config(wd, new, "changed.yaml"))
     n = cfg["simulation"]["trials"]
     new_set = "authors_code/alpha=1e+06_beta=0.3_sigma_r=0.8"
-    # the new set's gains, trials and IP; then what reads every set: the closed form (gains of every
-    # set), the tables, the figures drawn from them and the report. Not the fit, App. 1 or their figures.
+    # the new set's gains, trials and IP (both estimators), and its trials and IP under the replicate
+    # seed; then what reads every set: the closed form (gains of every set), the tables, the figures
+    # drawn from them and the report. Not the fit, App. 1, the groups, the delay study or their figures.
     assert counts == {
         "gains": 1,
         "simulate": n,
         "ip": 1,
+        "spectral": 1,
+        "spectral_tables": 1,
+        "simulate_replicate": n,
+        "ip_replicate": 1,
         "closed_form": 1,
-        "tables": 1,
-        "fig4": 1,
-        "fig5": 1,
-        "fig6": 1,
-        "reproduction": 1,
-        "all": 1,
+        **AFTER_A_SET,
     }
     sims = [o for o in outputs if o.startswith("results/sim/")]
     assert sorted(sims) == [f"results/sim/{new_set}/trial_{k:02d}.parquet" for k in range(n)]
@@ -180,13 +180,15 @@ def test_analysis_change_reruns_no_simulation(study):
     new = copy.deepcopy(cfg)
     new["analysis"]["window"] = "hann"
     counts, _ = dry_run_jobs(wd, write_config(wd, new, "hann.yaml"))
-    assert "simulate" not in counts and "gains" not in counts
-    assert counts["ip"] == len(_psets(cfg))
+    assert "simulate" not in counts and "gains" not in counts and "spectral" not in counts
+    # every set with a filter-method IP: the configured ones, the delay cells and the fitted optima
+    assert counts["ip"] == len(list((wd / "results/ip").glob("*/*/bands.parquet"))) > len(_psets(cfg))
 
 
 def test_editing_a_rule_script_reruns_only_its_rule(study):
     """Scripts run through warm_script (a run: block), so Snakemake does not see them as code; the
-    rule's script=script_digest(...) param makes an edit rerun the rule (and only what follows)."""
+    rule's code=code(...) param (its script's text with the library modules it imports) makes an edit
+    rerun the rule (and only what follows)."""
     wd, _, cfgfile = study
     script = wd / "workflow/scripts/fig5.py"
     original = script.read_text()
@@ -206,11 +208,13 @@ def test_adding_a_trial_runs_only_the_new_trial(study):
     new["simulation"]["trials"] = n + 1
     counts, outputs = dry_run_jobs(wd, write_config(wd, new, "more.yaml"))
     sims = [o for o in outputs if o.startswith("results/sim/")]
-    # every simulated set: the configured ones plus the fitted optimum the workflow adds
+    # every simulated set: the configured ones plus those the workflow adds (fitted optima, delay cells),
+    # and the configured ones again under the replicate seed
     n_sets = len(list((wd / "results/sim").glob("*/*")))
-    assert n_sets == len(_psets(cfg)) + 1
+    assert n_sets > len(_psets(cfg))
     assert all(s.endswith(f"trial_{n:02d}.parquet") for s in sims), sorted(set(sims))[:5]
     assert counts["simulate"] == n_sets and "gains" not in counts
+    assert counts["simulate_replicate"] == len(_psets(cfg)) * len(cfg["report"]["replicate_seeds"])
 
 
 def test_deleted_trial_file_is_not_regenerated_unless_asked_for(study, tmp_path):
@@ -256,9 +260,10 @@ def test_deleted_trial_file_is_not_regenerated_unless_asked_for(study, tmp_path)
     counts, _ = dry_run_jobs(wd)
     assert size < 1_000_000 and counts == {}
     counts, outputs = dry_run_jobs(wd, None, "--max-checksum-file-size", str(size // 2))
-    assert counts == {"ip": 1, "tables": 1, "fig4": 1, "fig5": 1, "fig6": 1, "reproduction": 1, "all": 1}
-    assert [o for o in outputs if o.startswith("results/ip/")] == [
-        f"results/ip/{pset}/bands.parquet, results/ip/{pset}/summary.parquet"
+    assert counts == {"ip": 1, "spectral": 1, "spectral_tables": 1, **AFTER_A_SET}
+    assert sorted(o for o in outputs if o.startswith("results/ip/")) == [
+        f"results/ip/{pset}/bands.parquet, results/ip/{pset}/summary.parquet",
+        f"results/ip/{pset}/spectral_trials.parquet, results/ip/{pset}/spectral.parquet",
     ]
 
 

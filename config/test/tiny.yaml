@@ -1,4 +1,6 @@
-# Tiny study for the workflow tests: 5 sets, 3 trials of 10 s each (same keys as config/config.yaml).
+# Tiny study for the workflow tests: 5 sets, 3 trials of 10 s each, and every stage of the default study
+# (co-spectral estimator, human groups with per-subject fits, delay study, a replicate seed): the same
+# keys as config/config.yaml, so that every rule's rerun behaviour is tested on it (tests/test_stages.py).
 body_models:
   table1:
     {m1: 26.30, m2: 42.88, l1: 0.867, l2: 0.851, c1: 0.589, c2: 0.332, j1: 1.400, j2: 2.227, g: 9.81}
@@ -8,9 +10,25 @@ body_models:
 simulation: {fs: 1000, duration: 10.0, trials: 3, base_seed: 7, sigma2: 10.0, angle_bound: 1.0, on_failure: record}
 controller: {Q: [1.0, 1.0, 1.0, 1.0]}
 analysis: {f_min: 0.5, f_max: 7.9, f_step: 0.2, bandwidth: 0.2, filter_order: 2, window: hamming,
-           com_height: upright, outlier_sd: null, confidence: 0.95}
-comparison: {low_window: [1.2, 2.6], high_window: [3.0, 8.0], sign: sim_minus_human, ci_method: t, confidence: 0.95}
-human_data: config/human/boehm2019_young.csv
+           com_height: upright, outlier_sd: null, confidence: 0.95,
+           spectral: {enabled: true, fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls,
+                      f_min: 0.45, f_max: 7.95}}
+comparison: {low_window: [1.2, 2.6], high_window: [3.0, 8.0], human_group: boehm2019_young, sign: sim_minus_human,
+             ci_method: t, confidence: 0.95}
+human_data:
+  boehm2019_young:
+    file: config/human/boehm2019_young.csv
+    estimator: filter
+    body_model: table1
+    source: "Boehm WL, Nichols KM, Gruben KG (2019), J Biomech 83:305-309; as shown in Shiozawa et al. (2021) Fig. 4a"
+  dossantos2017_old:
+    file: config/human/dossantos2017_old.csv
+    subjects: config/human/dossantos2017_old_trials.csv
+    estimator: spectral
+    body_model: table1
+    com_height: 0.8792
+    source: "dos Santos et al. (2017) PeerJ 5:e3626; curves as published by Shiozawa et al. (2024) J Neurophysiol"
+
 sweeps:
   table1_beta:
     body_model: table1
@@ -36,3 +54,15 @@ fit:
   refit_beta: [0.2, 0.3, 1.0]
   refit_sigma_r: [0.5, 0.9, 1.5]
   confirm: [rmse]
+  groups:
+    beta: {min: 0.05, max: 10.0, n: 9, include: [0.3]}
+    sigma_r: {min: 0.02, max: 20.0, n: 9, include: [0.9]}
+report: {bootstrap: 200, bootstrap_seed: 20211201, stability: 0.9, replicate_seeds: [11]}
+delay_study:
+  body_models: [table1]
+  set: {alpha: 1.0e+6, beta: 0.3, sigma_r: 0.9}
+  delay: [0.0, 0.05, 0.1]
+  sensory:
+    - {sd: [0.005, 0.005, 0.02, 0.02], kind: white}
+  simulate: margins
+  refit: {beta: [0.2, 0.3, 1.0], sigma_r: [0.5, 0.9, 1.5]}

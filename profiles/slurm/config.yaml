@@ -17,8 +17,8 @@ latency-wait: 60            # s to wait for outputs to appear on a shared file s
 # and use 1.
 cores: 1
 
-# Every rule has its own entry in set-resources, so that a --default-resources given on the
-# command line (which replaces the list below) only adds partition/account.
+# Every rule has its own entry in set-resources (tests/test_stages.py checks it against the rules), so that
+# a --default-resources given on the command line (which replaces the list below) only adds partition/account.
 default-resources:
   mem_mb: 1000
   runtime: 30               # minutes
@@ -26,12 +26,25 @@ default-resources:
 set-resources:
   gains: {mem_mb: 500, runtime: 5}
   simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.1 s and ~30 MB at 50 s x 1 kHz
+  simulate_replicate: {mem_mb: 400, runtime: 5}
   ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once
+  ip_replicate: {mem_mb: 3000, runtime: 20}
+  spectral: {mem_mb: 3000, runtime: 20}      # as ip
+  spectral_tables: {mem_mb: 1000, runtime: 10}
   tables: {mem_mb: 2000, runtime: 10}
   closed_form: {mem_mb: 2000, runtime: 30}
   appendix1: {mem_mb: 1000, runtime: 20}
   fit_grid: {mem_mb: 2000, runtime: 30}
   sensitivity: {mem_mb: 2000, runtime: 30}
+  group_fit: {mem_mb: 2000, runtime: 30}
+  group_fits: {mem_mb: 2000, runtime: 10}
+  subject_fits: {mem_mb: 2000, runtime: 30}
+  estimator_bias: {mem_mb: 3000, runtime: 30}  # reads the trials of the best-fit sets
+  groups_report: {mem_mb: 500, runtime: 5}
+  delay_closed_form: {mem_mb: 2000, runtime: 30}
+  delay_effect: {mem_mb: 1000, runtime: 10}
+  fig_delay: {mem_mb: 1000, runtime: 10}
+  delay_report: {mem_mb: 500, runtime: 5}
   fig4: {mem_mb: 2000, runtime: 10}
   fig5: {mem_mb: 2000, runtime: 10}
   fig6: {mem_mb: 2000, runtime: 10}

@@ -1,4 +1,5 @@
 # Band-wise IP per set, study tables, closed-form curves and Appendix 1.
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 rule ip:
@@ -13,8 +14,8 @@ rule ip:
     # --set-threads ip=N filters N bands at a time (the compiled filter releases the GIL), same result
     threads: 1
     params:
-        analysis=config["analysis"],
-        code=source_digest("core/_kernel.c", "core/ip.py", "core/stats.py", "io.py", "pipeline/analysis.py"),
+        **settings("ip"),
+        code=code("ip"),
     run:
         from dipbalance.io import logged
         from dipbalance.pipeline.analysis import analyse_set
@@ -37,10 +38,8 @@ rule tables:
     log:
         "logs/tables.log",
     params:
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        code=source_digest("core/stats.py", "io.py", "pipeline/analysis.py"),
-        script=script_digest("tables.py"),
+        **settings("tables"),
+        code=code("tables"),
     run:
         warm_script("tables.py", input, output, params, wildcards, threads, log)
 
@@ -53,14 +52,8 @@ rule closed_form:
     log:
         "logs/closed_form.log",
     params:
-        fs=config["simulation"]["fs"],
-        sigma2=config["simulation"]["sigma2"],
-        analysis=config["analysis"],
-        f_grid=config["closed_form"]["f_grid"],
-        code=source_digest(
-            "core/closed_form.py", "core/delay.py", "core/model.py", "core/ip.py", "pipeline/closed_form.py"
-        ),
-        script=script_digest("closed_form.py"),
+        **settings("closed_form"),
+        code=code("closed_form"),
     run:
         warm_script("closed_form.py", input, output, params, wildcards, threads, log)
 
@@ -71,24 +64,9 @@ rule appendix1:
     log:
         "logs/appendix1.log",
     params:
+        **settings("appendix1"),
         body=config["body_models"][config["appendix1"]["body_model"]],
-        body_name=config["appendix1"]["body_model"],
-        alphas=config["appendix1"]["alpha"],
-        trials=config["appendix1"]["trials"],
-        sigma=config["appendix1"]["sigma"],
-        sim=config["simulation"],
-        analysis=config["analysis"],
-        f_grid=config["closed_form"]["f_grid"],
-        code=source_digest(
-            "core/model.py",
-            "core/simulate.py",
-            "core/noise.py",
-            "core/ip.py",
-            "core/closed_form.py",
-            "core/lqr.py",
-            "pipeline/appendix1.py",
-        ),
-        script=script_digest("appendix1.py"),
+        code=code("appendix1"),
     run:
         warm_script("appendix1.py", input, output, params, wildcards, threads, log)
 
@@ -103,11 +81,11 @@ rule spectral:
     log:
         "logs/spectral/{pset}.log",
     params:
-        analysis=config["analysis"],
-        code=source_digest("core/spectral.py", "core/bands.py", "core/stats.py", "io.py", "pipeline/analysis.py"),
+        **settings("spectral"),
+        code=code("spectral"),
     run:
         from dipbalance.io import logged
-        from dipbalance.pipeline.analysis import analyse_set_spectral
+        from dipbalance.pipeline.spectral import analyse_set_spectral
 
         logged(
             log[0], analyse_set_spectral, input.trials, input.gains, params.analysis, output.trials, output.summary
@@ -123,9 +101,9 @@ rule spectral_tables:
     log:
         "logs/spectral_tables.log",
     params:
-        code=source_digest("io.py", "pipeline/analysis.py"),
+        code=code("spectral_tables"),
     run:
         from dipbalance.io import logged
-        from dipbalance.pipeline.analysis import build_spectral_table
+        from dipbalance.pipeline.spectral import build_spectral_table
 
         logged(log[0], build_spectral_table, input, output.csv, output.parquet)

@@ -3,18 +3,15 @@ import hashlib
 import json
 from pathlib import Path
 
-import dipbalance
-from dipbalance import __version__ as PACKAGE_VERSION
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
 from dipbalance.pipeline.runner import RuleJob, run_script
+from dipbalance.pipeline.stages import STAGES, check_rules, stage_code, stage_params
 
 # Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
 lazy_pandas_params()
-
-SRC = Path(dipbalance.__file__).parent  # the installed library's sources
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
@@ -31,8 +28,6 @@ SPECTRAL = bool(config["analysis"]["spectral"]["enabled"])
 PSETS = STUDY.by_id()
 PSET_IDS = list(PSETS)
 N_TRIALS = int(config["simulation"]["trials"])
-# What one trial depends on (not `trials`: raising it must not rerun the trials already there)
-TRIAL_SIM = {k: config["simulation"][k] for k in ("fs", "duration", "sigma2", "base_seed", "angle_bound", "on_failure")}
 FORMATS = list(config["figures"]["formats"])
 
 
@@ -41,21 +36,21 @@ wildcard_constraints:
     trial=r"\d+",
 
 
-def source_digest(*names):
-    """Digest of library sources (paths relative to src/dipbalance): a rule that declares it as a param
-    reruns when they change, since Snakemake does not track imported modules."""
-    h = hashlib.sha256(PACKAGE_VERSION.encode())
-    for n in names:
-        h.update((SRC / n).read_bytes())
-    return h.hexdigest()[:16]
+def settings(rule):
+    """The params of ``rule``'s stage: the validated config restricted to the keys it reads, one param per
+    top-level section (dipbalance/pipeline/stages.py). An edit of any other key does not rerun it."""
+    return stage_params(config, rule)
+
+
+def code(rule):
+    """Digest of every library module ``rule``'s stage can import, and of its script: a param, since
+    Snakemake does not track imported modules (dipbalance/pipeline/digest.py)."""
+    return stage_code(rule, workflow.basedir)
 
 
 SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
-
-
-def script_digest(name):
-    """Digest of ``workflow/scripts/<name>`` (a param, so that editing the script reruns its rule)."""
-    return hashlib.sha256((SCRIPTS / name).read_bytes()).hexdigest()[:16]
+# the modules the run: blocks call (the others run their script in a process of its own)
+RUN_MODULES = sorted({s.entry for s in STAGES.values() if not s.entry.endswith(".py")})
 
 
 def warm_script(name, input, output, params, wildcards, threads, log):
@@ -86,18 +81,7 @@ def read_fit_optimum(path):
     return json.loads(Path(path).read_text())
 
 
-FIT_SOURCES = (
-    "fit/grid.py",
-    "fit/sensitivity.py",
-    "core/closed_form.py",
-    "core/lqr.py",
-    "core/model.py",
-    "core/ip.py",
-    "core/stats.py",
-    "pipeline/fit.py",
-)
 FIT_BODIES = list(config["fit"]["body_models"])
-FIT_CFG = {**config["fit"], "paper_best_fit": dict(config["figures"]["best_fit"])}
 
 
 def fit_params(wildcards):
@@ -141,6 +125,12 @@ GROUP_NAMES = list(HUMAN_GROUPS)
 SUBJECT_GROUPS = [g for g in GROUP_NAMES if HUMAN_GROUPS[g].get("subjects")]
 
 
+def group_spec(name):
+    """What the group and subject fits read of a human_data group (not its file, an input, nor its source)."""
+    g = HUMAN_GROUPS[name]
+    return {k: g[k] for k in ("body_model", "estimator", "com_height") if k in g}
+
+
 def group_optimum_files(names):
     return [f"results/fit/groups/{g}/optimum.json" for g in names]
 
@@ -158,10 +148,6 @@ def group_confirm_files(wildcards):
 
 # True replicates (rules/replicates.smk): the configured sets under extra base seeds.
 REPLICATE_SEEDS = [int(s) for s in config["report"]["replicate_seeds"]]
-
-
-def replicate_sim(wildcards):
-    return {**TRIAL_SIM, "base_seed": int(wildcards.seed)}
 
 
 def replicate_trial_files(wildcards):

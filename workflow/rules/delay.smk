@@ -2,6 +2,7 @@
 # are ordinary parameter sets (ids ending in _delay=... / _sn=... / _snrw=...) that rules gains, simulate and ip
 # make like any other; rule delay_closed_form computes the closed form, the stability and the refit of every
 # cell (while the trials run: it needs none of them), and rule delay_effect adds the simulated cells' metrics.
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 from dipbalance.core.study import DelayStudy
 
 DELAY_CFG = config.get("delay_study")
@@ -19,29 +20,9 @@ rule delay_closed_form:
     log:
         "logs/delay/closed_form.log",
     params:
-        delay=DELAY_CFG,
-        body_models=config["body_models"],
-        sim=config["simulation"],
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        fit=config["fit"],
-        Q=config["controller"]["Q"],
-        f_grid=config["closed_form"]["f_grid"],
-        code=source_digest(
-            "core/closed_form.py",
-            "core/delay.py",
-            "core/stability.py",
-            "core/study.py",
-            "core/lqr.py",
-            "core/model.py",
-            "core/ip.py",
-            "core/stats.py",
-            "fit/delay.py",
-            "fit/grid.py",
-            "io.py",
-            "pipeline/delay.py",
-        ),
-        script=script_digest("delay_closed_form.py"),
+        **settings("delay_closed_form"),
+        bodies={b: dict(config["body_models"][b]) for b in (DELAY_CFG["body_models"] if DELAY_CFG else [])},
+        code=code("delay_closed_form"),
     run:
         warm_script("delay_closed_form.py", input, output, params, wildcards, threads, log)
 
@@ -59,12 +40,9 @@ rule delay_effect:
     log:
         "logs/delay/effect.log",
     params:
+        **settings("delay_effect"),
         ids=DELAY_SIM_IDS,
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        rmse_f_min=config["fit"]["rmse_f_min"],
-        code=source_digest("core/ip.py", "core/stats.py", "io.py", "pipeline/delay.py"),
-        script=script_digest("delay_effect.py"),
+        code=code("delay_effect"),
     run:
         warm_script("delay_effect.py", input, output, params, wildcards, threads, log)
 
@@ -78,9 +56,8 @@ rule fig_delay:
     log:
         "logs/delay/figure.log",
     params:
-        figures=config["figures"],
-        code=source_digest("plots/delay.py", "plots/style.py", "pipeline/delay.py"),
-        script=script_digest("delay_figure.py"),
+        **settings("fig_delay"),
+        code=code("fig_delay"),
     run:
         warm_script("delay_figure.py", input, output, params, wildcards, threads, log)
 
@@ -94,8 +71,7 @@ rule delay_report:
     log:
         "logs/delay/report.log",
     params:
-        code=source_digest("pipeline/delay.py", "io.py"),
-        script=script_digest("delay_report.py"),
+        code=code("delay_report"),
     run:
         warm_script("delay_report.py", input, output, params, wildcards, threads, log)
 

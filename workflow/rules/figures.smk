@@ -1,4 +1,5 @@
 # One rule and one script per figure of the paper.
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 rule fig4:
@@ -12,10 +13,8 @@ rule fig4:
     log:
         "logs/fig4.log",
     params:
-        figures=config["figures"],
-        comparison=config["comparison"],
-        code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("fig4.py"),
+        **settings("fig4"),
+        code=code("fig4"),
     run:
         warm_script("fig4.py", input, output, params, wildcards, threads, log)
 
@@ -30,10 +29,8 @@ rule fig5:
     log:
         "logs/fig5.log",
     params:
-        figures=config["figures"],
-        comparison=config["comparison"],
-        code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("fig5.py"),
+        **settings("fig5"),
+        code=code("fig5"),
     run:
         warm_script("fig5.py", input, output, params, wildcards, threads, log)
 
@@ -47,9 +44,8 @@ rule fig6:
     log:
         "logs/fig6.log",
     params:
-        figures=config["figures"],
-        code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("fig6.py"),
+        **settings("fig6"),
+        code=code("fig6"),
     run:
         warm_script("fig6.py", input, output, params, wildcards, threads, log)
 
@@ -62,8 +58,7 @@ rule figA1:
     log:
         "logs/figA1.log",
     params:
-        figures=config["figures"],
-        code=source_digest("plots/paper.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("figA1.py"),
+        **settings("figA1"),
+        code=code("figA1"),
     run:
         warm_script("figA1.py", input, output, params, wildcards, threads, log)

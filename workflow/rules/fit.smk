@@ -1,4 +1,5 @@
 # Beyond the paper: closed-form grid fit, body-parameter sensitivity and their figures.
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 checkpoint fit_grid:
@@ -10,15 +11,9 @@ checkpoint fit_grid:
     log:
         "logs/fit/{body}/grid.log",
     params:
+        **settings("fit_grid"),
         body_spec=fit_params,
-        body_name="{body}",
-        fit=FIT_CFG,
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        fs=config["simulation"]["fs"],
-        Q=config["controller"]["Q"],
-        code=source_digest(*FIT_SOURCES),
-        script=script_digest("fit_grid.py"),
+        code=code("fit_grid"),
     run:
         warm_script("fit_grid.py", input, output, params, wildcards, threads, log)
 
@@ -31,15 +26,9 @@ rule sensitivity:
     log:
         "logs/fit/{body}/sensitivity.log",
     params:
+        **settings("sensitivity"),
         body_spec=fit_params,
-        body_name="{body}",
-        fit=FIT_CFG,
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        fs=config["simulation"]["fs"],
-        Q=config["controller"]["Q"],
-        code=source_digest(*FIT_SOURCES),
-        script=script_digest("sensitivity.py"),
+        code=code("sensitivity"),
     run:
         warm_script("sensitivity.py", input, output, params, wildcards, threads, log)
 
@@ -53,9 +42,8 @@ rule fig_fit:
     log:
         "logs/fig_fit.log",
     params:
-        comparison=config["comparison"],
-        code=source_digest("plots/fit.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("fig_fit.py"),
+        **settings("fig_fit"),
+        code=code("fig_fit"),
     run:
         warm_script("fig_fit.py", input, output, params, wildcards, threads, log)
 
@@ -68,7 +56,6 @@ rule fig_tornado:
     log:
         "logs/fig_tornado.log",
     params:
-        code=source_digest("plots/fit.py", "plots/style.py", "pipeline/figures.py"),
-        script=script_digest("fig_tornado.py"),
+        code=code("fig_tornado"),
     run:
         warm_script("fig_tornado.py", input, output, params, wildcards, threads, log)

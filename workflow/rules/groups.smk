@@ -1,22 +1,9 @@
 # Beyond the paper: the closed-form fit of (beta, sigma_r) per human group and per subject, the simulated
 # confirmation of each group's optimum, and the bias of the IP estimators against their closed forms.
 # No science here (dipbalance.pipeline.groups).
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 from dipbalance.core.study import pset_id
 
-GROUP_SOURCES = (
-    "fit/groups.py",
-    "fit/grid.py",
-    "core/closed_form.py",
-    "core/lqr.py",
-    "core/model.py",
-    "core/ip.py",
-    "core/bands.py",
-    "core/spectral.py",
-    "core/study.py",
-    "io.py",
-    "pipeline/groups.py",
-)
-GROUP_PLOTS = ("plots/groups.py", "plots/style.py")
 _BF = config["figures"]["best_fit"]
 BIAS_SETS = [pset_id(b, _BF["alpha"], _BF["beta"], _BF["sigma_r"]) for b in FIT_BODIES]
 
@@ -36,14 +23,10 @@ checkpoint group_fit:
     wildcard_constraints:
         group=r"[A-Za-z0-9_\-]+",
     params:
-        group=lambda w: dict(HUMAN_GROUPS[w.group]),
+        **settings("group_fit"),
+        group=lambda w: group_spec(w.group),
         body_spec=lambda w: dict(config["body_models"][HUMAN_GROUPS[w.group]["body_model"]]),
-        fit=config["fit"],
-        analysis=config["analysis"],
-        fs=config["simulation"]["fs"],
-        Q=config["controller"]["Q"],
-        code=source_digest(*GROUP_SOURCES),
-        script=script_digest("group_fit.py"),
+        code=code("group_fit"),
     run:
         warm_script("group_fit.py", input, output, params, wildcards, threads, log)
 
@@ -59,11 +42,9 @@ rule group_fits:
     log:
         "logs/group_fits.log",
     params:
+        **settings("group_fits"),
         names=GROUP_NAMES,
-        analysis=config["analysis"],
-        figures=config["figures"],
-        code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS),
-        script=script_digest("group_fits.py"),
+        code=code("group_fits"),
     run:
         warm_script("group_fits.py", input, output, params, wildcards, threads, log)
 
@@ -81,19 +62,14 @@ rule subject_fits:
     log:
         "logs/subject_fits.log",
     params:
+        **settings("subject_fits"),
         names=SUBJECT_GROUPS,
-        groups={g: dict(HUMAN_GROUPS[g]) for g in SUBJECT_GROUPS},
+        groups={g: group_spec(g) for g in SUBJECT_GROUPS},
         body_specs={
             HUMAN_GROUPS[g]["body_model"]: dict(config["body_models"][HUMAN_GROUPS[g]["body_model"]])
             for g in SUBJECT_GROUPS
         },
-        fit=config["fit"],
-        analysis=config["analysis"],
-        fs=config["simulation"]["fs"],
-        Q=config["controller"]["Q"],
-        figures=config["figures"],
-        code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS),
-        script=script_digest("subject_fits.py"),
+        code=code("subject_fits"),
     run:
         warm_script("subject_fits.py", input, output, params, wildcards, threads, log)
 
@@ -114,10 +90,8 @@ rule estimator_bias:
     # the filter estimator runs `threads` bands at a time (same result)
     threads: 2
     params:
-        analysis=config["analysis"],
-        figures=config["figures"],
-        code=source_digest(*GROUP_SOURCES, *GROUP_PLOTS, "core/_kernel.c"),
-        script=script_digest("estimator_bias.py"),
+        **settings("estimator_bias"),
+        code=code("estimator_bias"),
     run:
         warm_script("estimator_bias.py", input, output, params, wildcards, threads, log)
 
@@ -137,8 +111,7 @@ rule groups_report:
     log:
         "logs/groups_report.log",
     params:
-        code=source_digest("pipeline/groups.py", "fit/groups.py", "plots/groups.py"),
-        script=script_digest("groups_report.py"),
+        code=code("groups_report"),
     run:
         warm_script("groups_report.py", input, output, params, wildcards, threads, log)
 

@@ -7,14 +7,23 @@ wildcard_constraints:
     seed=r"\d+",
 
 
-use rule simulate as simulate_replicate with:
+# as rule simulate, with the base seed of the path (its stage's settings hold no simulation.base_seed)
+rule simulate_replicate:
+    input:
+        gains="results/gains/{pset}.json",
     output:
         "results/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
     log:
         "logs/replicates/seed={seed}/simulate/{pset}/trial_{trial}.log",
     params:
-        sim=replicate_sim,
-        code=rules.simulate.params.code,
+        **settings("simulate_replicate"),
+        code=code("simulate_replicate"),
+    run:
+        from dipbalance.io import logged
+        from dipbalance.pipeline.trials import simulate_to_file
+
+        sim = {**params.simulation, "base_seed": int(wildcards.seed)}
+        logged(log[0], simulate_to_file, input.gains, int(wildcards.trial), sim, output[0])
 
 
 use rule ip as ip_replicate with:

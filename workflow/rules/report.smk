@@ -22,24 +22,8 @@ rule reproduction:
     log:
         "logs/reproduction.log",
     params:
-        analysis=config["analysis"],
-        comparison=config["comparison"],
-        best_fit=config["figures"]["best_fit"],
-        confirm=config["fit"]["confirm"],
-        # bootstrap (B, seed), stability threshold; defaults in dipbalance.claims.Settings
-        report=config["report"],
+        **settings("reproduction"),
         replicate_map=replicate_bands(),
-        code=source_digest(
-            "claims/claims.py",
-            "claims/evidence.py",
-            "claims/verdict.py",
-            "claims/render.py",
-            "claims/paper.py",
-            "claims/paper.json",
-            "pipeline/report.py",
-            "core/stats.py",
-            "core/bands.py",
-        ),
-        script=script_digest("reproduction.py"),
+        code=code("reproduction"),
     run:
         warm_script("reproduction.py", input, output, params, wildcards, threads, log)

@@ -3,19 +3,20 @@
 from dipbalance.io import rule_log
 from dipbalance.pipeline.appendix1 import appendix1_table
 
-sim = snakemake.params.sim
+p = snakemake.params
+sim, a1 = p.simulation, p.appendix1
 with rule_log(snakemake.log[0]):
     appendix1_table(
-        snakemake.params.body,
-        snakemake.params.body_name,
-        snakemake.params.alphas,
-        snakemake.params.trials,
+        p.body,
+        a1["body_model"],
+        a1["alpha"],
+        a1["trials"],
         sim["fs"],
         sim["duration"],
-        snakemake.params.sigma,
+        a1["sigma"],
         sim["base_seed"],
         sim["angle_bound"],
-        snakemake.params.analysis,
-        snakemake.params.f_grid,
+        p.analysis,
+        p.closed_form["f_grid"],
         snakemake.output[0],
     )

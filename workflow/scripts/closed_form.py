@@ -3,12 +3,13 @@
 from dipbalance.io import rule_log
 from dipbalance.pipeline.closed_form import closed_form_curves
 
+p = snakemake.params
 with rule_log(snakemake.log[0]):
     closed_form_curves(
         snakemake.input.gains,
-        snakemake.params.fs,
-        snakemake.params.analysis,
-        snakemake.params.f_grid,
+        p.simulation["fs"],
+        p.analysis,
+        p.closed_form["f_grid"],
         snakemake.output[0],
-        sigma2=snakemake.params.sigma2,
+        sigma2=p.simulation["sigma2"],
     )

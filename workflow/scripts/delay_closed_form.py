@@ -6,14 +6,14 @@ from dipbalance.pipeline.delay import run_delay_closed_form
 p, o = snakemake.params, snakemake.output
 with rule_log(snakemake.log[0]):
     run_delay_closed_form(
-        p.delay,
-        p.body_models,
-        p.sim,
+        p.delay_study,
+        p.bodies,
+        p.simulation,
         p.analysis,
         p.comparison,
         p.fit,
-        p.Q,
-        p.f_grid,
+        p.controller["Q"],
+        p.closed_form["f_grid"],
         snakemake.input.human,
         o.cells,
         o.curves,

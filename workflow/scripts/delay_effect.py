@@ -10,7 +10,7 @@ with rule_log(snakemake.log[0]):
         i.curves,
         p.analysis,
         p.comparison,
-        p.rmse_f_min,
+        p.fit["rmse_f_min"],
         i.human,
         dict(zip(p.ids, list(i.summaries))),
         o.csv,

@@ -7,13 +7,14 @@ p = snakemake.params
 with rule_log(snakemake.log[0]):
     run_fit_grid(
         p.body_spec,
-        p.body_name,
+        snakemake.wildcards.body,
         p.fit,
         p.analysis,
         p.comparison,
-        p.fs,
+        p.simulation["fs"],
         snakemake.input.human,
         snakemake.output.grid,
         snakemake.output.optimum,
-        Q=p.Q,
+        Q=p.controller["Q"],
+        paper_best_fit=p.figures["best_fit"],
     )

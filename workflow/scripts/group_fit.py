@@ -11,9 +11,9 @@ with rule_log(snakemake.log[0]):
         p.body_spec,
         p.fit,
         p.analysis,
-        p.fs,
+        p.simulation["fs"],
         snakemake.input.human,
         snakemake.output.grid,
         snakemake.output.optimum,
-        Q=p.Q,
+        Q=p.controller["Q"],
     )

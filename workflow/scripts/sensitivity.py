@@ -7,12 +7,13 @@ p = snakemake.params
 with rule_log(snakemake.log[0]):
     run_sensitivity(
         p.body_spec,
-        p.body_name,
+        snakemake.wildcards.body,
         p.fit,
         p.analysis,
         p.comparison,
-        p.fs,
+        p.simulation["fs"],
         snakemake.input.human,
         snakemake.output[0],
-        Q=p.Q,
+        Q=p.controller["Q"],
+        paper_best_fit=p.figures["best_fit"],
     )

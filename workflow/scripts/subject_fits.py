@@ -13,10 +13,10 @@ with rule_log(snakemake.log[0]):
         list(snakemake.input.optimum),
         p.fit,
         p.analysis,
-        p.fs,
+        p.simulation["fs"],
         p.figures,
         o.fits,
         o.tests,
         list(o.figures),
-        Q=p.Q,
+        Q=p.controller["Q"],
     )

@@ -73,9 +73,9 @@ class Context:
             {k: float(bf[k]) for k in ("alpha", "beta", "sigma_r")},
             tuple(comparison["low_window"]),
             tuple(comparison["high_window"]),
-            comparison.get("sign", "sim_minus_human"),
-            comparison.get("ci_method", "t"),
-            float(comparison.get("confidence", 0.95)),
+            comparison["sign"],
+            comparison["ci_method"],
+            float(comparison["confidence"]),
         )
 
     @property

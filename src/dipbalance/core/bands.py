@@ -62,8 +62,9 @@ class SpectralSettings:
 
     @classmethod
     def from_config(cls, spectral: Mapping) -> SpectralSettings:
-        """The settings in the config's ``analysis.spectral`` mapping (other keys are ignored)."""
-        return cls(**{f.name: spectral[f.name] for f in fields(cls) if f.name in spectral})
+        """The settings in the config's ``analysis.spectral`` mapping (other keys are ignored; every
+        field is required: the schema holds the defaults)."""
+        return cls(**{f.name: spectral[f.name] for f in fields(cls)})
 
     def segment(self) -> tuple[int, int, int]:
         """``(nperseg, noverlap, nfft)`` in samples at :attr:`fs`."""

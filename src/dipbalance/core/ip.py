@@ -61,8 +61,9 @@ class IPSettings:
 
     @classmethod
     def from_config(cls, analysis: Mapping) -> IPSettings:
-        """The settings in the config's ``analysis`` mapping (other keys are ignored)."""
-        return cls(**{f.name: analysis[f.name] for f in fields(cls) if f.name in analysis})
+        """The settings in the config's ``analysis`` mapping (other keys are ignored; every field is
+        required: the schema holds the defaults)."""
+        return cls(**{f.name: analysis[f.name] for f in fields(cls)})
 
 
 def bandpass_sos(fc: float, bandwidth: float, order: int, fs: float) -> np.ndarray:

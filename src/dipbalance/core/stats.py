@@ -173,8 +173,8 @@ def compare_curve(curve, human, centers, comparison: Mapping) -> dict:
     ``human=None`` the differences are NaN.
     """
     lo, hi = comparison["low_window"], comparison["high_window"]
-    kw = dict(ci_method=comparison.get("ci_method", "t"), confidence=comparison.get("confidence", 0.95))
-    sign = comparison.get("sign", "sim_minus_human")
+    kw = dict(ci_method=comparison["ci_method"], confidence=comparison["confidence"])
+    sign = comparison["sign"]
     row = {}
     if human is not None:
         row["diff_low_mean"], row["diff_low_ci95"] = average_difference(curve, human, centers, *lo, sign=sign, **kw)

@@ -150,7 +150,7 @@ def _sensory(spec) -> tuple[tuple, str]:
     """A sweep's ``sensory: {sd: [q1, q2, dq1, dq2], kind}`` as ``(sd, kind)``; absent: none."""
     if not spec:
         return _ZERO4, "white"
-    return tuple(float(v) for v in spec["sd"]), str(spec.get("kind", "white"))
+    return tuple(float(v) for v in spec["sd"]), str(spec["kind"])
 
 
 def _sweep_sets(name: str, sw: Mapping, body_models: Mapping) -> list[PSet]:
@@ -232,22 +232,23 @@ class DelayStudy:
 
     @classmethod
     def from_config(cls, ds: Mapping, body_models: Mapping) -> DelayStudy:
-        """From ``config['delay_study']`` (validated by the schema); body models are checked here."""
+        """From ``config['delay_study']`` validated by the schema (which fills ``set``, ``sensory`` and
+        ``simulate``); body models are checked here."""
         bodies = _bodies("config key delay_study.body_models", ds["body_models"], body_models)
-        st = ds.get("set", {}) or {}
+        st = ds["set"]
         levels = [(_ZERO4, "white")]
-        for lv in ds.get("sensory", []) or []:
+        for lv in ds["sensory"]:
             sd, kind = _sensory(lv)
             if any(sd) and (sd, kind) not in levels:
                 levels.append((sd, kind))
         return cls(
             tuple(bodies),
-            float(st.get("alpha", 1e6)),
-            float(st.get("beta", 0.3)),
-            float(st.get("sigma_r", 0.9)),
+            float(st["alpha"]),
+            float(st["beta"]),
+            float(st["sigma_r"]),
             tuple(dict.fromkeys(float(d) for d in ds["delay"])),
             tuple(levels),
-            str(ds.get("simulate", "margins")),
+            str(ds["simulate"]),
         )
 
     def cell(self, body: str, delay: float, level: int) -> PSet:

@@ -139,7 +139,7 @@ def _window_difference(ratio, ev: Evaluator, which: str) -> np.ndarray:
     """Average band-wise difference (``comparison.sign``) over ``comparison.{which}_window``, last axis bands."""
     m = window_mask(ev.w.centers, *ev.comparison[f"{which}_window"])
     d = (ratio[..., m] - ev.human[m]).mean(axis=-1)
-    return d if ev.comparison.get("sign", "sim_minus_human") == "sim_minus_human" else -d
+    return d if ev.comparison["sign"] == "sim_minus_human" else -d
 
 
 def _nanargmin(v) -> int | None:

@@ -407,7 +407,7 @@ class Evaluator:
             self.w.centers,
             lo,
             hi,
-            sign=self.comparison.get("sign", "sim_minus_human"),
+            sign=self.comparison["sign"],
         )[0]
 
     def rmse(self, beta, sigma_rs):

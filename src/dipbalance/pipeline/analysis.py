@@ -1,4 +1,6 @@
-"""Rules ``ip`` and ``tables``: band-wise IP of every trial of a set, and the study tables."""
+"""Rules ``ip`` and ``tables``: band-wise IP of every trial of a set, and the study tables.
+
+The co-spectral estimator's stage is :mod:`dipbalance.pipeline.spectral`."""
 
 from __future__ import annotations
 
@@ -7,11 +9,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..core.bands import SpectralSettings
+from ..core.bands import band_centers
 from ..core.errors import ArtifactError
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams
-from ..core.spectral import spectral_ip
 from ..core.stats import band_stats, compare_curve
 from ..io import read_human_curve, read_json, read_metadata, read_table, read_trial_columns, write_table
 
@@ -19,12 +20,11 @@ __all__ = [
     "PSET_COLUMNS",
     "BAND_COLUMNS",
     "SUMMARY_STATS",
-    "SPECTRAL_STATS",
+    "RATIO_STATS",
+    "ratio_stats",
     "analyse_set",
     "set_tables",
-    "analyse_set_spectral",
     "build_tables",
-    "build_spectral_table",
 ]
 
 PSET_COLUMNS = ["pset", "body_model", "alpha", "beta", "sigma_r"]
@@ -33,14 +33,11 @@ PSET_COLUMNS = ["pset", "body_model", "alpha", "beta", "sigma_r"]
 #: Columns of ``bands.parquet`` (one row per trial and band).
 BAND_COLUMNS = PSET_COLUMNS + ["trial", "f_center_hz", "ip_m", "ip_ratio", "com_height_m"]
 #: Statistics columns of ``summary.parquet`` (one row per band).
+#: The per-band statistics of the IP ratio (:func:`ratio_stats`), shared with the co-spectral summary.
+RATIO_STATS = ["ip_ratio_mean", "ip_ratio_sd", "ip_ratio_ci95_low", "ip_ratio_ci95_high", "t_stat", "p_value"]
 SUMMARY_STATS = [
     "n_trials",
-    "ip_ratio_mean",
-    "ip_ratio_sd",
-    "ip_ratio_ci95_low",
-    "ip_ratio_ci95_high",
-    "t_stat",
-    "p_value",
+    *RATIO_STATS,
     "ip_m_mean",
     "com_z_mean",
     "com_z_min",
@@ -107,18 +104,13 @@ def set_tables(
             "com_height_m": np.repeat(h, nb),
         }
     )
-    st = band_stats(ratio, 1.0, settings.get("outlier_sd"), settings.get("confidence", 0.95))
+    st = band_stats(ratio, 1.0, settings["outlier_sd"], settings["confidence"])
     summary = pd.DataFrame(
         {
             **base,
             "f_center_hz": centers,
             "n_trials": st.n,
-            "ip_ratio_mean": st.mean,
-            "ip_ratio_sd": st.sd,
-            "ip_ratio_ci95_low": st.ci_low,
-            "ip_ratio_ci95_high": st.ci_high,
-            "t_stat": st.t_stat,
-            "p_value": st.p_value,
+            **ratio_stats(st),
             "ip_m_mean": np.nanmean(ip_m, axis=0),
             "com_z_mean": float(comz.mean()),
             "com_z_min": float(comz.min()),
@@ -127,6 +119,11 @@ def set_tables(
         }
     )
     return bands, summary
+
+
+def ratio_stats(st) -> dict:
+    """The :data:`RATIO_STATS` columns of a :func:`~dipbalance.core.stats.band_stats` result."""
+    return dict(zip(RATIO_STATS, (st.mean, st.sd, st.ci_low, st.ci_high, st.t_stat, st.p_value)))
 
 
 def _failed_tables(base, freqs, failed, n_trials, stats=SUMMARY_STATS, freq_col="f_center_hz"):
@@ -149,80 +146,9 @@ def _common_rate(metas, pset) -> float:
     return fs.pop()
 
 
-#: Statistics columns of ``spectral.parquet`` (one row per bin).
-SPECTRAL_STATS = [
-    "n_trials",
-    "ip_ratio_pooled",
-    "ip_ratio_mean",
-    "ip_ratio_sd",
-    "ip_ratio_ci95_low",
-    "ip_ratio_ci95_high",
-    "t_stat",
-    "p_value",
-    "ip_m_pooled",
-    "com_height_m",
-]
-
-
-def analyse_set_spectral(trial_paths: Sequence, gains_path, analysis: Mapping, out_trials, out_summary) -> None:
-    """Co-spectral IP (:mod:`dipbalance.core.spectral`) of every trial of one set, and per bin.
-
-    Writes ``spectral_trials.parquet`` (one row per trial x bin: ``ip_m``, ``ip_ratio``) and
-    ``spectral.parquet`` (one row per bin, :data:`SPECTRAL_STATS`): the IP of the trial-averaged
-    cross-spectra (``*_pooled``) and the mean, SD, CI and t-test against 1 of the per-trial values,
-    each divided by the CoM height of ``analysis.com_height``.
-    """
-    g = read_json(gains_path)
-    base = {k: g[k] for k in PSET_COLUMNS}
-    settings = SpectralSettings.from_config(analysis["spectral"])
-    bins = settings.bins()
-    metas = [read_metadata(p) for p in trial_paths]
-    failed = [m for m in metas if m.get("status") != "ok"]
-    if failed:
-        trials, summary = _failed_tables(base, bins, failed, len(metas), SPECTRAL_STATS, "f_hz")
-    else:
-        fs = _common_rate(metas, g["pset"])
-        data = [read_trial_columns(p, ("cop", "theta_f", "com_z")) for p in trial_paths]
-        cols = {c: np.stack([d[c] for d in data]) for c in ("cop", "theta_f", "com_z")}
-        h = _heights(analysis, cols["com_z"], BodyParams.from_dict(g["body"]).com_height_upright)
-        f, ip_t, ip_p = spectral_ip(cols["theta_f"], cols["cop"], fs, settings)
-        ids = [int(m["trial"]) for m in metas]
-        nb = len(f)
-        trials = pd.DataFrame(
-            {
-                **{k: [v] * (len(ids) * nb) for k, v in base.items()},
-                "trial": np.repeat(ids, nb),
-                "f_hz": np.tile(f, len(ids)),
-                "ip_m": ip_t.ravel(),
-                "ip_ratio": (ip_t / h[:, None]).ravel(),
-                "com_height_m": np.repeat(h, nb),
-            }
-        )
-        st = band_stats(ip_t / h[:, None], 1.0, None, analysis.get("confidence", 0.95))
-        summary = pd.DataFrame(
-            {
-                **base,
-                "f_hz": f,
-                "n_trials": st.n,
-                "ip_ratio_pooled": ip_p / h.mean(),
-                "ip_ratio_mean": st.mean,
-                "ip_ratio_sd": st.sd,
-                "ip_ratio_ci95_low": st.ci_low,
-                "ip_ratio_ci95_high": st.ci_high,
-                "t_stat": st.t_stat,
-                "p_value": st.p_value,
-                "ip_m_pooled": ip_p,
-                "com_height_m": float(h.mean()),
-                "status": "ok",
-            }
-        )
-    write_table(trials, out_trials)
-    write_table(summary, out_summary)
-
-
 def _heights(analysis: Mapping, comz: np.ndarray, upright: float) -> np.ndarray:
     """CoM height of each trial for IP/CoM: each trial's mean ``com_z`` or the upright height."""
-    if analysis.get("com_height", "upright") == "trial_mean":
+    if analysis["com_height"] == "trial_mean":
         return comz.mean(axis=1)
     return np.full(len(comz), float(upright))
 
@@ -241,7 +167,7 @@ def build_tables(
     ``human_comparison.csv`` has one row per set plus ``pset = human``; a set
     that failed keeps its row with NaN values and the failure in ``status``.
     """
-    centers = IPSettings.from_config(analysis).centers()
+    centers = band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
     human = read_human_curve(human_path, centers)
     summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
     cols = PSET_COLUMNS + ["f_center_hz", *SUMMARY_STATS[: SUMMARY_STATS.index("p_value") + 1], "status"]
@@ -281,10 +207,3 @@ def build_tables(
         "status",
     ]
     write_table(out[order], out_comparison)
-
-
-def build_spectral_table(summary_paths: Sequence, out_csv, out_parquet) -> None:
-    """Concatenate the per-set co-spectral summaries (``results/tables/spectral_summary.*``)."""
-    summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
-    write_table(summ, out_csv)
-    write_table(summ, out_parquet)

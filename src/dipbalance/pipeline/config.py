@@ -467,6 +467,15 @@ def _check_fit_grids(fit: Mapping, prefix: str = "fit") -> None:
             )
 
 
+def _inherit_grids(config: dict) -> None:
+    """``fit.groups`` and ``delay_study.refit`` default to the grids of ``fit`` (``beta``, ``sigma_r``):
+    filled in here, the one place, so that every stage reads them directly."""
+    for sect in (config["fit"].setdefault("groups", {}), (config.get("delay_study") or {}).get("refit")):
+        if sect is not None:
+            for name in ("beta", "sigma_r"):
+                sect.setdefault(name, copy.deepcopy(config["fit"][name]))
+
+
 def _check_report(config: Mapping) -> None:
     base = config["simulation"]["base_seed"]
     for i, s in enumerate(config["report"]["replicate_seeds"]):
@@ -501,7 +510,7 @@ def _check_feedback(config: Mapping) -> None:
         if b not in config["body_models"]:
             raise _body_model_error(f"delay_study.body_models[{i}]", b, config["body_models"])
     _check_delays("delay_study.delay", ds["delay"], duration)
-    _check_fit_grids(ds.get("refit") or {}, "delay_study.refit")
+    _check_fit_grids(ds["refit"], "delay_study.refit")
 
 
 def _body_model_error(key: str, name, bodies: Mapping) -> ConfigError:
@@ -546,7 +555,7 @@ def _check_bands(sim: Mapping, an: Mapping) -> np.ndarray:
             f"config key simulation.duration: value {show_value(sim['duration'])} s gives fewer "
             f"than 10 samples at fs = {show_value(fs)} Hz"
         )
-    sp = an.get("spectral", {})
+    sp = an["spectral"]
     if sp and sp["f_max"] <= sp["f_min"]:
         raise ConfigError(
             f"config key analysis.spectral.f_max: value {show_value(sp['f_max'])} is not above "
@@ -595,7 +604,7 @@ def human_groups(config: Mapping, base_dir: Path, centers) -> dict:
                 "source": f"{hd} (see the header of the file)",
             }
         }
-    bins = SpectralSettings.from_config(config["analysis"].get("spectral", {})).bins()
+    bins = SpectralSettings.from_config(config["analysis"]["spectral"]).bins()
     for name, g in hd.items():
         key = f"human_data.{name}"
         if g["body_model"] not in config["body_models"]:
@@ -667,9 +676,9 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     for i, b in enumerate(config["fit"]["body_models"]):
         if b not in bodies:
             raise _body_model_error(f"fit.body_models[{i}]", b, bodies)
+    _inherit_grids(config)
     _check_fit_grids(config["fit"])
-    if "groups" in config["fit"]:
-        _check_fit_grids(config["fit"]["groups"], "fit.groups")
+    _check_fit_grids(config["fit"]["groups"], "fit.groups")
     _check_report(config)
     _check_feedback(config)
     psets = expand_sweeps(config["sweeps"], bodies)

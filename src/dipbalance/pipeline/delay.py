@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..core.bands import band_centers
 from ..core.closed_form import BandWeights, band_weights, ip_band_weighted, ip_closed_form
 from ..core.delay import Feedback, delay_samples
 from ..core.ip import IPSettings
@@ -125,7 +126,7 @@ class _SimCtx:
 
 def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path) -> _Ctx:
     ips = IPSettings.from_config(analysis)
-    refit_cfg = delay_cfg.get("refit", {}) or {}
+    refit_cfg = delay_cfg["refit"]  # the validated config fills it from fit.beta / fit.sigma_r
     return _Ctx(
         DelayStudy.from_config(delay_cfg, body_models),
         ips,
@@ -134,11 +135,11 @@ def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_gr
         frequency_grid(f_grid),
         float(sim["fs"]),
         float(sim["sigma2"]),
-        grid_values(refit_cfg.get("beta", fit_cfg["beta"])),
-        grid_values(refit_cfg.get("sigma_r", fit_cfg["sigma_r"])),
+        grid_values(refit_cfg["beta"]),
+        grid_values(refit_cfg["sigma_r"]),
         comparison,
-        float(fit_cfg.get("rmse_f_min", 1.1)),
-        float(fit_cfg.get("beta_ref", 1.0)),
+        float(fit_cfg["rmse_f_min"]),
+        float(fit_cfg["beta_ref"]),
         Q,
     )
 
@@ -349,20 +350,20 @@ def run_delay_effect(
     ``summaries`` maps the id of every simulated cell to its ``summary.parquet``; ``rmse_f_min``
     is ``fit.rmse_f_min`` (the simulated mean's largest z is taken over bands from there up).
     """
-    ips = IPSettings.from_config(analysis)
-    sc = _SimCtx(read_human_curve(human_path, ips.centers()), comparison, float(rmse_f_min))
+    centers = band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
+    sc = _SimCtx(read_human_curve(human_path, centers), comparison, float(rmse_f_min))
     cf = read_table(curves_path)
     rows, frames = [], []
     for cell in read_table(cells_path).to_dict("records"):
         own = cf[cf["cell"] == cell.pop("cell")].drop(columns="cell")
         bw = own.loc[own["kind"] == "band_weighted", "ip_ratio"].to_numpy(float)
-        bw = bw if bw.size else np.full(len(ips.centers()), _NAN)  # an unstable cell has no closed form
+        bw = bw if bw.size else np.full(len(centers), _NAN)  # an unstable cell has no closed form
         sim_cols, curve = _sim_columns(sc, summaries.get(cell["pset"]), bw)
         rows.append({**cell, **sim_cols})
         frames += [own] if len(own) else []
         if curve is not None:
             frames.append(curve.assign(**{k: cell[k] for k in ("body_model", "pset", "delay_s", "sensory_level")}))
-    frames.append(pd.DataFrame({"kind": "human", "f_hz": ips.centers(), "ip_ratio": sc.human, "pset": "human"}))
+    frames.append(pd.DataFrame({"kind": "human", "f_hz": centers, "ip_ratio": sc.human, "pset": "human"}))
     table = pd.DataFrame(rows, columns=DELAY_COLUMNS)
     write_table(table, out_csv)
     write_table(table, out_parquet)

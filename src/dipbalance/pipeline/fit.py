@@ -10,7 +10,6 @@ from ..core.ip import IPSettings
 from ..core.model import body_from_config
 from ..fit.grid import (
     OPTIMUM_KEYS,
-    PAPER_BEST_FIT,
     Evaluator,
     grid_table,
     grid_values,
@@ -31,10 +30,8 @@ def _setup(body_spec, body_name, analysis, human_path):
     return body, ips, read_human_curve(human_path, ips.centers())
 
 
-def _paper_point(fit_cfg):
-    p = dict(PAPER_BEST_FIT)
-    p.update(fit_cfg.get("paper_best_fit", {}) or {})
-    return float(p["beta"]), float(p["sigma_r"])
+def _paper_point(best_fit: Mapping) -> tuple[float, float]:
+    return float(best_fit["beta"]), float(best_fit["sigma_r"])
 
 
 def run_fit_grid(
@@ -48,13 +45,15 @@ def run_fit_grid(
     out_grid,
     out_optimum,
     Q=None,
+    *,
+    paper_best_fit: Mapping,
 ) -> dict:
     """Workflow stage: grid fit of one body model -> parquet grid and JSON optima.
 
     ``fit_cfg`` (config ``fit``): ``alpha``, ``beta`` and ``sigma_r`` (lists or
-    ``{min, max, n, include}``, see :func:`grid_values`), optional
-    ``rmse_f_min`` (1.1 Hz), ``beta_ref`` (1, the paper's step-1 beta),
-    ``paper_best_fit`` (``{beta: 0.3, sigma_r: 0.9}``) and ``refine`` (True).
+    ``{min, max, n, include}``, see :func:`grid_values`), ``rmse_f_min``, ``beta_ref`` (the
+    paper's step-1 beta) and ``refine``; ``paper_best_fit`` (config ``figures.best_fit``):
+    ``beta``, ``sigma_r`` of the paper's set.
 
     The JSON holds ``paper_procedure``, ``paper_procedure_iterated`` and
     ``rmse`` (grid optima),
@@ -65,10 +64,10 @@ def run_fit_grid(
     """
     t0 = time.perf_counter()
     body, ips, human = _setup(body_spec, body_name, analysis, human_path)
-    alpha = float(fit_cfg.get("alpha", PAPER_BEST_FIT["alpha"]))
+    alpha = float(fit_cfg["alpha"])
     betas, sigmas = grid_values(fit_cfg["beta"]), grid_values(fit_cfg["sigma_r"])
-    rmse_f_min = float(fit_cfg.get("rmse_f_min", 1.1))
-    beta_ref = float(fit_cfg.get("beta_ref", 1.0))
+    rmse_f_min = float(fit_cfg["rmse_f_min"])
+    beta_ref = float(fit_cfg["beta_ref"])
     w = band_weights(fs, ips)
     ev = Evaluator(body, alpha, fs, ips, human, comparison, Q, rmse_f_min, w)
     grid = grid_table(ev, betas, sigmas)
@@ -82,7 +81,7 @@ def run_fit_grid(
         "paper_procedure_iterated": optimum_paper_procedure(grid, beta_ref, iterate=True),
         "rmse": optimum_rmse(grid),
     }
-    if fit_cfg.get("refine", True):
+    if fit_cfg["refine"]:
         bb, sb = (float(betas.min()), float(betas.max())), (float(sigmas.min()), float(sigmas.max()))
         out["paper_procedure_refined"] = refine_paper_procedure(
             body, alpha, fs, ips, human, comparison, bb, sb, beta_ref, Q, rmse_f_min, scan_betas=betas, _ev=ev
@@ -90,7 +89,7 @@ def run_fit_grid(
         out["rmse_refined"] = refine_rmse(
             body, alpha, fs, ips, human, comparison, out["rmse"], betas, sb, Q, rmse_f_min, _ev=ev
         )
-    pb, ps = _paper_point(fit_cfg)
+    pb, ps = _paper_point(paper_best_fit)
     out["paper_best_fit"] = {
         "body_model": body_name,
         "alpha": alpha,
@@ -120,18 +119,20 @@ def run_sensitivity(
     human_path,
     out,
     Q=None,
+    *,
+    paper_best_fit: Mapping,
 ):
     """Workflow stage: :func:`sensitivity` of one body model at the paper's best fit -> parquet.
 
-    ``fit_cfg``: ``alpha``, ``sensitivity_rel`` (0.02), ``paper_best_fit``,
-    ``refit_beta`` and ``refit_sigma_r`` (coarse refit grid; omit either to
-    skip the refit), ``refine`` (True), ``beta_ref``, ``rmse_f_min``.
+    ``fit_cfg``: ``alpha``, ``sensitivity_rel``, ``refit_beta`` and ``refit_sigma_r`` (the coarse
+    refit grid), ``refine``, ``beta_ref``, ``rmse_f_min``; ``paper_best_fit`` as for
+    :func:`run_fit_grid`.
     """
     body, ips, human = _setup(body_spec, body_name, analysis, human_path)
-    alpha = float(fit_cfg.get("alpha", PAPER_BEST_FIT["alpha"]))
-    pb, ps = _paper_point(fit_cfg)
-    rb = fit_cfg.get("refit_beta")
-    rs = fit_cfg.get("refit_sigma_r")
+    alpha = float(fit_cfg["alpha"])
+    pb, ps = _paper_point(paper_best_fit)
+    rb = fit_cfg["refit_beta"]
+    rs = fit_cfg["refit_sigma_r"]
     df = sensitivity(
         body,
         alpha,
@@ -141,13 +142,13 @@ def run_sensitivity(
         ips,
         human,
         comparison,
-        float(fit_cfg.get("sensitivity_rel", 0.02)),
+        float(fit_cfg["sensitivity_rel"]),
         Q,
-        None if rb is None else grid_values(rb),
-        None if rs is None else grid_values(rs),
-        bool(fit_cfg.get("refine", True)),
-        float(fit_cfg.get("beta_ref", 1.0)),
-        float(fit_cfg.get("rmse_f_min", 1.1)),
+        grid_values(rb),
+        grid_values(rs),
+        bool(fit_cfg["refine"]),
+        float(fit_cfg["beta_ref"]),
+        float(fit_cfg["rmse_f_min"]),
     )
     meta = {
         "body_model": body_name,

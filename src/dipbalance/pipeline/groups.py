@@ -29,7 +29,7 @@ from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams, body_from_config
 from ..core.spectral import cross_spectra, ip_from_cross_spectra
 from ..core.study import pset_id
-from ..fit.grid import PAPER_BEST_FIT, grid_values
+from ..fit.grid import grid_values
 from ..fit.groups import (
     SUBJECT_COLUMNS,
     TEST_COLUMNS,
@@ -136,21 +136,22 @@ AMBIGUOUS_REL = 0.05
 
 # ============================================================================ group fit
 def group_grid(fit_cfg: Mapping) -> tuple[np.ndarray, np.ndarray]:
-    """The (beta, sigma_r) grid of the group and subject fits: ``fit.groups.beta`` / ``.sigma_r`` if
-    given, else the body-model fit's ``fit.beta`` / ``fit.sigma_r`` (:func:`grid_values`)."""
-    g = fit_cfg.get("groups") or {}
-    return grid_values(g.get("beta", fit_cfg["beta"])), grid_values(g.get("sigma_r", fit_cfg["sigma_r"]))
+    """The (beta, sigma_r) grid of the group and subject fits: ``fit.groups.beta`` / ``.sigma_r``
+    (:func:`grid_values`; the validated config has them, from ``fit.beta`` / ``fit.sigma_r`` if not
+    given)."""
+    g = fit_cfg["groups"]
+    return grid_values(g["beta"]), grid_values(g["sigma_r"])
 
 
 def _model(group: Mapping, body_spec: Mapping, fit_cfg: Mapping, analysis: Mapping, fs: float, Q):
     body = body_from_config(group["body_model"], body_spec)
     return curve_model(
         body,
-        float(fit_cfg.get("alpha", PAPER_BEST_FIT["alpha"])),
+        float(fit_cfg["alpha"]),
         group["estimator"],
         fs,
         IPSettings.from_config(analysis),
-        SpectralSettings.from_config(analysis.get("spectral", {})),
+        SpectralSettings.from_config(analysis["spectral"]),
         group.get("com_height"),
         Q,
     )
@@ -201,7 +202,7 @@ def run_group_fit(
     model = _model(group, body_spec, fit_cfg, analysis, fs, Q)
     betas, sigmas = group_grid(fit_cfg)
     human = read_human_curve(human_path, model.f)
-    refine = bool(fit_cfg.get("refine", True))
+    refine = bool(fit_cfg["refine"])
     fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine)
     best = fits.iloc[0]
     opt = rounded(best, model, human)
@@ -240,7 +241,7 @@ def _sim_height(df: pd.DataFrame, estimator: str, analysis: Mapping, body_height
     """The CoM height the simulated set's IP/CoM was divided by (``analysis.com_height``)."""
     if estimator == "spectral":
         return float(df["com_height_m"].mean())
-    return float(df["com_z_mean"].iloc[0]) if analysis.get("com_height") == "trial_mean" else float(body_height)
+    return float(df["com_z_mean"].iloc[0]) if analysis["com_height"] == "trial_mean" else float(body_height)
 
 
 def _simulated(path, opt: Mapping, analysis: Mapping) -> dict:
@@ -365,7 +366,7 @@ def run_subject_fits(
         g = groups[name]
         model = _model(g, body_specs[g["body_model"]], fit_cfg, analysis, fs, Q)
         subj, curves, n = subject_curves(read_human_subjects(sp, model.f), model.f)
-        fits, _ = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg.get("refine", True)))
+        fits, _ = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]))
         parts.append(fits.assign(group=name, subject=subj, n_trials=n))
         own.append({"group": name, **{k: read_json(op)["optimum"][k] for k in ("beta", "sigma_r")}})
     fits = pd.concat(parts, ignore_index=True)[SUBJECT_FIT_COLUMNS]
@@ -415,7 +416,7 @@ def set_bias(
         ip = estimate_ip(cop, theta_f, fs, replace(ips, window=window), workers=workers)
         cmp = mc_vs_closed_form(ip, cf_band)
         out.append(_bias_frame(g, f"filter_{window}", "band_weighted", ips.centers(), cmp, h))
-    ss = SpectralSettings.from_config(analysis.get("spectral", {}))
+    ss = SpectralSettings.from_config(analysis["spectral"])
     f, G = cross_spectra(theta_f, cop, fs, ss)
     cf_pt = pointwise_ip(body, K, f, sr, ss.method)
     per_trial = mc_vs_closed_form(ip_from_cross_spectra(G, ss.method), cf_pt)

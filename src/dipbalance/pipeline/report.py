@@ -39,7 +39,7 @@ BODY_ORDER = ("table1", "authors_code")  # the body models of the paper's claims
 
 
 def _centers(analysis: Mapping) -> np.ndarray:
-    return band_centers(analysis.get("f_min", 0.5), analysis.get("f_max", 7.9), analysis.get("f_step", 0.2))
+    return band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
 
 
 def read_trial_set(path, centers, closed_form=None, com_z_range=None, com_height=float("nan")) -> TrialSet | None:
@@ -133,7 +133,7 @@ def load_study(summary, curves, appendix1, human, bands: Sequence, analysis: Map
             continue
         c, h = cf.get(s.pset, (None, float("nan")))
         s = TrialSet(s.pset, s.body_model, s.alpha, s.beta, s.sigma_r, s.ratio, c, com[s.pset], h)
-        m = trial_curves(s.ratio[None], analysis.get("outlier_sd"))[0][0]
+        m = trial_curves(s.ratio[None], analysis["outlier_sd"])[0][0]
         if not np.allclose(m, means[s.pset], rtol=0, atol=1e-9, equal_nan=True):
             raise ArtifactError(
                 f"artifact {p}: its trials do not give the mean curve of {summary} for {s.pset}; "
@@ -146,7 +146,7 @@ def load_study(summary, curves, appendix1, human, bands: Sequence, analysis: Map
         tuple(sets),
         _bounds(cv),
         _single(appendix1),
-        analysis.get("outlier_sd"),
+        analysis["outlier_sd"],
     )
     return study, summ
 

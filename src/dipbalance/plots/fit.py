@@ -229,7 +229,7 @@ def _curve_panel(ax, o: Mapping, human, comp: Mapping, body: str, letter: str) -
     cv = o.get("curves", {})
     f = np.asarray(cv.get("f_center_hz", []), dtype=float)
     h = np.asarray(human if human is not None else cv.get("human", []), dtype=float)
-    lo, hi = comp.get("low_window", _WINDOWS["low_window"]), comp.get("high_window", _WINDOWS["high_window"])
+    lo, hi = comp["low_window"], comp["high_window"]
     ax.axvspan(*lo, color="0.9", lw=0, zorder=0)
     ax.axvspan(*hi, color="0.96", lw=0, zorder=0)
     ax.axhline(1.0, color="0.4", ls="--", lw=0.8, zorder=1)

@@ -108,7 +108,7 @@ def _ok_sets(rows, var: str, status: Mapping, failed: list) -> Iterator[tuple[fl
 def _body_order(body_models, figures: Mapping) -> list[str]:
     """Body models in table order, the configured ``figures.body_model`` first."""
     bodies = list(dict.fromkeys(body_models.astype(str))) if len(body_models) else []
-    bodies.sort(key=lambda b: b != figures.get("body_model"))
+    bodies.sort(key=lambda b: b != figures["body_model"])
     return bodies
 
 

@@ -1,0 +1,86 @@
+"""Rules ``spectral`` and ``spectral_tables``: the co-spectral IP (:mod:`dipbalance.core.spectral`) of every
+trial of a set, and the study table of it."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..core.bands import SpectralSettings
+from ..core.model import BodyParams
+from ..core.spectral import spectral_ip
+from ..core.stats import band_stats
+from ..io import read_json, read_metadata, read_table, read_trial_columns, write_table
+from .analysis import PSET_COLUMNS, RATIO_STATS, _common_rate, _failed_tables, _heights, ratio_stats
+
+__all__ = ["SPECTRAL_STATS", "analyse_set_spectral", "build_spectral_table"]
+
+
+#: Statistics columns of ``spectral.parquet`` (one row per bin).
+SPECTRAL_STATS = [
+    "n_trials",
+    "ip_ratio_pooled",
+    *RATIO_STATS,
+    "ip_m_pooled",
+    "com_height_m",
+]
+
+
+def analyse_set_spectral(trial_paths: Sequence, gains_path, analysis: Mapping, out_trials, out_summary) -> None:
+    """Co-spectral IP (:mod:`dipbalance.core.spectral`) of every trial of one set, and per bin.
+
+    Writes ``spectral_trials.parquet`` (one row per trial x bin: ``ip_m``, ``ip_ratio``) and
+    ``spectral.parquet`` (one row per bin, :data:`SPECTRAL_STATS`): the IP of the trial-averaged
+    cross-spectra (``*_pooled``) and the mean, SD, CI and t-test against 1 of the per-trial values,
+    each divided by the CoM height of ``analysis.com_height``.
+    """
+    g = read_json(gains_path)
+    base = {k: g[k] for k in PSET_COLUMNS}
+    settings = SpectralSettings.from_config(analysis["spectral"])
+    bins = settings.bins()
+    metas = [read_metadata(p) for p in trial_paths]
+    failed = [m for m in metas if m.get("status") != "ok"]
+    if failed:
+        trials, summary = _failed_tables(base, bins, failed, len(metas), SPECTRAL_STATS, "f_hz")
+    else:
+        fs = _common_rate(metas, g["pset"])
+        data = [read_trial_columns(p, ("cop", "theta_f", "com_z")) for p in trial_paths]
+        cols = {c: np.stack([d[c] for d in data]) for c in ("cop", "theta_f", "com_z")}
+        h = _heights(analysis, cols["com_z"], BodyParams.from_dict(g["body"]).com_height_upright)
+        f, ip_t, ip_p = spectral_ip(cols["theta_f"], cols["cop"], fs, settings)
+        ids = [int(m["trial"]) for m in metas]
+        nb = len(f)
+        trials = pd.DataFrame(
+            {
+                **{k: [v] * (len(ids) * nb) for k, v in base.items()},
+                "trial": np.repeat(ids, nb),
+                "f_hz": np.tile(f, len(ids)),
+                "ip_m": ip_t.ravel(),
+                "ip_ratio": (ip_t / h[:, None]).ravel(),
+                "com_height_m": np.repeat(h, nb),
+            }
+        )
+        st = band_stats(ip_t / h[:, None], 1.0, None, analysis["confidence"])
+        summary = pd.DataFrame(
+            {
+                **base,
+                "f_hz": f,
+                "n_trials": st.n,
+                "ip_ratio_pooled": ip_p / h.mean(),
+                **ratio_stats(st),
+                "ip_m_pooled": ip_p,
+                "com_height_m": float(h.mean()),
+                "status": "ok",
+            }
+        )
+    write_table(trials, out_trials)
+    write_table(summary, out_summary)
+
+
+def build_spectral_table(summary_paths: Sequence, out_csv, out_parquet) -> None:
+    """Concatenate the per-set co-spectral summaries (``results/tables/spectral_summary.*``)."""
+    summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
+    write_table(summ, out_csv)
+    write_table(summ, out_parquet)

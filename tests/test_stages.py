@@ -1,0 +1,324 @@
+"""The rerun contract (dipbalance.pipeline.stages and .digest): settings restricted to what a stage reads,
+code digests from imports, and the derived rerun matrix checked against real Snakemake dry runs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import yaml
+from rerun_helpers import CannotEditAlone, config_param_changes, direct_rules, dry_run, edited, module_param_changes
+from workflow_helpers import LIB, ROOT, env, snakemake
+
+from dipbalance.core.errors import ConfigError
+from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.digest import SRC, module_closure, script_imports, source_file
+from dipbalance.pipeline.stages import (
+    STAGES,
+    check_rules,
+    leaf_paths,
+    module_matrix,
+    rerun_matrix,
+    restrict,
+    stage_code,
+    stage_modules,
+    stage_params,
+)
+
+SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
+
+
+def _validated(path) -> dict:
+    return check_config(yaml.safe_load(Path(path).read_text()), SCHEMA, ROOT).config
+
+
+# ============================================================================ settings
+def test_restrict_keeps_exactly_the_named_keys():
+    cfg = {"a": {"x": 1, "y": [2, 3], "z": {"p": 4, "q": 5}}, "b": 6}
+    out = restrict(cfg, ["a.y", "a.z.q", "b"])
+    assert out == {"a": {"y": [2, 3], "z": {"q": 5}}, "b": 6}
+    out["a"]["y"].append(9)
+    assert cfg["a"]["y"] == [2, 3]  # a copy
+    # an absent optional key is left out, its section is there
+    assert restrict(cfg, ["a.w", "c.d"]) == {"a": {}, "c": {}}
+    assert restrict(cfg, ["a"]) == {"a": cfg["a"]}
+
+
+def test_a_stage_cannot_read_an_undeclared_key():
+    cfg = _validated(ROOT / "config/config.yaml")
+    ip = stage_params(cfg, "ip")
+    assert set(ip) == {"analysis"} and "spectral" not in ip["analysis"]
+    sp = stage_params(cfg, "spectral")["analysis"]
+    assert set(sp) == {"spectral", "com_height", "confidence"} and "enabled" not in sp["spectral"]
+    with pytest.raises(KeyError):
+        ip["analysis"]["spectral"]
+
+
+def test_grids_default_to_the_fit_grids_in_the_validated_config():
+    raw = yaml.safe_load((ROOT / "config/test/tiny.yaml").read_text())
+    del raw["fit"]["groups"], raw["delay_study"]["refit"]
+    cfg = check_config(raw, SCHEMA, ROOT).config
+    for sect in (cfg["fit"]["groups"], cfg["delay_study"]["refit"]):
+        assert sect == {"beta": cfg["fit"]["beta"], "sigma_r": cfg["fit"]["sigma_r"]}
+
+
+def _rule(name, **params):
+    return SimpleNamespace(name=name, params=SimpleNamespace(items=lambda: params.items()))
+
+
+def test_check_rules_rejects_a_rule_without_its_stage_settings():
+    cfg = _validated(ROOT / "config/test/tiny.yaml")
+    good = {**stage_params(cfg, "ip"), "code": stage_code("ip", ROOT)}
+    check_rules([_rule("ip", **good)], cfg, ROOT)
+    with pytest.raises(ConfigError, match="rule ip: params analysis"):
+        check_rules([_rule("ip", **{**good, "analysis": cfg["analysis"]})], cfg, ROOT)  # a whole section
+    with pytest.raises(ConfigError, match="rule ip: params code"):
+        check_rules([_rule("ip", **{**good, "code": stage_code("spectral", ROOT)})], cfg, ROOT)
+    with pytest.raises(ConfigError, match="no entry"):
+        check_rules([_rule("new_rule")], cfg, ROOT)
+
+
+# ============================================================================ code digests
+def test_closure_follows_imports_transitively():
+    mods = module_closure(["dipbalance.pipeline.analysis"])
+    # core/ip.py imports core/bands.py and the compiled kernel (whose C source stands for it)
+    assert {"dipbalance.core.ip", "dipbalance.core.bands", "dipbalance.core._kernel", "dipbalance"} <= mods
+    assert source_file("dipbalance.core._kernel") == SRC / "core/_kernel.c"
+    # the filter estimator's stage does not import the co-spectral one
+    assert "dipbalance.core.spectral" not in mods
+    assert "dipbalance.core.spectral" in stage_modules("spectral", ROOT)
+
+
+# A fresh interpreter imports the heavy third-party libraries once, then forks one child per entry that
+# imports the entry and reports the package modules it then holds (the package itself is imported only
+# in the children, so each child's list is that entry's own).
+_LOADER = """
+import importlib, json, os, sys
+import numpy, scipy.signal, scipy.linalg, scipy.stats, pandas, pyarrow.parquet, matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot
+out = {}
+for mods in json.loads(sys.argv[1]):
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(r)
+        for m in mods:
+            importlib.import_module(m)
+        loaded = sorted(m for m in sys.modules if m.split(".")[0] == "dipbalance")
+        os.write(w, json.dumps(loaded).encode())
+        os._exit(0)
+    os.close(w)
+    with os.fdopen(r) as f:
+        out[" ".join(mods)] = json.loads(f.read())
+    os.waitpid(pid, 0)
+print(json.dumps(out))
+"""
+
+
+def test_every_module_an_entry_loads_is_in_its_digest():
+    """Independent of the AST walk: each stage's entry modules are imported in a fresh process; every
+    package module it then holds must be in the rule's code digest."""
+    entries = {}
+    for rule, st in STAGES.items():
+        mods = sorted(script_imports(ROOT / st.entry)) if st.entry.endswith(".py") else [st.entry]
+        entries.setdefault(" ".join(mods), []).append(rule)
+    arg = json.dumps([k.split() for k in entries])
+    r = subprocess.run([sys.executable, "-c", _LOADER, arg], capture_output=True, text=True, check=True, env=env())
+    loaded = json.loads(r.stdout)
+    for key, rules in entries.items():
+        assert "dipbalance.pipeline" in loaded[key]
+        for rule in rules:
+            missing = set(loaded[key]) - stage_modules(rule, ROOT)
+            assert not missing, f"rule {rule}: {sorted(missing)} loaded but not in its code digest"
+
+
+def test_editing_a_module_changes_the_digest_of_the_rules_that_import_it(tmp_path):
+    """Through the real files: a copy of the package with core/bands.py edited."""
+    lib = tmp_path / "dipbalance"
+    import shutil
+
+    shutil.copytree(SRC, lib, ignore=shutil.ignore_patterns("__pycache__"))
+    (lib / "core/bands.py").write_text((lib / "core/bands.py").read_text() + "\n# an edit\n")
+    code = (
+        "from dipbalance.pipeline.stages import stage_code\n"
+        f"print(stage_code('ip', {str(ROOT)!r}), stage_code('gains', {str(ROOT)!r}))"
+    )
+    e = env()
+    e["PYTHONPATH"] = str(tmp_path)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=e)
+    ip, gains = r.stdout.split()
+    assert ip != stage_code("ip", ROOT)  # ip imports core/bands.py (through core/ip.py)
+    assert gains == stage_code("gains", ROOT)  # gains does not
+
+
+# ============================================================================ the matrix, derived
+def test_every_leaf_of_the_default_config_is_accounted_for():
+    """Each leaf reruns some rule (params or structure), or is one of the few that reruns nothing."""
+    cfg = _validated(ROOT / "config/config.yaml")
+    m = rerun_matrix(cfg)
+    idle = sorted(k for k, v in m.items() if not v["params"] and not v["structure"])
+    assert all(k.startswith("human_data.") and k.endswith(".source") for k in idle), idle
+    assert m["analysis.window"]["params"] and "spectral" not in m["analysis.window"]["params"]
+    assert "ip" not in m["analysis.spectral.overlap"]["params"]
+    assert "delay_closed_form" not in m["fit.beta.n"]["params"]
+
+
+def test_reruns_command_prints_the_matrix():
+    r = subprocess.run(
+        [sys.executable, "-m", "dipbalance", "reruns", "--configfile", str(ROOT / "config/test/tiny.yaml")],
+        capture_output=True,
+        text=True,
+        env=env(),
+        cwd=ROOT,
+        check=True,
+    )
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("analysis.window "))
+    assert "ip" in line.split() and "spectral" not in line.split()
+    assert any(ln.startswith("dipbalance.core.bands ") and " ip" in ln for ln in r.stdout.splitlines())
+
+
+# ============================================================================ the matrix, against Snakemake
+def _expected(matrix: dict, leaf: str) -> set[str]:
+    return set(matrix[leaf]["params"])
+
+
+def _check_leaf(study, matrix, leaf: str, name: str) -> str | None:
+    wd, cfg, _ = study
+    try:
+        new = edited(cfg, leaf, bodies=list(cfg["body_models"]))
+    except CannotEditAlone as why:
+        return f"{leaf}: {why}"
+    want, structural = _expected(matrix, leaf), set(matrix[leaf]["structure"])
+    if structural:  # jobs added or removed: what the dry run plans itself, within the derived rules
+        got = direct_rules(dry_run(wd, new, name))
+        assert got <= want | structural, (leaf, sorted(got - want - structural))
+    else:  # exactly the rules whose params hold the key
+        got = config_param_changes(wd, new, name)
+        assert got == want, (leaf, "reruns", sorted(got), "derived", sorted(want))
+    return None
+
+
+def _tiny_matrix(study) -> dict:
+    wd, cfg, _ = study
+    return rerun_matrix(check_config(cfg, wd / "workflow/schemas/config.schema.yaml", wd).config)
+
+
+def _sample_leaves(matrix: dict) -> list[str]:
+    """One edited key per stage (the first leaf that only that key's stages hold), plus structure keys."""
+    out, covered = [], set()
+    for leaf, v in matrix.items():
+        new = set(v["params"]) - covered
+        if new and not v["structure"] and not leaf.startswith(("analysis.f_", "analysis.spectral.")):
+            out.append(leaf)
+            covered |= set(v["params"])
+    return [*out, "analysis.spectral.overlap", "simulation.trials"]
+
+
+def _run_leaves(study, leaves) -> list[str]:
+    matrix = _tiny_matrix(study)
+    with ThreadPoolExecutor(2) as pool:
+        notes = list(pool.map(lambda ik: _check_leaf(study, matrix, ik[1], f"edit{ik[0]}.yaml"), enumerate(leaves)))
+    return [n for n in notes if n]
+
+
+@pytest.mark.workflow
+def test_one_key_per_stage_reruns_what_the_matrix_says(tiny_study):
+    matrix = _tiny_matrix(tiny_study)
+    leaves = _sample_leaves(matrix)
+    covered = {r for leaf in leaves for r in matrix[leaf]["params"]}
+    # every rule that holds a key of the tiny config (figA1 and fig_delay read only figures.style, absent there)
+    assert covered == {r for v in matrix.values() for r in v["params"]}
+    skipped = _run_leaves(tiny_study, leaves)
+    assert not skipped, skipped
+
+
+def _module_files(wd: Path, modules) -> dict[str, Path]:
+    return {m: wd / LIB / source_file(m).relative_to(SRC.parent) for m in modules}
+
+
+def _check_module(study, mmatrix: dict, module: str) -> None:
+    wd, _, cfgfile = study
+    f = _module_files(wd, [module])[module]
+    got = module_param_changes(wd, f, cfgfile)
+    assert got == set(mmatrix[module]), (module, "reruns", sorted(got), "derived", sorted(mmatrix[module]))
+
+
+# one module per layer, and the two the issue named
+LAYER_SAMPLE = [
+    "dipbalance.core.bands",
+    "dipbalance.core._kernel",
+    "dipbalance.fit.groups",
+    "dipbalance.claims.verdict",
+    "dipbalance.plots.style",
+    "dipbalance.io",
+    "dipbalance.pipeline.closed_form",
+]
+
+
+@pytest.mark.workflow
+def test_one_module_per_layer_reruns_the_rules_that_import_it(tiny_study):
+    wd = tiny_study[0]
+    mmatrix = module_matrix(wd)
+    assert {"ip", "spectral", "tables"} <= set(mmatrix["dipbalance.core.bands"])
+    assert "delay_closed_form" in mmatrix["dipbalance.pipeline.closed_form"]
+    for m in LAYER_SAMPLE:
+        _check_module(tiny_study, mmatrix, m)
+
+
+@pytest.mark.reruns
+@pytest.mark.workflow
+def test_every_key_reruns_what_the_matrix_says(tiny_study):
+    skipped = _run_leaves(tiny_study, list(_tiny_matrix(tiny_study)))
+    print("\nkeys that cannot change alone:\n" + "\n".join(skipped))
+
+
+@pytest.mark.reruns
+@pytest.mark.workflow
+def test_every_module_reruns_the_rules_that_import_it(tiny_study):
+    wd = tiny_study[0]
+    mmatrix = module_matrix(wd)
+    for m in mmatrix:
+        _check_module(tiny_study, mmatrix, m)
+
+
+@pytest.mark.workflow
+def test_config_on_the_command_line_edits_the_default_config(tiny_study, tmp_path):
+    """`--config k=v` alone applies to config/config.yaml (only --configfile replaces it): here the
+    default config is the tiny study's, and raising its trials plans exactly one new trial per set."""
+    import shutil
+
+    src, cfg, cfgfile = tiny_study
+    wd = tmp_path / "wf"
+    shutil.copytree(src, wd, symlinks=True)
+    shutil.copy(cfgfile, wd / "config/config.yaml")
+    n = cfg["simulation"]["trials"]
+    r = snakemake(wd, "-n", "--cores", "1", "--config", f"simulation={{'trials': {n + 1}}}")
+    text = r.stdout + r.stderr
+    sims = [ln for ln in text.splitlines() if ln.strip().startswith("output: results/sim/")]
+    assert sims and all(ln.endswith(f"trial_{n:02d}.parquet") for ln in sims), sims[:3]
+    r = snakemake(wd, "-n", "--cores", "1", "--config", "comparison_note=1", check=False)
+    assert r.returncode != 0 and "unknown key 'comparison_note'" in r.stdout + r.stderr
+
+
+def test_slurm_profile_has_resources_for_every_rule():
+    prof = yaml.safe_load((ROOT / "profiles/slurm/config.yaml").read_text())
+    assert set(prof["set-resources"]) == set(STAGES), sorted(set(STAGES) ^ set(prof["set-resources"]))
+
+
+def test_leaf_paths_of_a_nested_config():
+    assert leaf_paths({"a": {"b": 1, "c": {"d": [1]}}, "e": {}}) == ["a.b", "a.c.d", "e"]
+
+
+def test_the_package_version_has_one_source():
+    from importlib.metadata import version
+
+    import dipbalance
+
+    assert version("dipbalance") == dipbalance.__version__
+    assert "version = " not in (ROOT / "pyproject.toml").read_text().split("[tool.setuptools.dynamic]")[0]
