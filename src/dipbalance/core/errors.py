@@ -7,7 +7,7 @@ of a traceback.
 
 from __future__ import annotations
 
-__all__ = ["ArtifactError", "ConfigError", "SimulationError"]
+__all__ = ["ArtifactError", "ConfigError", "RecordingError", "SimulationError"]
 
 
 class ArtifactError(RuntimeError):
@@ -20,3 +20,8 @@ class ConfigError(ValueError):
 
 class SimulationError(RuntimeError):
     """A trial's state became non-finite or left the configured angle bound."""
+
+
+class RecordingError(ValueError):
+    """A force-plate recording cannot be analysed; the message names the file (and row or time),
+    the value and what is allowed."""

@@ -1,0 +1,302 @@
+"""Intersection point of force-plate recordings: the estimator of the post-stroke analysis.
+
+Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan (under review), "Foot-ground force quantifies impaired
+balance control mechanisms post-stroke" (public code: rikasd/zIP_poststroke), analyse each leg on
+its own. For one leg with anterior-posterior shear ``Fap``, vertical force ``Fvert`` and centre of
+pressure ``CPap`` (every step a field of :class:`RecordingSettings`):
+
+1. foot force ``(Fx, Fz) = (-Fap, Fvert)``, ``CoP = CPap``; ``Fx`` made zero-mean
+   (``demean_fx``), then ``theta_F = -Fx / Fz`` (the force angle of eq. 9);
+2. ``theta_F`` and CoP detrended (``detrend``: ``mean`` in the source) and multiplied by a window
+   over the whole record (``bands.window``: ``"none"``, rectangular, in the source);
+3. band-pass per band ``[fc - bandwidth/2, fc + bandwidth/2]`` (``fc`` = 1.0, 1.5, ..., 6.0 Hz,
+   bandwidth 0.5 Hz): Butterworth of order 2 in (b, a) form (``scipy.signal.butter``), forward and
+   backward with ``scipy.signal.filtfilt`` and the pad length of MATLAB's ``filtfilt``,
+   ``3 (max(len a, len b) - 1)`` (:func:`matlab_padlen`; scipy's default is ``3 max(len a, len b)``);
+4. of the filtered signals, samples ``i0 ... N - i0`` kept (1-based, inclusive, as MATLAB indexes),
+   ``i0 = round(trim_fraction N)`` (MATLAB's round, half away from zero; :func:`matlab_trim`);
+5. the IP height from the band's covariance: the regression slope ``cov(theta_F, CoP) / var(theta_F)``
+   (``slope = "regression"``, the source) or the principal axis of eq. (10) (``"principal_axis"``, the
+   paper), divided by the CoM height ``com_height_factor x height`` (0.56 x the subject's height).
+
+A group's curve (:func:`group_curve`): per frequency, records more than 3 SD from the mean are
+excluded once, then the mean and SD (``ddof = 1``, MATLAB's ``std``) of the rest.
+
+The other estimator (``estimator = "cospectral"``) is :mod:`dipbalance.core.spectral` on the same
+``theta_F`` and CoP. Legs can also be summed into one whole-body foot force (:func:`sum_legs`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+from scipy.signal import butter, filtfilt
+
+from .bands import SpectralSettings
+from .errors import RecordingError
+from .ip import IPSettings, principal_slope_ip, window
+from .spectral import cross_spectra, ip_from_cross_spectra
+
+__all__ = [
+    "RecordingSettings",
+    "ESTIMATORS",
+    "SLOPES",
+    "SOURCE_BANDS",
+    "DETRENDS",
+    "LEGS",
+    "force_angle",
+    "sum_legs",
+    "matlab_round",
+    "matlab_trim",
+    "matlab_padlen",
+    "bandpass_ba",
+    "prepare",
+    "bandpass_ip",
+    "record_ip_ratio",
+    "GroupCurve",
+    "group_curve",
+]
+
+ESTIMATORS = ("bandpass", "cospectral")
+SLOPES = ("regression", "principal_axis")
+DETRENDS = ("none", "mean", "linear")
+LEGS = ("each", "sum")
+#: The bands of the post-stroke analysis: 1.0 ... 6.0 Hz by 0.5, 0.5 Hz wide, order 2, rectangular window.
+SOURCE_BANDS = IPSettings(f_min=1.0, f_max=6.0, f_step=0.5, bandwidth=0.5, filter_order=2, window="none")
+
+
+@dataclass(frozen=True)
+class RecordingSettings:
+    """Settings of the recording estimator; the defaults are the post-stroke analysis' exactly.
+
+    Attributes
+    ----------
+    estimator : {"bandpass", "cospectral"}
+        Band-pass filter method (steps 1-5 of the module docstring) or the co-spectral estimator.
+    bands : IPSettings
+        Band centres ``f_min ... f_max`` by ``f_step`` (1.0 ... 6.0 by 0.5 Hz, 11 bands), ``bandwidth``
+        (0.5 Hz), ``filter_order`` (2, passed to ``scipy.signal.butter``) and the ``window`` over the
+        whole record (``"none"``: rectangular), as the simulated study's :class:`~dipbalance.core.ip.IPSettings`.
+    padlen : {"matlab", "scipy"}
+        ``filtfilt`` pad length: MATLAB's ``3 (max(len a, len b) - 1)`` or scipy's default.
+    detrend : {"none", "mean", "linear"}
+        Applied to theta_F and CoP before the window: mean.
+    demean_fx : bool
+        Remove the mean of ``Fx`` before ``theta_F = -Fx / Fz``: True.
+    trim_fraction : float
+        ``i0 = round(trim_fraction N)`` samples dropped at each end after filtering: 0.06.
+    slope : {"regression", "principal_axis"}
+        IP from ``cov(theta_F, CoP) / var(theta_F)`` or from the principal axis (eq. 10).
+    com_height_factor : float
+        CoM height = factor x subject height: 0.56.
+    legs : {"each", "sum"}
+        Each leg on its own (the source) or both summed into one foot force.
+    min_cycles : float
+        A record must keep at least this many cycles of its lowest band's lower edge after trimming.
+    spectral : SpectralSettings
+        Settings of the co-spectral estimator (its ``method`` follows ``slope``).
+    """
+
+    estimator: str = "bandpass"
+    bands: IPSettings = field(default_factory=lambda: SOURCE_BANDS)
+    padlen: str = "matlab"
+    detrend: str = "mean"
+    demean_fx: bool = True
+    trim_fraction: float = 0.06
+    slope: str = "regression"
+    com_height_factor: float = 0.56
+    legs: str = "each"
+    min_cycles: float = 5.0
+    spectral: SpectralSettings = field(default_factory=SpectralSettings)
+
+    def __post_init__(self):
+        for name, allowed in (
+            ("estimator", ESTIMATORS),
+            ("slope", SLOPES),
+            ("detrend", DETRENDS),
+            ("legs", LEGS),
+            ("padlen", ("matlab", "scipy")),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"recordings.{name}: {getattr(self, name)!r} is not one of {list(allowed)}")
+        if not (0 <= self.trim_fraction < 0.5):
+            raise ValueError(f"recordings.trim_fraction: {self.trim_fraction!r}; allowed: 0 <= value < 0.5")
+        if not (0 < self.bands.bandwidth / 2 < self.bands.f_min):
+            raise ValueError(f"recordings.bands.bandwidth: {self.bands.bandwidth!r}; allowed: 0 < bandwidth < 2 f_min")
+
+    def centers(self) -> np.ndarray:
+        """Band centres (Hz)."""
+        return self.bands.centers()
+
+    @classmethod
+    def from_config(cls, section: Mapping) -> RecordingSettings:
+        """From a validated config mapping (keys of this class; ``bands`` and ``spectral`` mappings)."""
+        nested = {"bands": IPSettings, "spectral": SpectralSettings}
+        kw = {f.name: section[f.name] for f in fields(cls) if f.name in section and f.name not in nested}
+        for key, kind in nested.items():
+            if key in section:
+                kw[key] = kind.from_config(section[key])
+        return cls(**kw)
+
+
+def force_angle(fap: np.ndarray, fvert: np.ndarray, demean_fx: bool = True) -> np.ndarray:
+    """``theta_F = -Fx / Fz`` with ``(Fx, Fz) = (-Fap, Fvert)``, ``Fx`` zero-mean first if ``demean_fx``."""
+    fx = -np.asarray(fap, dtype=float)
+    if demean_fx:
+        fx = fx - fx.mean(axis=-1, keepdims=True)
+    return -fx / np.asarray(fvert, dtype=float)
+
+
+def sum_legs(fap: Sequence, fvert: Sequence, cop: Sequence) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One whole-body foot force from the plates under each foot: net ``Fap``, net ``Fvert`` and the
+    net CoP, each plate's CoP weighted by its vertical force, ``sum_i Fz_i CoP_i / sum_i Fz_i``
+    (the plates' CoPs in one frame)."""
+    fap, fz, cp = (np.asarray(v, dtype=float) for v in (fap, fvert, cop))
+    net_fz = fz.sum(axis=0)
+    return fap.sum(axis=0), net_fz, (fz * cp).sum(axis=0) / net_fz
+
+
+def matlab_round(x: float) -> int:
+    """MATLAB's ``round``: halves away from zero (Python's ``round`` goes to even)."""
+    return int(np.sign(x) * np.floor(abs(x) + 0.5))
+
+
+def matlab_trim(n: int, fraction: float) -> slice:
+    """The 0-based slice of MATLAB's ``i0:(N - i0)`` (1-based, inclusive), ``i0 = round(fraction N)``.
+
+    ``i0 = 0`` (MATLAB would fail on index 0) keeps the whole record. ``N = 100, fraction = 0.06``:
+    ``i0 = 6``, MATLAB samples 6 ... 94, i.e. ``slice(5, 94)`` (89 samples).
+    """
+    i0 = matlab_round(fraction * n)
+    if i0 == 0:
+        return slice(0, n)
+    return slice(i0 - 1, n - i0)
+
+
+def matlab_padlen(b: np.ndarray, a: np.ndarray) -> int:
+    """Pad length of MATLAB's ``filtfilt``: ``3 (max(len a, len b) - 1)``."""
+    return 3 * (max(len(a), len(b)) - 1)
+
+
+def bandpass_ba(fc: float, bandwidth: float, order: int, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """``butter(order, [fc - bw/2, fc + bw/2] / (fs/2))`` band-pass in (b, a) form, as the source."""
+    return butter(order, [(fc - bandwidth / 2) / (fs / 2), (fc + bandwidth / 2) / (fs / 2)], btype="bandpass")
+
+
+def _detrend(x: np.ndarray, kind: str) -> np.ndarray:
+    if kind == "none":
+        return x
+    x = x - x.mean(axis=-1, keepdims=True)
+    if kind == "mean":
+        return x
+    t = np.arange(x.shape[-1]) - (x.shape[-1] - 1) / 2.0
+    return x - (x @ t)[..., None] * (t / (t @ t))
+
+
+def prepare(fap, fvert, cop, settings: RecordingSettings = RecordingSettings()) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 1-2 for one leg: ``(theta_F, CoP)``, detrended and windowed."""
+    theta = force_angle(fap, fvert, settings.demean_fx)
+    y = _detrend(np.stack([theta, np.asarray(cop, dtype=float)]), settings.detrend)
+    y = y * window(settings.bands.window, y.shape[-1])
+    return y[0], y[1]
+
+
+def _check_length(n: int, fs: float, settings: RecordingSettings, pad: int) -> None:
+    kept = matlab_trim(n, settings.trim_fraction)
+    n_kept = kept.stop - kept.start
+    f_low = float(settings.centers()[0]) - settings.bands.bandwidth / 2
+    need = int(np.ceil(settings.min_cycles * fs / f_low))
+    if n <= pad or n_kept < need:
+        raise RecordingError(
+            f"{n} samples ({n / fs:g} s at {fs:g} Hz) keep {n_kept} after trimming; the lowest band "
+            f"({f_low:g} Hz) needs at least {need} ({settings.min_cycles:g} cycles) and the filter more than {pad}"
+        )
+
+
+def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: RecordingSettings = RecordingSettings()):
+    """IP height (m) per band of one prepared record (steps 3-5, before the CoM normalisation).
+
+    Parameters
+    ----------
+    theta_f, cop : ndarray, shape (n_samples,)
+        Output of :func:`prepare`.
+    fs : float
+        Sampling rate (Hz).
+
+    Returns
+    -------
+    ndarray, shape (n_bands,)
+    """
+    y = np.stack([np.asarray(theta_f, dtype=float), np.asarray(cop, dtype=float)])
+    n = y.shape[-1]
+    keep = matlab_trim(n, settings.trim_fraction)
+    out = np.empty(len(settings.centers()))
+    for i, fc in enumerate(settings.centers()):
+        b, a = bandpass_ba(float(fc), settings.bands.bandwidth, settings.bands.filter_order, fs)
+        pad = matlab_padlen(b, a) if settings.padlen == "matlab" else 3 * max(len(a), len(b))
+        if i == 0:
+            _check_length(n, fs, settings, pad)
+        yf = filtfilt(b, a, y, axis=-1, padtype="odd", padlen=pad)[:, keep]
+        yf = yf - yf.mean(axis=-1, keepdims=True)
+        c_tt, c_pp, c_tp = (yf[0] @ yf[0]), (yf[1] @ yf[1]), (yf[0] @ yf[1])
+        out[i] = c_tp / c_tt if settings.slope == "regression" else principal_slope_ip(c_pp, c_tt, c_tp)
+    return out
+
+
+def record_ip_ratio(fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings()):
+    """IP height / CoM height of one leg-record (or a summed record) per band or bin.
+
+    Returns
+    -------
+    f : ndarray
+        Band centres (``bandpass``) or the kept bins of the co-spectral estimator (Hz).
+    ip_ratio : ndarray
+        IP height divided by ``com_height_factor x height_m``.
+    """
+    com = settings.com_height_factor * float(height_m)
+    theta, cp = prepare(fap, fvert, cop, settings)
+    if settings.estimator == "bandpass":
+        return settings.centers(), bandpass_ip(theta, cp, fs, settings) / com
+    method = "regression" if settings.slope == "regression" else "tls"
+    sp = replace(settings.spectral, method=method)
+    f, G = cross_spectra(theta, cp, fs, sp)
+    return f, ip_from_cross_spectra(G[0], method) / com
+
+
+@dataclass(frozen=True)
+class GroupCurve:
+    """A group's IP curve (:func:`group_curve`).
+
+    Attributes
+    ----------
+    mean, sd : ndarray, shape (n_f,)
+        Mean and SD (``ddof = 1``) over the records kept at each frequency.
+    excluded : ndarray of bool, shape (n_records, n_f)
+        Records more than ``n_sd`` SD from the first mean (or not finite).
+    n : ndarray of int, shape (n_f,)
+        Records kept per frequency.
+    """
+
+    mean: np.ndarray
+    sd: np.ndarray
+    excluded: np.ndarray
+    n: np.ndarray
+
+
+def group_curve(ip_ratio: np.ndarray, n_sd: float = 3.0) -> GroupCurve:
+    """Per frequency, exclude once the records outside ``mean +/- n_sd SD`` (strictly), then take the
+    mean and SD of the rest (the source's ``std(..., 'omitnan')``, ``ddof = 1``)."""
+    x = np.asarray(ip_ratio, dtype=float)
+    bad = ~np.isfinite(x)
+    m0 = np.nanmean(np.where(bad, np.nan, x), axis=0)
+    s0 = np.nanstd(np.where(bad, np.nan, x), axis=0, ddof=1)
+    excluded = bad | (x < m0 - n_sd * s0) | (x > m0 + n_sd * s0)
+    kept = np.where(excluded, np.nan, x)
+    return GroupCurve(
+        mean=np.nanmean(kept, axis=0),
+        sd=np.nanstd(kept, axis=0, ddof=1),
+        excluded=excluded,
+        n=(~excluded).sum(axis=0),
+    )
