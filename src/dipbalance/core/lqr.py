@@ -14,15 +14,41 @@ import control
 import numpy as np
 
 from .model import BodyParams, SingleParams, linearize
+from .study import R_MIN_EIGENVALUE, r_definiteness
 
-__all__ = ["r_matrix", "lqr_gain", "Gains", "state_weight", "design", "design_single", "mirror_poles"]
+__all__ = [
+    "R_MIN_EIGENVALUE",
+    "r_definiteness",
+    "r_matrix",
+    "lqr_gain",
+    "Gains",
+    "state_weight",
+    "design",
+    "design_single",
+    "mirror_poles",
+]
 
 
-def r_matrix(alpha: float, beta: float) -> np.ndarray:
-    """Input weighting ``R = alpha diag(beta, 1/beta)`` of eq. (7)."""
+def r_matrix(alpha: float, beta: float, omega: float = 0.0) -> np.ndarray:
+    """Input weighting of eq. (7), ``R = alpha diag(beta, 1/beta)``, with a cross-weight beyond the paper:
+    ``R = alpha [[beta, omega], [omega, 1/beta]]`` (the post-stroke study's controller).
+
+    ``omega = 0`` is eq. (7) exactly. A cross-weighted ``R`` must be positive definite with margin:
+    the smallest eigenvalue of ``R / alpha`` must exceed :data:`R_MIN_EIGENVALUE` (1e-4), i.e.
+    ``omega^2 < 1`` nearly; otherwise a ``ValueError`` names the values.
+    """
     if not (alpha > 0 and beta > 0):
         raise ValueError(f"alpha and beta must be > 0, got alpha={alpha!r}, beta={beta!r}")
-    return alpha * np.diag([beta, 1.0 / beta])
+    if omega == 0:
+        return alpha * np.diag([beta, 1.0 / beta])
+    lam = float(r_definiteness(beta, omega))
+    if not lam > R_MIN_EIGENVALUE:
+        raise ValueError(
+            f"controller R = alpha [[beta, omega], [omega, 1/beta]] with beta={beta!r}, omega={omega!r} is not "
+            f"positive definite enough: smallest eigenvalue of R/alpha {lam:.3g} <= {R_MIN_EIGENVALUE:g}; "
+            f"allowed: omega^2 < 1 - (a margin growing as beta departs from 1)"
+        )
+    return alpha * np.array([[beta, omega], [omega, 1.0 / beta]], dtype=float)
 
 
 def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -91,11 +117,12 @@ def _design(A, B, Q, R) -> Gains:
     return Gains(K=K, A=A, B=B, poles_open=np.linalg.eigvals(A), poles_closed=np.linalg.eigvals(A - B @ K))
 
 
-def design(body: BodyParams, alpha: float, beta: float, Q: Sequence | None = None) -> Gains:
+def design(body: BodyParams, alpha: float, beta: float, Q: Sequence | None = None, omega: float = 0.0) -> Gains:
     """LQR for the double inverted pendulum with ``Q`` (default ``I4``) and
-    ``R = alpha diag(beta, 1/beta)`` (eqs. 5-7)."""
+    ``R = alpha diag(beta, 1/beta)`` (eqs. 5-7); with ``omega != 0`` the cross-weighted
+    ``R = alpha [[beta, omega], [omega, 1/beta]]`` (:func:`r_matrix`)."""
     A, B = linearize(body)
-    return _design(A, B, state_weight(Q, 4), r_matrix(alpha, beta))
+    return _design(A, B, state_weight(Q, 4), r_matrix(alpha, beta, omega))
 
 
 def design_single(sip: SingleParams, alpha: float, Q: Sequence | None = None) -> Gains:

@@ -21,12 +21,36 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .delay import SENSORY_KINDS
 from .errors import ConfigError
 
-__all__ = ["ConfigError", "PSet", "pset_id", "expand_sweeps", "parse_pset_id", "DelayStudy", "SENSORY_TAGS"]
+__all__ = [
+    "ConfigError",
+    "R_MIN_EIGENVALUE",
+    "r_definiteness",
+    "PSet",
+    "pset_id",
+    "expand_sweeps",
+    "parse_pset_id",
+    "DelayStudy",
+    "SENSORY_TAGS",
+]
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+#: A cross-weighted ``R`` is accepted when the smallest eigenvalue of ``R / alpha`` exceeds this.
+R_MIN_EIGENVALUE = 1e-4
+
+
+def r_definiteness(beta, omega):
+    """Smallest eigenvalue of ``R / alpha = [[beta, omega], [omega, 1/beta]]`` (the controller with a
+    cross-weight; eq. 7 at ``omega = 0``), ``(tr - sqrt((beta - 1/beta)^2 + 4 omega^2)) / 2`` with
+    ``tr = beta + 1/beta``; elementwise on arrays."""
+    beta, omega = np.asarray(beta, dtype=float), np.asarray(omega, dtype=float)
+    return 0.5 * (beta + 1.0 / beta - np.sqrt((beta - 1.0 / beta) ** 2 + 4.0 * omega**2))
+
+
 #: Id tag of the sensory-noise SD per kind.
 SENSORY_TAGS = {"white": "sn", "random_walk": "snrw"}
 
@@ -36,7 +60,10 @@ class PSet:
     """One parameter set of the study (Table 2), with the optional feedback delay (s) and
     sensory noise (SD per sample of ``q1, q2, dq1, dq2``, ``white`` or ``random_walk``).
 
-    Zero delay and zero sensory SD are the paper's model; such a set's id and
+    ``omega`` is the cross-weight of ``R = alpha [[beta, omega], [omega, 1/beta]]`` (the post-stroke
+    study's controller); a set whose ``R / alpha`` has its smallest eigenvalue <= 1e-4 is rejected.
+
+    Zero delay, zero sensory SD and zero omega are the paper's model; such a set's id and
     :meth:`as_dict` are those of the four parameters alone.
     """
 
@@ -47,6 +74,7 @@ class PSet:
     delay: float = 0.0
     sensory_sd: tuple = field(default=_ZERO4)
     sensory_kind: str = "white"
+    omega: float = 0.0
 
     def __post_init__(self):
         sd = tuple(float(v) for v in self.sensory_sd)
@@ -58,6 +86,13 @@ class PSet:
             raise ValueError(f"delay must be finite and >= 0 s, got {self.delay!r}")
         object.__setattr__(self, "sensory_sd", sd)
         object.__setattr__(self, "delay", float(self.delay))
+        object.__setattr__(self, "omega", float(self.omega))
+        if self.omega != 0 and not float(r_definiteness(self.beta, self.omega)) > R_MIN_EIGENVALUE:
+            raise ValueError(
+                f"omega={self.omega!r} with beta={self.beta!r}: R/alpha = [[beta, omega], [omega, 1/beta]] has "
+                f"smallest eigenvalue {float(r_definiteness(self.beta, self.omega)):.3g} <= {R_MIN_EIGENVALUE:g}; "
+                f"R must be positive definite"
+            )
         if not any(sd):  # the kind of no noise is immaterial; one spelling keeps one id
             object.__setattr__(self, "sensory_kind", "white")
 
@@ -69,12 +104,21 @@ class PSet:
     @property
     def id(self) -> str:
         return pset_id(
-            self.body_model, self.alpha, self.beta, self.sigma_r, self.delay, self.sensory_sd, self.sensory_kind
+            self.body_model,
+            self.alpha,
+            self.beta,
+            self.sigma_r,
+            self.delay,
+            self.sensory_sd,
+            self.sensory_kind,
+            self.omega,
         )
 
     def as_dict(self) -> dict:
         """``body_model, alpha, beta, sigma_r`` (+ ``delay, sensory_sd, sensory_kind`` when set) and ``pset``."""
         d = {"body_model": self.body_model, "alpha": self.alpha, "beta": self.beta, "sigma_r": self.sigma_r}
+        if self.omega:
+            d["omega"] = self.omega
         if self.has_feedback_options:
             d.update(delay=self.delay, sensory_sd=list(self.sensory_sd), sensory_kind=self.sensory_kind)
         d["pset"] = self.id
@@ -93,11 +137,14 @@ def pset_id(
     delay: float = 0.0,
     sensory_sd=None,
     sensory_kind: str = "white",
+    omega: float = 0.0,
 ) -> str:
-    """``{body_model}/alpha={alpha:g}_beta={beta:g}_sigma_r={sigma_r:g}``, then
-    ``_delay={delay:g}`` if ``delay > 0`` and ``_sn={sd:g,...}`` (``_snrw=`` for a
+    """``{body_model}/alpha={alpha:g}_beta={beta:g}_sigma_r={sigma_r:g}``, then ``_omega={omega:g}``
+    if ``omega != 0``, ``_delay={delay:g}`` if ``delay > 0`` and ``_sn={sd:g,...}`` (``_snrw=`` for a
     random walk) if any sensory SD is > 0."""
     pid = f"{body_model}/alpha={_fmt(alpha)}_beta={_fmt(beta)}_sigma_r={_fmt(sigma_r)}"
+    if omega:
+        pid += f"_omega={_fmt(omega)}"
     if delay and delay > 0:
         pid += f"_delay={_fmt(delay)}"
     if sensory_sd is not None and any(float(v) > 0 for v in sensory_sd):
@@ -107,20 +154,22 @@ def pset_id(
 
 _ID = re.compile(
     r"(?P<body_model>[^/]+)/alpha=(?P<alpha>[^_]+)_beta=(?P<beta>[^_]+)_sigma_r=(?P<sigma_r>[^_]+)"
-    r"(?:_delay=(?P<delay>[^_]+))?(?:_(?P<tag>snrw|sn)=(?P<sd>[^_,]+,[^_,]+,[^_,]+,[^_,]+))?"
+    r"(?:_omega=(?P<omega>[^_]+))?(?:_delay=(?P<delay>[^_]+))?(?:_(?P<tag>snrw|sn)=(?P<sd>[^_,]+,[^_,]+,[^_,]+,[^_,]+))?"
 )
 
 
 def parse_pset_id(pid: str) -> dict:
     """Inverse of :func:`pset_id` (values as floats): ``body_model, alpha, beta, sigma_r``, plus
-    ``delay`` and ``sensory_sd`` / ``sensory_kind`` when the id has them."""
+    ``omega``, ``delay`` and ``sensory_sd`` / ``sensory_kind`` when the id has them."""
     m = _ID.fullmatch(pid)
     if m is None:
         raise ValueError(
             f"{pid!r} is not a parameter-set id "
-            f"({{body}}/alpha=..._beta=..._sigma_r=...[_delay=...][_sn=q1,q2,dq1,dq2])"
+            f"({{body}}/alpha=..._beta=..._sigma_r=...[_omega=...][_delay=...][_sn=q1,q2,dq1,dq2])"
         )
     out = {"body_model": m["body_model"], **{k: float(m[k]) for k in ("alpha", "beta", "sigma_r")}}
+    if m["omega"] is not None:
+        out["omega"] = float(m["omega"])
     if m["delay"] is not None:
         out["delay"] = float(m["delay"])
     if m["sd"] is not None:
