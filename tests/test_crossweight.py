@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
 
-from dipbalance.core.closed_form import ip_band_weighted, ip_pointwise_regression
+from dipbalance.core.closed_form import ip_band_weighted
 from dipbalance.core.ip import IPSettings, estimate_ip
 from dipbalance.core.lqr import design, lqr_gain, r_matrix
 from dipbalance.core.model import BodyParams, linearize, output_matrices
 from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
 from dipbalance.core.study import PSet, parse_pset_id, r_definiteness
+from dipbalance.fit.groups import pointwise_ip
 
 BODY = BodyParams()
 
@@ -75,7 +76,8 @@ def test_set_ids_gain_omega_only_when_nonzero():
 
 
 def test_pointwise_regression_against_python_control():
-    """Re S_12 / S_11 with S = H diag(sigma_r^2, 1) H^* and H from python-control's state-space response."""
+    """The post-stroke study's closed form (fit.groups.pointwise_ip, regression) with omega: Re S_12 / S_11,
+    S = H diag(sigma_r^2, 1) H^* with H from python-control's state-space response."""
     K = design(BODY, 1e6, 0.4, omega=0.4).K
     A, B = linearize(BODY)
     C, D = output_matrices(BODY)
@@ -87,7 +89,7 @@ def test_pointwise_regression_against_python_control():
         H = np.asarray(sys(2j * np.pi * fk))
         S = H @ np.diag([sr**2, 1.0]) @ H.conj().T
         ref.append(S[0, 1].real / S[0, 0].real)
-    np.testing.assert_allclose(ip_pointwise_regression(BODY, K, f, sr), ref, rtol=1e-10)
+    np.testing.assert_allclose(pointwise_ip(BODY, K, f, sr, method="regression"), ref, rtol=1e-10)
 
 
 MC_TRIALS, MC_T, FS, SR, SIGMA2 = 24, 50.0, 1000.0, 0.9, 10.0

@@ -38,7 +38,6 @@ __all__ = [
     "frequency_response",
     "co_spectrum",
     "ip_closed_form",
-    "ip_pointwise_regression",
     "BandWeights",
     "band_weights",
     "noise_components",
@@ -134,18 +133,6 @@ def co_spectrum(body: BodyParams, K, f_hz, sigma_r: float, feedback: Feedback | 
         Sn = feedback.sensory_weights(f_hz)[:, None, :]
         S = S + (Hn * Sn) @ np.conj(np.swapaxes(Hn, 1, 2))
     return S.real
-
-
-def ip_pointwise_regression(body: BodyParams, K, f_hz, sigma_r: float) -> np.ndarray:
-    """IP height (m) at each frequency as the post-stroke study's closed form: pointwise (no band
-    weighting), with the regression slope ``Re S(theta_F, CoP) / S(theta_F, theta_F)`` of the
-    co-spectrum ``Re[H diag(sigma_r^2, 1) H^*]`` (App. 4, eq. 12) instead of its principal axis.
-
-    Divide by the CoM height the data were normalised with (0.56 x the group's mean height) to
-    compare with their IP ratios.
-    """
-    S = co_spectrum(body, K, f_hz, sigma_r)
-    return S[..., 0, 1] / S[..., 0, 0]
 
 
 def _ip_from_y_cov(S) -> np.ndarray:

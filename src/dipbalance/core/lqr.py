@@ -21,6 +21,7 @@ __all__ = [
     "r_definiteness",
     "r_matrix",
     "lqr_gain",
+    "lqr_gains_batch",
     "Gains",
     "state_weight",
     "design",
@@ -115,6 +116,57 @@ def state_weight(Q, n: int) -> np.ndarray:
 def _design(A, B, Q, R) -> Gains:
     K = lqr_gain(A, B, Q, R)
     return Gains(K=K, A=A, B=B, poles_open=np.linalg.eigvals(A), poles_closed=np.linalg.eigvals(A - B @ K))
+
+
+def _lyapunov_batch(Acl: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``P`` with ``Acl^T P + P Acl + M = 0`` for a batch (``(n, k, k)``), by the Kronecker form
+    ``(I (x) Acl^T + Acl^T (x) I) vec P = -vec M``."""
+    n, k, _ = Acl.shape
+    eye = np.eye(k)
+    At = np.swapaxes(Acl, 1, 2)
+    L = np.einsum("ij,nkl->nikjl", eye, At).reshape(n, k * k, k * k)
+    L += np.einsum("nij,kl->nikjl", At, eye).reshape(n, k * k, k * k)
+    P = np.linalg.solve(L, -M.reshape(n, k * k, 1)).reshape(n, k, k)
+    return 0.5 * (P + np.swapaxes(P, 1, 2))
+
+
+def lqr_gains_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, Rs: np.ndarray, newton_steps: int = 2) -> np.ndarray:
+    """LQR gains ``K = R^-1 B^T P`` of one plant for a batch of input weights ``Rs`` (``(n, m, m)``).
+
+    ``P`` from the stable invariant subspace of the Hamiltonian ``[[A, -B R^-1 B^T], [-Q, -A^T]]``
+    (its eigenvectors ``[U1; U2]`` of the eigenvalues with negative real part, ``P = U2 U1^-1``),
+    all designs in one batched ``numpy.linalg.eig``; then ``newton_steps`` Newton (Kleinman) steps
+    ``K <- R^-1 B^T P_K`` with ``P_K`` from the closed-loop Lyapunov equation, which take the gain to
+    the accuracy of a direct solver (tests: against ``scipy.linalg.solve_continuous_are``). About
+    100x faster than one :func:`lqr_gain` per design; the three-parameter fit's 672 designs take
+    well under a second.
+
+    Returns
+    -------
+    ndarray, shape (n, m, n_states)
+        Gains; a design whose Hamiltonian has no clean split of its eigenvalues is NaN.
+    """
+    Rs = np.asarray(Rs, dtype=float)
+    n, k = Rs.shape[0], A.shape[0]
+    Rinv_Bt = np.linalg.solve(Rs, np.broadcast_to(B.T, (n,) + B.T.shape))
+    H = np.zeros((n, 2 * k, 2 * k))
+    H[:, :k, :k], H[:, :k, k:] = A, -(B @ Rinv_Bt)
+    H[:, k:, :k], H[:, k:, k:] = -Q, -A.T
+    w, V = np.linalg.eig(H)
+    order = np.argsort(w.real, axis=1)[:, :k]
+    split = np.all(np.take_along_axis(w.real, order, 1) < 0, axis=1) & np.all(
+        np.sort(w.real, axis=1)[:, k:] > 0, axis=1
+    )
+    U = np.take_along_axis(V, order[:, None, :], 2)
+    P = np.real(np.linalg.solve(np.swapaxes(U[:, :k], 1, 2), np.swapaxes(U[:, k:], 1, 2)))
+    P = 0.5 * (P + np.swapaxes(P, 1, 2))
+    K = Rinv_Bt @ P
+    for _ in range(newton_steps):
+        Acl = A - B @ K
+        P = _lyapunov_batch(Acl, Q + np.swapaxes(K, 1, 2) @ Rs @ K)
+        K = Rinv_Bt @ P
+    K[~split] = np.nan
+    return K
 
 
 def design(body: BodyParams, alpha: float, beta: float, Q: Sequence | None = None, omega: float = 0.0) -> Gains:

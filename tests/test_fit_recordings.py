@@ -1,0 +1,137 @@
+"""Tests of dipbalance.fit.recordings: the source's 24,192-cell grid, the vectorised closed form against the
+one-design path (python-control's LQR), the RMSE identity against a direct computation, recovery of a
+known cell, the bound flags, the profile intervals and the bootstrap over subjects, and the speed goal."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
+
+from dipbalance.core.anthropometry import body_from_anthropometry
+from dipbalance.core.lqr import design, lqr_gains_batch, r_matrix
+from dipbalance.core.model import linearize
+from dipbalance.fit.groups import pointwise_ip
+from dipbalance.fit.recordings import (
+    SOURCE_GRID,
+    FitGrid,
+    at_bound,
+    bootstrap_subjects,
+    fit_curve,
+    grid_curves,
+    grid_rmse,
+    profile_intervals,
+)
+
+BODY = body_from_anthropometry(68.7, 1.61)
+COM = 0.56 * 1.61
+F = np.arange(1.0, 6.01, 0.5)
+
+
+ELAPSED = {}
+
+
+@pytest.fixture(scope="module")
+def curves():
+    t0 = time.perf_counter()
+    c = grid_curves(BODY, F, COM)
+    ELAPSED["grid"] = time.perf_counter() - t0
+    return c
+
+
+def test_source_grid_and_invalid_cells(curves):
+    g = SOURCE_GRID
+    assert g.shape == (32, 36, 21) and np.prod(g.shape) == 24192
+    assert g.beta[:4] == (0.01, 0.05, 0.1, 0.2) and g.beta[-1] == 3.0
+    assert g.sigma_r[-5:] == (3.0, 5.0, 10.0, 15.0, 20.0) and g.omega[0] == -1.0 and g.omega[10] == 0.0
+    ko = curves.reason != ""
+    assert ko[:, [0, -1]].all()  # omega = +/-1: R singular for every beta
+    assert not ko[:, 10].any()  # omega = 0 always valid
+    for i, b in enumerate(g.beta):
+        for k, o in enumerate(g.omega):
+            lam = np.linalg.eigvalsh([[b, o], [o, 1 / b]])[0]
+            assert ko[i, k] == (o != 0 and lam <= 1e-4), (b, o)
+    assert np.isnan(curves.ratio[ko[:, None, :].repeat(36, 1)]).all()
+    assert np.isfinite(curves.ratio[~ko[:, None, :].repeat(36, 1)]).all()
+
+
+def test_grid_speed_goal(curves):
+    assert ELAPSED["grid"] < 20.0, ELAPSED  # the goal: <= 20 s per group on 2 cores
+
+
+@pytest.mark.parametrize("beta,sigma_r,omega", [(0.3, 0.9, 0.0), (1.6, 0.9, 0.9), (0.05, 5.0, -0.5), (3.0, 0.01, 0.3)])
+def test_vectorised_cells_match_single_design(curves, beta, sigma_r, omega):
+    g = SOURCE_GRID
+    i, j, k = g.beta.index(beta), g.sigma_r.index(sigma_r), g.omega.index(omega)
+    K = design(BODY, 1e6, beta, omega=omega).K  # python-control's LQR, one design
+    ref = pointwise_ip(BODY, K, F, sigma_r, method="regression") / COM
+    np.testing.assert_allclose(curves.ratio[i, j, k], ref, rtol=1e-5)
+
+
+def test_batched_lqr_is_optimal():
+    """The batched Hamiltonian + Newton gain is the Newton fixed point to 1e-10 and within scipy's own
+    (larger) fixed-point error of scipy's direct Riccati solution."""
+    A, B = linearize(BODY)
+    Q = np.eye(4)
+    Rs = np.array([r_matrix(1e6, b, o) for b, o in ((0.01, 0.0), (0.3, 0.5), (3.0, -0.9), (1.0, 0.3))])
+    K = lqr_gains_batch(A, B, Q, Rs)
+    for Ki, R in zip(K, Rs):
+        P_K = solve_continuous_lyapunov((A - B @ Ki).T, -(Q + Ki.T @ R @ Ki))
+        assert np.max(np.abs(np.linalg.solve(R, B.T @ P_K) - Ki)) / np.max(np.abs(Ki)) < 1e-10
+        Kr = np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))
+        assert np.max(np.abs(Kr - Ki)) / np.max(np.abs(Ki)) < 1e-4
+
+
+def test_rmse_identity_against_direct(curves):
+    rng = np.random.default_rng(0)
+    targets = 1.0 + 0.3 * rng.standard_normal((3, len(F)))
+    targets[2, 4] = np.nan
+    E = grid_rmse(curves, targets)
+    ok = np.argwhere(np.isfinite(curves.ratio).all(axis=-1))
+    for i, j, k in ok[rng.choice(len(ok), 50, replace=False)]:
+        for n in range(3):
+            keep = np.isfinite(targets[n])
+            d = curves.ratio[i, j, k][keep] - targets[n][keep]
+            assert E[n, i, j, k] == pytest.approx(np.sqrt(np.mean(d**2)), rel=1e-8, abs=1e-10)
+    assert np.isnan(E[:, :, :, 0]).all()
+
+
+def test_recovers_known_cell_and_flags_bounds(curves):
+    g = SOURCE_GRID
+    i, j, k = g.beta.index(0.7), g.sigma_r.index(1.5), g.omega.index(-0.3)
+    target = curves.ratio[i, j, k]
+    res = fit_curve(curves, BODY, COM, target)
+    assert (res["beta_grid"], res["sigma_r_grid"], res["omega_grid"]) == (0.7, 1.5, -0.3)
+    assert res["rmse_grid"] < 1e-9 and res["rmse"] < 1e-6
+    assert res["beta"] == pytest.approx(0.7, rel=1e-3) and res["omega"] == pytest.approx(-0.3, abs=1e-3)
+    assert res["at_bound"] == ""
+    assert res["beta_lo"] <= 0.7 <= res["beta_hi"] and res["omega_lo"] <= -0.3 <= res["omega_hi"]
+    edge = fit_curve(curves, BODY, COM, curves.ratio[0, j, k])
+    assert edge["beta_grid"] == 0.01 and "beta" in edge["at_bound"]
+
+
+def test_profile_interval_rule():
+    grid = FitGrid(beta=(1.0, 2.0, 3.0), sigma_r=(1.0, 2.0), omega=(0.0, 0.1))
+    rmse = np.full((3, 2, 2), 2.0)
+    rmse[1, 0, 0] = 1.0  # the minimum: SSR 1
+    rmse[2, 1, 1] = 1.2  # SSR 1.44 <= 1 + F(0.95; 1, 8)/8 = 1.665: inside
+    rmse[0, 1, 0] = 1.3  # SSR 1.69 > 1.665: outside
+    p = profile_intervals(rmse, grid, n_bins=11)
+    assert (p["beta"]["lo"], p["beta"]["hi"]) == (2.0, 3.0)
+    np.testing.assert_allclose(p["beta"]["profile"], [1.3, 1.0, 1.2])
+    assert (p["omega"]["lo"], p["omega"]["hi"]) == (0.0, 0.1)
+
+
+def test_bootstrap_over_subjects(curves):
+    g = SOURCE_GRID
+    base = curves.ratio[g.beta.index(0.7), g.sigma_r.index(1.5), g.omega.index(-0.3)]
+    same = np.tile(base, (12, 1))
+    boot = bootstrap_subjects(curves, same, np.repeat(np.arange(6), 2), np.random.default_rng(1), 20)
+    assert np.all(boot == [0.7, 1.5, -0.3])  # identical subjects: every replicate the same cell
+    rng = np.random.default_rng(2)
+    noisy = base * (1 + 0.15 * rng.standard_normal((12, 1)))  # subjects differ in scale
+    boot = bootstrap_subjects(curves, noisy, np.arange(12), np.random.default_rng(3), 40)
+    assert boot.std(axis=0).max() > 0
+    assert at_bound({"beta": 3.0, "sigma_r": 1.5, "omega": 0.0}, curves) == ["beta"]
