@@ -196,7 +196,7 @@ def refine(body: BodyParams, f, com_height: float, target, start: dict, grid: Fi
         "beta": float(np.exp(best[0])),
         "sigma_r": float(np.exp(best[1])),
         "omega": float(best[2]),
-        "rmse": min(res.fun, cost(x0)),
+        "rmse": float(min(res.fun, cost(x0))),
     }
 
 

@@ -1,0 +1,166 @@
+"""Recording stages: the per-leg IP of a group's force-plate recordings (``ip_trials.parquet``) and the
+three-parameter fits of the group's and each subject's curve (the post-stroke study).
+
+The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`)
+and paths; the workflow's rules (not yet written) will call them per group.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..core.anthropometry import body_from_anthropometry
+from ..core.errors import RecordingError
+from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
+from ..fit.recordings import SOURCE_GRID, FitGrid, fit_curve, grid_curves
+from ..io import read_table, write_table
+from ..recordings_io import Record, RecordingSource, check_rates, read_manifest, read_record
+
+__all__ = [
+    "IP_COLUMNS",
+    "RecordingGroup",
+    "FitSettings",
+    "leg_signals",
+    "group_ip_trials",
+    "fit_group",
+    "fit_subjects",
+]
+
+#: Columns of ``ip_trials.parquet`` (one row per leg-record and band).
+IP_COLUMNS = ["group", "record", "subject", "trial", "leg", "estimator", "f_hz", "ip_ratio", "excluded"]
+
+
+@dataclass(frozen=True)
+class RecordingGroup:
+    """One analysis group of recordings.
+
+    Attributes
+    ----------
+    name : str
+        Group name (``paretic``, ``nonparetic``, ``controls``).
+    manifest : str
+        Manifest CSV (``subject, trial, path, height_m``).
+    source : RecordingSource
+        Format and column map of the files.
+    legs : tuple of str
+        The legs of each record that belong to the group (the controls pool both legs); with
+        ``RecordingSettings.legs = "sum"`` they are summed into one foot force, leg ``"sum"``.
+    """
+
+    name: str
+    manifest: str
+    source: RecordingSource
+    legs: tuple
+
+
+def leg_signals(record: Record, legs: Sequence[str], settings: RecordingSettings) -> list[tuple]:
+    """``(leg, fap, fvert, cop)`` of each analysed leg of a record (or of their sum)."""
+    missing = [leg for leg in legs if leg not in record.legs]
+    if missing:
+        raise RecordingError(f"recording {record.entry.path}: no leg {missing}; legs read: {sorted(record.legs)}")
+    if settings.legs == "sum":
+        parts = [record.legs[leg] for leg in legs]
+        return [("sum", *sum_legs(*(np.stack([p[i] for p in parts]) for i in range(3))))]
+    return [(leg, *record.legs[leg]) for leg in legs]
+
+
+def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) -> tuple[list[dict], list]:
+    rows, curves = [], []
+    e = record.entry
+    for leg, fap, fvert, cop in leg_signals(record, legs, settings):
+        try:
+            f, ip = record_ip_ratio(fap, fvert, cop, record.fs, e.height_m, settings)
+        except RecordingError as err:
+            raise RecordingError(f"recording {e.path}, leg {leg!r}: {err}") from None
+        curves.append(ip)
+        rec = Path(e.path).stem
+        rows += [
+            dict(group=group, record=rec, subject=e.subject, trial=e.trial, leg=leg, f_hz=float(fk), ip_ratio=float(v))
+            for fk, v in zip(f, ip)
+        ]
+    return rows, curves
+
+
+def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out) -> pd.DataFrame:
+    """Read every record of ``group``, estimate each leg-record's IP ratio per band, flag the records
+    the group curve excludes (3 SD, :func:`~dipbalance.core.recordings.group_curve`), write ``out``
+    (:data:`IP_COLUMNS`) and return it."""
+    records = [read_record(e, group.source) for e in read_manifest(group.manifest)]
+    check_rates(group.name, records)
+    rows, curves = [], []
+    for r in records:
+        rr, cc = _record_rows(group.name, r, group.legs, settings)
+        rows += rr
+        curves += cc
+    excluded = group_curve(np.array(curves)).excluded.ravel()
+    df = pd.DataFrame(rows)
+    df["estimator"] = settings.estimator
+    df["excluded"] = excluded
+    df = df[IP_COLUMNS]
+    write_table(df, out, metadata={"settings": asdict(settings), "group": group.name})
+    return df
+
+
+def _curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
+    """``(f, per-record curves, record index)`` of an ``ip_trials`` table."""
+    wide = df.pivot_table(index=["subject", "record", "leg"], columns="f_hz", values="ip_ratio", sort=True)
+    return wide.columns.to_numpy(float), wide.to_numpy(float), wide.index.to_frame(index=False)
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Settings of the fit stages: the group's mean mass (kg) and height (m) (its de Leva body,
+    :func:`~dipbalance.core.anthropometry.body_from_anthropometry`), the CoM height factor of the
+    normalisation, the grid, and the bootstrap's size and seed."""
+
+    mass_kg: float
+    height_m: float
+    grid: FitGrid = SOURCE_GRID
+    n_boot: int = 200
+    seed: int = 22
+    com_height_factor: float = 0.56
+
+
+def _prepare(ip_trials, settings: FitSettings):
+    df = read_table(ip_trials)
+    f, recs, index = _curves(df)
+    body = body_from_anthropometry(settings.mass_kg, settings.height_m)
+    com = settings.com_height_factor * settings.height_m
+    return str(df["group"].iloc[0]), recs, index, body, com, grid_curves(body, f, com, settings.grid)
+
+
+def fit_group(ip_trials, settings: FitSettings, out) -> dict:
+    """Three-parameter fit of a group's curve (:func:`dipbalance.fit.recordings.fit_curve`) with the
+    group's body and CoM height (:class:`FitSettings`), bootstrap over subjects. Writes one row (CSV or
+    Parquet) to ``out`` and returns it."""
+    group, recs, index, body, com, curves = _prepare(ip_trials, settings)
+    row = {"group": group, "n_subjects": int(index["subject"].nunique()), "n_records": len(recs)}
+    rng = np.random.default_rng(settings.seed)
+    row.update(
+        fit_curve(curves, body, com, group_curve(recs).mean, recs, index["subject"].to_numpy(), rng, settings.n_boot)
+    )
+    write_table(pd.DataFrame([row]), out)
+    return row
+
+
+def fit_subjects(ip_trials, settings: FitSettings, out) -> pd.DataFrame:
+    """The same fit for each subject's curve (mean of the subject's leg-records; the group's body and CoM
+    height: the subjects' masses are not in the data), the bootstrap over the subject's records where
+    there is more than one. Writes one row per subject to ``out``."""
+    group, recs, index, body, com, curves = _prepare(ip_trials, settings)
+    rows = []
+    rng = np.random.default_rng(settings.seed)
+    for subject, idx in index.groupby("subject", sort=False).groups.items():
+        sub = recs[np.asarray(idx)]
+        labels = (index.loc[idx, "record"].astype(str) + "/" + index.loc[idx, "leg"].astype(str)).to_numpy()
+        row = {"group": group, "subject": subject, "n_records": len(sub)}
+        row.update(fit_curve(curves, body, com, sub.mean(axis=0), sub, labels, rng, settings.n_boot))
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    write_table(table, out)
+    return table

@@ -1,0 +1,81 @@
+"""Tests of dipbalance.pipeline.recordings by direct calls on the shipped post-stroke recordings: the
+ip_trials table against the estimator called on each record, the exclusion flags against the group
+curve, the sum of legs, a too-short record named with its file, and the fit tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dipbalance.core.errors import RecordingError
+from dipbalance.core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
+from dipbalance.fit.recordings import PARAMS, FitGrid
+from dipbalance.io import read_metadata
+from dipbalance.pipeline import recordings as stage
+from dipbalance.recordings_io import POSTSTROKE_LEGS, RecordingSource, read_columns, read_manifest, read_record
+from dipbalance.recordings_io import write_record_parquet as write_parquet
+
+ROOT = Path(__file__).resolve().parents[1]
+MANIFEST = ROOT / "config/recordings/poststroke/poststroke.csv"
+SOURCE = RecordingSource("parquet", POSTSTROKE_LEGS)
+PARETIC = stage.RecordingGroup("paretic", str(MANIFEST), SOURCE, ("paretic",))
+SMALL = FitGrid(beta=(0.1, 0.3, 0.7, 1.6), sigma_r=(0.5, 0.9, 2.0), omega=(-0.9, 0.0, 0.9))
+
+
+@pytest.fixture(scope="module")
+def paretic(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec") / "ip_trials.parquet"
+    return out, stage.group_ip_trials(PARETIC, RecordingSettings(), out)
+
+
+def test_ip_trials_table(paretic):
+    out, df = paretic
+    assert list(df.columns) == stage.IP_COLUMNS and len(df) == 12 * 11
+    assert set(df["estimator"]) == {"bandpass"} and set(df["leg"]) == {"paretic"}
+    assert read_metadata(out)["group"] == "paretic"
+    entries = read_manifest(MANIFEST)
+    rec = read_record(entries[5], SOURCE)
+    f, ip = record_ip_ratio(*rec.legs["paretic"], rec.fs, entries[5].height_m)
+    got = df[df["record"] == "stroke_5"]
+    np.testing.assert_array_equal(got["f_hz"], f)
+    np.testing.assert_array_equal(got["ip_ratio"], ip)
+    wide = df.pivot(index="record", columns="f_hz", values="ip_ratio").loc[[f"stroke_{i}" for i in range(12)]]
+    flags = df.pivot(index="record", columns="f_hz", values="excluded").loc[wide.index]
+    np.testing.assert_array_equal(flags.to_numpy(bool), group_curve(wide.to_numpy()).excluded)
+
+
+def test_sum_of_legs(tmp_path):
+    both = stage.RecordingGroup("both", str(MANIFEST), SOURCE, ("paretic", "non-paretic"))
+    df = stage.group_ip_trials(both, RecordingSettings(legs="sum"), tmp_path / "ip.parquet")
+    assert set(df["leg"]) == {"sum"} and len(df) == 12 * 11
+    e = read_manifest(MANIFEST)[0]
+    legs = read_record(e, SOURCE).legs
+    net = sum_legs(*(np.stack([legs["paretic"][i], legs["non-paretic"][i]]) for i in range(3)))
+    ip = record_ip_ratio(*net, 100.0, e.height_m)[1]
+    np.testing.assert_array_equal(df[df["record"] == "stroke_0"]["ip_ratio"], ip)
+
+
+def test_too_short_record_names_its_file(tmp_path):
+    cols = read_columns(ROOT / "config/recordings/poststroke/poststroke/stroke_0.parquet", "parquet")
+    write_parquet(tmp_path / "short.parquet", {k: v[:500] for k, v in cols.items()}, {"source": "test"})
+    (tmp_path / "m.csv").write_text("subject,trial,path,height_m\nS,0,short.parquet,1.7\n")
+    g = stage.RecordingGroup("x", str(tmp_path / "m.csv"), SOURCE, ("paretic",))
+    with pytest.raises(RecordingError, match=r"short.parquet, leg 'paretic': 500 samples .* lowest band"):
+        stage.group_ip_trials(g, RecordingSettings(), tmp_path / "ip.parquet")
+
+
+def test_fit_tables(paretic, tmp_path):
+    out, df = paretic
+    row = stage.fit_group(out, stage.FitSettings(86.0, 1.69, grid=SMALL, n_boot=20), tmp_path / "fit.csv")
+    table = pd.read_csv(tmp_path / "fit.csv")
+    assert len(table) == 1 and table["group"][0] == "paretic" and row["n_subjects"] == 12
+    for p in PARAMS:
+        assert {p, f"{p}_grid", f"{p}_lo", f"{p}_hi", f"{p}_boot_lo", f"{p}_boot_hi"} <= set(table.columns)
+        assert row[f"{p}_lo"] <= row[f"{p}_grid"] <= row[f"{p}_hi"]
+    assert row["rmse"] <= row["rmse_grid"] + 1e-12
+    subj = stage.fit_subjects(out, stage.FitSettings(86.0, 1.69, grid=SMALL, n_boot=10), tmp_path / "subjects.csv")
+    assert len(subj) == 12 and subj["n_records"].eq(1).all()
+    assert "beta_boot_lo" not in subj.columns  # one record per subject: no bootstrap
