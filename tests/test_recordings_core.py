@@ -177,3 +177,12 @@ def test_settings_validated():
     with pytest.raises(ValueError, match="trim_fraction"):
         RecordingSettings(trim_fraction=0.6)
     assert len(RecordingSettings().centers()) == 11
+
+
+def test_settings_from_config_nested():
+    bands = {"f_min": 0.5, "f_max": 2.0, "f_step": 0.5, "bandwidth": 0.4}
+    spec = {"slope": "principal_axis", "bands": bands, "spectral": {"method": "regression"}}
+    st = RecordingSettings.from_config(spec)
+    assert st.slope == "principal_axis" and st.centers().tolist() == [0.5, 1.0, 1.5, 2.0]
+    assert st.bands.bandwidth == 0.4 and st.spectral.method == "regression"
+    assert RecordingSettings.from_config({}) == RecordingSettings()

@@ -23,6 +23,7 @@ from dipbalance.recordings_io import (
     RecordingSource,
     check_rates,
     entries_from_pattern,
+    glob_files,
     read_columns,
     read_heights,
     read_manifest,
@@ -226,3 +227,13 @@ def test_source_validation():
         RecordingSource("xls", POSTSTROKE_LEGS)
     with pytest.raises(ValueError, match="C3DLeg"):
         RecordingSource("c3d", {"l": LegColumns("a", "b", "c")})
+
+
+def test_glob_files_natural_order(tmp_path):
+    for n in ("Control 10 trial 0.txt", "Control 2 trial 0.txt", "Control 2 trial 1.txt", "notes.md"):
+        (tmp_path / n).write_text("x")
+    assert [p.name for p in glob_files(tmp_path, "Control *.txt")] == [
+        "Control 2 trial 0.txt",
+        "Control 2 trial 1.txt",
+        "Control 10 trial 0.txt",
+    ]

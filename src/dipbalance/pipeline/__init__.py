@@ -14,6 +14,7 @@ blocks are thin adapters to these functions.
 - :mod:`~dipbalance.pipeline.appendix1` -- rule ``appendix1``
 - :mod:`~dipbalance.pipeline.fit` -- rules ``fit_grid`` and ``sensitivity``
 - :mod:`~dipbalance.pipeline.figures` -- the figure rules
+- :mod:`~dipbalance.pipeline.recordings` -- force-plate recordings: per-leg IP, three-parameter fits (no rules yet)
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
 - :mod:`~dipbalance.pipeline.scheduler` -- two workarounds for Snakemake's scheduler (``onstart``)
 - :mod:`~dipbalance.pipeline.persistence` -- params compared without importing pandas (``common.smk``)
