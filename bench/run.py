@@ -57,14 +57,19 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.ip import IPSettings, estimate_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import body_from_config
 from dipbalance.core.noise import motor_noise, trial_rng
+from dipbalance.core.recordings import RecordingSettings
 from dipbalance.core.simulate import KERNEL, simulate_trial
 from dipbalance.core.study import PSet, expand_sweeps
+from dipbalance.fit.recordings import grid_curves
 from dipbalance.pipeline.gains import gains_for_set
+from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials
 from dipbalance.pipeline.trials import simulate_to_file
+from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
 
 ROOT = Path(__file__).resolve().parents[1]
 PROJECT_FILES = ("Snakefile", "config", "workflow", "profiles")
@@ -83,6 +88,8 @@ GOALS = {
     "paper_study_noop_s": (3.0, None),
     "scale_wall_s": (480.0, None),
     "scale_cost_ratio": (1.5, None),
+    "recordings_78_s": (10.0, None),
+    "recordings_fit_grid_per_group_s": (20.0, None),
 }
 LOG_TIME = re.compile(r"^\[(\w{3} \w{3} +\d+ \d\d:\d\d:\d\d \d{4})\]$")
 LOG_START = re.compile(r"^(?:local)?rule (\w+):$")
@@ -131,6 +138,34 @@ def bench_library(cfg: dict) -> dict:
         "analysis_per_trial_2_threads_s": t_ip2,
         "kernel": KERNEL,
     }
+
+
+def bench_recordings(tmp: Path) -> dict:
+    """Reading and analysing the 78 shipped post-stroke recordings (3 groups, 156 leg-records; median of 3),
+    and the 24,192-cell three-parameter grid of one group's closed form (median over the 3 groups).
+
+    Returns
+    -------
+    dict
+        ``recordings_78_s``, ``recordings_fit_grid_per_group_s``.
+    """
+    d = ROOT / "config/recordings/poststroke"
+    meta = json.loads((d / "groups.json").read_text())
+    post, ctrl = RecordingSource("parquet", POSTSTROKE_LEGS), RecordingSource("parquet", CONTROLS_LEGS)
+    groups = [
+        RecordingGroup("paretic", str(d / "poststroke.csv"), post, ("paretic",)),
+        RecordingGroup("nonparetic", str(d / "poststroke.csv"), post, ("non-paretic",)),
+        RecordingGroup("controls", str(d / "controls.csv"), ctrl, ("dominant", "non-dominant")),
+    ]
+    st = RecordingSettings()
+    t_read = _median_time(lambda _: [group_ip_trials(g, st, tmp / f"{g.name}.parquet") for g in groups], 3)
+
+    def grid(i):
+        m = meta[groups[i].name]
+        body = body_from_anthropometry(m["mean_mass_kg"], m["mean_height_m"])
+        grid_curves(body, st.centers(), st.com_height_factor * m["mean_height_m"])
+
+    return {"recordings_78_s": t_read, "recordings_fit_grid_per_group_s": _median_time(grid, 3)}
 
 
 def bench_trial_job(cfg: dict, tmp: Path) -> dict:
@@ -525,6 +560,7 @@ def measure(a, cfg: dict, tmp: Path, old: tuple[dict | None, str]) -> dict:
     if not a.scale_only:
         res.update(bench_library(cfg))
         res.update(bench_trial_job(cfg, tmp))
+        res.update(bench_recordings(tmp))
     if a.quick:
         return res
     if not a.scale_only:
