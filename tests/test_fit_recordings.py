@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from scipy import stats
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from dipbalance.core.anthropometry import body_from_anthropometry
@@ -19,9 +20,11 @@ from dipbalance.fit.recordings import (
     FitGrid,
     at_bound,
     bootstrap_subjects,
+    effect_vs_reference,
     fit_curve,
     grid_curves,
     grid_rmse,
+    paired_comparison,
     profile_intervals,
 )
 
@@ -135,3 +138,33 @@ def test_bootstrap_over_subjects(curves):
     boot = bootstrap_subjects(curves, noisy, np.arange(12), np.random.default_rng(3), 40)
     assert boot.std(axis=0).max() > 0
     assert at_bound({"beta": 3.0, "sigma_r": 1.5, "omega": 0.0}, curves) == ["beta"]
+
+
+def test_paired_comparison_effect_size_by_hand():
+    a = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    b = a - np.array([0.5, -1.0, 2.0, 3.0, 4.0, 0.0])  # differences 0.5, -1, 2, 3, 4, 0 (dropped)
+    res = paired_comparison(a, b, np.random.default_rng(0), n_boot=500)
+    # ranks of |d| = 0.5, 1, 2, 3, 4 -> 1..5; W- = 2 (the -1), W+ = 13: r = (13 - 2) / 15
+    assert res["rank_biserial"] == pytest.approx(11 / 15)
+    assert res["wilcoxon_w"] == 2.0 and res["median_diff"] == pytest.approx(1.25)
+    assert res["median_diff_ci_lo"] <= res["median_diff"] <= res["median_diff_ci_hi"]
+    up = paired_comparison(a + 1, a, np.random.default_rng(0), n_boot=50)
+    assert up["rank_biserial"] == 1.0
+
+
+def test_effect_vs_reference_power_against_monte_carlo():
+    """The t test's power formula against the rejection rate of 4000 simulated studies (n = 12 vs 22,
+    true standardised difference 1.0), within 4 binomial SE; Hedges' g against its definition."""
+    rng = np.random.default_rng(5)
+    x, y = rng.normal(1.0, 1.0, 12), rng.normal(0.0, 1.0, 22)
+    res = effect_vs_reference(x, y)
+    sp = np.sqrt((11 * x.var(ddof=1) + 21 * y.var(ddof=1)) / 32)
+    assert res["hedges_g"] == pytest.approx((1 - 3 / (4 * 34 - 9)) * (x.mean() - y.mean()) / sp, rel=1e-12)
+    assert res["hedges_g_ci_lo"] < res["hedges_g"] < res["hedges_g_ci_hi"]
+    # power at g = 1 exactly: replace the samples by ones with that standardised difference
+    x1 = (x - x.mean()) / x.std(ddof=1)
+    y1 = (y - y.mean()) / y.std(ddof=1)
+    p = effect_vs_reference(x1 + 1.0 / (1 - 3 / (4 * 34 - 9)), y1)["power"]
+    sims = stats.ttest_ind(rng.normal(1.0, 1.0, (4000, 12)), rng.normal(0.0, 1.0, (4000, 22)), axis=1).pvalue
+    rate = np.mean(sims < 0.05)
+    assert abs(rate - p) < 4 * np.sqrt(p * (1 - p) / 4000), (rate, p)

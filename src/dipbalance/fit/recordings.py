@@ -54,6 +54,8 @@ __all__ = [
     "bootstrap_subjects",
     "at_bound",
     "fit_curve",
+    "paired_comparison",
+    "effect_vs_reference",
     "PARAMS",
 ]
 
@@ -298,3 +300,71 @@ def fit_curve(
         for k, name in enumerate(PARAMS):
             out[f"{name}_boot_lo"], out[f"{name}_boot_hi"] = (float(v) for v in np.percentile(boot[:, k], [2.5, 97.5]))
     return out
+
+
+def _rank_biserial(d: np.ndarray) -> float:
+    """Matched-pairs rank-biserial correlation ``(W+ - W-) / (W+ + W-)`` of the nonzero differences."""
+    d = d[d != 0]
+    if d.size == 0:
+        return 0.0
+    r = stats.rankdata(np.abs(d))
+    return float((r[d > 0].sum() - r[d < 0].sum()) / r.sum())
+
+
+def paired_comparison(a, b, rng: np.random.Generator, n_boot: int = 2000, level: float = 0.95) -> dict:
+    """Within-person comparison of one parameter (e.g. paretic vs non-paretic leg of each subject).
+
+    The two-sided Wilcoxon signed-rank test of ``a - b`` (``scipy.stats.wilcoxon``; zero differences
+    dropped), its effect size the matched-pairs rank-biserial correlation, and percentile bootstrap
+    intervals (pairs resampled) of the median difference and of the rank-biserial correlation.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    d = a - b
+    w = stats.wilcoxon(a, b)
+    idx = rng.integers(0, len(d), (n_boot, len(d)))
+    med = np.median(d[idx], axis=1)
+    rb = np.array([_rank_biserial(d[i]) for i in idx])
+    q = [50 * (1 - level), 50 * (1 + level)]
+    return {
+        "n_pairs": len(d),
+        "median_diff": float(np.median(d)),
+        "median_diff_ci_lo": float(np.percentile(med, q[0])),
+        "median_diff_ci_hi": float(np.percentile(med, q[1])),
+        "wilcoxon_w": float(w.statistic),
+        "wilcoxon_p": float(w.pvalue),
+        "rank_biserial": _rank_biserial(d),
+        "rank_biserial_ci_lo": float(np.percentile(rb, q[0])),
+        "rank_biserial_ci_hi": float(np.percentile(rb, q[1])),
+    }
+
+
+def effect_vs_reference(x, y, alpha: float = 0.05) -> dict:
+    """A group's parameter ``x`` against a reference group's ``y`` (e.g. a post-stroke leg vs controls).
+
+    Hedges' g (the standardised mean difference with the small-sample factor
+    ``J = 1 - 3 / (4 (n1 + n2) - 9)``) and its normal-approximation interval,
+    ``SE = sqrt((n1 + n2) / (n1 n2) + g^2 / (2 (n1 + n2)))``; the probability of superiority
+    ``P(x > y) + P(x = y) / 2`` (Mann-Whitney U / (n1 n2)) with the U test's p; and the power of the
+    two-sided two-sample t test at ``alpha`` for an effect of the observed size with these group sizes
+    (noncentral t, ``ncp = g sqrt(n1 n2 / (n1 + n2))``).
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    n1, n2 = len(x), len(y)
+    sp = np.sqrt(((n1 - 1) * x.var(ddof=1) + (n2 - 1) * y.var(ddof=1)) / (n1 + n2 - 2))
+    g = (1 - 3 / (4 * (n1 + n2) - 9)) * (x.mean() - y.mean()) / sp
+    se = np.sqrt((n1 + n2) / (n1 * n2) + g**2 / (2 * (n1 + n2)))
+    z = stats.norm.ppf(1 - alpha / 2)
+    df = n1 + n2 - 2
+    tc = stats.t.ppf(1 - alpha / 2, df)
+    ncp = g * np.sqrt(n1 * n2 / (n1 + n2))
+    u = stats.mannwhitneyu(x, y, alternative="two-sided")
+    return {
+        "n": n1,
+        "n_reference": n2,
+        "hedges_g": float(g),
+        "hedges_g_ci_lo": float(g - z * se),
+        "hedges_g_ci_hi": float(g + z * se),
+        "prob_superiority": float(u.statistic) / (n1 * n2),
+        "mwu_p": float(u.pvalue),
+        "power": float(stats.nct.sf(tc, df, ncp) + stats.nct.cdf(-tc, df, ncp)),
+    }
