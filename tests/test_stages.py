@@ -188,20 +188,20 @@ def _expected(matrix: dict, leaf: str) -> set[str]:
     return set(matrix[leaf]["params"])
 
 
-def _check_leaf(study, matrix, leaf: str, name: str) -> str | None:
+def _check_leaf(study, matrix, leaf: str, name: str) -> tuple[str | None, str | None]:
+    """(why the key cannot change alone, or a mismatch between Snakemake and the matrix), both None if fine."""
     wd, cfg, _ = study
     try:
         new = edited(cfg, leaf, bodies=list(cfg["body_models"]))
     except CannotEditAlone as why:
-        return f"{leaf}: {why}"
+        return f"{leaf}: {why}", None
     want, structural = _expected(matrix, leaf), set(matrix[leaf]["structure"])
     if structural:  # jobs added or removed: what the dry run plans itself, within the derived rules
         got = direct_rules(dry_run(wd, new, name))
-        assert got <= want | structural, (leaf, sorted(got - want - structural))
-    else:  # exactly the rules whose params hold the key
-        got = config_param_changes(wd, new, name)
-        assert got == want, (leaf, "reruns", sorted(got), "derived", sorted(want))
-    return None
+        bad = got - want - structural
+        return None, (f"{leaf}: also reruns {sorted(bad)}" if bad else None)
+    got = config_param_changes(wd, new, name)  # exactly the rules whose params hold the key
+    return None, (None if got == want else f"{leaf}: reruns {sorted(got)}, derived {sorted(want)}")
 
 
 def _tiny_matrix(study) -> dict:
@@ -221,10 +221,13 @@ def _sample_leaves(matrix: dict) -> list[str]:
 
 
 def _run_leaves(study, leaves) -> list[str]:
+    """The keys that cannot change alone (with why); asserts that every other key reruns as derived."""
     matrix = _tiny_matrix(study)
     with ThreadPoolExecutor(2) as pool:
         notes = list(pool.map(lambda ik: _check_leaf(study, matrix, ik[1], f"edit{ik[0]}.yaml"), enumerate(leaves)))
-    return [n for n in notes if n]
+    wrong = [w for _, w in notes if w]
+    assert not wrong, "\n".join(wrong)
+    return [s for s, _ in notes if s]
 
 
 @pytest.mark.workflow
@@ -242,11 +245,11 @@ def _module_files(wd: Path, modules) -> dict[str, Path]:
     return {m: wd / LIB / source_file(m).relative_to(SRC.parent) for m in modules}
 
 
-def _check_module(study, mmatrix: dict, module: str) -> None:
+def _module_mismatch(study, mmatrix: dict, module: str) -> str | None:
     wd, _, cfgfile = study
     f = _module_files(wd, [module])[module]
     got = module_param_changes(wd, f, cfgfile)
-    assert got == set(mmatrix[module]), (module, "reruns", sorted(got), "derived", sorted(mmatrix[module]))
+    return None if got == set(mmatrix[module]) else f"{module}: reruns {sorted(got)}, derived {sorted(mmatrix[module])}"
 
 
 # one module per layer, and the two the issue named
@@ -267,8 +270,8 @@ def test_one_module_per_layer_reruns_the_rules_that_import_it(tiny_study):
     mmatrix = module_matrix(wd)
     assert {"ip", "spectral", "tables"} <= set(mmatrix["dipbalance.core.bands"])
     assert "delay_closed_form" in mmatrix["dipbalance.pipeline.closed_form"]
-    for m in LAYER_SAMPLE:
-        _check_module(tiny_study, mmatrix, m)
+    wrong = [w for w in (_module_mismatch(tiny_study, mmatrix, m) for m in LAYER_SAMPLE) if w]
+    assert not wrong, "\n".join(wrong)
 
 
 @pytest.mark.reruns
@@ -283,8 +286,8 @@ def test_every_key_reruns_what_the_matrix_says(tiny_study):
 def test_every_module_reruns_the_rules_that_import_it(tiny_study):
     wd = tiny_study[0]
     mmatrix = module_matrix(wd)
-    for m in mmatrix:
-        _check_module(tiny_study, mmatrix, m)
+    wrong = [w for w in (_module_mismatch(tiny_study, mmatrix, m) for m in mmatrix) if w]
+    assert not wrong, "\n".join(wrong)
 
 
 @pytest.mark.workflow

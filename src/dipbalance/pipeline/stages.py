@@ -177,19 +177,24 @@ STAGES: dict[str, Stage] = {
             _GROUP_JOB,
             _GROUPS,
         ),
-        Stage("group_fits", _S + "group_fits.py", (*_FIGURES, "analysis.com_height"), structure=(*_GROUPS, *_SETS)),
+        Stage(
+            "group_fits",
+            _S + "group_fits.py",
+            (*_FIGURES, "analysis.com_height"),
+            structure=(*_GROUPS, *_SETS, "figures.formats"),
+        ),
         Stage(
             "subject_fits",
             _S + "subject_fits.py",
             (*_GROUP_FIT, *_FIGURES),
             _GROUP_JOB,
-            _GROUPS,
+            (*_GROUPS, "figures.formats"),
         ),
         Stage(
             "estimator_bias",
             _S + "estimator_bias.py",
             (*_FILTER, *_SPECTRAL, "analysis.com_height", *_FIGURES),
-            structure=("fit.body_models", "figures.best_fit", *_TRIALS),
+            structure=("fit.body_models", "figures.best_fit", *_TRIALS, "figures.formats"),
         ),
         Stage("groups_report", _S + "groups_report.py", structure=_GROUPS),
         Stage(
