@@ -56,7 +56,26 @@ COMPARISON = {
 }
 BEST = (1e6, 0.3, 0.9)
 MODELS = ("table1", "authors_code")
-FAST = Settings(bootstrap=400, bootstrap_seed=11)
+
+
+def report_section(**kw) -> dict:
+    """The config's ``report`` section as the workflow passes it: ``kw`` with the schema's defaults filled in."""
+    from pathlib import Path
+
+    from dipbalance.pipeline.config import load_schema, normalise_config
+
+    schema = load_schema(Path(__file__).parents[1] / "workflow" / "schemas" / "config.schema.yaml")
+    return normalise_config({"report": kw}, schema)["report"]
+
+
+def settings(**kw) -> Settings:
+    """Settings from the schema's defaults; ``kw`` overrides fields."""
+    from dataclasses import replace
+
+    return replace(Settings.from_mapping(report_section()), **kw)
+
+
+FAST = settings(bootstrap=400, bootstrap_seed=11)
 
 
 def designed(low=0.0, high=0.0, extra=None, curve=None):
@@ -246,16 +265,25 @@ def test_vectorised_curve_quantities_match_core_stats():
 # --------------------------------------------------------------------------- each claim, known by construction
 
 
+def _interp(key, band: float) -> float:
+    """Interpolated crossing of a designed curve whose first band below 1 is centred at ``band``: between the
+    two bands around it, by hand."""
+    c = PAPER_CURVES[key]
+    i = int(np.flatnonzero(np.isclose(CENTERS, band))[0])
+    assert c[i] < 1 <= c[i - 1]
+    return CENTERS[i - 1] + (c[i - 1] - 1) / (c[i - 1] - c[i]) * 0.2
+
+
 def test_claim_values_known_by_construction(rows):
     expect = {
         (3, "asymptote"): HUMAN[HIGH].mean() - 0.011,
         (4, "diff_low"): -0.101,
         (4, "diff_high"): -0.011,
         (5, "significant_bands"): 38,
-        (6, "crossing_hz alpha=10000"): 3.9,
-        (6, "crossing_hz alpha=1e+06"): 1.5,
-        (7, "crossing_hz beta=1"): 1.1,
-        (7, "crossing_hz beta=0.3"): 1.5,
+        (6, "crossing_hz alpha=10000"): _interp((1e4, 0.3, 0.9), 3.9),
+        (6, "crossing_hz alpha=1e+06"): _interp(BEST, 1.5),
+        (7, "crossing_hz beta=1"): _interp((1e6, 1.0, 0.9), 1.1),
+        (7, "crossing_hz beta=0.3"): _interp(BEST, 1.5),
         (8, "best_beta_low"): 0.2,
         (8, "abs_diff_low beta=0.2"): 0.024,
         (8, "worsen_high beta=0.2"): 0.102,
@@ -286,21 +314,95 @@ def test_claim_values_known_by_construction(rows):
 
 
 def test_paper_numbers_placed_exactly_are_reproduced(rows):
+    """Every number placed where the paper prints it gets outcome reproduced (the previous verdict too), except
+    the designed failures: one σr curve outside the bounds and one increasing set (the closed form fails too:
+    differs), and α 1e-4, whose designed curve does not cross near the misprint reading's 3.9 Hz."""
+    failures = {"curves_inside_bounds", "decreasing_sets", "crossing_hz alpha=0.0001"}
     for r in rows:
-        if r.claim == 9:  # 0.245 and -0.154 give +54.7 % and -30.6 %, not exactly +55 % and -30 %
-            continue
-        if r.quantity in ("curves_inside_bounds", "decreasing_sets"):  # one set is designed to fail each
-            assert r.verdict == "differs", r
-            continue
-        expected = "n/a" if r.quantity == "crossing_hz alpha=0.0001" else "reproduced"
-        assert r.verdict == expected, (r.claim, r.quantity, r.body_model, r.ours, r.paper, r.z)
-    assert row(rows, 2, "asymptote").verdict == "reproduced"  # the real human curve: 0.479
+        want = "differs" if r.quantity in failures else "reproduced"
+        assert r.outcome == want, (r.claim, r.quantity, r.body_model, r.ours, r.paper_reading, r.p_tost)
+        assert r.verdict == want or r.claim == 9, (r.claim, r.quantity)  # previous rule: 54.7 % is not 55 %
+        assert r.agreement_kind == "bootstrap" and r.margin == r.margin or r.quantity_kind == "category"
+    assert row(rows, 2, "asymptote").outcome == "reproduced"  # the real human curve: 0.479
+
+
+def test_each_distinct_quantity_is_judged_once(rows):
+    """Claim 3's asymptote, claim 4's and claim 10's (σr 0.9) 3-8 Hz differences differ by a constant: judged
+    once, at claim 3; the best fit's crossing in claims 6 and 7 likewise. Holm runs over the rest."""
+    for body in MODELS:
+        assert row(rows, 4, "diff_high", body).restates == "claim 3 asymptote"
+        assert row(rows, 10, "diff_high sigma_r=0.9", body).restates == "claim 3 asymptote"
+        assert row(rows, 7, "crossing_hz beta=0.3", body).restates == "claim 6 crossing_hz alpha=1e+06"
+        assert row(rows, 10, "diff_high sigma_r=2", body).restates == ""  # another set
+        assert row(rows, 9, "asymptote_change sigma_r=2", body).restates == ""  # a ratio: not a shift
+        for c, q in ((4, "diff_high"), (7, "crossing_hz beta=0.3")):
+            assert math.isnan(row(rows, c, q, body).holm_p)
+    family = [r for r in rows if math.isfinite(r.holm_p)]
+    assert all(r.quantity_kind == "continuous" and not r.restates for r in family)
+    n = len(family)
+    assert n == sum(1 for r in rows if r.quantity_kind == "continuous" and not r.restates and math.isfinite(r.p))
+    low = min(family, key=lambda r: r.p)
+    assert low.holm_p == pytest.approx(min(1.0, n * low.p), rel=1e-12)
+
+
+def test_three_outcomes_from_the_margin_and_holm():
+    """Equivalent within the margin: reproduced; far outside with a small SE: differs; a difference the SE cannot
+    place (or a significant one inside the margin): inconclusive."""
+    from dipbalance.claims.outcome import assess, outcome_of
+
+    rng = np.random.default_rng(0)
+
+    def out(shift, sd, factor=1.0):
+        m = Measure("q", np.r_[0.5 + shift, 0.5 + shift + rng.normal(0, sd, 2000)], paper=0.5)
+        a = assess(m, 0.5 + shift, sd, sd, math.nan, 0.02, 0.2)
+        return str(outcome_of(a, m, [0.5 + shift], factor, 0.05)[0]), a
+
+    assert out(0.012, 0.002)[0] == "reproduced"  # 0.012 + 1.645 * 0.0028 < 0.02
+    assert out(0.05, 0.002)[0] == "differs"
+    assert out(0.03, 0.02)[0] == "inconclusive"  # outside the margin, but the SE covers it
+    assert out(0.019, 0.004)[0] == "inconclusive"  # significant (z 3.4) but inside the margin
+    assert out(0.05, 0.012, factor=1.0)[0] == "differs"  # p 0.003
+    assert out(0.05, 0.012, factor=40.0)[0] == "inconclusive"  # not after a family of 40
+    _, a = out(0.0, 0.004)
+    assert a.se == pytest.approx(math.hypot(0.004, math.hypot(0.004, 0.001 / math.sqrt(12))))  # + resolution
+
+
+def test_crossing_is_read_continuously_with_the_band_resolution(rows):
+    """The paper's 1.5 Hz (the first band below 1) is read as 1.4 Hz ± 0.2/√12; ours is interpolated."""
+    r = row(rows, 6, "crossing_hz alpha=1e+06")
+    assert r.paper == 1.5 and r.paper_reading == pytest.approx(1.4)
+    assert r.paper_se >= 0.2 / math.sqrt(12) and r.margin == 0.2
+    assert r.ours == pytest.approx(_interp(BEST, 1.5)) and r.quantity_kind == "continuous"
+    assert "first band below 1: 1.5 Hz" in r.note
+
+
+def test_misprint_row_gives_the_closed_form_evidence(rows):
+    r = row(rows, 6, "crossing_hz alpha=0.0001")
+    assert r.paper == 3.9 and "likely misprint" in r.note
+    assert f"closed form at α 0.0001 {r.closed_form:.2f} Hz" in r.note and "α 10000" in r.note
+
+
+def test_com_tolerance_is_measured_from_the_upright_height(ctx):
+    """4.5 mm below the upright 0.967 m is within 5 mm (but 7.5 mm below the paper's rounded 0.97)."""
+    rs = evaluate(make_study(models=("table1",), com=(0.9625, 0.968)), ctx, FAST, ("table1",), CLAIMS[0:1])
+    r = row(rs, 1, "com_z_min")
+    assert r.paper_reading == pytest.approx(0.967) and r.outcome == "reproduced"
+    assert r.verdict == "differs"  # the previous rule measured from 0.97
+    assert "-4.5 mm from the upright 0.9670 m" in r.finding and math.isnan(r.z)
+
+
+def test_settings_come_from_the_schema_filled_section():
+    s = settings()
+    assert (s.level, s.margin_ip_ratio, s.margin_crossing_hz) == (0.05, 0.02, 0.2)
+    with pytest.raises(KeyError):
+        Settings.from_mapping({"bootstrap": 100})  # no silent defaults in code
 
 
 def test_z_is_the_difference_over_both_studies_mc_error(rows):
     r = row(rows, 9, "asymptote_change sigma_r=0.5")
-    assert r.paper_se == pytest.approx(r.mc_se)  # 40 trials, as the paper
-    assert r.z == pytest.approx((r.ours - r.paper) / (math.sqrt(2) * r.mc_se), rel=1e-12)
+    # 40 trials, as the paper: its Monte Carlo SE is ours; its printed resolution (whole percent) adds 0.01/sqrt(12)
+    assert r.paper_se == pytest.approx(math.hypot(r.mc_se, 0.01 / math.sqrt(12)), rel=1e-12)
+    assert r.z == pytest.approx((r.ours - r.paper) / math.hypot(r.mc_se, r.paper_se), rel=1e-12)
     assert r.p == pytest.approx(2 * (1 - 0.5 * (1 + math.erf(abs(r.z) / math.sqrt(2)))), rel=1e-9)
     assert r.paper_pm != r.paper_pm or r.paper_pm > 0  # NaN or the paper's own ±
 
@@ -341,10 +443,18 @@ def test_a_band_at_the_com_is_not_significant_and_decides_the_verdict(ctx):
     best[np.isclose(CENTERS, 1.5)] = 1.003  # 0.5 SE above the CoM at 40 trials
     curves[BEST] = best
     st = make_study(curves, ("table1",), sd=0.04)
-    r = row(evaluate(st, ctx, Settings(400, 2, stability=0.999), ("table1",), CLAIMS[4:5]), 5, "significant_bands")
+    r = row(
+        evaluate(st, ctx, settings(bootstrap=400, bootstrap_seed=2, stability=0.999), ("table1",), CLAIMS[4:5]),
+        5,
+        "significant_bands",
+    )
     assert r.ours == 37
     assert r.closed_form == 38  # infinitely many trials: significant
-    assert r.verdict == "differs" and r.seed_dependent  # (stability threshold raised to 99.9 %)
+    assert r.verdict == "differs"  # the previous rule
+    # a category: no z; the exception named; finite-trial noise (the closed form holds): inconclusive
+    assert r.outcome == "inconclusive" and math.isnan(r.z) and r.quantity_kind == "category"
+    assert r.finding.startswith("37 of 38 significant; not significant: 1.5 Hz (p 0.")
+    assert r.seed_dependent  # (stability threshold raised to 99.9 %)
     assert r.decides.startswith("1.5 Hz significant in") and ";" not in r.decides
 
 
@@ -373,7 +483,7 @@ def test_category_and_property_rules():
         Measure("m", np.r_[0.1, np.full(100, 0.1) + np.linspace(-0.01, 0.01, 100)], rule="above", threshold=0.0), FAST
     )
     assert above.verdict == "reproduced" and above.z > 10
-    within = judge(Measure("h", np.array([0.962]), paper=0.97, rule="within", threshold=0.005, mc="unavailable"))
+    within = judge(Measure("h", np.array([0.962]), paper=0.97, rule="within", threshold=0.005, mc="unavailable"), FAST)
     assert within.verdict == "differs" and math.isnan(within.mc_se) and math.isnan(within.stability)
 
 
@@ -392,21 +502,23 @@ def test_true_replicates_agree_with_the_bootstrap(ctx):
     runs = {"main": base.sets}
     for k in range(29):
         runs[k] = make_study(models=("table1",), sd=0.05, seed=100 + k, paired=False).sets
-    rows_ = evaluate(base, ctx, Settings(1000, 3), ("table1",))
-    reps = compare_replicates(base, runs, rows_, ctx, Settings(1000, 3), ("table1",))
+    rows_ = evaluate(base, ctx, settings(bootstrap=1000, bootstrap_seed=3), ("table1",))
+    reps = compare_replicates(base, runs, rows_, ctx, settings(bootstrap=1000, bootstrap_seed=3), ("table1",))
     by = {(r.claim, r.quantity): r for r in reps}
     for key in [(3, "asymptote"), (4, "diff_low"), (4, "diff_high"), (10, "diff_high sigma_r=2")]:
         r = by[key]
         assert r.n_runs == 30 and r.consistent == "yes", r
         assert 0.6 < r.sd_over_se < 1.5
-    assert by[(6, "crossing_hz alpha=10000")].consistent == "discrete"
+    assert by[(5, "significant_bands")].consistent == "discrete"  # a count
+    assert by[(6, "crossing_hz alpha=10000")].consistent != "discrete"  # the interpolated crossing is continuous
     # runs with three times the noise: the bootstrap of the main run underestimates their spread
     noisy = {
         "main": base.sets,
         **{k: make_study(models=("table1",), sd=0.15, seed=200 + k, paired=False).sets for k in range(9)},
     }
     bad = {
-        (r.claim, r.quantity): r for r in compare_replicates(base, noisy, rows_, ctx, Settings(1000, 3), ("table1",))
+        (r.claim, r.quantity): r
+        for r in compare_replicates(base, noisy, rows_, ctx, settings(bootstrap=1000, bootstrap_seed=3), ("table1",))
     }
     assert bad[(3, "asymptote")].consistent == "no"
 
@@ -442,7 +554,7 @@ def test_forty_sets_two_thousand_replicates_in_well_under_a_minute(ctx):
     many.update(PAPER_CURVES)
     st = make_study(many, MODELS)  # 62 sets
     t0 = time.process_time()
-    rs = evaluate(st, ctx, Settings(2000, 1), MODELS)
+    rs = evaluate(st, ctx, settings(bootstrap=2000, bootstrap_seed=1), MODELS)
     dt = time.process_time() - t0
     assert len({r.claim for r in rs}) == 13
     assert dt < 30, f"{dt:.1f} s of CPU"
@@ -593,7 +705,7 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
         best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
         out_md=out_md,
         out_claims=out_csv,
-        report_cfg={"bootstrap": 200, "bootstrap_seed": 4},
+        report_cfg=report_section(bootstrap=200, bootstrap_seed=4),
         replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
         out_replicates=out_rep,
     )

@@ -459,7 +459,14 @@ def test_messages_show_numpy_values_as_plain_numbers(key, value, expect):
 
 
 # ---------------------------------------------------------------- the optional report section
-REPORT_DEFAULTS = {"bootstrap": 2000, "bootstrap_seed": 20211201, "stability": 0.9, "replicate_seeds": []}
+REPORT_DEFAULTS = {
+    "bootstrap": 2000,
+    "bootstrap_seed": 20211201,
+    "stability": 0.9,
+    "replicate_seeds": [],
+    "level": 0.05,
+    "margins": {"ip_ratio": 0.02, "crossing_hz": 0.2},
+}
 
 
 @pytest.mark.parametrize("given", ["omitted", None, {}])
@@ -477,7 +484,7 @@ def test_report_values_are_kept_and_converted():
     cfg = copy.deepcopy(DEFAULT)
     cfg["report"] = {"bootstrap": "1e4", "stability": "0.95", "replicate_seeds": [1, "2", 3.0]}
     rep = check(cfg).config["report"]
-    assert rep == {"bootstrap": 10000, "bootstrap_seed": 20211201, "stability": 0.95, "replicate_seeds": [1, 2, 3]}
+    assert rep == {**REPORT_DEFAULTS, "bootstrap": 10000, "stability": 0.95, "replicate_seeds": [1, 2, 3]}
     assert type(rep["bootstrap"]) is int and all(type(s) is int for s in rep["replicate_seeds"])
 
 
@@ -531,11 +538,20 @@ def test_replicate_seed_equal_to_the_tiny_base_seed_is_rejected():
 def test_every_report_key_and_default_is_documented():
     schema = yaml.safe_load(SCHEMA.read_text())
     props = schema["properties"]["report"]["properties"]
-    assert {k: v["default"] for k, v in props.items()} == REPORT_DEFAULTS
+
+    def filled(v):  # an object's default is {} and its keys' defaults fill it
+        return {k: filled(p) for k, p in v["properties"].items()} if v.get("type") == "object" else v["default"]
+
+    assert {k: filled(v) for k, v in props.items()} == REPORT_DEFAULTS
     assert all(v.get("description") for v in props.values())
     readme = (ROOT / "config/README.md").read_text()
     section = readme.split("## `report`", 1)[1].split("\n## ", 1)[0]
-    for k, v in REPORT_DEFAULTS.items():
+    flat = {
+        f"{k}.{j}" if isinstance(v, dict) else k: w
+        for k, v in REPORT_DEFAULTS.items()
+        for j, w in (v.items() if isinstance(v, dict) else [(None, v)])
+    }
+    for k, v in flat.items():
         assert f"| `{k}` | {json_default(v)} |" in section, k
 
 

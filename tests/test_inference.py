@@ -24,6 +24,7 @@ from dipbalance.core.inference import (
     signed_rank_power,
     signed_rank_power_at,
     tost,
+    tost_p,
     wilson_interval,
 )
 from dipbalance.core.stats import crossing_frequency
@@ -83,6 +84,9 @@ def test_tost_closed_form_and_boundaries():
     assert tost(0.3, 0.1, 0.5, df=10).p == pytest.approx(sps.t.cdf(-2.0, 10))
     assert tost(0.2, 0.0, 0.5).p == 0.0 and tost(0.7, 0.0, 0.5).p == 1.0
     assert math.isnan(tost(float("nan"), 0.1, 0.5).p)
+    d = np.array([0.3, 0.6, -0.2, 0.2, 0.7])
+    se = np.array([0.1, 0.1, 0.05, 0.0, 0.0])
+    np.testing.assert_allclose(tost_p(d, se, 0.5), [tost(a, b, 0.5).p for a, b in zip(d, se, strict=True)])
 
 
 def test_tost_size_at_the_margin_is_at_most_the_level():

@@ -293,6 +293,32 @@ properties:
         uniqueItems: true
         items: {type: integer, minimum: 0}
         default: []
+      level:
+        description: >-
+          level of the three-outcome rule: the TOST equivalence test (reproduced) and the Holm-corrected test of
+          no difference (differs)
+        type: number
+        exclusiveMinimum: 0
+        exclusiveMaximum: 0.5
+        default: 0.05
+      margins:
+        description: equivalence margins of the three-outcome rule (claims.csv column margin)
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          ip_ratio:
+            description: >-
+              IP/CoM quantities (asymptotes, differences from the human curve); relative changes use it relative
+              to the paper's best-fit asymptote
+            type: number
+            exclusiveMinimum: 0
+            default: 0.02
+          crossing_hz:
+            description: crossing frequencies (Hz; the default is one analysis band)
+            type: number
+            exclusiveMinimum: 0
+            default: 0.2
   delay_study:
     description: >-
       Optional (beyond the paper's Limitations). Feedback delay and sensory noise at one set: every body model x

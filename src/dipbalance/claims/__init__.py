@@ -4,7 +4,8 @@
 - :mod:`~dipbalance.claims.evidence` -- per-trial IP/CoM of every set (:class:`Study`) and its
   replicates: bootstrap over trials, closed form (infinite trials), true replicate runs
 - :mod:`~dipbalance.claims.claims` -- one function per claim, registered in :data:`CLAIMS`
-- :mod:`~dipbalance.claims.verdict` -- the verdict rule, its stability, the replicate check
+- :mod:`~dipbalance.claims.outcome` -- the three-outcome rule (equivalence, Holm, categories)
+- :mod:`~dipbalance.claims.verdict` -- rows of claims.csv: outcome, previous verdict, agreement, replicate check
 - :mod:`~dipbalance.claims.render` -- the Markdown report
 
 Imports only :mod:`dipbalance.core` and third-party libraries.
@@ -14,7 +15,17 @@ from .claims import CLAIMS, Claim, Context, Measure
 from .evidence import Bounds, SinglePendulum, Study, TrialSet
 from .paper import load_paper
 from .render import render_markdown
-from .verdict import CSV_COLUMNS, REPLICATE_COLUMNS, ReplicateRow, Row, Settings, compare_replicates, evaluate, judge
+from .verdict import (
+    CSV_COLUMNS,
+    REPLICATE_COLUMNS,
+    ReplicateRow,
+    Row,
+    Settings,
+    compare_replicates,
+    evaluate,
+    judge,
+    with_seed_agreement,
+)
 
 __all__ = [
     "CLAIMS",
@@ -35,4 +46,5 @@ __all__ = [
     "compare_replicates",
     "evaluate",
     "judge",
+    "with_seed_agreement",
 ]

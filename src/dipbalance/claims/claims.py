@@ -23,6 +23,7 @@ import numpy as np
 from scipy import stats as _st
 
 from ..core.bands import window_mask
+from ..core.inference import band_reading, interpolated_crossing
 from ..core.stats import mean_ci
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
@@ -33,6 +34,7 @@ __all__ = [
     "Claim",
     "CLAIMS",
     "COM_TOLERANCE_M",
+    "MISPRINT_ALPHA",
     "HIGH_FREQUENCY_HZ",
     "TREND_BANDS",
     "window_mean",
@@ -43,6 +45,9 @@ __all__ = [
 
 #: Ours, not the paper's: "did not deviate far from 0.97 m" read as within 5 mm.
 COM_TOLERANCE_M = 0.005
+#: Ours: the paper's "alpha from 1e4 to 1e6 moves the crossing from 3.9 to 1.5 Hz" read as alpha 1e-4 (a likely
+#: misprint: the text also says alpha > 1e4 changes little); printed alpha -> the alpha judged as well.
+MISPRINT_ALPHA = {1e4: 1e-4}
 #: Ours: "high frequency" of Appendix 1 read as band centres from 5 Hz up.
 HIGH_FREQUENCY_HZ = 5.0
 #: Ours: a curve "decreases" if its linear trend is negative and its first bands lie above its last.
@@ -110,6 +115,16 @@ class Measure:
     distribution is read value by value). ``mc``: ``resampled`` (``values`` has one entry per
     replicate), ``none`` (no Monte Carlo in the quantity) or ``unavailable``
     (Monte Carlo, but not resampled; the reason is in ``note``).
+
+    The three-outcome rule (:mod:`dipbalance.claims.outcome`) reads ``kind`` (``continuous``: a
+    difference from the paper with an equivalence margin; ``category``: a count, choice or yes/no
+    statement, judged as what the paper states against what we find), ``scale`` (which margin:
+    ``ip_ratio``, ``relative`` (of ``margin_ref``), ``crossing_hz``, ``printed``: half a unit of
+    the paper's last digit), ``reading`` (the paper's value as compared, if not ``paper``: a
+    crossing printed as a band centre is read as the middle of the band below it),
+    ``resolution`` (the width over which the paper's printed value is uniformly uncertain;
+    default one unit of its last digit) and ``legacy`` (the quantity as the previous rule judged
+    it, for the report's comparison).
     """
 
     quantity: str
@@ -132,6 +147,14 @@ class Measure:
     where: str = ""
     unit: str = ""
     decimals: int = 3
+    kind: str = "continuous"
+    scale: str = "ip_ratio"
+    margin_ref: float = 1.0
+    reading: float = NAN
+    resolution: float = NAN
+    legacy: np.ndarray | None = None
+    item_detail: tuple = ()  # per item, for the data as run (e.g. a band's p-value)
+    statement: str = ""  # category: what the paper states
 
 
 @dataclass(frozen=True)
@@ -201,7 +224,19 @@ def com_height(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     """1: the CoM height stays near its upright value (range over every set of the body)."""
     e = claim_values(ctx.paper, 1)["com_height_m"]
     sel = [(s, c) for s, c in ev.select(body) if c.com_z is not None]
-    kw = dict(paper=float(e["value"]), rule="within", threshold=COM_TOLERANCE_M, unit="m", decimals=4, where=e["where"])
+    upright = [s.com_height for s, _ in sel if math.isfinite(s.com_height)]
+    kw = dict(
+        paper=float(e["value"]),
+        reading=float(np.mean(upright)) if upright else NAN,
+        rule="within",
+        threshold=COM_TOLERANCE_M,
+        unit="m",
+        decimals=4,
+        where=e["where"],
+        kind="category",
+        statement=f"within {1000 * COM_TOLERANCE_M:g} mm of the upright CoM height ('did not deviate far from "
+        f"{e['value']:g} m')",
+    )
     names = ("com_z_min", "com_z_max")
     if not sel:
         return [_missing(q, "no sets", **kw) for q in names]
@@ -258,6 +293,7 @@ def human_asymptote(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
             mc="none",
             note=note,
             where=e["where"],
+            scale="printed",
         )
     ]
 
@@ -335,9 +371,10 @@ def significant_bands(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     )
     hit = ev.find(body, *ctx.best)
     if hit is None:
-        return [_missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", **kw)]
+        return [_missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", kind="category", **kw)]
     s, c = hit
-    sig = c.p_value(1.0) < float(e["level"])
+    p = c.p_value(1.0)
+    sig = p < float(e["level"])
     return [
         Measure(
             "significant_bands",
@@ -346,17 +383,23 @@ def significant_bands(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
             items=tuple(f"{f:g} Hz" for f in ev.centers),
             item_values=sig,
             item_what="significant",
+            item_detail=tuple(f"p {v:.2g}" for v in p[0]),
             discrete=True,
+            kind="category",
+            statement=f"all {nb} bands significant at p < {e['level']:g}",
             **kw,
         )
     ]
 
 
 def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Measure]:
-    """Crossing band of each ``(quantity, alpha, beta, sigma_r, paper value or NaN)``."""
+    """Crossing of each ``(quantity, alpha, beta, sigma_r, paper value or NaN[, note])``: the interpolated
+    crossing (continuous), the paper's band centre read as the middle of the band below it."""
     out = []
-    for q, a, b, s_r, pv in cases:
+    width = float(ev.centers[1] - ev.centers[0])
+    for q, a, b, s_r, pv, *extra in cases:
         rule = "report" if math.isnan(pv) else "z"
+        reading, _ = band_reading(pv, width)
         hit = ev.find(body, a, b, s_r)
         if hit is None:
             out.append(
@@ -366,23 +409,31 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
                     paper=pv,
                     rule=rule,
                     unit="Hz",
-                    decimals=1,
+                    decimals=2,
                     where=where,
+                    scale="crossing_hz",
                 )
             )
             continue
         s, c = hit
+        band = first_crossing(c.mean, ev.centers)
         out.append(
             Measure(
                 q,
-                first_crossing(c.mean, ev.centers),
+                interpolated_crossing(c.mean, ev.centers),
                 paper=pv,
                 rule=rule,
                 sets=(s.pset,),
                 unit="Hz",
-                decimals=1,
-                discrete=True,
+                decimals=2,
                 where=where,
+                scale="crossing_hz",
+                reading=reading,
+                resolution=width,
+                legacy=band,
+                note="; ".join(
+                    [f"first band below 1: {band[0]:g} Hz (the paper's reading; the previous rule's value)"] + extra
+                ),
             )
         )
     return out
@@ -393,7 +444,14 @@ def alpha_crossing(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     e = claim_values(ctx.paper, 6)["crossing_hz"]
     _, b, s = ctx.best
     cases = [(f"crossing_hz alpha={a:g}", a, b, s, pv) for a, pv in points(e, "alpha")]
-    cases += [(f"crossing_hz alpha={a:g}", a, b, s, NAN) for a in e.get("also_report_alpha", [])]
+    printed = dict(points(e, "alpha"))
+    for a in e.get("also_report_alpha", []):
+        src = next((p for p, r in MISPRINT_ALPHA.items() if np.isclose(r, a) and p in printed), None)
+        if src is None:
+            cases.append((f"crossing_hz alpha={a:g}", a, b, s, NAN))
+        else:
+            why = f"the paper's 'α = {src:g} → {printed[src]:g} Hz' read as α = {a:g} (likely misprint)"
+            cases.append((f"crossing_hz alpha={a:g}", a, b, s, printed[src], why))
     return _crossings(ev, body, cases, e["where"])
 
 
@@ -412,6 +470,7 @@ def _best_beta(sweep, absdiff, e, ctx: Context) -> Measure:
             "fewer than two β at the best fit's α and σr",
             paper=float(e["value"]),
             rule="category",
+            kind="category",
             where=e["where"],
         )
     lows = np.stack([absdiff(s.beta, ctx.low_window)[1] for s, _ in sweep], axis=-1)
@@ -424,6 +483,8 @@ def _best_beta(sweep, absdiff, e, ctx: Context) -> Measure:
         sets=tuple(s.pset for s, _ in sweep),
         decimals=2,
         discrete=True,
+        kind="category",
+        statement=f"β {e['value']:g} gives the smallest |difference|",
         where=e["where"],
         note="β with the smallest |difference| over "
         + ctx.labels()["low"]
@@ -500,6 +561,9 @@ def sigma_asymptote_change(ev: Evidence, body: str, ctx: Context) -> list[Measur
                 sign=e["sign"],
                 where=e["where"],
                 note="asymptote(σr) / asymptote(best fit) − 1",
+                scale="relative",
+                margin_ref=float(claim_values(ctx.paper, 3)["sim_asymptote"]["value"]),
+                resolution=0.01,  # printed as whole percent
             )
         )
     return out
@@ -534,7 +598,14 @@ def single_pendulum(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     """11: the single inverted pendulum's IP stays above its CoM at high frequency, for every controller."""
     e = claim_values(ctx.paper, 11)["ip_above_com"]
     q = "min_ip_minus_c_m"
-    kw = dict(rule="above", threshold=0.0, unit="m", where=e["where"])
+    kw = dict(
+        rule="above",
+        threshold=0.0,
+        unit="m",
+        where=e["where"],
+        kind="category",
+        statement=f"IP above c for every controller at every band ≥ {HIGH_FREQUENCY_HZ:g} Hz",
+    )
     sp = ev.study.single
     if ev.single_ip is None or sp is None:
         return [_missing(q, "Appendix 1 not available", **kw)]
@@ -562,7 +633,7 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     bd = ev.study.bounds_for(body, a, b)
     if bd is None:
         return [
-            _missing(q, "bounds not computed", where=e["where"], rule=r)
+            _missing(q, "bounds not computed", where=e["where"], rule=r, kind="category")
             for q, r in (("max_bound_ratio", "below"), ("curves_inside_bounds", "z"))
         ]
     lo_w, hi_w = ctx.high_window
@@ -577,6 +648,8 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
             threshold=1.0,
             mc="none",
             where=e["where"],
+            kind="category",
+            statement="both bounds below the CoM (IP/CoM < 1)",
             note=f"largest of both bounds over {ctx.labels()['high']} (IP/CoM, closed form)",
         )
     ]
@@ -585,7 +658,9 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     lo_i, hi_i = np.interp(fc, f, np.minimum(b0, binf)), np.interp(fc, f, np.maximum(b0, binf))
     tested = ev.select(body, alpha=a, beta=b)
     if not tested:
-        return out + [_missing("curves_inside_bounds", "no σr sets at the best fit's α and β", where=e["where"])]
+        return out + [
+            _missing("curves_inside_bounds", "no σr sets at the best fit's α and β", where=e["where"], kind="category")
+        ]
     inside = []
     for _, c in tested:
         half = c.ci_half(ctx.confidence)[:, sel]
@@ -603,6 +678,8 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
             item_what="inside",
             decimals=0,
             discrete=True,
+            kind="category",
+            statement=f"every σr curve ({len(tested)}) between the bounds",
             where=e["where"],
             note="a curve is inside if its per-band CI meets the bounds at every band of the window",
         )
@@ -615,7 +692,7 @@ def decreasing(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     e = claim_values(ctx.paper, 13)["decreasing"]
     sets = ev.select(body)
     if not sets:
-        return [_missing("decreasing_sets", "no sets", where=e["where"])]
+        return [_missing("decreasing_sets", "no sets", where=e["where"], kind="category")]
     f = np.asarray(ev.centers, dtype=float)
     dec = np.stack(
         [
@@ -636,6 +713,8 @@ def decreasing(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
             item_what="decreasing",
             decimals=0,
             discrete=True,
+            kind="category",
+            statement=f"every tested set ({len(sets)}) decreasing",
             where=e["where"],
             note=f"decreasing: linear trend < 0 and the first {TREND_BANDS} bands above the last {TREND_BANDS}",
         )

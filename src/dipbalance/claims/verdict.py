@@ -1,6 +1,11 @@
 """Verdicts: the paper's value against ours, given the Monte Carlo uncertainty of both studies.
 
-Rule ``z`` (every claimed value of a simulation)::
+Every row gets an ``outcome`` from the three-outcome rule of :mod:`dipbalance.claims.outcome`
+(reproduced = equivalent within a margin; differs = Holm-significant and outside it;
+inconclusive otherwise; categories as statements). The ``verdict`` column keeps the previous
+rule, below, for the report's comparison of the two.
+
+Previous rule ``z`` (every claimed value of a simulation)::
 
     se_ours  = SD of the bootstrap replicates of the quantity (trials resampled per set)
     se_paper = the paper's printed Monte Carlo SE if any (it prints none), else
@@ -17,27 +22,32 @@ z = (ours - threshold) / se_ours), ``within`` (|ours - paper| <= our stated
 tolerance), ``rounding`` (the same data on both sides: ours rounds to the
 paper's printed digits), ``report`` (no paper value: n/a).
 
-Stability: the share of bootstrap replicates whose own value gives the same
-verdict under the same rule and the same SEs; below ``stability`` (0.9) the
-verdict is *seed-dependent*, and ``decides`` names the band, set or value it
-hinges on.
+Bootstrap agreement (column ``stability``, ``agreement_kind`` bootstrap): the share of bootstrap
+replicates whose own value gets the same *outcome* with the same SE, margin and Holm factor; it
+measures how far the value sits from the rule's thresholds in SE units, not seed-to-seed
+reproducibility. With replicate runs (``report.replicate_seeds``) it is replaced by the share of
+runs (base seeds) with the same outcome (``agreement_kind`` seeds) and ``seed_sd``, the SD across
+runs. Below ``stability`` the outcome is *seed-dependent*, and ``decides`` names the band, set
+or value it hinges on.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import stats as _st
 
-from .claims import CLAIMS, Claim, Context, Measure
+from .claims import CLAIMS, MISPRINT_ALPHA, Claim, Context, Measure
 from .evidence import Study, TrialSet, bootstrap_evidence, closed_form_evidence, replicate_evidence
+from .outcome import INCONCLUSIVE, Assessment, assess, category_holds, family_holm, outcome_of, restatements
 
 __all__ = [
     "REPRODUCED",
     "DIFFERS",
+    "INCONCLUSIVE",
     "NA",
     "Settings",
     "Verdict",
@@ -47,6 +57,7 @@ __all__ = [
     "evaluate",
     "explain",
     "compare_replicates",
+    "with_seed_agreement",
     "CSV_COLUMNS",
     "REPLICATE_COLUMNS",
 ]
@@ -58,24 +69,27 @@ _EQ = 1e-9  # values this close are equal (band centres are rounded to 1e-9)
 
 @dataclass(frozen=True)
 class Settings:
-    """Bootstrap and verdict settings (config ``report``)."""
+    """Bootstrap and outcome settings (config ``report``; defaults in the config schema only)."""
 
-    bootstrap: int = 2000
-    bootstrap_seed: int = 20211201
-    stability: float = 0.9
-    level: float = 0.05
-    replicate_seeds: tuple = ()
+    bootstrap: int
+    bootstrap_seed: int
+    stability: float
+    level: float
+    replicate_seeds: tuple
+    margin_ip_ratio: float
+    margin_crossing_hz: float
 
     @classmethod
-    def from_mapping(cls, cfg: Mapping | None) -> Settings:
-        cfg = dict(cfg or {})
-        d = cls()
+    def from_mapping(cls, cfg: Mapping) -> Settings:
+        """From the normalised config's ``report`` section (every key filled by the schema)."""
         return cls(
-            int(cfg.get("bootstrap", d.bootstrap)),
-            int(cfg.get("bootstrap_seed", d.bootstrap_seed)),
-            float(cfg.get("stability", d.stability)),
-            float(cfg.get("level", d.level)),
-            tuple(cfg.get("replicate_seeds", ()) or ()),
+            int(cfg["bootstrap"]),
+            int(cfg["bootstrap_seed"]),
+            float(cfg["stability"]),
+            float(cfg["level"]),
+            tuple(cfg["replicate_seeds"]),
+            float(cfg["margins"]["ip_ratio"]),
+            float(cfg["margins"]["crossing_hz"]),
         )
 
 
@@ -126,6 +140,19 @@ class Row:
     where: str
     sign: str
     note: str
+    quantity_kind: str = "continuous"
+    paper_reading: float = NAN
+    margin: float = NAN
+    margin_basis: str = ""
+    p_tost: float = NAN
+    holm_p: float = NAN
+    outcome: str = NA
+    restates: str = ""
+    agreement_kind: str = "bootstrap"
+    seed_sd: float = NAN
+    finding: str = ""
+    statement: str = ""
+    sets: tuple = ()
     replicates: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)  # bootstrap values
 
     def csv(self) -> dict:
@@ -159,6 +186,18 @@ CSV_COLUMNS = (
     "where",
     "sign",
     "note",
+    "quantity_kind",
+    "paper_reading",
+    "margin",
+    "margin_basis",
+    "p_tost",
+    "holm_p",
+    "outcome",
+    "restates",
+    "agreement_kind",
+    "seed_sd",
+    "finding",
+    "statement",
 )
 
 
@@ -208,7 +247,7 @@ def _decides(m: Measure, boot: np.ndarray, z: float) -> str:
     )
 
 
-def judge(m: Measure, settings: Settings = Settings(), n_trials: int | None = None, paper_trials: int = 40) -> Verdict:
+def judge(m: Measure, settings: Settings, n_trials: int | None = None, paper_trials: int = 40) -> Verdict:
     """The verdict of one Measure whose ``values`` are [as run, bootstrap replicates...]."""
     v = np.asarray(m.values, dtype=float)
     ours = float(v[0])
@@ -254,55 +293,110 @@ def judge(m: Measure, settings: Settings = Settings(), n_trials: int | None = No
 
 
 def explain(r: Row) -> str:
-    """Why a quantity differs: is the closed form (infinite trials) with ours or with the paper?"""
+    """Why a quantity is not reproduced: is the closed form (infinite trials) with ours or with the paper?"""
     nd = r.decimals
-    head = f"ours {r.ours:.{nd}f}, paper {r.paper:.{nd}f}" if math.isfinite(r.paper) else f"ours {r.ours:.{nd}f}"
-    den = math.hypot(r.mc_se, r.paper_se) if r.rule == "z" else r.mc_se
-    if not (math.isfinite(r.closed_form) and math.isfinite(den) and math.isfinite(r.paper)):
+    ref = r.paper_reading if math.isfinite(r.paper_reading) else r.paper
+    if r.quantity_kind == "category":
+        cf = f"; the closed form gives {r.closed_form:g}" if math.isfinite(r.closed_form) else ""
+        return f"the paper: {r.statement}; ours: {r.finding}{cf}"
+    head = f"ours {r.ours:.{nd}f}, paper {ref:.{nd}f}" if math.isfinite(ref) else f"ours {r.ours:.{nd}f}"
+    den = math.hypot(r.mc_se, r.paper_se)
+    if not (math.isfinite(r.closed_form) and math.isfinite(den) and math.isfinite(ref)) or den == 0:
         return head
-    if den == 0:  # every replicate gives the same value (a band, a count)
-        same = abs(r.closed_form - r.paper) <= _EQ
-        return head + (
-            f"; every replicate gives {r.ours:.{nd}f}; the closed form gives "
-            f"{r.closed_form:.{nd}f}" + (", the paper's" if same else ": the model differs, not noise")
-        )
-    z_cf = (r.closed_form - r.paper) / den
+    z_cf = (r.closed_form - ref) / den
     z_ours = (r.ours - r.closed_form) / (r.mc_se or math.inf)
-    if abs(z_cf) > _st.norm.isf(0.025):
+    if abs(r.closed_form - ref) > r.margin and abs(z_cf) > _st.norm.isf(0.025):
         why = (
-            f"the closed form {r.closed_form:.{nd}f} is {z_cf:+.1f} SE from the paper too: the model differs, not noise"
+            f"the closed form {r.closed_form:.{nd}f} is outside the margin and {z_cf:+.1f} SE from the paper too: "
+            "the model differs, not noise"
         )
     else:
         why = (
-            f"the closed form {r.closed_form:.{nd}f} agrees with the paper ({z_cf:+.1f} SE); ours is "
+            f"the closed form {r.closed_form:.{nd}f} is {z_cf:+.1f} SE from the paper; ours is "
             f"{z_ours:+.1f} SE from it: finite-trial noise or estimator bias"
         )
     return f"{head}; {why}"
 
 
-def _row(claim: Claim, ctx: Context, body: str, m: Measure, vd: Verdict, cf: float, n_boot: int) -> Row:
+@dataclass(frozen=True)
+class _Judged:
+    """One measure with its previous-rule verdict and its assessment, before the family's Holm correction."""
+
+    claim: Claim
+    body: str
+    m: Measure
+    vd: Verdict  # ours, SE and interval of the quantity (its verdict: unused)
+    legacy: str  # the previous rule's verdict
+    a: object  # outcome.Assessment
+    cf: float
+
+
+def _judge_one(claim, body, m, cfm, boot, settings, paper_trials) -> _Judged:
+    c = cfm.get(m.quantity)
+    cf_value = float(c.values[0]) if c is not None and not c.missing and c.sets == m.sets else NAN
+    n = boot.trials(m.sets)
+    vd = judge(m, settings, n, paper_trials)
+    legacy = judge(m if m.legacy is None else replace(m, values=m.legacy), settings, n, paper_trials).verdict
+    paper_mc = vd.paper_se if m.mc == "resampled" else NAN
+    a = assess(m, vd.ours, vd.mc_se, paper_mc, cf_value, settings.margin_ip_ratio, settings.margin_crossing_hz)
+    return _Judged(claim, body, m, vd, legacy, a, cf_value)
+
+
+def _agreement(j: _Judged, outcome: str, factor: float, settings: Settings) -> tuple[float, bool, str]:
+    """Bootstrap agreement of the outcome: share of replicates with the same outcome, and what it hinges on."""
+    if outcome == NA:
+        return NAN, False, ""
+    if j.m.mc == "none":
+        return 1.0, False, ""
+    boot = np.asarray(j.m.values, dtype=float)[1:] if j.m.mc == "resampled" else np.empty(0)
+    if not boot.size:
+        return NAN, False, ""
+    share = float(np.mean(outcome_of(j.a, j.m, boot, factor, settings.level) == outcome))
+    dep = share < settings.stability
+    return share, dep, _decides(j.m, boot, j.a.z) if dep else ""
+
+
+def _outcome(j: _Judged, holm_p: float, level: float) -> str:
+    if j.m.missing or j.m.rule == "report" or math.isnan(j.vd.ours):
+        return NA
+    if j.a.kind == "category":
+        if j.a.holds is None:
+            return NA
+        return REPRODUCED if j.a.holds else (INCONCLUSIVE if j.a.cf_holds else DIFFERS)
+    if not math.isfinite(j.a.reading):
+        return NA
+    factor = holm_p / j.a.p if math.isfinite(holm_p) and j.a.p > 0 else 1.0
+    if j.m.scale != "printed" and not math.isfinite(j.a.se):
+        return NA
+    return str(outcome_of(j.a, j.m, [j.vd.ours], factor, level)[0])
+
+
+def _row(j: _Judged, ctx: Context, n_boot: int, holm_p: float, outcome: str, restates: str, s: Settings) -> Row:
+    m, vd, a = j.m, j.vd, j.a
     boot = np.asarray(m.values, dtype=float)[1:] if m.mc == "resampled" else np.empty(0)
+    factor = holm_p / a.p if math.isfinite(holm_p) and a.p > 0 else 1.0
+    share, dep, decides = _agreement(j, outcome, factor, s)
     return Row(
-        claim.number,
-        claim.section,
-        claim.text.format(**ctx.labels()),
-        body,
+        j.claim.number,
+        j.claim.section,
+        j.claim.text.format(**ctx.labels()),
+        j.body,
         m.quantity,
         m.paper,
         vd.ours,
         vd.mc_se,
         vd.ci_low,
         vd.ci_high,
-        cf,
-        vd.z,
-        vd.p,
-        vd.verdict,
-        vd.stability,
-        vd.seed_dependent,
-        vd.decides,
+        j.cf,
+        a.z,
+        a.p,
+        j.legacy,
+        share,
+        dep,
+        decides,
         m.paper_pm,
         m.ours_pm,
-        vd.paper_se,
+        a.paper_se,
         m.rule,
         m.threshold,
         n_boot if m.mc == "resampled" else 0,
@@ -311,46 +405,96 @@ def _row(claim: Claim, ctx: Context, body: str, m: Measure, vd: Verdict, cf: flo
         m.where,
         m.sign,
         "; ".join(x for x in (m.missing, m.note) if x),
-        boot,
+        quantity_kind=a.kind,
+        paper_reading=a.reading,
+        margin=a.margin,
+        margin_basis=a.basis,
+        p_tost=a.p_tost,
+        holm_p=holm_p,
+        outcome=outcome,
+        restates=restates,
+        finding=a.finding,
+        statement=m.statement,
+        sets=m.sets,
+        replicates=boot,
     )
 
 
 def evaluate(
     study: Study,
     ctx: Context,
-    settings: Settings = Settings(),
+    settings: Settings,
     models: Sequence[str] = ("table1",),
     claims: Sequence[Claim] = CLAIMS,
 ) -> list[Row]:
-    """Every claim for every body model: ours with its bootstrap SE, the closed form, the verdict."""
+    """Every claim for every body model: ours with its bootstrap SE, the closed form, the outcome.
+
+    Each distinct quantity is judged once; the Holm family is every distinct continuous quantity with a test.
+    """
     boot = bootstrap_evidence(study, settings.bootstrap, settings.bootstrap_seed)
     cf = closed_form_evidence(study)
-    rows = []
+    judged = []
     for claim in claims:
         for body in models:
             cfm = {m.quantity: m for m in claim.evaluate(cf, body, ctx)}
-            for m in claim.evaluate(boot, body, ctx):
-                c = cfm.get(m.quantity)
-                cf_value = float(c.values[0]) if c is not None and not c.missing and c.sets == m.sets else NAN
-                vd = judge(m, settings, boot.trials(m.sets), ctx.paper_trials)
-                rows.append(_row(claim, ctx, body, m, vd, cf_value, settings.bootstrap))
-    return _mass_matrix_notes(rows, models)
+            judged += [
+                _judge_one(claim, body, m, cfm, boot, settings, ctx.paper_trials)
+                for m in claim.evaluate(boot, body, ctx)
+            ]
+    keys = [
+        (j.body, tuple(sorted(j.m.sets))) if j.m.mc == "resampled" and not j.m.missing else (i,)
+        for i, j in enumerate(judged)
+    ]
+    same = restatements(keys, [np.asarray(j.m.values, dtype=float) for j in judged])
+    members = [i not in same and j.a.kind == "continuous" and math.isfinite(j.a.p) for i, j in enumerate(judged)]
+    adj = family_holm([j.a.p for j in judged], members)
+    outcomes = [_outcome(j, adj[i], settings.level) for i, j in enumerate(judged)]
+    rows = []
+    for i, j in enumerate(judged):
+        o, src = outcomes[i], ""
+        if i in same:
+            k = same[i]
+            o, src = outcomes[k], f"claim {judged[k].claim.number} {judged[k].m.quantity}"
+        rows.append(_row(j, ctx, settings.bootstrap, float(adj[i]), o, src, settings))
+    return _misprint_notes(_mass_matrix_notes(rows, models))
+
+
+def _add_note(r: Row, extra: str) -> Row:
+    return replace(r, note="; ".join(x for x in (r.note, extra) if x))
+
+
+def _misprint_notes(rows: list[Row]) -> list[Row]:
+    """Claim 6: the closed-form crossings at the printed alpha and at its likely intended value, side by side."""
+    by = {(r.claim, r.quantity, r.body_model): r for r in rows}
+    out = []
+    for r in rows:
+        for printed, read in MISPRINT_ALPHA.items():
+            if r.claim == 6 and r.quantity == f"crossing_hz alpha={read:g}":
+                other = by.get((6, f"crossing_hz alpha={printed:g}", r.body_model))
+                if other is not None and math.isfinite(other.closed_form) and math.isfinite(r.closed_form):
+                    r = _add_note(
+                        r,
+                        f"evidence: closed form at α {read:g} {r.closed_form:.2f} Hz, at α {printed:g} "
+                        f"{other.closed_form:.2f} Hz; the text also says α > {printed:g} changes little",
+                    )
+        out.append(r)
+    return out
 
 
 def _mass_matrix_notes(rows: list[Row], models: Sequence[str]) -> list[Row]:
-    """Where table1 differs and authors_code reproduces, say how far apart the two body models are."""
+    """Where table1 is not reproduced and authors_code is, say how far apart the two body models are."""
     if not {"table1", "authors_code"} <= set(models):
         return rows
     by = {(r.claim, r.quantity, r.body_model): r for r in rows}
     out = []
     for r in rows:
         other = by.get((r.claim, r.quantity, "authors_code"))
-        if r.body_model == "table1" and r.verdict == DIFFERS and other is not None and other.verdict == REPRODUCED:
-            extra = (
+        if r.body_model == "table1" and r.outcome != REPRODUCED and other is not None and other.outcome == REPRODUCED:
+            r = _add_note(
+                r,
                 f"reproduced with authors_code (ours {other.ours:.{r.decimals}f}): the 1 % mass-matrix "
-                f"difference moves it by {r.ours - other.ours:+.{r.decimals}f}"
+                f"difference moves it by {r.ours - other.ours:+.{r.decimals}f}",
             )
-            r = Row(**{**r.__dict__, "note": "; ".join(x for x in (r.note, extra) if x)})
         out.append(r)
     return out
 
@@ -371,7 +515,7 @@ class ReplicateRow:
     expected_low: float  # 95 % range of sd/se if the bootstrap SE were right (chi-square, n_runs - 1 df)
     expected_high: float
     consistent: str  # "yes" | "no" | "discrete" (a band, count or choice: the chi-square range does not apply)
-    same_verdict: float  # share of runs whose value gives the main verdict (same SEs)
+    same_verdict: float  # share of runs whose value gets the main outcome (same SE, margin and Holm factor)
 
     def csv(self) -> dict:
         d = dict(self.__dict__)
@@ -387,7 +531,7 @@ def compare_replicates(
     runs: Mapping[object, Sequence[TrialSet]],
     rows: Sequence[Row],
     ctx: Context,
-    settings: Settings = Settings(),
+    settings: Settings,
     models: Sequence[str] = ("table1",),
     claims: Sequence[Claim] = CLAIMS,
 ) -> list[ReplicateRow]:
@@ -415,12 +559,7 @@ def compare_replicates(
                     ok = "yes" if lo_q <= ratio <= hi_q else "no"
                 else:
                     ok = "yes" if sd == 0 and r.mc_se == 0 else "no"
-                den = math.hypot(r.mc_se, r.paper_se) if m.rule == "z" else r.mc_se
-                same = (
-                    float(np.mean(_holds(m, v, den, settings.level) == (r.verdict == REPRODUCED)))
-                    if r.verdict != NA
-                    else NAN
-                )
+                same = float(np.mean(_row_outcomes(r, m, v, settings.level) == r.outcome)) if r.outcome != NA else NAN
                 out.append(
                     ReplicateRow(
                         claim.number,
@@ -438,4 +577,36 @@ def compare_replicates(
                         same,
                     )
                 )
+    return out
+
+
+def _row_outcomes(r: Row, m: Measure, values, level: float) -> np.ndarray:
+    """The outcome of each value under row ``r``'s reading, SE, margin and Holm factor."""
+    cf_holds = bool(category_holds(m, [r.closed_form])[0]) if math.isfinite(r.closed_form) else None
+    se = math.hypot(r.mc_se, r.paper_se) if r.quantity_kind == "continuous" else NAN
+    a = Assessment(
+        r.quantity_kind, r.paper_reading, r.paper_se, r.margin, "", NAN, se, r.z, r.p, NAN, None, cf_holds, ""
+    )
+    factor = r.holm_p / r.p if math.isfinite(r.holm_p) and r.p > 0 else 1.0
+    return outcome_of(a, replace(m, scale="ip_ratio" if m.scale == "printed" else m.scale), values, factor, level)
+
+
+def with_seed_agreement(rows: Sequence[Row], reps: Sequence[ReplicateRow], stability: float) -> list[Row]:
+    """Rows whose quantity was run under other base seeds: agreement from the runs (``agreement_kind`` seeds,
+    the share of runs with the same outcome; ``seed_sd`` the SD across runs) instead of the bootstrap."""
+    by = {(x.claim, x.body_model, x.quantity): x for x in reps}
+    out = []
+    for r in rows:
+        x = by.get((r.claim, r.body_model, r.quantity))
+        if x is not None and x.n_runs > 1 and math.isfinite(x.same_verdict):
+            dep = x.same_verdict < stability
+            r = replace(
+                r,
+                stability=x.same_verdict,
+                seed_dependent=dep,
+                agreement_kind="seeds",
+                seed_sd=x.replicate_sd,
+                decides=f"{x.n_runs} runs: " + " ".join(f"{v:.4g}" for v in x.values) if dep else "",
+            )
+        out.append(r)
     return out

@@ -32,6 +32,7 @@ __all__ = [
     "band_reading",
     "Tost",
     "tost",
+    "tost_p",
     "holm",
     "wilson_interval",
     "newcombe_difference",
@@ -87,6 +88,15 @@ class Tost:
 
     def equivalent(self, level: float) -> bool:
         return bool(self.p < level)
+
+
+def tost_p(difference, se, margin):
+    """Equivalence p of :func:`tost` for arrays (normal reference): ``max(p_lower, p_upper)``."""
+    d, se, m = (np.asarray(v, dtype=float) for v in (difference, se, margin))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = np.maximum(_st.norm.sf((d + m) / se), _st.norm.cdf((d - m) / se))
+    exact = np.where(np.abs(d) < m, 0.0, 1.0)  # se = 0: inside or outside the margin
+    return np.where(se == 0, np.where(np.isfinite(d), exact, np.nan), p)
 
 
 def tost(difference: float, se: float, margin: float, df: float | None = None) -> Tost:

@@ -25,6 +25,7 @@ from ..claims import (
     compare_replicates,
     evaluate,
     render_markdown,
+    with_seed_agreement,
 )
 from ..claims.evidence import trial_curves
 from ..claims.render import fit_section, sensitivity_section
@@ -211,8 +212,8 @@ def reproduction_report(
     (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), ``bands`` (every
     set's ``ip/{set}/bands.parquet``), ``optima`` / ``sensitivity`` (the fit's ``optimum.json`` and
     ``sensitivity.parquet`` per body model), ``confirm`` (summaries of the simulated fit optima).
-    Mappings: the config's ``analysis``, ``comparison``, ``figures.best_fit``, ``report`` (``bootstrap``,
-    ``bootstrap_seed``, ``stability``; defaults in :class:`~dipbalance.claims.Settings`).
+    Mappings: the config's ``analysis``, ``comparison``, ``figures.best_fit``, ``report`` (the normalised
+    section: every key of :class:`~dipbalance.claims.Settings`, defaults filled by the config schema).
     ``replicates``: optional ``{base_seed: {set id: bands.parquet path}}`` of true replicate runs; they add
     a report section and, with ``out_replicates``, a table (written with no rows when there are none).
     ``extra_md``: markdown files of other stages (first line ``# Title``), appended as sections.
@@ -232,6 +233,7 @@ def reproduction_report(
         for seed, paths in replicates.items():
             runs[f"base_seed {seed}"] = [s for s in (read_trial_set(p, study.centers) for p in paths.values()) if s]
         reps = compare_replicates(study, runs, rows, ctx, settings, models)
+        rows = with_seed_agreement(rows, reps, settings.stability)
     if out_replicates is not None:  # written (empty) also without replicates, so the rule's output exists
         write_table(pd.DataFrame([r.csv() for r in reps or ()], columns=list(REPLICATE_COLUMNS)), out_replicates)
     extra = []
