@@ -537,15 +537,30 @@ def test_markdown_has_every_claim_and_body_model(rows, ctx):
         for m in MODELS:
             assert any(line.startswith(f"| {c} | {m} |") for line in table), (c, m)
     for word in (
+        "## Headline",
         "closed form",
-        "MC SE",
-        "stability",
+        "Monte Carlo SE",
+        "Bootstrap agreement",
         "seed-dependent",
+        "Holm",
+        "TOST",
+        "## What changed from the previous verdicts",
         "Bootstrap distributions",
         "Signs, as judged",
-        "p ≥ 0.05",
+        "mean difference 1.2–2.6 Hz, simulation − human (`diff_low`)",
     ):
-        assert word in md
+        assert word in md, word
+    head = md.split("## Headline", 1)[1].split("\n## ", 1)[0]
+    distinct = [r for r in rows if not r.restates and r.outcome != "n/a"]
+    n = {o: sum(r.outcome == o for r in distinct) for o in ("reproduced", "differs", "inconclusive")}
+    assert (
+        f"{len(distinct)} distinct claimed quantities judged: {n['reproduced']} reproduced, {n['differs']} differ, "
+        f"{n['inconclusive']} inconclusive"
+    ) in head
+    assert n["differs"] == 6  # 3 designed failures x 2 bodies
+    # one kind of ± per table, said above it
+    for title in ("## Results", "## The paper's printed ± (across bands)"):
+        assert md.split(title, 1)[1].lstrip().startswith("± in this table:"), title
     assert set(rows[0].csv()) == set(CSV_COLUMNS)
 
 

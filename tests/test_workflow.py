@@ -314,14 +314,17 @@ def test_reproduction_report_has_every_claim_row(study):
     results = _table(text, "Results")
     header = text.split("\n## Results\n", 1)[1].split("\n|---", 1)[0].strip().splitlines()[-1]
     n_cols = header.count("|") - 1
-    assert n_cols >= 9 and "verdict" in header
-    verdict = [c.strip() for c in header.strip("|").split("|")].index("verdict")
-    for r in results:  # a quantity, a paper value, a verdict for each claim and body model
+    assert n_cols >= 9 and "outcome" in header
+    outcome = [c.strip() for c in header.strip("|").split("|")].index("outcome")
+    kinds = ("reproduced", "differs", "inconclusive", "n/a")
+    for r in results:  # a quantity, a paper value, an outcome for each claim and body model
         assert len(r) == n_cols and r[1] in bodies and r[2] and r[3], r
-        assert r[verdict].split(" ")[0] in ("reproduced", "differs", "n/a"), r
+        assert r[outcome].split(" ")[0].strip("*") in kinds, r
     assert {(int(r[0]), r[1]) for r in results} == {(k, b) for k in range(1, 14) for b in bodies}
     csv = pd.read_csv(wd / "results/tables/claims.csv", keep_default_na=False)  # "n/a" is a verdict
     assert len(csv) == len(results) and set(csv["verdict"]) <= {"reproduced", "differs", "n/a"}
+    assert set(csv["outcome"]) <= set(kinds) and set(csv["quantity_kind"]) <= {"continuous", "category"}
+    assert set(csv["agreement_kind"]) <= {"bootstrap", "seeds"} and "## Headline" in text
     assert "## Where the paper contradicts itself" in text
     assert "## Beyond the paper: a systematic fit" in text and "## Body-parameter sensitivity" in text
     html = (wd / "results/report.html").read_text(errors="replace")

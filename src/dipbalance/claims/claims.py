@@ -745,14 +745,16 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         6,
         "Effect of α",
-        "the crossing frequency (the first band below the CoM: the paper reports band centres) "
-        "falls as α grows (β {beta}, σr {sigma_r}); the α of Table 2 that the text leaves out is reported beside",
+        "the crossing frequency (where the IP height falls below the CoM; the paper reports the centre of the "
+        "first band below, we interpolate) falls as α grows (β {beta}, σr {sigma_r}); the paper's α 1e4 → 3.9 Hz "
+        "is also judged as α 1e-4 (likely misprint)",
         alpha_crossing,
     ),
     Claim(
         7,
         "Effect of β",
-        "the crossing frequency (first band below the CoM) rises as β falls (α {alpha}, σr {sigma_r})",
+        "the crossing frequency (interpolated; the paper: first band below the CoM) rises as β falls "
+        "(α {alpha}, σr {sigma_r})",
         beta_crossing,
     ),
     Claim(

@@ -8,13 +8,17 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .claims import CLAIMS, Claim, Context
-from .verdict import DIFFERS, NA, ReplicateRow, Row, Settings, explain
+from .verdict import DIFFERS, INCONCLUSIVE, NA, REPRODUCED, ReplicateRow, Row, Settings, explain
 
 __all__ = [
     "CONTRADICTIONS",
     "render_markdown",
+    "plain_name",
     "verdict_rules",
+    "headline",
     "results_table",
+    "changes_section",
+    "printed_pm_section",
     "distribution_section",
     "replicate_section",
     "fit_section",
@@ -30,10 +34,11 @@ CONTRADICTIONS = [
         "for the best fit itself. The report stores every difference as simulation − human (claims 4 and 10).",
     ),
     (
-        "α = 1e4 and 3.9 Hz",
+        "α = 1e4 and 3.9 Hz (likely misprint)",
         "Effect of α says α from 1e4 to 1e6 moves the crossing from 3.9 to 1.5 Hz, and also that "
-        "α > 1e4 has little effect on the differences; claim 6 reports the third α of Table 2 (1e-4) beside them, to "
-        "show which α crosses near 3.9 Hz.",
+        "α > 1e4 has little effect on the differences. 1e4 is most likely a misprint for 1e-4 (the third α of "
+        "Table 2): claim 6 judges the 3.9 Hz at both α, and its α 1e-4 row gives the closed-form crossing at both "
+        "as the evidence.",
     ),
     (
         "Eq. (2) and App. 3 signs",
@@ -54,106 +59,239 @@ def _cell(x: str) -> str:
     return x.replace("|", "\\|").replace("\n", " ")
 
 
+def plain_name(quantity: str, claim: int, ctx: Context) -> str:
+    """The quantity in words (``diff_low`` -> "mean difference 1.2–2.6 Hz, simulation − human")."""
+    lab = ctx.labels()
+    sign = "simulation − human" if ctx.sign == "sim_minus_human" else "human − simulation"
+    base, _, arg = quantity.partition(" ")
+    at = ""
+    if arg:
+        k, _, v = arg.partition("=")
+        at = f", {_SYMBOL.get(k, k)} {v}"
+    names = {
+        "com_z_min": "lowest simulated CoM height",
+        "com_z_max": "highest simulated CoM height",
+        "asymptote": ("human" if claim == 2 else "best-fit simulation's") + f" mean IP/CoM over {lab['high']}",
+        "diff_low": f"mean difference {lab['low']}, {sign}",
+        "diff_high": f"mean difference {lab['high']}, {sign}",
+        "significant_bands": "bands whose mean IP/CoM differs from 1 (t-test)",
+        "crossing_hz": "crossing frequency (IP height = CoM height), interpolated",
+        "best_beta_low": f"β with the smallest |difference| over {lab['low']}",
+        "abs_diff_low": f"|mean difference| over {lab['low']}",
+        "worsen_high": f"rise of the |difference| over {lab['high']} against β 0.3",
+        "worsen_low": f"rise of the |difference| over {lab['low']} against β 0.3",
+        "asymptote_change": "relative change of the asymptote against the best fit",
+        "min_ip_minus_c_m": "single pendulum: smallest IP − c at ≥ 5 Hz",
+        "max_bound_ratio": f"largest of the σr = 0 and ∞ bounds over {lab['high']}",
+        "curves_inside_bounds": "σr curves between the bounds",
+        "decreasing_sets": "sets whose IP height decreases with frequency",
+    }
+    return names.get(base, base) + at
+
+
+_SYMBOL = {"alpha": "α", "beta": "β", "sigma_r": "σr"}
+
+
 def verdict_rules(settings: Settings) -> str:
-    """The verdict rules, as implemented in :mod:`dipbalance.claims.verdict`."""
-    z = 1.959963984540054
+    """The three-outcome rule, as implemented in :mod:`dipbalance.claims.outcome`, in one paragraph and a list."""
+    a = settings.level
     return "\n".join(
         [
-            f"- **Monte Carlo uncertainty of ours.** Every simulated quantity is recomputed on {settings.bootstrap:,} "
-            f"bootstrap replicates: the trials of every set involved are resampled with replacement (seed "
-            f"{settings.bootstrap_seed}, one stream per set), the mean curves recomputed and the quantity recomputed "
-            "exactly as from the data as run. *MC SE* is the SD of the replicates, the interval their 2.5–97.5 % "
-            "percentiles.",
-            "- **z (simulated values).** z = (ours − paper) / √(SE_ours² + SE_paper²); SE_paper is the paper's Monte "
-            "Carlo SE if it printed one (it prints none), else ours scaled to the paper's 40 trials per set "
-            "(SE_ours·√(n_ours/40): equal to ours at 40 trials). p = 2·(1 − Φ(|z|)). *reproduced* if "
-            f"p ≥ {settings.level:g} (|z| ≤ {z:.2f}), else *differs*. The paper's printed ± is a CI across frequency "
-            "bands, the paper's own quantity: shown beside its value, never used as a tolerance.",
+            f"Each distinct quantity gets one of three outcomes. **Reproduced**: ours is equivalent to the paper's "
+            f"value within a stated margin (two one-sided tests, TOST, both p < {a:g}). **Differs**: the difference "
+            f"is significant after a Holm correction over the family of distinct continuous quantities (adjusted "
+            f"p < {a:g}) *and* lies outside the margin. **Inconclusive**: neither — the data cannot tell the two "
+            "apart from a difference of practical size. A quantity that another row restates (the same sets, the "
+            "same values up to a constant) is judged once and the other rows point to it (*restates*). Counts, "
+            "choices and yes/no statements are judged as what the paper states against what we find, with the "
+            "exceptions named and no z: reproduced if the statement holds for the data as run; if not, differs "
+            "when the closed form (infinitely many trials) fails it too, inconclusive when only finite-trial noise "
+            "makes it fail.",
+            "",
+            f"- **Uncertainty.** SE_ours: SD of {settings.bootstrap:,} bootstrap replicates (trials resampled with "
+            f"replacement per set, seed {settings.bootstrap_seed}). SE_paper: the paper prints none; its Monte Carlo "
+            "error is modelled as ours at its 40 trials per set (valid if both studies are replicates of one "
+            "experiment: the authors' code differs in window, CoM height and outlier rule, see docs/method.md), "
+            "combined with its printed resolution (one unit of its last digit, uniform: unit/√12).",
+            f"- **Margins** (shown per row). IP/CoM quantities ±{settings.margin_ip_ratio:g}: field-relevant; half a "
+            "unit of the paper's last digit (±0.0005) is below the Monte Carlo error of a 40-trial study, so no "
+            "study of the paper's size could show equivalence within it. Relative changes: the same margin relative "
+            f"to the best-fit asymptote. Crossing frequencies ±{settings.margin_crossing_hz:g} Hz (one band). "
+            "Values from the same data as the paper (the human curve): ±half a unit of its last digit, no test.",
+            "- **Crossings.** The paper prints the centre of the first 0.2-Hz band below the CoM; the crossing then "
+            "lies in the band below that centre, so the paper's value is read as the middle of that band "
+            "(1.5 → 1.4 Hz) with SD 0.2/√12. Ours (each replicate and the closed form) is interpolated between "
+            "the two bands around the crossing.",
+            f"- **Agreement** (column *agreement*). Bootstrap agreement: the share of bootstrap replicates whose own "
+            f"value gets the same outcome with the same SE, margin and Holm factor. It says how far the value is "
+            f"from the rule's thresholds in SE units, not how reproducible it is from seed to seed; with replicate "
+            f"runs (`report.replicate_seeds`) it is the share of base seeds with the same outcome instead "
+            f"(*agreement kind* seeds). Below {100 * settings.stability:g} % the outcome is *seed-dependent*.",
+            "- **Closed form.** The same quantity from the band-weighted closed-form curves (Appendix 4: the "
+            "frequency-domain IP of the linearised loop, weighted by each band's filter): what the estimator "
+            "measures with infinitely many trials. It separates the model from Monte Carlo noise.",
             "- **Signs.** Every difference is simulation − human; where the paper prints a magnitude, the sign its "
-            "text implies is used and stated under *Signs, as judged*; no claim accepts either sign.",
-            "- **category** (which β fits best): *reproduced* if our choice is the paper's; p is the share of "
-            "replicates that choose the paper's value.",
-            "- **above / below** (a property without a paper value): *reproduced* if ours is beyond the threshold; "
-            "z = (ours − threshold) / SE_ours.",
-            "- **within** (CoM height): |ours − paper| within our stated tolerance. **rounding** (the human curve, "
-            "the same data on both sides): ours rounds to the paper's printed digits.",
-            f"- **Stability.** The share of bootstrap replicates whose own value gives the same verdict (same rule, "
-            f"same SEs). Below {100 * settings.stability:g} % the verdict is marked *seed-dependent*, with the band, "
-            "set or value it hinges on.",
-            "- **Closed form.** The same quantity from the band-weighted closed-form curves (Appendix 4 weighted by "
-            "each band's filter: what the estimator measures with infinitely many trials). Ours near the closed form "
-            "but far from the paper: the model differs; ours far from the closed form: Monte Carlo noise (or the "
-            "estimator's finite-trial bias, largest below 1.1 Hz).",
+            "text implies is used and stated under *Signs, as judged*.",
+            "- **Previous verdict.** The rule before this one (z against the paper's printed value, p ≥ 0.05 "
+            "reproduced, crossings as band centres, counts by z) is kept in claims.csv (*verdict*) and compared "
+            "below.",
         ]
     )
 
 
 def _paper_cell(r: Row) -> str:
-    if r.rule in ("above", "below"):
-        return f"{'>' if r.rule == 'above' else '<'} {_f(r.threshold, r.decimals)}"
+    if r.quantity_kind == "category" and r.statement:
+        return r.statement
     if math.isnan(r.paper):
         return "–"
-    if r.rule == "within":
-        return f"{_f(r.paper, 2)} (within {_f(r.threshold, r.decimals)}: ours)"
     s = _f(r.paper, r.decimals)
-    return s + (f" ± {_f(r.paper_pm, r.decimals)}" if math.isfinite(r.paper_pm) else "")
+    if math.isfinite(r.paper_reading) and abs(r.paper_reading - r.paper) > 1e-12:
+        s += f" (read as {_f(r.paper_reading, r.decimals)} ± {_f(r.paper_se, r.decimals)})"
+    return s
 
 
 def _ours_cell(r: Row) -> str:
-    if r.verdict == NA and math.isnan(r.ours):
+    if r.outcome == NA and math.isnan(r.ours):
         return "–"
+    if r.quantity_kind == "category":
+        return r.finding or _f(r.ours, r.decimals)
     nd = r.decimals + 1
     s = _f(r.ours, r.decimals)
-    if r.rule in ("rounding",) or (r.n_boot == 0 and r.mc_se == 0):
-        return s + " (no Monte Carlo)"
-    if r.n_boot == 0:
-        return s + " (not resampled)"
-    if r.rule == "category":
-        return s + f" [{_f(r.ci_low, r.decimals)}, {_f(r.ci_high, r.decimals)}]"
+    if r.n_boot == 0 and (r.mc_se == 0 or math.isnan(r.mc_se)):
+        return s + " (no Monte Carlo)" if r.mc_se == 0 else s + " (not resampled)"
     return s + f" ± {_f(r.mc_se, nd)} [{_f(r.ci_low, r.decimals)}, {_f(r.ci_high, r.decimals)}]"
 
 
-def _z(z: float, nd: int) -> str:
-    return ("−∞" if z < 0 else "+∞") if math.isinf(z) else _f(z, nd)
-
-
 def _test_cell(r: Row) -> str:
-    if r.rule == "z" and not math.isnan(r.z):
-        return f"z {_z(r.z, 2)}, p {r.p:.3g}"
-    if r.rule == "category" and math.isfinite(r.p):
-        return f"p {r.p:.2f} (share)"
-    if r.rule in ("above", "below") and not math.isnan(r.z):
-        return f"z {_z(r.z, 1)} (from the threshold)"
-    return "–"
+    if r.quantity_kind == "category" or math.isnan(r.p_tost):
+        return "–"
+    holm = f", Holm p {r.holm_p:.2g}" if math.isfinite(r.holm_p) else ""
+    return f"TOST p {r.p_tost:.2g}{holm}"
 
 
-def _verdict_cell(r: Row) -> str:
-    return r.verdict + (" — **seed-dependent**" if r.seed_dependent else "")
+def _outcome_cell(r: Row) -> str:
+    s = f"**{r.outcome}**" if r.outcome in (DIFFERS, INCONCLUSIVE) else r.outcome
+    if r.restates:
+        s += f" (restates {r.restates})"
+    return s + (" — seed-dependent" if r.seed_dependent else "")
 
 
-def results_table(rows: Sequence[Row]) -> list[str]:
-    """One line per claim, quantity and body model."""
+def results_table(rows: Sequence[Row], ctx: Context) -> list[str]:
+    """One line per claim, quantity and body model; ± is the bootstrap SE only."""
     out = [
-        "| # | body model | quantity | paper (± printed, across bands) | ours ± MC SE [95 % interval] | ours: ± "
-        "across bands | closed form | z, p | verdict | stability |",
+        "± in this table: our Monte Carlo SE (bootstrap over trials); [ ] its 2.5–97.5 % interval; a paper value "
+        "read otherwise than printed shows its reading ± its SE (Monte Carlo and resolution).",
+        "",
+        "| # | body model | quantity | paper | ours ± SE [95 % interval] | closed form | margin | test | outcome | "
+        "agreement |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        stab = "–" if math.isnan(r.stability) else f"{100 * r.stability:.1f} %"
+        agree = "–" if math.isnan(r.stability) else f"{100 * r.stability:.0f} % ({r.agreement_kind})"
+        if r.n_boot == 0 and r.agreement_kind == "bootstrap":
+            agree = "– (no Monte Carlo)" if r.mc_se == 0 else "– (not resampled)"
         cells = [
             str(r.claim),
             r.body_model,
-            r.quantity + (f" ({r.unit})" if r.unit else ""),
+            f"{plain_name(r.quantity, r.claim, ctx)} (`{r.quantity}`" + (f", {r.unit})" if r.unit else ")"),
             _paper_cell(r),
             _ours_cell(r),
-            _f(r.ours_pm, r.decimals),
             _f(r.closed_form, r.decimals),
+            "category" if r.quantity_kind == "category" else f"±{r.margin:.3g}" + (f" {r.unit}" if r.unit else ""),
             _test_cell(r),
-            _verdict_cell(r),
-            stab,
+            _outcome_cell(r),
+            agree,
         ]
         out.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return out
+
+
+def headline(rows: Sequence[Row], models: Sequence[str]) -> list[str]:
+    """How many distinct quantities are reproduced, differ, are inconclusive (restatements counted once)."""
+    distinct = [r for r in rows if not r.restates]
+    counts = lambda rs: {o: sum(r.outcome == o for r in rs) for o in (REPRODUCED, DIFFERS, INCONCLUSIVE, NA)}  # noqa: E731
+    c = counts(distinct)
+    judged = c[REPRODUCED] + c[DIFFERS] + c[INCONCLUSIVE]
+    lines = [
+        f"**{judged} distinct claimed quantities judged: {c[REPRODUCED]} reproduced, {c[DIFFERS]} differ, "
+        f"{c[INCONCLUSIVE]} inconclusive** ({len(rows) - len(distinct)} further rows restate one of them; "
+        f"{c[NA]} without a paper value or not run).",
+        "",
+    ]
+    for m in models:
+        cm = counts([r for r in distinct if r.body_model == m])
+        lines.append(f"- `{m}`: {cm[REPRODUCED]} reproduced, {cm[DIFFERS]} differ, {cm[INCONCLUSIVE]} inconclusive")
+    return lines
+
+
+def _why_changed(r: Row, level: float) -> str:
+    if r.restates:
+        return f"judged once, at {r.restates}"
+    if r.claim == 1:
+        return "tolerance measured from the upright CoM height, not the rounded 0.97 m"
+    if r.quantity_kind == "category":
+        return "judged as the paper's statement against our finding, not by z"
+    why = []
+    if r.quantity.startswith("crossing_hz"):
+        why.append("interpolated crossing against the band's middle (SD 0.2/√12), not band centres")
+    if r.outcome == INCONCLUSIVE and r.verdict == DIFFERS:
+        if math.isfinite(r.holm_p) and r.holm_p >= level and r.p < level:
+            why.append(f"not significant after Holm (p {r.p:.2g} → {r.holm_p:.2g})")
+        if abs(r.ours - r.paper_reading) <= r.margin:
+            why.append(f"the difference lies inside the margin ±{r.margin:g}")
+    if r.outcome == INCONCLUSIVE and r.verdict == REPRODUCED:
+        why.append(f"not shown equivalent within ±{r.margin:g} (TOST p {r.p_tost:.2g}); p ≥ {level:g} alone is not")
+    if r.outcome == REPRODUCED and r.verdict == DIFFERS:
+        why.append(f"equivalent within ±{r.margin:g} (TOST p {r.p_tost:.2g}) although p < {level:g}")
+    if r.outcome == DIFFERS and r.verdict != DIFFERS:
+        why.append("outside the margin and significant after Holm")
+    return "; ".join(why) or "the paper's value read continuously"
+
+
+def changes_section(rows: Sequence[Row], settings: Settings) -> list[str]:
+    """Rows whose outcome is not the previous rule's verdict, and why."""
+    changed = [r for r in rows if r.outcome != r.verdict]
+    if not changed:
+        return ["Every outcome equals the previous verdict."]
+    out = [
+        f"{len(changed)} of {len(rows)} rows changed.",
+        "",
+        "| # | body model | quantity | previous verdict | outcome | why |",
+        "|---|---|---|---|---|---|",
+    ]
+    out += [_line(_key(r) + [r.verdict, r.outcome, _why_changed(r, settings.level)]) for r in changed]
+    return out
+
+
+def printed_pm_section(rows: Sequence[Row]) -> list[str]:
+    """The paper's printed ± (a CI across frequency bands) beside the same statistic of ours."""
+    sel = [r for r in rows if math.isfinite(r.paper_pm) or math.isfinite(r.ours_pm)]
+    if not sel:
+        return ["None."]
+    out = [
+        "± in this table: the 95 % CI half-width across the bands of a window (the paper's printed ±), not a "
+        "Monte Carlo error; it is the paper's own quantity and is not used to judge.",
+        "",
+        "| # | body model | quantity | paper ± | ours ± |",
+        "|---|---|---|---|---|",
+    ]
+    nd = lambda r: r.decimals  # noqa: E731
+    out += [
+        _line(
+            _key(r)
+            + [f"{_f(r.paper, nd(r))} ± {_f(r.paper_pm, nd(r))}", f"{_f(r.ours, nd(r))} ± {_f(r.ours_pm, nd(r))}"]
+        )
+        for r in sel
+    ]
+    return out
+
+
+def _key(r) -> list[str]:
+    return [str(r.claim), r.body_model, r.quantity]
+
+
+def _line(cells) -> str:
+    return "| " + " | ".join(_cell(c) for c in cells) + " |"
 
 
 def _grouped(rows: Sequence[Row], attr: str) -> list[str]:
@@ -172,40 +310,37 @@ def distribution_section(rows: Sequence[Row]) -> list[str]:
     sel = [
         r
         for r in rows
-        if r.replicates.size and (r.quantity.startswith("crossing_hz") or (r.claim == 3 and r.quantity == "asymptote"))
+        if r.replicates.size
+        and not r.restates
+        and (r.quantity.startswith("crossing_hz") or (r.claim == 3 and r.quantity == "asymptote"))
     ]
     if not sel:
         return ["No bootstrap replicates."]
     out = [
-        "| # | body model | quantity | paper | ours | 2.5 % | 16 % | 50 % | 84 % | 97.5 % | replicates below / at / "
-        "above the paper's value | bands hit by the replicates |",
-        "|" + "---|" * 12,
+        "| # | body model | quantity | paper, as read | ours | 2.5 % | 16 % | 50 % | 84 % | 97.5 % | replicates "
+        "below / within / above the margin around the paper's value |",
+        "|" + "---|" * 11,
     ]
     for r in sel:
         b = r.replicates
         fin = b[np.isfinite(b)]
         pct = np.percentile(fin, [2.5, 16, 50, 84, 97.5]) if fin.size else [math.nan] * 5
-        nd = r.decimals if r.quantity.startswith("crossing") else r.decimals + 1
+        nd = r.decimals + 1
         beyond = "–"
-        if math.isfinite(r.paper) and fin.size:
-            at = np.abs(fin - r.paper) <= 1e-9
-            shares = ((fin < r.paper) & ~at).sum(), at.sum(), ((fin > r.paper) & ~at).sum()
+        ref = r.paper_reading
+        if math.isfinite(ref) and math.isfinite(r.margin) and fin.size:
+            shares = (fin < ref - r.margin).sum(), (np.abs(fin - ref) <= r.margin).sum(), (fin > ref + r.margin).sum()
             beyond = " / ".join(f"{100 * x / b.size:.1f} %" for x in shares)
-        bands = "–"
-        if r.quantity.startswith("crossing"):
-            vals, counts = np.unique(np.round(fin, 9), return_counts=True)
-            bands = ", ".join(f"{v:g} Hz: {100 * c / b.size:.1f} %" for v, c in zip(vals, counts, strict=True))
             if fin.size < b.size:
-                bands += f", never below: {100 * (1 - fin.size / b.size):.1f} %"
+                beyond += f" (none: {100 * (1 - fin.size / b.size):.1f} %)"
         cells = [
             str(r.claim),
             r.body_model,
             r.quantity,
-            _f(r.paper, r.decimals),
+            _f(ref, r.decimals),
             _f(r.ours, r.decimals),
             *(_f(x, nd) for x in pct),
             beyond,
-            bands,
         ]
         out.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return out
@@ -260,17 +395,24 @@ def render_markdown(
     extra_sections: Sequence[tuple[str, str]] = (),
     replicates: Sequence[ReplicateRow] | None = None,
 ) -> str:
-    """The report: rules, claims, one table row per claim, quantity and body model, then notes."""
+    """The report: headline, the rule, claims, one table row per claim, quantity and body model, then notes."""
     lab = ctx.labels()
     lines = [
         "# Reproduction report: Shiozawa et al. (2021)",
         "",
         "Every value in the 'ours' and 'closed form' columns is computed by the workflow from its own outputs; "
         "the paper's values come from `dipbalance/claims/paper.json`, each with the section it is printed in. "
-        f"Body models: {', '.join(f'`{m}`' for m in models)} (`table1`: the paper as printed; `authors_code`: "
-        "the mass matrix of the authors' code). The same table is `results/tables/claims.csv`.",
+        f"Body models: {', '.join(f'`{m}`' for m in models)} (`table1`: the body of the paper's Table 1 as "
+        "printed; `authors_code`: the same body with the upright mass matrix of the authors' public code, 1 % "
+        "apart). *Closed form*: the frequency-domain IP of the linearised loop (Appendix 4), weighted by each "
+        "band's filter — what the estimator measures with infinitely many trials. The same table is "
+        "`results/tables/claims.csv`.",
         "",
-        "## How the verdicts are decided",
+        "## Headline",
+        "",
+        *headline(rows, models),
+        "",
+        "## How the outcomes are decided",
         "",
         verdict_rules(settings),
         "",
@@ -280,21 +422,26 @@ def render_markdown(
         "|---|---|---|",
     ]
     lines += [f"| {c.number} | {c.section} | {_cell(c.text.format(**lab))} |" for c in claims]
-    lines += ["", "## Results", ""] + results_table(rows)
+    lines += ["", "## Results", ""] + results_table(rows, ctx)
+    lines += ["", "## What changed from the previous verdicts", ""] + changes_section(rows, settings)
     dep = [r for r in rows if r.seed_dependent]
-    lines += ["", "## Seed-dependent verdicts", ""]
+    lines += ["", "## Seed-dependent outcomes", ""]
     lines += [
-        f"- claim {r.claim}, {r.quantity} ({r.body_model}): {r.verdict} in {100 * r.stability:.0f} % of the "
-        f"replicates; decided by {r.decides}"
+        f"- claim {r.claim}, {r.quantity} ({r.body_model}): {r.outcome} in {100 * r.stability:.0f} % of the "
+        f"{'runs' if r.agreement_kind == 'seeds' else 'bootstrap replicates'}; decided by {r.decides}"
         for r in dep
     ] or ["None."]
-    lines += ["", "## Where it differs", ""]
+    lines += ["", "## Where it differs or is inconclusive", ""]
     lines += [
-        f"- claim {r.claim}, {r.quantity} ({r.body_model}): {explain(r)}" + (f"; {r.note}" if r.note else "")
+        f"- claim {r.claim}, {r.quantity} ({r.body_model}), {r.outcome}: {explain(r)}"
+        + (f"; {r.note}" if r.note else "")
         for r in rows
-        if r.verdict == DIFFERS
-    ] or ["No claim differs."]
-    lines += ["", "## Notes", ""] + (_grouped([r for r in rows if r.verdict != DIFFERS], "note") or ["None."])
+        if r.outcome in (DIFFERS, INCONCLUSIVE) and not r.restates
+    ] or ["Every distinct quantity is reproduced."]
+    shown = [r for r in rows if r.outcome not in (DIFFERS, INCONCLUSIVE) or r.restates]
+    lines += ["", "## Notes", ""] + (_grouped(shown, "note") or ["None."])
+    lines += ["", "## Margins, as chosen", ""] + (_grouped(rows, "margin_basis") or ["None."])
+    lines += ["", "## The paper's printed ± (across bands)", ""] + printed_pm_section(rows)
     lines += ["", "## Signs, as judged", ""] + (_grouped(rows, "sign") or ["No signed quantity."])
     lines += ["", "## Bootstrap distributions: crossing frequency and best-fit asymptote", ""]
     lines += distribution_section(rows)
