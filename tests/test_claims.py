@@ -760,3 +760,12 @@ def test_paper_json_is_valid_json_package_data():
 
     text = resources.files("dipbalance.claims").joinpath("paper.json").read_text()
     assert json.loads(text)["sign_convention"] == "sim_minus_human"
+
+
+def test_restatements_keep_replicates_without_a_value_aligned():
+    from dipbalance.claims.outcome import restatements
+
+    v = np.r_[1.4, np.linspace(1.2, 1.6, 20), np.nan]
+    keys = [("t", ("s",)), ("t", ("s",)), ("t", ("s",)), ("t", ("other",))]
+    vals = [v, 0.479 - v, np.r_[v[:-1], 1.5], v]
+    assert restatements(keys, vals) == {1: 0}  # NaN where the first has NaN; not a shift; not the same sets

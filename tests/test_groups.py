@@ -130,13 +130,15 @@ def test_subject_curves_average_trials_leaving_out_nan():
 
 
 # ----------------------------------------------------------------------------- two-sample test
-def test_two_sample_test_welch_when_log_normal():
+def test_two_sample_test_is_mann_whitney_even_when_log_normal():
+    """No normality pre-test chooses the test: Welch on the logs is reported beside, Mann-Whitney is the test."""
     rng = np.random.default_rng(3)
     a, b = np.exp(rng.normal(0.0, 0.3, 40)), np.exp(rng.normal(0.4, 0.3, 30))
     r = two_sample_test(a, b, "beta", ("young", "old"))
-    assert r["test"] == "welch_t_log" and "Welch" in r["reason"]
+    assert r["test"] == "mann_whitney_u" and "no normality pre-test" in r["reason"]
     w = stats.ttest_ind(np.log(a), np.log(b), equal_var=False)
-    assert (r["statistic"], r["p_value"]) == pytest.approx((w.statistic, w.pvalue))
+    assert (r["welch_t"], r["welch_p"]) == pytest.approx((w.statistic, w.pvalue))
+    assert (r["statistic"], r["p_value"]) == pytest.approx((r["mwu_u"], r["mwu_p"]))
     assert r["gmean_ratio_ci95_low"] < r["gmean_ratio"] < r["gmean_ratio_ci95_high"] < 1
     assert r["mwu_u"] == pytest.approx(stats.mannwhitneyu(a, b).statistic)
 
@@ -158,6 +160,11 @@ def test_two_sample_test_mann_whitney_when_not_normal():
     )
     t = compare_groups(fits)
     assert list(t["parameter"]) == ["beta", "sigma_r"] and t["at_bound_a"].iloc[0] == 15
+    # censored values counted apart: the median of the 15 uncensored of group a
+    assert t["n_censored_a"].iloc[0] == 15 and t["median_uncensored_a"].iloc[0] == pytest.approx(np.median(a[15:]))
+    r = t.iloc[0]
+    assert r["ratio_low"] < r["ratio"] < r["ratio_high"] < 1 and r["wording"].startswith("locations differ")
+    assert r["share_a"] == pytest.approx(np.mean(a > 1)) and 0 <= r["fisher_power"] <= 1
 
 
 # ----------------------------------------------------------------------------- Monte Carlo (co-spectral estimator)
@@ -244,6 +251,7 @@ FIT = {
     "beta": {"min": 0.1, "max": 3.0, "n": 8},
     "sigma_r": {"min": 0.1, "max": 3.0, "n": 8},
     "refine": False,
+    "rmse_f_min": 1.1,
 }
 ANALYSIS = {
     "f_min": 0.5,
@@ -315,7 +323,10 @@ def test_group_and_subject_stages(tmp_path):
         [tmp_path / "fig_subjects.png"],
     )
     assert list(subj.groupby("group", sort=False).size()) == [65, 38]
-    assert len(tests) == 2 and set(tests["test"]) <= {"welch_t_log", "mann_whitney_u"}
+    assert len(tests) == 2 and set(tests["test"]) == {"mann_whitney_u"}
+    for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals"):
+        assert subj[f"beta_{v}"].notna().all() and subj[f"censored_{v}"].dtype == bool, v
+    assert (subj["beta_boot_low"] <= subj["beta_boot_high"]).all() and subj["share_boot_above"].between(0, 1).all()
     text = groups_markdown(fits, subj, tests, None, {"beta": [0.1, 3.0], "sigma_r": [0.1, 3.0]})
     assert text.startswith("# Younger and older adults\n") and "### Per subject" in text
     assert ("Mann-Whitney" in text or "Welch" in text) and "dossantos2017_old against dossantos2017_young" in text

@@ -167,7 +167,12 @@ def outcome_of(a: Assessment, m: Measure, values, holm_factor: float, level: flo
 
 
 def _same_up_to_sign_and_constant(a: np.ndarray, b: np.ndarray) -> bool:
-    if a.shape != b.shape or a.size < 3 or not (np.isfinite(a).all() and np.isfinite(b).all()):
+    """Replicate for replicate ``b = +/- a + c`` (NaN, e.g. a curve that never crosses, in the same replicates)."""
+    if a.shape != b.shape or not np.array_equal(np.isfinite(a), np.isfinite(b)):
+        return False
+    ok = np.isfinite(a)
+    a, b = a[ok], b[ok]
+    if a.size < 3:
         return False
     tol = 1e-9 * (1 + np.abs(a).max() + np.abs(b).max())
     return bool(np.ptp(b - a) <= tol or np.ptp(b + a) <= tol) and np.ptp(a) > tol

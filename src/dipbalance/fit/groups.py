@@ -37,6 +37,7 @@ from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.spectral import ip_from_cross_spectra
 from ..core.study import pset_id
+from .scoring import at_bound, effect_wording, group_effects
 
 __all__ = [
     "ESTIMATORS",
@@ -111,6 +112,26 @@ TEST_COLUMNS = [
     "statistic",
     "p_value",
     "reason",
+    "ratio",
+    "ratio_low",
+    "ratio_high",
+    "auc",
+    "mwu_power",
+    "share_a",
+    "share_b",
+    "share_diff",
+    "share_diff_low",
+    "share_diff_high",
+    "fisher_p",
+    "fisher_power",
+    "low_mode_ratio",
+    "low_mode_ratio_low",
+    "low_mode_ratio_high",
+    "n_censored_a",
+    "n_censored_b",
+    "median_uncensored_a",
+    "median_uncensored_b",
+    "wording",
 ]
 
 
@@ -301,16 +322,6 @@ def refine_curve(model: CurveModel, curve, betas, sigma_rs, start: Mapping) -> d
     return {"beta": float(beta), "sigma_r": float(s), "rmse": float(r)}
 
 
-def _at_bound(beta: float, sigma_r: float, betas, sigma_rs, rtol: float = 1e-3) -> str:
-    out = []
-    for name, v, grid in (("beta", beta, betas), ("sigma_r", sigma_r, sigma_rs)):
-        if v <= min(grid) * (1 + rtol):
-            out.append(f"{name}_min")
-        elif v >= max(grid) * (1 - rtol):
-            out.append(f"{name}_max")
-    return ",".join(out)
-
-
 def _other_side(E_i: np.ndarray, betas, sigma_rs, beta: float, split: float) -> tuple[float, float, float]:
     """The best grid point with beta on the other side of ``split`` than ``beta`` (NaN if none)."""
     other = betas > split if beta <= split else betas <= split
@@ -364,7 +375,7 @@ def fit_curves(
                 "beta_grid": start["beta"],
                 "sigma_r_grid": start["sigma_r"],
                 "rmse_grid": start["rmse"],
-                "at_bound": _at_bound(best["beta"], best["sigma_r"], betas, sigma_rs),
+                "at_bound": at_bound(best["beta"], best["sigma_r"], betas, sigma_rs),
                 "beta_other_side": alt[0],
                 "sigma_r_other_side": alt[1],
                 "rmse_other_side": alt[2],
@@ -414,26 +425,14 @@ def subject_curves(trials: pd.DataFrame, freqs) -> tuple[np.ndarray, np.ndarray,
 
 
 # ============================================================================ between-group test
-def _reason(parameter: str, sw_a, sw_b, lev, alpha: float, names) -> tuple[str, str]:
-    normal = sw_a.pvalue >= alpha and sw_b.pvalue >= alpha
-    sw = f"Shapiro-Wilk on log {parameter}: p = {sw_a.pvalue:.3g} ({names[0]}), {sw_b.pvalue:.3g} ({names[1]})"
-    lv = f"Levene (median-centred) on log {parameter}: p = {lev.pvalue:.3g}"
-    if normal:
-        why = (
-            f"{sw}, both >= {alpha:g}: log {parameter} is consistent with normal in both groups, so Welch's "
-            f"t-test on log {parameter} (ratio of geometric means); Welch needs no equal variances ({lv})"
-        )
-        return "welch_t_log", why
-    spread = (
-        "similar spreads, so U compares locations"
-        if lev.pvalue >= alpha
-        else "unequal spreads, so U tests stochastic dominance rather than a pure shift of the median"
+def _reason(parameter: str, sw_a, sw_b, lev, names) -> str:
+    return (
+        "no normality pre-test chooses the test: the two-sided Mann-Whitney U test (rank-based), with the "
+        f"Hodges-Lehmann ratio of {parameter} and its 95 % CI as the effect; for reference only, Shapiro-Wilk on "
+        f"log {parameter}: p = {sw_a.pvalue:.3g} ({names[0]}), {sw_b.pvalue:.3g} ({names[1]}); Levene "
+        f"(median-centred) on log {parameter}: p = {lev.pvalue:.3g} (unequal spreads: U tests stochastic "
+        "dominance rather than a pure shift)"
     )
-    why = (
-        f"{sw}: not normal in at least one group (p < {alpha:g}), so the Mann-Whitney U test (rank-based, "
-        f"two-sided; unaffected by the log); {lv}: {spread}"
-    )
-    return "mann_whitney_u", why
 
 
 def two_sample_test(a, b, parameter: str = "beta", names=("a", "b"), alpha: float = 0.05) -> dict:
@@ -443,8 +442,10 @@ def two_sample_test(a, b, parameter: str = "beta", names=("a", "b"), alpha: floa
     Shapiro-Wilk per group and Levene's test (median-centred, Brown-Forsythe). Both tests are
     computed: Welch's t-test on the logs (``welch_*``; ``gmean_ratio`` = ratio of geometric means
     a / b and its 95 % CI) and the two-sided Mann-Whitney U test (``mwu_*``; ``prob_superiority`` =
-    P(a > b) + P(a = b) / 2 = U / (n_a n_b)). Welch is chosen if both Shapiro-Wilk p >= ``alpha``,
-    else Mann-Whitney; ``test``, ``statistic``, ``p_value`` and ``reason`` say which and why.
+    P(a > b) + P(a = b) / 2 = U / (n_a n_b)). No pre-test chooses between them: ``test``,
+    ``statistic`` and ``p_value`` are Mann-Whitney's (the per-subject estimates can be bimodal and
+    censored at a grid limit, which no normal model describes); ``reason`` says so. ``alpha``: unused,
+    kept for callers.
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     la, lb = np.log(a), np.log(b)
@@ -453,12 +454,8 @@ def two_sample_test(a, b, parameter: str = "beta", names=("a", "b"), alpha: floa
     welch = stats.ttest_ind(la, lb, equal_var=False)
     ci = welch.confidence_interval(0.95)
     mwu = stats.mannwhitneyu(a, b, alternative="two-sided")
-    test, reason = _reason(parameter, sw_a, sw_b, lev, alpha, names)
-    chosen = (
-        (float(welch.statistic), float(welch.pvalue))
-        if test == "welch_t_log"
-        else (float(mwu.statistic), float(mwu.pvalue))
-    )
+    test, reason = "mann_whitney_u", _reason(parameter, sw_a, sw_b, lev, names)
+    chosen = (float(mwu.statistic), float(mwu.pvalue))
     return {
         "shapiro_w_a": float(sw_a.statistic),
         "shapiro_p_a": float(sw_a.pvalue),
@@ -484,7 +481,10 @@ def two_sample_test(a, b, parameter: str = "beta", names=("a", "b"), alpha: floa
 
 def compare_groups(fits: pd.DataFrame, parameters=("beta", "sigma_r"), alpha: float = 0.05) -> pd.DataFrame:
     """:func:`two_sample_test` of every parameter for every pair of groups in ``fits`` (columns
-    ``group``, the parameters and ``at_bound``), in order of first appearance; :data:`TEST_COLUMNS`."""
+    ``group``, the parameters and ``at_bound``), in order of first appearance, with the effect sizes, CIs
+    and powers of :func:`dipbalance.fit.scoring.group_effects` (split at 1), the censored counts (on a grid
+    limit of the parameter), the medians of the uncensored values and the ``wording`` the evidence allows;
+    :data:`TEST_COLUMNS`."""
     groups = list(dict.fromkeys(fits["group"].astype(str)))
     rows = []
     for i, ga in enumerate(groups):
@@ -509,9 +509,26 @@ def compare_groups(fits: pd.DataFrame, parameters=("beta", "sigma_r"), alpha: fl
                         "at_bound_a": int(A["at_bound"].str.contains(p).sum()),
                         "at_bound_b": int(B["at_bound"].str.contains(p).sum()),
                         **two_sample_test(x, y, p, (ga, gb), alpha),
+                        **_effects(x, y, A["at_bound"].str.contains(p), B["at_bound"].str.contains(p), alpha),
                     }
                 )
     return pd.DataFrame(rows, columns=TEST_COLUMNS)
+
+
+def _effects(x, y, cens_a, cens_b, level: float) -> dict:
+    e = group_effects(x, y, 1.0, level)
+    ca, cb = np.asarray(cens_a, dtype=bool), np.asarray(cens_b, dtype=bool)
+    p = stats.mannwhitneyu(x, y, alternative="two-sided").pvalue
+    words = effect_wording(float(p), e["mwu_power"], (e["ratio_low"], e["ratio_high"]), 1.0, level)
+    share = effect_wording(e["fisher_p"], e["fisher_power"], (e["share_diff_low"], e["share_diff_high"]), 0.0, level)
+    return {
+        **e,
+        "n_censored_a": int(ca.sum()),
+        "n_censored_b": int(cb.sum()),
+        "median_uncensored_a": float(np.median(x[~ca])) if (~ca).any() else math.nan,
+        "median_uncensored_b": float(np.median(y[~cb])) if (~cb).any() else math.nan,
+        "wording": f"locations {words}; shares above 1 {share}",
+    }
 
 
 # ============================================================================ estimator bias

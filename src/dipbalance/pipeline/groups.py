@@ -45,6 +45,7 @@ from ..fit.groups import (
     subject_curves,
     window_summary,
 )
+from ..fit.scoring import mode_summary, subject_sensitivity, subject_trials
 from ..io import (
     atomic_path,
     read_human_curve,
@@ -101,8 +102,24 @@ GROUP_FIT_COLUMNS = [
     "sigma_r_near_min",
     "sigma_r_near_max",
 ]
-#: Columns of ``results/tables/subject_fits.csv``.
-SUBJECT_FIT_COLUMNS = ["group", "subject", *SUBJECT_COLUMNS[:4], "n_trials", *SUBJECT_COLUMNS[4:]]
+#: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
+SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+#: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
+#: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
+#: with the objective within AMBIGUOUS_REL of its minimum).
+SUBJECT_FIT_COLUMNS = [
+    "group",
+    "subject",
+    *SUBJECT_COLUMNS[:4],
+    "n_trials",
+    *SUBJECT_COLUMNS[4:],
+    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+    "beta_boot_low",
+    "beta_boot_high",
+    "share_boot_above",
+    "beta_profile_low",
+    "beta_profile_high",
+]
 #: Columns of ``results/tables/estimator_bias.csv`` (IP in metres; ``bias_ratio``: bias / CoM height).
 BIAS_COLUMNS = [
     "pset",
@@ -364,9 +381,14 @@ def run_subject_fits(
     for name, sp, op in zip(names, subject_paths, optimum_paths, strict=True):
         g = groups[name]
         model = _model(g, body_specs[g["body_model"]], fit_cfg, analysis, fs, Q)
-        subj, curves, n = subject_curves(read_human_subjects(sp, model.f), model.f)
-        fits, _ = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg.get("refine", True)))
-        parts.append(fits.assign(group=name, subject=subj, n_trials=n))
+        trials = read_human_subjects(sp, model.f)
+        subj, curves, n = subject_curves(trials, model.f)
+        fits, E = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg.get("refine", True)))
+        by = subject_trials(trials, model.f)
+        sens = subject_sensitivity(model, betas, sigmas, [by[int(k)] for k in subj], float(fit_cfg["rmse_f_min"]))
+        prof = [near_optimal(e, betas, sigmas, AMBIGUOUS_REL)["beta"] for e in E]
+        sens = sens.assign(beta_profile_low=[p[0] for p in prof], beta_profile_high=[p[1] for p in prof])
+        parts.append(pd.concat([fits.assign(group=name, subject=subj, n_trials=n), sens], axis=1))
         own.append({"group": name, **{k: read_json(op)["optimum"][k] for k in ("beta", "sigma_r")}})
     fits = pd.concat(parts, ignore_index=True)[SUBJECT_FIT_COLUMNS]
     tests = compare_groups(fits) if len(names) > 1 else pd.DataFrame(columns=TEST_COLUMNS)
@@ -535,10 +557,69 @@ def _subject_table(subjects: pd.DataFrame) -> list[str]:
     return out
 
 
+def _scoring_table(subjects: pd.DataFrame) -> list[str]:
+    """Per group and scoring: the share with beta > 1 (the upper mode), the censored count (on a grid limit:
+    not averaged as observed) and the median beta of the uncensored; then how firmly the trials decide the side."""
+    if "beta_all_bins" not in subjects:
+        return []
+    out = [
+        "Sensitivity to the scoring (grid optima): β > 1 is the upper of the two modes.",
+        "",
+        "| group | scoring | β > 1 (share) | β ≤ 1 | censored (on a grid limit) | β median, uncensored only |",
+        "|---|---|---|---|---|---|",
+    ]
+    labels = {
+        "all_bins": "RMSE, all bins",
+        "from_f_min": "RMSE from fit.rmse_f_min",
+        "inverse_se2": "1/SE² weights (SE across the subject's trials)",
+        "log_residuals": "log residuals",
+    }
+    for g, d in subjects.groupby("group", sort=False):
+        for v in SCORING_NAMES:
+            m = mode_summary(d[f"beta_{v}"], d[f"censored_{v}"].astype(bool))
+            out.append(
+                f"| {g} | {labels[v]} | {m['n_above']}/{m['n']} ({100 * m['share_above']:.0f} %) | "
+                f"{m['n_at_or_below']} | {m['n_censored']} | {_g(m['median_uncensored'])} |"
+            )
+    out.append("")
+    for g, d in subjects.groupby("group", sort=False):
+        undecided = int(d["share_boot_above"].between(0.025, 0.975, inclusive="neither").sum())
+        straddle = int(((d["beta_profile_low"] <= 1) & (d["beta_profile_high"] > 1)).sum())
+        out.append(
+            f"- {g}: for {undecided} of {len(d)} subjects the bootstrap over their own trials puts β on both sides "
+            f"of 1 (each side in > 2.5 % of resamples); for {straddle} the objective stays within "
+            f"{100 * AMBIGUOUS_REL:g} % of its minimum on both sides of β = 1."
+        )
+    return out
+
+
+def _effect_lines(tests: pd.DataFrame) -> list[str]:
+    if "ratio" not in tests:
+        return []
+    out = [
+        "",
+        "| parameter | groups | Hodges–Lehmann ratio a/b [95 % CI] | AUC | power (MWU, observed AUC) | share > 1, "
+        "a vs b | difference [Newcombe 95 % CI] | Fisher p | power (Fisher) | ratio within ≤ 1 [95 % CI] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in tests.to_dict("records"):
+        out.append(
+            f"| {r['parameter']} | {r['group_a']} (a) vs {r['group_b']} (b) | {_g(r['ratio'])} "
+            f"[{_g(r['ratio_low'])}, {_g(r['ratio_high'])}] | {_g(r['auc'])} | {100 * r['mwu_power']:.0f} % | "
+            f"{100 * r['share_a']:.0f} % vs {100 * r['share_b']:.0f} % | {_g(r['share_diff'])} "
+            f"[{_g(r['share_diff_low'])}, {_g(r['share_diff_high'])}] | {_g(r['fisher_p'])} | "
+            f"{100 * r['fisher_power']:.0f} % | {_g(r['low_mode_ratio'])} [{_g(r['low_mode_ratio_low'])}, "
+            f"{_g(r['low_mode_ratio_high'])}] |"
+        )
+    out.append("")
+    out += [f"- {r['parameter']}: {r['wording']}." for r in tests.to_dict("records")]
+    return out
+
+
 def _test_lines(tests: pd.DataFrame) -> list[str]:
     out = [
         "| parameter | groups | Shapiro–Wilk p (log; a, b) | Levene p (log) | Welch t on log (df), p | "
-        "geometric-mean ratio a/b [95% CI] | Mann–Whitney U, p | chosen |",
+        "geometric-mean ratio a/b [95% CI] | Mann–Whitney U, p | test |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in tests.to_dict("records"):
@@ -550,13 +631,11 @@ def _test_lines(tests: pd.DataFrame) -> list[str]:
         )
     out.append("")
     for r in tests.to_dict("records"):
-        verdict = "differ at the 5 % level" if r["p_value"] < 0.05 else "do not differ detectably (p ≥ 0.05)"
         out.append(
             f"- {r['parameter']}: {r['reason']}. Result: {r['test']} statistic {_g(r['statistic'], 4)}, "
-            f"p = {_g(r['p_value'])}: the groups {verdict} (medians {_g(r['median_a'])} vs "
-            f"{_g(r['median_b'])})."
+            f"p = {_g(r['p_value'])} (medians {_g(r['median_a'])} vs {_g(r['median_b'])})."
         )
-    return out
+    return out + _effect_lines(tests)
 
 
 def _window_freqs(low: pd.DataFrame) -> str:
@@ -650,7 +729,7 @@ def groups_markdown(
             "means the optimum lies at or beyond it.",
             "",
         ]
-        lines += _subject_table(subjects) + [""]
+        lines += _subject_table(subjects) + [""] + _scoring_table(subjects) + [""]
         if tests is not None and len(tests):
             lines += _test_lines(tests) + [""]
     if bias is not None and len(bias):

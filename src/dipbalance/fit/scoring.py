@@ -1,0 +1,288 @@
+"""How much a fit of (beta, sigma_r) hinges on its scoring, and group comparisons that follow the evidence.
+
+- :class:`Scoring`: the objective's frequency range and weights as explicit settings: every bin or
+  the bins from ``f_min`` Hz; equal weights or ``1 / SE^2`` per bin; residuals of IP/CoM or of its
+  logarithm. :func:`scorings` gives the four variants the report shows (all bins; from
+  ``fit.rmse_f_min``; 1/SE^2; log residuals); :func:`score_grid` evaluates one on a model grid,
+  vectorised over curves, and :func:`fit_scored` takes each curve's grid optimum.
+- :func:`subject_trials` and :func:`bootstrap_over_trials`: a subject's uncertainty from its own
+  trials (the exact bootstrap distribution: every multiset of its trials, with its multinomial
+  weight), besides the profile of the objective (:func:`dipbalance.fit.groups.near_optimal`).
+- :func:`mode_summary`: censored estimates (on a grid limit) counted apart, not averaged as
+  observed; the share on each side of beta = 1 (the two modes).
+- :func:`group_effects`: two groups' per-subject estimates as effect sizes with CIs (Hodges-Lehmann
+  shift of log beta, i.e. a ratio; AUC; share above beta = 1 with Newcombe's CI and Fisher's test;
+  within the beta <= 1 mode), the power of each test for the observed effect, and
+  :func:`effect_wording` ("differ", "inconclusive", "no difference of the stated size").
+  No normality pre-test chooses the test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+
+import numpy as np
+import pandas as pd
+
+from ..core.inference import (
+    fisher_exact,
+    fisher_power,
+    hodges_lehmann,
+    mann_whitney_power,
+    newcombe_difference,
+)
+
+__all__ = [
+    "at_bound",
+    "Scoring",
+    "scorings",
+    "score_grid",
+    "fit_scored",
+    "subject_trials",
+    "bootstrap_over_trials",
+    "mode_summary",
+    "group_effects",
+    "effect_wording",
+    "subject_sensitivity",
+]
+
+
+def at_bound(beta: float, sigma_r: float, betas, sigma_rs, rtol: float = 1e-3) -> str:
+    """Which grid limits ``(beta, sigma_r)`` lies on (``"beta_max,sigma_r_min"``; empty if none): an optimum
+    there is censored (the objective may keep falling beyond the grid)."""
+    out = []
+    for name, v, grid in (("beta", beta, betas), ("sigma_r", sigma_r, sigma_rs)):
+        if v <= min(grid) * (1 + rtol):
+            out.append(f"{name}_min")
+        elif v >= max(grid) * (1 - rtol):
+            out.append(f"{name}_max")
+    return ",".join(out)
+
+
+#: Smallest model IP/CoM whose logarithm a log-residual scoring takes (below: clipped).
+LOG_FLOOR = 1e-6
+
+
+@dataclass(frozen=True)
+class Scoring:
+    """An objective of the fit: weighted root-mean-square of the residuals over the chosen bins.
+
+    ``f_min``: bins with frequency >= f_min Hz (None: every bin); ``weights``: ``"equal"`` or
+    ``"inverse_variance"`` (1 / SE^2 per bin, ``se`` given to :func:`score_grid`); ``residual``:
+    ``"linear"`` (model - data) or ``"log"`` (log model - log data).
+    """
+
+    name: str
+    f_min: float | None = None
+    weights: str = "equal"
+    residual: str = "linear"
+
+    def __post_init__(self):
+        if self.weights not in ("equal", "inverse_variance"):
+            raise ValueError(f"scoring {self.name}: weights {self.weights!r} is not 'equal' or 'inverse_variance'")
+        if self.residual not in ("linear", "log"):
+            raise ValueError(f"scoring {self.name}: residual {self.residual!r} is not 'linear' or 'log'")
+
+
+def scorings(rmse_f_min: float) -> tuple[Scoring, ...]:
+    """The four variants: all bins; from ``rmse_f_min`` (config ``fit.rmse_f_min``); 1/SE^2; log residuals."""
+    return (
+        Scoring("all_bins"),
+        Scoring("from_f_min", f_min=float(rmse_f_min)),
+        Scoring("inverse_se2", weights="inverse_variance"),
+        Scoring("log_residuals", residual="log"),
+    )
+
+
+def score_grid(ratio_grid: np.ndarray, curves, freqs, scoring: Scoring, se=None) -> np.ndarray:
+    """The weighted RMS residual of every grid curve against every data curve.
+
+    ``ratio_grid`` (..., n_f), ``curves`` (n_curves, n_f) with NaN where a curve has no value,
+    ``freqs`` (n_f,), ``se`` (n_curves, n_f) for ``inverse_variance``. Returns (n_curves, ...):
+    ``sqrt(sum_k w_k r_k^2 / sum_k w_k)`` over the selected finite bins (w = 1 or 1/SE^2).
+    """
+    R = np.asarray(ratio_grid, dtype=float)
+    Y = np.atleast_2d(np.asarray(curves, dtype=float))
+    f = np.asarray(freqs, dtype=float)
+    W = np.isfinite(Y) & ((f >= scoring.f_min - 1e-9) if scoring.f_min is not None else True)
+    W = W.astype(float)
+    if scoring.weights == "inverse_variance":
+        if se is None:
+            raise ValueError(f"scoring {scoring.name}: 1/SE^2 weights need the curves' SE")
+        s = np.atleast_2d(np.asarray(se, dtype=float))
+        W = np.where((W > 0) & np.isfinite(s) & (s > 0), W / np.where(s > 0, s, 1.0) ** 2, 0.0)
+    if scoring.residual == "log":
+        R = np.log(np.maximum(R, LOG_FLOOR))
+        Y = np.log(np.where(Y > 0, Y, np.nan))
+        W = np.where(np.isfinite(Y), W, 0.0)
+    Y0 = np.where(W > 0, Y, 0.0)
+    flat = R.reshape(-1, R.shape[-1])
+    ss = W @ (flat**2).T - 2.0 * (W * Y0) @ flat.T + (W * Y0**2).sum(axis=1)[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.sqrt(np.maximum(ss, 0.0) / W.sum(axis=1)[:, None])
+    return out.reshape((len(Y),) + R.shape[:-1])
+
+
+def fit_scored(
+    model, betas, sigma_rs, curves, scoring: Scoring, se=None, split: float = 1.0, grid=None
+) -> pd.DataFrame:
+    """Each curve's grid optimum under ``scoring``: ``beta``, ``sigma_r``, ``score``, ``at_bound`` (the grid
+    limits it lies on), ``censored`` (on a limit: the true optimum may lie beyond), ``above_split``."""
+    betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
+    G = model.grid(betas, sigma_rs) if grid is None else grid
+    E = score_grid(G, curves, model.f, scoring, se)
+    rows = []
+    for e in E:
+        ib, js = np.unravel_index(int(np.nanargmin(e)), e.shape)
+        b, s = float(betas[ib]), float(sigma_rs[js])
+        bound = at_bound(b, s, betas, sigma_rs)
+        rows.append(
+            {
+                "scoring": scoring.name,
+                "beta": b,
+                "sigma_r": s,
+                "score": float(e[ib, js]),
+                "at_bound": bound,
+                "censored": bool(bound),
+                "above_split": b > split,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def subject_trials(trials: pd.DataFrame, freqs) -> dict[int, np.ndarray]:
+    """Subject -> its single-trial curves, shape (n_trials, n_f) (NaN where a trial has no value)."""
+    freqs = np.asarray(freqs, dtype=float)
+    df = trials.assign(k=np.searchsorted(freqs, trials["f_hz"].to_numpy(float) - 1e-9))
+    out = {}
+    for subj, g in df.groupby("subject", sort=True):
+        wide = g.pivot_table(index="trial", columns="k", values="ip_ratio", aggfunc="mean")
+        out[int(subj)] = wide.reindex(columns=range(len(freqs))).to_numpy(float)
+    return out
+
+
+def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every multiset of ``n`` draws from ``n`` trials as counts (m, n), and its bootstrap probability."""
+    combos = list(combinations_with_replacement(range(n), n))
+    counts = np.zeros((len(combos), n))
+    for i, c in enumerate(combos):
+        np.add.at(counts[i], list(c), 1)
+    logp = math.lgamma(n + 1) - np.sum([[math.lgamma(k + 1) for k in row] for row in counts], axis=1) - n * math.log(n)
+    p = np.exp(logp)
+    return counts, p / p.sum()
+
+
+def bootstrap_over_trials(
+    model, betas, sigma_rs, trials: np.ndarray, scoring: Scoring, split: float = 1.0, grid=None
+) -> dict:
+    """The exact bootstrap of one subject's fit over its trials (every multiset of its ``n`` trials,
+    weighted by its multinomial probability; n <= 7): the 2.5 and 97.5 % points of beta and the
+    probability that the refitted beta lies above ``split``."""
+    x = np.asarray(trials, dtype=float)
+    n = x.shape[0]
+    if n < 2 or n > 7:
+        return {"beta_boot_low": math.nan, "beta_boot_high": math.nan, "share_boot_above": math.nan}
+    counts, prob = _multisets(n)
+    ok = np.isfinite(x)
+    num = counts @ np.where(ok, x, 0.0)
+    den = counts @ ok.astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        curves = np.where(den > 0, num / den, np.nan)
+    G = model.grid(betas, sigma_rs) if grid is None else grid
+    fit = fit_scored(model, betas, sigma_rs, curves, scoring, grid=G)
+    b = fit["beta"].to_numpy(float)
+    order = np.argsort(b)
+    cdf = np.cumsum(prob[order])
+    q = lambda p: float(b[order][min(int(np.searchsorted(cdf, p)), len(b) - 1)])  # noqa: E731
+    return {
+        "beta_boot_low": q(0.025),
+        "beta_boot_high": q(0.975),
+        "share_boot_above": min(1.0, float(prob[b > split].sum())),
+    }
+
+
+def mode_summary(values, censored, split: float = 1.0) -> dict:
+    """Counts on each side of ``split`` (the two modes) and the median of the uncensored values only."""
+    v = np.asarray(values, dtype=float)
+    c = np.asarray(censored, dtype=bool)
+    return {
+        "n": int(v.size),
+        "n_censored": int(c.sum()),
+        "median_uncensored": float(np.median(v[~c])) if (~c).any() else math.nan,
+        "n_above": int((v > split).sum()),
+        "n_at_or_below": int((v <= split).sum()),
+        "share_above": float(np.mean(v > split)) if v.size else math.nan,
+    }
+
+
+def group_effects(a, b, split: float = 1.0, level: float = 0.05, n_sim: int = 2000, seed: int = 0) -> dict:
+    """Effect sizes of ``a`` against ``b`` (per-subject beta of two groups) with CIs and the power for them.
+
+    - ``ratio``, ``ratio_low``, ``ratio_high``: exp of the Hodges-Lehmann shift of log values (a / b as a
+      typical ratio) with its 95 % CI; ``auc`` = P(A > B) + P(A = B)/2; ``mwu_power``: the power of the
+      two-sided Mann-Whitney test at ``level`` for that AUC (Noether);
+    - ``share_a``, ``share_b``: shares above ``split``; ``share_diff`` with Newcombe's CI; ``fisher_p``;
+      ``fisher_power``: the power of Fisher's test at the observed shares (simulation, ``seed``);
+    - ``low_mode_ratio`` (and CI): the Hodges-Lehmann ratio within ``<= split`` in both groups.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    hl = hodges_lehmann(np.log(a), np.log(b))
+    xa, xb = int((a > split).sum()), int((b > split).sum())
+    d, lo, hi = newcombe_difference(xa, a.size, xb, b.size)
+    _, p_f = fisher_exact(xa, a.size, xb, b.size)
+    la, lb = a[a <= split], b[b <= split]
+    low = hodges_lehmann(np.log(la), np.log(lb)) if la.size and lb.size else None
+    return {
+        "ratio": math.exp(hl.shift),
+        "ratio_low": math.exp(hl.low),
+        "ratio_high": math.exp(hl.high),
+        "auc": hl.auc,
+        "mwu_power": mann_whitney_power(hl.auc, a.size, b.size, level),
+        "share_a": xa / a.size,
+        "share_b": xb / b.size,
+        "share_diff": d,
+        "share_diff_low": lo,
+        "share_diff_high": hi,
+        "fisher_p": p_f,
+        "fisher_power": fisher_power(xa / a.size, a.size, xb / b.size, b.size, level, n_sim, seed),
+        "low_mode_ratio": math.exp(low.shift) if low else math.nan,
+        "low_mode_ratio_low": math.exp(low.low) if low else math.nan,
+        "low_mode_ratio_high": math.exp(low.high) if low else math.nan,
+    }
+
+
+def effect_wording(p: float, power: float, ci: tuple[float, float], null: float, level: float = 0.05) -> str:
+    """Wording that follows the evidence: "differ" if p < level; otherwise "inconclusive" when the CI still
+    holds effects the test had little power for (power < 0.8 at the observed size), else "no difference
+    detected; the CI bounds the effect"."""
+    if math.isfinite(p) and p < level:
+        return f"differ (p {p:.2g}; CI {ci[0]:.3g}–{ci[1]:.3g} excludes {null:g})"
+    if not math.isfinite(power) or power < 0.8:
+        return (
+            f"inconclusive: p {p:.2g}, power {power:.0%} for the observed effect; the CI {ci[0]:.3g}–{ci[1]:.3g} "
+            "holds both no effect and effects of practical size"
+        )
+    return f"no difference detected (p {p:.2g}); the CI {ci[0]:.3g}–{ci[1]:.3g} bounds the effect"
+
+
+def subject_sensitivity(model, betas, sigma_rs, trials: list, rmse_f_min: float, split: float = 1.0) -> pd.DataFrame:
+    """Per subject (``trials``: its single-trial curves, (n_trials, n_f), in the order of the fits): the grid
+    optimum under each of :func:`scorings` (``beta_<scoring>``, ``sigma_r_<scoring>``,
+    ``censored_<scoring>``), the per-bin SE for 1/SE^2 being the SD across the subject's trials / sqrt(n);
+    and the exact bootstrap over its trials of the all-bins fit (:func:`bootstrap_over_trials`)."""
+    betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
+    G = model.grid(betas, sigma_rs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        curves = np.vstack([np.nanmean(t, axis=0) for t in trials])
+        n = np.vstack([np.isfinite(t).sum(axis=0) for t in trials])
+        se = np.vstack([np.nanstd(t, axis=0, ddof=1) for t in trials]) / np.sqrt(n)
+    out = pd.DataFrame(index=range(len(trials)))
+    for sc in scorings(rmse_f_min):
+        f = fit_scored(model, betas, sigma_rs, curves, sc, se, split, grid=G)
+        out[f"beta_{sc.name}"] = f["beta"].to_numpy()
+        out[f"sigma_r_{sc.name}"] = f["sigma_r"].to_numpy()
+        out[f"censored_{sc.name}"] = f["censored"].to_numpy()
+    boot = [bootstrap_over_trials(model, betas, sigma_rs, t, Scoring("all_bins"), split, grid=G) for t in trials]
+    return pd.concat([out, pd.DataFrame(boot, index=out.index)], axis=1)
