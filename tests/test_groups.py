@@ -274,6 +274,12 @@ def test_group_and_subject_stages(tmp_path):
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
         assert read_json(tmp_path / f"{name}.json")["n_bins"] == (38 if g["estimator"] == "filter" else 77)
         assert len(read_table(tmp_path / f"{name}.parquet")) == 64
+        sc = read_json(tmp_path / f"{name}.json")["scorings"]
+        assert list(sc) == ["all_bins", "from_f_min", "inverse_se2", "log_residuals"]
+        # the all-bins grid optimum is the fit's own grid optimum (the same objective)
+        assert (sc["all_bins"]["beta"], sc["all_bins"]["sigma_r"]) == pytest.approx(
+            (out["grid_optimum"]["beta"], out["grid_optimum"]["sigma_r"])
+        )
         opts.append(out)
     # a "simulation" that is the fitted closed form itself, with its upright-height ratio
     confirm = []
@@ -328,6 +334,8 @@ def test_group_and_subject_stages(tmp_path):
         assert subj[f"beta_{v}"].notna().all() and subj[f"censored_{v}"].dtype == bool, v
     assert (subj["beta_boot_low"] <= subj["beta_boot_high"]).all() and subj["share_boot_above"].between(0, 1).all()
     text = groups_markdown(fits, subj, tests, None, {"beta": [0.1, 3.0], "sigma_r": [0.1, 3.0]})
+    assert "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |" in text
+    assert "Sensitivity to the scoring" in text and "Hodges–Lehmann ratio" in text
     assert text.startswith("# Younger and older adults\n") and "### Per subject" in text
     assert ("Mann-Whitney" in text or "Welch" in text) and "dossantos2017_old against dossantos2017_young" in text
     assert (tmp_path / "fig_groups.png").stat().st_size > 0 and (tmp_path / "fig_subjects.png").stat().st_size > 0

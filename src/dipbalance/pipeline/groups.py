@@ -45,7 +45,7 @@ from ..fit.groups import (
     subject_curves,
     window_summary,
 )
-from ..fit.scoring import mode_summary, subject_sensitivity, subject_trials
+from ..fit.scoring import fit_scored, mode_summary, scorings, subject_sensitivity, subject_trials
 from ..io import (
     atomic_path,
     read_human_curve,
@@ -101,6 +101,11 @@ GROUP_FIT_COLUMNS = [
     "beta_near_max",
     "sigma_r_near_min",
     "sigma_r_near_max",
+    *(
+        f"{k}_{v}"
+        for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+        for k in ("beta", "sigma_r", "censored")
+    ),
 ]
 #: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
 SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
@@ -220,6 +225,8 @@ def run_group_fit(
     human = read_human_curve(human_path, model.f)
     refine = bool(fit_cfg.get("refine", True))
     fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine)
+    table = read_table(human_path)
+    sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
     best = fits.iloc[0]
     opt = rounded(best, model, human)
     out = {
@@ -236,6 +243,7 @@ def run_group_fit(
         "optimum": opt,
         "at_bound": str(best["at_bound"]),
         "near_optimal": near_optimal(E[0], betas, sigmas, AMBIGUOUS_REL),
+        "scorings": _scorings(model, betas, sigmas, human, sd, float(fit_cfg["rmse_f_min"])),
         "curves": {
             "f_hz": _floats(model.f),
             "human": _floats(human),
@@ -249,6 +257,21 @@ def run_group_fit(
         metadata={"group": name, "body_model": group["body_model"]},
     )
     write_json(out_optimum, out)
+    return out
+
+
+def _scorings(model, betas, sigmas, human, sd, rmse_f_min: float) -> dict:
+    """The group curve's grid optimum under each scoring (1/SE^2: the file's ``ip_ratio_sd`` across subjects,
+    proportional to the SE; none without it)."""
+    G = model.grid(betas, sigmas)
+    out = {}
+    for sc in scorings(rmse_f_min):
+        if sc.weights == "inverse_variance" and sd is None:
+            out[sc.name] = {"beta": None, "sigma_r": None, "score": None, "censored": None, "at_bound": "no SE"}
+            continue
+        r = fit_scored(model, betas, sigmas, human[None], sc, None if sd is None else sd[None], grid=G).iloc[0]
+        out[sc.name] = {k: (bool(r[k]) if k == "censored" else r[k]) for k in ("beta", "sigma_r", "score", "censored")}
+        out[sc.name]["at_bound"] = str(r["at_bound"])
     return out
 
 
@@ -309,6 +332,11 @@ def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
         "beta_near_max": near["beta"][1],
         "sigma_r_near_min": near["sigma_r"][0],
         "sigma_r_near_max": near["sigma_r"][1],
+        **{
+            f"{k}_{v}": (np.nan if d[k] is None else d[k])
+            for v, d in opt.get("scorings", {}).items()
+            for k in ("beta", "sigma_r", "censored")
+        },
     }
 
 
@@ -517,6 +545,30 @@ def _group_table(fits: pd.DataFrame) -> list[str]:
     return out
 
 
+def _group_scoring_lines(fits: pd.DataFrame) -> list[str]:
+    """Each group's optimum under the four scorings (grid optima; * = on a grid limit, censored)."""
+    if "beta_all_bins" not in fits:
+        return []
+    names = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+    out = [
+        "The same fits under other scorings (grid optima, β; σr; * on a grid limit: censored). The body-model fit "
+        "(`results/fit/<body>/`) scores the bands from `fit.rmse_f_min`; the group fits above score all bins: a "
+        "curve fitted both ways gets the two answers of the first two columns.",
+        "",
+        "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |",
+        "|---|---|---|---|---|",
+    ]
+    for r in fits.to_dict("records"):
+        cells = [
+            "n/a (no SE)"
+            if not np.isfinite(r[f"beta_{v}"])
+            else f"{_g(r[f'beta_{v}'])}; {_g(r[f'sigma_r_{v}'])}" + ("*" if r[f"censored_{v}"] else "")
+            for v in names
+        ]
+        out.append(f"| {r['group']} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
 def _pair_text(a: Mapping, b: Mapping) -> str:
     return (
         f"{b['group']} against {a['group']}: β {_g(b['beta'])} vs {_g(a['beta'])} "
@@ -714,7 +766,7 @@ def groups_markdown(
         "table `results/tables/group_fits.csv`).",
         "",
     ]
-    lines += _group_table(group_fits) + [""]
+    lines += _group_table(group_fits) + [""] + _group_scoring_lines(group_fits)
     rows = group_fits.to_dict("records")
     lines += [
         f"- {_pair_text(a, b)}" for i, a in enumerate(rows) for b in rows[i + 1 :] if a["estimator"] == b["estimator"]
