@@ -10,7 +10,11 @@ quasi-polynomial ``det(s I - A + B K e^{-s tau_d})``, with infinitely many roots
   ``det(I + G(j w) e^{-j w tau_d})`` encircles the origin ``P`` times
   counter-clockwise as ``w`` runs over the real axis;
 - :func:`delay_margin` -- the smallest delay at which a characteristic root
-  reaches the imaginary axis: the largest delay the LQR gain still stabilises.
+  reaches the imaginary axis: the largest delay the LQR gain still stabilises;
+- :func:`discrete_loop`, :func:`discrete_delay_margin` -- the same for the loop the
+  simulation runs: the linearised plant stepped by semi-implicit Euler at ``dt``
+  (velocity first, then the angle with the new velocity, as ``core/_kernel.c``)
+  with ``u_k = -K x_{k-d}``; its margin is a whole number of samples.
 """
 
 from __future__ import annotations
@@ -23,7 +27,17 @@ from scipy.optimize import brentq
 
 from .model import BodyParams, linearize
 
-__all__ = ["DelayStability", "DelayMargin", "loop_transfer", "delay_stability", "delay_margin"]
+__all__ = [
+    "DelayStability",
+    "DelayMargin",
+    "DiscreteMargin",
+    "loop_transfer",
+    "delay_stability",
+    "delay_margin",
+    "discrete_loop",
+    "discrete_radius",
+    "discrete_delay_margin",
+]
 
 
 def loop_transfer(body: BodyParams, K, omega) -> np.ndarray:
@@ -146,3 +160,82 @@ def delay_margin(body: BodyParams, K, n_grid: int = 20000) -> DelayMargin:
             if tau < best.delay:
                 best = DelayMargin(tau, wc)
     return best
+
+
+def discrete_loop(body: BodyParams, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gamma)`` of one semi-implicit Euler step of the linearised plant (eq. 4):
+    ``x_{k+1} = Phi x_k + Gamma u_k`` with ``v' = v + dt (A21 q + A22 v + B2 u)``, ``q' = q + dt v'``."""
+    A, B = linearize(body)
+    A21, A22, B2 = A[2:, :2], A[2:, 2:], B[2:]
+    eye = np.eye(2)
+    Phi = np.block([[eye + dt * dt * A21, dt * eye + dt * dt * A22], [dt * A21, eye + dt * A22]])
+    Gamma = np.vstack([dt * dt * B2, dt * B2])
+    return Phi, Gamma
+
+
+def discrete_radius(Phi: np.ndarray, Gamma: np.ndarray, K, d: int) -> float:
+    """Spectral radius of ``x_{k+1} = Phi x_k - Gamma K x_{k-d}`` (companion form of ``[x_k ... x_{k-d}]``);
+    the loop is stable iff it is < 1."""
+    n = Phi.shape[0]
+    M = np.zeros((n * (d + 1), n * (d + 1)))
+    M[:n, :n] = Phi
+    M[:n, n * d :] -= Gamma @ np.asarray(K, dtype=float)
+    if d:
+        M[n:, :-n] = np.eye(n * d)
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+@dataclass(frozen=True)
+class DiscreteMargin:
+    """Result of :func:`discrete_delay_margin`: ``samples``, the (fractional) delay in samples at which a root
+    of the simulated loop's characteristic equation first reaches the unit circle; ``stable``, the largest
+    whole delay that is stable (checked by the spectral radius at ``stable`` and ``stable + 1``); ``dt``."""
+
+    samples: float
+    stable: int
+    dt: float
+
+    @property
+    def delay(self) -> float:
+        """The fractional margin in seconds."""
+        return self.samples * self.dt
+
+
+def _discrete_transfer(Phi: np.ndarray, Gamma: np.ndarray, K, theta) -> np.ndarray:
+    """``G(z) = K (z I - Phi)^-1 Gamma`` at ``z = e^{j theta}``, shape ``(n, 2, 2)``."""
+    z = np.exp(1j * np.atleast_1d(np.asarray(theta, dtype=float)))
+    X = np.linalg.solve(z[:, None, None] * np.eye(Phi.shape[0]) - Phi, np.broadcast_to(Gamma, (len(z),) + Gamma.shape))
+    return np.asarray(K, dtype=float) @ X
+
+
+def discrete_delay_margin(body: BodyParams, K, fs: float, n_grid: int = 20000) -> DiscreteMargin:
+    """The delay margin of the loop the simulation runs (:func:`discrete_loop`, ``u_k = -K x_{k-d}``).
+
+    On the unit circle ``z = e^{j theta}`` the characteristic equation ``det(z^d (z I - Phi) + Gamma K) = 0``
+    is ``det(I + G(z) zeta) = 0`` with ``zeta = z^{-d}`` (``G`` of :func:`_discrete_transfer`); where one of
+    its two roots has ``|zeta| = 1`` (bracketed on a log grid of ``theta`` in (0, pi], then Brent) the loop
+    has a root on the unit circle at ``d = (-arg zeta mod 2 pi) / theta`` samples, the discrete counterpart of
+    :func:`delay_margin`. The least such ``d`` is ``samples``; ``stable = ceil(samples) - 1``, confirmed by
+    :func:`discrete_radius` (< 1 there, >= 1 one sample later; a ``RuntimeError`` if not).
+    """
+    dt = 1.0 / float(fs)
+    Phi, Gamma = discrete_loop(body, dt)
+    th = np.geomspace(1e-6, np.pi, n_grid)
+    r = np.abs(_unit_roots(_discrete_transfer(Phi, Gamma, K, th))) - 1.0
+    best = math.inf
+    for i in range(2):
+        for k in np.flatnonzero(np.sign(r[:-1, i]) * np.sign(r[1:, i]) < 0):
+
+            def f(lt, i=i):
+                return float(np.abs(_unit_roots(_discrete_transfer(Phi, Gamma, K, [math.exp(lt)]))[0, i]) - 1.0)
+
+            lt = brentq(f, math.log(th[k]), math.log(th[k + 1]), xtol=1e-13)
+            tc = math.exp(lt)
+            zeta = _unit_roots(_discrete_transfer(Phi, Gamma, K, [tc]))[0, i]
+            best = min(best, float(np.mod(-np.angle(zeta), 2 * np.pi) / tc))
+    if not math.isfinite(best):
+        return DiscreteMargin(math.inf, -1, dt)
+    d = math.ceil(best) - 1
+    if not (discrete_radius(Phi, Gamma, K, d) < 1.0 <= discrete_radius(Phi, Gamma, K, d + 1)):
+        raise RuntimeError(f"discrete_delay_margin: {best:.3f} samples, but {d} is not the last stable whole delay")
+    return DiscreteMargin(best, d, dt)

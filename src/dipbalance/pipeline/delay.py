@@ -32,7 +32,7 @@ from ..core.closed_form import BandWeights, band_weights, ip_band_weighted, ip_c
 from ..core.delay import Feedback, delay_samples
 from ..core.ip import IPSettings
 from ..core.model import BodyParams, body_from_config
-from ..core.stability import delay_stability
+from ..core.stability import delay_stability, discrete_delay_margin
 from ..core.stats import compare_curve
 from ..core.stats import rmse as rmse_of
 from ..core.study import DelayStudy, PSet
@@ -269,6 +269,8 @@ def _margins(ctx: _Ctx, name: str, loops: LoopCache) -> list[dict]:
     rows = []
     for b in np.unique(np.append(ctx.betas, ctx.study.beta)):
         m = loops.margin_of(float(b))
+        study = bool(np.isclose(b, ctx.study.beta, rtol=1e-12, atol=0))
+        dm = discrete_delay_margin(loops.body, loops.gain(float(b)), ctx.fs) if study and m else None
         rows.append(
             {
                 "body_model": name,
@@ -276,7 +278,10 @@ def _margins(ctx: _Ctx, name: str, loops: LoopCache) -> list[dict]:
                 "beta": float(b),
                 "delay_margin_s": m.delay if m else _NAN,
                 "margin_hz": m.f_hz if m else _NAN,
-                "study_set": bool(np.isclose(b, ctx.study.beta, rtol=1e-12, atol=0)),
+                "study_set": study,
+                "discrete_margin_samples": dm.samples if dm else _NAN,
+                "discrete_stable_samples": dm.stable if dm else -1,
+                "discrete_dt_s": 1.0 / ctx.fs,
             }
         )
     return rows
@@ -447,9 +452,16 @@ def _margin_lines(t: pd.DataFrame, margins: pd.DataFrame) -> list[str]:
     for body, m in margins.groupby("body_model", sort=False):
         s = m[m["study_set"]].iloc[0]
         best = m.loc[m["delay_margin_s"].idxmax()]
+        disc = (
+            f"; the simulated loop (semi-implicit Euler at {1e3 * s['discrete_dt_s']:g}-ms steps, whole-sample delay) "
+            f"reaches the unit circle at {s['discrete_margin_samples']:.2f} samples: "
+            f"{int(s['discrete_stable_samples'])} samples stable, {int(s['discrete_stable_samples']) + 1} not"
+            if "discrete_margin_samples" in s and np.isfinite(s["discrete_margin_samples"])
+            else ""
+        )
         out.append(
             f"- **{body}**: {1e3 * s['delay_margin_s']:.1f} ms at β = {s['beta']:g} (the first "
-            f"characteristic root reaches the imaginary axis at {s['margin_hz']:.2f} Hz); over the refit "
+            f"characteristic root reaches the imaginary axis at {s['margin_hz']:.2f} Hz{disc}); over the refit "
             f"grid β = {m['beta'].min():g} … {m['beta'].max():g} it ranges from "
             f"{1e3 * m['delay_margin_s'].min():.1f} to {1e3 * best['delay_margin_s']:.1f} ms "
             f"(largest at β = {best['beta']:.3g})."
