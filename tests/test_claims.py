@@ -321,7 +321,9 @@ def test_paper_numbers_placed_exactly_are_reproduced(rows):
     for r in rows:
         want = "differs" if r.quantity in failures else "reproduced"
         assert r.outcome == want, (r.claim, r.quantity, r.body_model, r.ours, r.paper_reading, r.p_tost)
-        assert r.verdict == want or r.claim == 9, (r.claim, r.quantity)  # previous rule: 54.7 % is not 55 %
+        # previous rule: 54.7 % is not 55 %; it judged no paper value at α 1e-4
+        previous = "n/a" if r.quantity == "crossing_hz alpha=0.0001" else want
+        assert r.verdict == previous or r.claim == 9, (r.claim, r.quantity)
         assert r.agreement_kind == "bootstrap" and r.margin == r.margin or r.quantity_kind == "category"
     assert row(rows, 2, "asymptote").outcome == "reproduced"  # the real human curve: 0.479
 
@@ -337,6 +339,7 @@ def test_each_distinct_quantity_is_judged_once(rows):
         assert row(rows, 9, "asymptote_change sigma_r=2", body).restates == ""  # a ratio: not a shift
         for c, q in ((4, "diff_high"), (7, "crossing_hz beta=0.3")):
             assert math.isnan(row(rows, c, q, body).holm_p)
+        assert row(rows, 4, "diff_high", body).stability == row(rows, 3, "asymptote", body).stability
     family = [r for r in rows if math.isfinite(r.holm_p)]
     assert all(r.quantity_kind == "continuous" and not r.restates for r in family)
     n = len(family)

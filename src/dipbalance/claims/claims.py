@@ -153,6 +153,7 @@ class Measure:
     reading: float = NAN
     resolution: float = NAN
     legacy: np.ndarray | None = None
+    legacy_rule: str = ""  # the previous rule's rule, if not ``rule`` ("report": it judged no paper value)
     item_detail: tuple = ()  # per item, for the data as run (e.g. a band's p-value)
     statement: str = ""  # category: what the paper states
 
@@ -399,6 +400,7 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
     width = float(ev.centers[1] - ev.centers[0])
     for q, a, b, s_r, pv, *extra in cases:
         rule = "report" if math.isnan(pv) else "z"
+        legacy_rule = "report" if extra else ""  # a reading of ours: the previous rule judged no paper value
         reading, _ = band_reading(pv, width)
         hit = ev.find(body, a, b, s_r)
         if hit is None:
@@ -431,6 +433,7 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
                 reading=reading,
                 resolution=width,
                 legacy=band,
+                legacy_rule=legacy_rule,
                 note="; ".join(
                     [f"first band below 1: {band[0]:g} Hz (the paper's reading; the previous rule's value)"] + extra
                 ),

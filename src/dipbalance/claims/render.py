@@ -424,7 +424,7 @@ def render_markdown(
     lines += [f"| {c.number} | {c.section} | {_cell(c.text.format(**lab))} |" for c in claims]
     lines += ["", "## Results", ""] + results_table(rows, ctx)
     lines += ["", "## What changed from the previous verdicts", ""] + changes_section(rows, settings)
-    dep = [r for r in rows if r.seed_dependent]
+    dep = [r for r in rows if r.seed_dependent and not r.restates]
     lines += ["", "## Seed-dependent outcomes", ""]
     lines += [
         f"- claim {r.claim}, {r.quantity} ({r.body_model}): {r.outcome} in {100 * r.stability:.0f} % of the "

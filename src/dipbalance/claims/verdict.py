@@ -336,7 +336,8 @@ def _judge_one(claim, body, m, cfm, boot, settings, paper_trials) -> _Judged:
     cf_value = float(c.values[0]) if c is not None and not c.missing and c.sets == m.sets else NAN
     n = boot.trials(m.sets)
     vd = judge(m, settings, n, paper_trials)
-    legacy = judge(m if m.legacy is None else replace(m, values=m.legacy), settings, n, paper_trials).verdict
+    old = replace(m, values=m.values if m.legacy is None else m.legacy, rule=m.legacy_rule or m.rule)
+    legacy = judge(old, settings, n, paper_trials).verdict
     paper_mc = vd.paper_se if m.mc == "resampled" else NAN
     a = assess(m, vd.ours, vd.mc_se, paper_mc, cf_value, settings.margin_ip_ratio, settings.margin_crossing_hz)
     return _Judged(claim, body, m, vd, legacy, a, cf_value)
@@ -353,7 +354,18 @@ def _agreement(j: _Judged, outcome: str, factor: float, settings: Settings) -> t
         return NAN, False, ""
     share = float(np.mean(outcome_of(j.a, j.m, boot, factor, settings.level) == outcome))
     dep = share < settings.stability
-    return share, dep, _decides(j.m, boot, j.a.z) if dep else ""
+    if not dep:
+        return share, dep, ""
+    if j.a.kind == "continuous":
+        return (
+            share,
+            dep,
+            (
+                f"{j.m.quantity} itself: {j.a.difference:+.3g} from the paper against the margin ±{j.a.margin:.3g} "
+                f"(SE {j.a.se:.2g}, TOST p {j.a.p_tost:.2g}, Holm factor {factor:.3g})"
+            ),
+        )
+    return share, dep, _decides(j.m, boot, j.a.z)
 
 
 def _outcome(j: _Judged, holm_p: float, level: float) -> str:
@@ -455,7 +467,11 @@ def evaluate(
         if i in same:
             k = same[i]
             o, src = outcomes[k], f"claim {judged[k].claim.number} {judged[k].m.quantity}"
-        rows.append(_row(j, ctx, settings.bootstrap, float(adj[i]), o, src, settings))
+        r = _row(j, ctx, settings.bootstrap, float(adj[i]), o, src, settings)
+        if i in same:  # the agreement of the quantity judged, not of this restatement
+            orig = rows[same[i]]
+            r = replace(r, stability=orig.stability, seed_dependent=orig.seed_dependent, decides=orig.decides)
+        rows.append(r)
     return _misprint_notes(_mass_matrix_notes(rows, models))
 
 
