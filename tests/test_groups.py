@@ -12,7 +12,7 @@ from scipy import stats
 from workflow_helpers import ROOT
 
 from dipbalance.core.bands import SpectralSettings
-from dipbalance.core.closed_form import co_spectrum, ip_closed_form
+from dipbalance.core.closed_form import co_spectrum, ip_closed_form, noise_components, welch_weights
 from dipbalance.core.ip import IPSettings
 from dipbalance.core.lqr import design
 from dipbalance.core.model import BodyParams
@@ -25,6 +25,7 @@ from dipbalance.fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
+    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
     pointwise_ip,
@@ -200,6 +201,21 @@ def test_spectral_estimator_matches_pointwise_closed_form(body, mc):
         assert np.all(d["rel_se"][hi] < 0.1)  # the check has power: SE < 10 % of the IP
 
 
+def test_welch_kernel_closed_form_takes_the_low_bins_leakage(body, mc):
+    """Below 1 Hz the Hann window's leakage raises the co-spectral IP by ~1-2 % over the pointwise closed form;
+    the kernel-weighted closed form has it, and the 20-trial Monte Carlo mean sits within 3 SE of it there."""
+    K, cop, theta = mc
+    ss = SpectralSettings()
+    f, G = cross_spectra(theta, cop, FS, ss)
+    low = f < 1.0
+    cf_pt = pointwise_ip(body, K, f, MC_SR)
+    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, ss.segment()[0])), [MC_SR])[0]
+    assert np.all((cf_w / cf_pt - 1)[low] > 0.003) and np.all((cf_w / cf_pt - 1)[low] < 0.03)
+    assert np.allclose(cf_w[f > 3.0], cf_pt[f > 3.0], rtol=0.003)  # a flat curve: no leakage to speak of
+    d = mc_vs_closed_form(ip_from_cross_spectra(G), cf_w)
+    assert np.all(np.abs(d["z"][low]) < 3)
+
+
 def test_set_bias_has_every_estimator(body, mc):
     K, cop, theta = mc
     g = {
@@ -222,6 +238,7 @@ def test_set_bias_has_every_estimator(body, mc):
     }
     df = set_bias(g, cop[:6], theta[:6], FS, analysis)
     assert set(df["estimator"]) == {"filter_hamming", "filter_hann", "spectral", "spectral_pooled"}
+    assert set(df["closed_form"]) == {"band_weighted", "pointwise", "welch_kernel"}
     assert (df.loc[df["estimator"] == "filter_hann", "f_hz"].to_numpy() == IPSettings(f_max=1.9).centers()).all()
     assert (df["n_trials"] == 6).all() and np.isfinite(df["z"]).all()
     fig = plot_estimator_bias(df.assign(pset="table1/x"), {"formats": ["png"]}, (0.45, 1.0))

@@ -27,7 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import sosfreqz
+from scipy.signal import freqz, get_window, sosfreqz
 
 from .delay import Feedback, sensory_psd_factor
 from .ip import IPSettings, bandpass_sos, principal_slope_ip
@@ -40,6 +40,8 @@ __all__ = [
     "ip_closed_form",
     "BandWeights",
     "band_weights",
+    "window_kernel",
+    "welch_weights",
     "noise_components",
     "ip_from_components",
     "ip_band_weighted",
@@ -165,6 +167,35 @@ class BandWeights:
     centers: np.ndarray
     f: np.ndarray
     W: np.ndarray
+
+
+def window_kernel(x, fs: float, nperseg: int, window: str = "hann") -> np.ndarray:
+    """``|W(x)|^2``, the squared magnitude of the DTFT ``W(x) = sum_n w_n e^{-j 2 pi x n / fs}`` of the Welch
+    segment window (``scipy.signal.get_window(window, nperseg)``, periodic, as ``scipy.signal.welch``) at
+    frequency offsets ``x`` (Hz)."""
+    w = get_window(window, int(nperseg))
+    _, h = freqz(w, 1, worN=np.abs(np.atleast_1d(np.asarray(x, dtype=float))), fs=fs)
+    return np.abs(h) ** 2
+
+
+def welch_weights(
+    bins, fs: float, nperseg: int, window: str = "hann", df: float = 0.002, f_span: float = 2.0
+) -> BandWeights:
+    """Weights that make :func:`noise_components` give the expected Welch (cross-)spectrum at each bin.
+
+    A Welch estimate at ``f_k`` has the expectation ``integral S(nu) |W(f_k - nu)|^2 dnu`` over all ``nu``
+    (:func:`window_kernel`; the window's leakage). The co-spectrum of a real pair is even in ``nu``, so on
+    ``nu > 0`` the weight of bin ``k`` is ``|W(f_k - nu)|^2 + |W(f_k + nu)|^2``, on the grid
+    ``df, 2 df, ...`` up to ``max(bins) + f_span`` Hz (the Hann kernel's sidelobes fall as ``x^-6``: beyond
+    ``f_span`` = 2 Hz, ten 0.2-Hz bins, they are negligible). The scale cancels in the IP ratio.
+    """
+    centers = np.asarray(bins, dtype=float)
+    f = np.arange(df, centers.max() + f_span, df)
+    W = np.stack(
+        [window_kernel(f - c, fs, nperseg, window) + window_kernel(f + c, fs, nperseg, window) for c in centers]
+    )
+    W[np.abs(f[None, :] - centers[:, None]) > f_span] = 0.0
+    return BandWeights(centers, f, W)
 
 
 def band_weights(fs: float, settings, df: float = 0.002, f_span: float = 3.0) -> BandWeights:

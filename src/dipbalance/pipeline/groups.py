@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.bands import SpectralSettings
-from ..core.closed_form import band_weights, ip_from_components, noise_components
+from ..core.closed_form import band_weights, ip_from_components, noise_components, welch_weights
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams, body_from_config
 from ..core.spectral import cross_spectra, ip_from_cross_spectra
@@ -37,6 +37,7 @@ from ..fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
+    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
     near_optimal,
@@ -472,6 +473,14 @@ def set_bias(
     pooled = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_pt)
     out.append(_bias_frame(g, "spectral", "pointwise", f, per_trial, h))
     out.append(_bias_frame(g, "spectral_pooled", "pointwise", f, pooled, h))
+    # the same against the closed form weighted by the Welch window's kernel (the estimator's leakage)
+    nper = ss.segment()[0]
+    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, nper)), [sr], ss.method)[0]
+    out.append(
+        _bias_frame(g, "spectral", "welch_kernel", f, mc_vs_closed_form(ip_from_cross_spectra(G, ss.method), cf_w), h)
+    )
+    pooled_w = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_w)
+    out.append(_bias_frame(g, "spectral_pooled", "welch_kernel", f, pooled_w, h))
     return pd.concat(out, ignore_index=True)[BIAS_COLUMNS]
 
 
@@ -509,7 +518,7 @@ def run_estimator_bias(
         frames.append(df)
     bias = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=BIAS_COLUMNS)
     write_table(bias, out_csv)
-    save_figure(plot_estimator_bias(bias, figures, BIAS_WINDOW), fig_outputs)
+    save_figure(plot_estimator_bias(bias[bias["closed_form"] != "welch_kernel"], figures, BIAS_WINDOW), fig_outputs)
     return bias
 
 
@@ -700,6 +709,26 @@ def _window_freqs(low: pd.DataFrame) -> str:
 
 
 def _bias_lines(bias: pd.DataFrame, window=BIAS_WINDOW, label: str = BIAS_WINDOW_LABEL) -> list[str]:
+    kernel = bias[bias["closed_form"] == "welch_kernel"]
+    bias = bias[bias["closed_form"] != "welch_kernel"]
+    return _bias_table(bias, window, label) + _kernel_lines(kernel, window, label)
+
+
+def _kernel_lines(kernel: pd.DataFrame, window, label: str) -> list[str]:
+    """The co-spectral bias against the closed form weighted by the Welch window's kernel."""
+    if not len(kernel):
+        return []
+    low = window_summary(kernel, *window)
+    return [""] + [
+        f"- {r['pset']}, {ESTIMATOR_LABELS.get(r['estimator'], r['estimator'])} against the closed form weighted "
+        f"by the Hann window's spectral kernel at the Welch settings (its leakage): mean relative bias at {label} "
+        f"{100 * r['mean_rel_bias']:+.1f} % (mean abs. {100 * r['mean_abs_rel_bias']:.1f} %, max |bias|/SE "
+        f"{r['max_abs_z']:.1f})."
+        for r in low.to_dict("records")
+    ]
+
+
+def _bias_table(bias: pd.DataFrame, window, label: str) -> list[str]:
     low = window_summary(bias, *window)
     high = window_summary(bias, window[1], np.inf).set_index(["pset", "estimator"])["max_abs_z"]
     out = [
