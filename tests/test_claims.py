@@ -735,6 +735,14 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
     md = out_md.read_text()
     assert "True replicates" in md and "## Results" in md
     assert len(pd.read_csv(out_rep)) > 10
+    # with replicate runs the agreement is the share of runs (seeds) with the same outcome, beside their SD
+    seeds = csv[csv["agreement_kind"] == "seeds"]
+    reps = pd.read_csv(out_rep).set_index(["claim", "quantity"])
+    assert len(seeds) > 10 and np.isfinite(seeds["seed_sd"]).all()
+    for r in seeds.itertuples():
+        assert r.stability == pytest.approx(reps.loc[(r.claim, r.quantity), "same_verdict"])
+        assert r.seed_sd == pytest.approx(reps.loc[(r.claim, r.quantity), "replicate_sd"])
+    assert set(csv["agreement_kind"]) == {"bootstrap", "seeds"}
 
 
 def test_workflow_adapter_refuses_stale_bands(tmp_path):
