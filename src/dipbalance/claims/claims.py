@@ -435,7 +435,8 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
                 legacy=band,
                 legacy_rule=legacy_rule,
                 note="; ".join(
-                    [f"first band below 1: {band[0]:g} Hz (as the paper reports crossings; the previous rule's value)"] + extra
+                    [f"first band below 1: {band[0]:g} Hz (as the paper reports crossings; the previous rule's value)"]
+                    + extra
                 ),
             )
         )
