@@ -14,7 +14,7 @@ from scipy import stats
 from workflow_helpers import ROOT
 
 from dipbalance.core.bands import SpectralSettings
-from dipbalance.core.closed_form import co_spectrum, ip_closed_form
+from dipbalance.core.closed_form import co_spectrum, ip_closed_form, noise_components, welch_weights
 from dipbalance.core.ip import IPSettings
 from dipbalance.core.lqr import design
 from dipbalance.core.model import BodyParams
@@ -27,6 +27,7 @@ from dipbalance.fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
+    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
     pointwise_ip,
@@ -133,13 +134,15 @@ def test_subject_curves_average_trials_leaving_out_nan():
 
 
 # ----------------------------------------------------------------------------- two-sample test
-def test_two_sample_test_welch_when_log_normal():
+def test_two_sample_test_is_mann_whitney_even_when_log_normal():
+    """No normality pre-test chooses the test: Welch on the logs is reported beside, Mann-Whitney is the test."""
     rng = np.random.default_rng(3)
     a, b = np.exp(rng.normal(0.0, 0.3, 40)), np.exp(rng.normal(0.4, 0.3, 30))
     r = two_sample_test(a, b, "beta", ("young", "old"))
-    assert r["test"] == "welch_t_log" and "Welch" in r["reason"]
+    assert r["test"] == "mann_whitney_u" and "no normality pre-test" in r["reason"]
     w = stats.ttest_ind(np.log(a), np.log(b), equal_var=False)
-    assert (r["statistic"], r["p_value"]) == pytest.approx((w.statistic, w.pvalue))
+    assert (r["welch_t"], r["welch_p"]) == pytest.approx((w.statistic, w.pvalue))
+    assert (r["statistic"], r["p_value"]) == pytest.approx((r["mwu_u"], r["mwu_p"]))
     assert r["gmean_ratio_ci95_low"] < r["gmean_ratio"] < r["gmean_ratio_ci95_high"] < 1
     assert r["mwu_u"] == pytest.approx(stats.mannwhitneyu(a, b).statistic)
 
@@ -161,6 +164,11 @@ def test_two_sample_test_mann_whitney_when_not_normal():
     )
     t = compare_groups(fits)
     assert list(t["parameter"]) == ["beta", "sigma_r"] and t["at_bound_a"].iloc[0] == 15
+    # censored values counted apart: the median of the 15 uncensored of group a
+    assert t["n_censored_a"].iloc[0] == 15 and t["median_uncensored_a"].iloc[0] == pytest.approx(np.median(a[15:]))
+    r = t.iloc[0]
+    assert r["ratio_low"] < r["ratio"] < r["ratio_high"] < 1 and r["wording"].startswith("locations differ")
+    assert r["share_a"] == pytest.approx(np.mean(a > 1)) and 0 <= r["fisher_power"] <= 1
 
 
 # ----------------------------------------------------------------------------- Monte Carlo (co-spectral estimator)
@@ -196,6 +204,21 @@ def test_spectral_estimator_matches_pointwise_closed_form(body, mc):
         assert np.all(d["rel_se"][hi] < 0.1)  # the check has power: SE < 10 % of the IP
 
 
+def test_welch_kernel_closed_form_takes_the_low_bins_leakage(body, mc):
+    """Below 1 Hz the Hann window's leakage raises the co-spectral IP by ~1-2 % over the pointwise closed form;
+    the kernel-weighted closed form has it, and the 20-trial Monte Carlo mean sits within 3 SE of it there."""
+    K, cop, theta = mc
+    ss = SpectralSettings()
+    f, G = cross_spectra(theta, cop, FS, ss)
+    low = f < 1.0
+    cf_pt = pointwise_ip(body, K, f, MC_SR)
+    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, ss.segment()[0])), [MC_SR])[0]
+    assert np.all((cf_w / cf_pt - 1)[low] > 0.003) and np.all((cf_w / cf_pt - 1)[low] < 0.03)
+    assert np.allclose(cf_w[f > 3.0], cf_pt[f > 3.0], rtol=0.003)  # a flat curve: no leakage to speak of
+    d = mc_vs_closed_form(ip_from_cross_spectra(G), cf_w)
+    assert np.all(np.abs(d["z"][low]) < 3)
+
+
 def test_set_bias_has_every_estimator(body, mc):
     K, cop, theta = mc
     g = {
@@ -218,6 +241,7 @@ def test_set_bias_has_every_estimator(body, mc):
     }
     df = set_bias(g, cop[:6], theta[:6], FS, analysis)
     assert set(df["estimator"]) == {"filter_hamming", "filter_hann", "spectral", "spectral_pooled"}
+    assert set(df["closed_form"]) == {"band_weighted", "pointwise", "welch_kernel"}
     assert (df.loc[df["estimator"] == "filter_hann", "f_hz"].to_numpy() == IPSettings(f_max=1.9).centers()).all()
     assert (df["n_trials"] == 6).all() and np.isfinite(df["z"]).all()
     fig = plot_estimator_bias(df.assign(pset="table1/x"), {"formats": ["png"]}, (0.45, 1.0))
@@ -248,6 +272,7 @@ FIT = {  # as the validated config gives it: fit.groups filled from fit.beta / f
     "sigma_r": {"min": 0.1, "max": 3.0, "n": 8},
     "refine": False,
     "groups": {"beta": {"min": 0.1, "max": 3.0, "n": 8}, "sigma_r": {"min": 0.1, "max": 3.0, "n": 8}},
+    "rmse_f_min": 1.1,
 }
 ANALYSIS = {
     "f_min": 0.5,
@@ -270,6 +295,12 @@ def test_group_and_subject_stages(tmp_path):
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
         assert read_json(tmp_path / f"{name}.json")["n_bins"] == (38 if g["estimator"] == "filter" else 77)
         assert len(read_table(tmp_path / f"{name}.parquet")) == 64
+        sc = read_json(tmp_path / f"{name}.json")["scorings"]
+        assert list(sc) == ["all_bins", "from_f_min", "inverse_se2", "log_residuals"]
+        # the all-bins grid optimum is the fit's own grid optimum (the same objective)
+        assert (sc["all_bins"]["beta"], sc["all_bins"]["sigma_r"]) == pytest.approx(
+            (out["grid_optimum"]["beta"], out["grid_optimum"]["sigma_r"])
+        )
         opts.append(out)
     # a "simulation" that is the fitted closed form itself, with its upright-height ratio
     confirm = []
@@ -319,8 +350,13 @@ def test_group_and_subject_stages(tmp_path):
         [tmp_path / "fig_subjects.png"],
     )
     assert list(subj.groupby("group", sort=False).size()) == [65, 38]
-    assert len(tests) == 2 and set(tests["test"]) <= {"welch_t_log", "mann_whitney_u"}
+    assert len(tests) == 2 and set(tests["test"]) == {"mann_whitney_u"}
+    for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals"):
+        assert subj[f"beta_{v}"].notna().all() and subj[f"censored_{v}"].dtype == bool, v
+    assert (subj["beta_boot_low"] <= subj["beta_boot_high"]).all() and subj["share_boot_above"].between(0, 1).all()
     text = groups_markdown(fits, subj, tests, None, {"beta": [0.1, 3.0], "sigma_r": [0.1, 3.0]})
+    assert "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |" in text
+    assert "Sensitivity to the scoring" in text and "Hodges–Lehmann ratio" in text
     assert text.startswith("# Younger and older adults\n") and "### Per subject" in text
     assert ("Mann-Whitney" in text or "Welch" in text) and "dossantos2017_old against dossantos2017_young" in text
     assert (tmp_path / "fig_groups.png").stat().st_size > 0 and (tmp_path / "fig_subjects.png").stat().st_size > 0

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.bands import SpectralSettings
-from ..core.closed_form import band_weights, ip_from_components, noise_components
+from ..core.closed_form import band_weights, ip_from_components, noise_components, welch_weights
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams, body_from_config
 from ..core.spectral import cross_spectra, ip_from_cross_spectra
@@ -37,6 +37,7 @@ from ..fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
+    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
     near_optimal,
@@ -45,6 +46,7 @@ from ..fit.groups import (
     subject_curves,
     window_summary,
 )
+from ..fit.scoring import fit_scored, mode_summary, scorings, subject_sensitivity, subject_trials
 from ..io import (
     atomic_path,
     read_human_curve,
@@ -100,9 +102,30 @@ GROUP_FIT_COLUMNS = [
     "beta_near_max",
     "sigma_r_near_min",
     "sigma_r_near_max",
+    *(
+        f"{k}_{v}"
+        for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+        for k in ("beta", "sigma_r", "censored")
+    ),
 ]
-#: Columns of ``results/tables/subject_fits.csv``.
-SUBJECT_FIT_COLUMNS = ["group", "subject", *SUBJECT_COLUMNS[:4], "n_trials", *SUBJECT_COLUMNS[4:]]
+#: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
+SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+#: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
+#: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
+#: with the objective within AMBIGUOUS_REL of its minimum).
+SUBJECT_FIT_COLUMNS = [
+    "group",
+    "subject",
+    *SUBJECT_COLUMNS[:4],
+    "n_trials",
+    *SUBJECT_COLUMNS[4:],
+    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+    "beta_boot_low",
+    "beta_boot_high",
+    "share_boot_above",
+    "beta_profile_low",
+    "beta_profile_high",
+]
 #: Columns of ``results/tables/estimator_bias.csv`` (IP in metres; ``bias_ratio``: bias / CoM height).
 BIAS_COLUMNS = [
     "pset",
@@ -204,6 +227,8 @@ def run_group_fit(
     human = read_human_curve(human_path, model.f)
     refine = bool(fit_cfg["refine"])
     fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine)
+    table = read_table(human_path)
+    sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
     best = fits.iloc[0]
     opt = rounded(best, model, human)
     out = {
@@ -220,6 +245,7 @@ def run_group_fit(
         "optimum": opt,
         "at_bound": str(best["at_bound"]),
         "near_optimal": near_optimal(E[0], betas, sigmas, AMBIGUOUS_REL),
+        "scorings": _scorings(model, betas, sigmas, human, sd, float(fit_cfg["rmse_f_min"])),
         "curves": {
             "f_hz": _floats(model.f),
             "human": _floats(human),
@@ -233,6 +259,21 @@ def run_group_fit(
         metadata={"group": name, "body_model": group["body_model"]},
     )
     write_json(out_optimum, out)
+    return out
+
+
+def _scorings(model, betas, sigmas, human, sd, rmse_f_min: float) -> dict:
+    """The group curve's grid optimum under each scoring (1/SE^2: the file's ``ip_ratio_sd`` across subjects,
+    proportional to the SE; none without it)."""
+    G = model.grid(betas, sigmas)
+    out = {}
+    for sc in scorings(rmse_f_min):
+        if sc.weights == "inverse_variance" and sd is None:
+            out[sc.name] = {"beta": None, "sigma_r": None, "score": None, "censored": None, "at_bound": "no SE"}
+            continue
+        r = fit_scored(model, betas, sigmas, human[None], sc, None if sd is None else sd[None], grid=G).iloc[0]
+        out[sc.name] = {k: (bool(r[k]) if k == "censored" else r[k]) for k in ("beta", "sigma_r", "score", "censored")}
+        out[sc.name]["at_bound"] = str(r["at_bound"])
     return out
 
 
@@ -293,6 +334,11 @@ def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
         "beta_near_max": near["beta"][1],
         "sigma_r_near_min": near["sigma_r"][0],
         "sigma_r_near_max": near["sigma_r"][1],
+        **{
+            f"{k}_{v}": (np.nan if d[k] is None else d[k])
+            for v, d in opt.get("scorings", {}).items()
+            for k in ("beta", "sigma_r", "censored")
+        },
     }
 
 
@@ -365,9 +411,14 @@ def run_subject_fits(
     for name, sp, op in zip(names, subject_paths, optimum_paths, strict=True):
         g = groups[name]
         model = _model(g, body_specs[g["body_model"]], fit_cfg, analysis, fs, Q)
-        subj, curves, n = subject_curves(read_human_subjects(sp, model.f), model.f)
-        fits, _ = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]))
-        parts.append(fits.assign(group=name, subject=subj, n_trials=n))
+        trials = read_human_subjects(sp, model.f)
+        subj, curves, n = subject_curves(trials, model.f)
+        fits, E = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]))
+        by = subject_trials(trials, model.f)
+        sens = subject_sensitivity(model, betas, sigmas, [by[int(k)] for k in subj], float(fit_cfg["rmse_f_min"]))
+        prof = [near_optimal(e, betas, sigmas, AMBIGUOUS_REL)["beta"] for e in E]
+        sens = sens.assign(beta_profile_low=[p[0] for p in prof], beta_profile_high=[p[1] for p in prof])
+        parts.append(pd.concat([fits.assign(group=name, subject=subj, n_trials=n), sens], axis=1))
         own.append({"group": name, **{k: read_json(op)["optimum"][k] for k in ("beta", "sigma_r")}})
     fits = pd.concat(parts, ignore_index=True)[SUBJECT_FIT_COLUMNS]
     tests = compare_groups(fits) if len(names) > 1 else pd.DataFrame(columns=TEST_COLUMNS)
@@ -423,6 +474,14 @@ def set_bias(
     pooled = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_pt)
     out.append(_bias_frame(g, "spectral", "pointwise", f, per_trial, h))
     out.append(_bias_frame(g, "spectral_pooled", "pointwise", f, pooled, h))
+    # the same against the closed form weighted by the Welch window's kernel (the estimator's leakage)
+    nper = ss.segment()[0]
+    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, nper)), [sr], ss.method)[0]
+    out.append(
+        _bias_frame(g, "spectral", "welch_kernel", f, mc_vs_closed_form(ip_from_cross_spectra(G, ss.method), cf_w), h)
+    )
+    pooled_w = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_w)
+    out.append(_bias_frame(g, "spectral_pooled", "welch_kernel", f, pooled_w, h))
     return pd.concat(out, ignore_index=True)[BIAS_COLUMNS]
 
 
@@ -460,7 +519,7 @@ def run_estimator_bias(
         frames.append(df)
     bias = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=BIAS_COLUMNS)
     write_table(bias, out_csv)
-    save_figure(plot_estimator_bias(bias, figures, BIAS_WINDOW), fig_outputs)
+    save_figure(plot_estimator_bias(bias[bias["closed_form"] != "welch_kernel"], figures, BIAS_WINDOW), fig_outputs)
     return bias
 
 
@@ -494,6 +553,30 @@ def _group_table(fits: pd.DataFrame) -> list[str]:
             f"{r['at_bound'] if isinstance(r['at_bound'], str) and r['at_bound'] else '–'} |"
         )
     return out
+
+
+def _group_scoring_lines(fits: pd.DataFrame) -> list[str]:
+    """Each group's optimum under the four scorings (grid optima; * = on a grid limit, censored)."""
+    if "beta_all_bins" not in fits:
+        return []
+    names = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+    out = [
+        "The same fits under other scorings (grid optima, β; σr; * on a grid limit: censored). The body-model fit "
+        "(`results/fit/<body>/`) scores the bands from `fit.rmse_f_min`; the group fits above score all bins: a "
+        "curve fitted both ways gets the two answers of the first two columns.",
+        "",
+        "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |",
+        "|---|---|---|---|---|",
+    ]
+    for r in fits.to_dict("records"):
+        cells = [
+            "n/a (no SE)"
+            if not np.isfinite(r[f"beta_{v}"])
+            else f"{_g(r[f'beta_{v}'])}; {_g(r[f'sigma_r_{v}'])}" + ("*" if r[f"censored_{v}"] else "")
+            for v in names
+        ]
+        out.append(f"| {r['group']} | " + " | ".join(cells) + " |")
+    return out + [""]
 
 
 def _pair_text(a: Mapping, b: Mapping) -> str:
@@ -536,10 +619,69 @@ def _subject_table(subjects: pd.DataFrame) -> list[str]:
     return out
 
 
+def _scoring_table(subjects: pd.DataFrame) -> list[str]:
+    """Per group and scoring: the share with beta > 1 (the upper mode), the censored count (on a grid limit:
+    not averaged as observed) and the median beta of the uncensored; then how firmly the trials decide the side."""
+    if "beta_all_bins" not in subjects:
+        return []
+    out = [
+        "Sensitivity to the scoring (grid optima): β > 1 is the upper of the two modes.",
+        "",
+        "| group | scoring | β > 1 (share) | β ≤ 1 | censored (on a grid limit) | β median, uncensored only |",
+        "|---|---|---|---|---|---|",
+    ]
+    labels = {
+        "all_bins": "RMSE, all bins",
+        "from_f_min": "RMSE from fit.rmse_f_min",
+        "inverse_se2": "1/SE² weights (SE across the subject's trials)",
+        "log_residuals": "log residuals",
+    }
+    for g, d in subjects.groupby("group", sort=False):
+        for v in SCORING_NAMES:
+            m = mode_summary(d[f"beta_{v}"], d[f"censored_{v}"].astype(bool))
+            out.append(
+                f"| {g} | {labels[v]} | {m['n_above']}/{m['n']} ({100 * m['share_above']:.0f} %) | "
+                f"{m['n_at_or_below']} | {m['n_censored']} | {_g(m['median_uncensored'])} |"
+            )
+    out.append("")
+    for g, d in subjects.groupby("group", sort=False):
+        undecided = int(d["share_boot_above"].between(0.025, 0.975, inclusive="neither").sum())
+        straddle = int(((d["beta_profile_low"] <= 1) & (d["beta_profile_high"] > 1)).sum())
+        out.append(
+            f"- {g}: for {undecided} of {len(d)} subjects the bootstrap over their own trials puts β on both sides "
+            f"of 1 (each side in > 2.5 % of resamples); for {straddle} the objective stays within "
+            f"{100 * AMBIGUOUS_REL:g} % of its minimum on both sides of β = 1."
+        )
+    return out
+
+
+def _effect_lines(tests: pd.DataFrame) -> list[str]:
+    if "ratio" not in tests:
+        return []
+    out = [
+        "",
+        "| parameter | groups | Hodges–Lehmann ratio a/b [95 % CI] | AUC | power (MWU, observed AUC) | share > 1, "
+        "a vs b | difference [Newcombe 95 % CI] | Fisher p | power (Fisher) | ratio within ≤ 1 [95 % CI] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in tests.to_dict("records"):
+        out.append(
+            f"| {r['parameter']} | {r['group_a']} (a) vs {r['group_b']} (b) | {_g(r['ratio'])} "
+            f"[{_g(r['ratio_low'])}, {_g(r['ratio_high'])}] | {_g(r['auc'])} | {100 * r['mwu_power']:.0f} % | "
+            f"{100 * r['share_a']:.0f} % vs {100 * r['share_b']:.0f} % | {_g(r['share_diff'])} "
+            f"[{_g(r['share_diff_low'])}, {_g(r['share_diff_high'])}] | {_g(r['fisher_p'])} | "
+            f"{100 * r['fisher_power']:.0f} % | {_g(r['low_mode_ratio'])} [{_g(r['low_mode_ratio_low'])}, "
+            f"{_g(r['low_mode_ratio_high'])}] |"
+        )
+    out.append("")
+    out += [f"- {r['parameter']}: {r['wording']}." for r in tests.to_dict("records")]
+    return out
+
+
 def _test_lines(tests: pd.DataFrame) -> list[str]:
     out = [
         "| parameter | groups | Shapiro–Wilk p (log; a, b) | Levene p (log) | Welch t on log (df), p | "
-        "geometric-mean ratio a/b [95% CI] | Mann–Whitney U, p | chosen |",
+        "geometric-mean ratio a/b [95% CI] | Mann–Whitney U, p | test |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in tests.to_dict("records"):
@@ -551,13 +693,11 @@ def _test_lines(tests: pd.DataFrame) -> list[str]:
         )
     out.append("")
     for r in tests.to_dict("records"):
-        verdict = "differ at the 5 % level" if r["p_value"] < 0.05 else "do not differ detectably (p ≥ 0.05)"
         out.append(
             f"- {r['parameter']}: {r['reason']}. Result: {r['test']} statistic {_g(r['statistic'], 4)}, "
-            f"p = {_g(r['p_value'])}: the groups {verdict} (medians {_g(r['median_a'])} vs "
-            f"{_g(r['median_b'])})."
+            f"p = {_g(r['p_value'])} (medians {_g(r['median_a'])} vs {_g(r['median_b'])})."
         )
-    return out
+    return out + _effect_lines(tests)
 
 
 def _window_freqs(low: pd.DataFrame) -> str:
@@ -570,6 +710,26 @@ def _window_freqs(low: pd.DataFrame) -> str:
 
 
 def _bias_lines(bias: pd.DataFrame, window=BIAS_WINDOW, label: str = BIAS_WINDOW_LABEL) -> list[str]:
+    kernel = bias[bias["closed_form"] == "welch_kernel"]
+    bias = bias[bias["closed_form"] != "welch_kernel"]
+    return _bias_table(bias, window, label) + _kernel_lines(kernel, window, label)
+
+
+def _kernel_lines(kernel: pd.DataFrame, window, label: str) -> list[str]:
+    """The co-spectral bias against the closed form weighted by the Welch window's kernel."""
+    if not len(kernel):
+        return []
+    low = window_summary(kernel, *window)
+    return [""] + [
+        f"- {r['pset']}, {ESTIMATOR_LABELS.get(r['estimator'], r['estimator'])} against the closed form weighted "
+        f"by the Hann window's spectral kernel at the Welch settings (its leakage): mean relative bias at {label} "
+        f"{100 * r['mean_rel_bias']:+.1f} % (mean abs. {100 * r['mean_abs_rel_bias']:.1f} %, max |bias|/SE "
+        f"{r['max_abs_z']:.1f})."
+        for r in low.to_dict("records")
+    ]
+
+
+def _bias_table(bias: pd.DataFrame, window, label: str) -> list[str]:
     low = window_summary(bias, *window)
     high = window_summary(bias, window[1], np.inf).set_index(["pset", "estimator"])["max_abs_z"]
     out = [
@@ -636,7 +796,7 @@ def groups_markdown(
         "table `results/tables/group_fits.csv`).",
         "",
     ]
-    lines += _group_table(group_fits) + [""]
+    lines += _group_table(group_fits) + [""] + _group_scoring_lines(group_fits)
     rows = group_fits.to_dict("records")
     lines += [
         f"- {_pair_text(a, b)}" for i, a in enumerate(rows) for b in rows[i + 1 :] if a["estimator"] == b["estimator"]
@@ -651,7 +811,7 @@ def groups_markdown(
             "means the optimum lies at or beyond it.",
             "",
         ]
-        lines += _subject_table(subjects) + [""]
+        lines += _subject_table(subjects) + [""] + _scoring_table(subjects) + [""]
         if tests is not None and len(tests):
             lines += _test_lines(tests) + [""]
     if bias is not None and len(bias):

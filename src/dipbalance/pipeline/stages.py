@@ -61,7 +61,16 @@ _SETS = ("sweeps", "delay_study", "fit.confirm", "fit.body_models", "figures.bes
 _TRIALS = ("simulation.trials",)
 _GROUPS = ("human_data", "comparison.human_group")
 _FIT = ("fit.alpha", "fit.rmse_f_min", "fit.beta_ref", "fit.refine", "controller.Q", "simulation.fs")
-_GROUP_FIT = ("fit.alpha", "fit.refine", "fit.groups", "controller.Q", "simulation.fs", *_FILTER, *_SPECTRAL)
+_GROUP_FIT = (
+    "fit.alpha",
+    "fit.refine",
+    "fit.rmse_f_min",
+    "fit.groups",
+    "controller.Q",
+    "simulation.fs",
+    *_FILTER,
+    *_SPECTRAL,
+)
 _GROUP_JOB = (
     "human_data.{group}.body_model",
     "human_data.{group}.estimator",
