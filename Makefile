@@ -43,6 +43,15 @@ reproduce: $(STAMP)
 test: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns"
 
+# The default study with its claim sets simulated again under REPLICATE_SEEDS (report.replicate_seeds):
+# the report then gives each claim's share of seeds with the same outcome and the SD across seeds.
+REPLICATE_SEEDS ?= 1 2 3 4 5
+comma := ,
+.PHONY: replicates
+replicates: $(STAMP)
+	PATH="$(BIN):$$PATH" snakemake --cores $(CORES) \
+		--config "report={'replicate_seeds': [$(subst $(eval) ,$(comma) ,$(strip $(REPLICATE_SEEDS)))]}"
+
 # Without the tests that run Snakemake (marker workflow): about a minute.
 test-fast: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest -m "not workflow"
