@@ -48,6 +48,25 @@ def _rel(a, b):
     return np.max(np.abs(a - b)) / np.max(np.abs(b))
 
 
+EPS = np.finfo(float).eps
+
+
+def _schur_tolerance(P):
+    """Relative accuracy to expect of a gain from the Schur method (``solve_continuous_are``,
+    which python-control calls): it takes ``P = U2 U1^-1`` from an orthonormal basis ``[U1; U2]``
+    of the Hamiltonian's stable subspace, so ``K = R^-1 B^T P`` is accurate to about
+    ``eps * cond(U1)`` (Laub 1979), with ``cond(U1) = sqrt((1 + s_max(P)^2) / (1 + s_min(P)^2))``.
+    That factor is ~20 at alpha = 1e-4 and grows with ``||P||`` to ~7e11 at alpha = 1e6 (the
+    problem itself stays well conditioned: a first-order perturbation of every entry of A, B, Q,
+    R by eps moves K by <= 80 eps at every alpha and beta tested). The constant 16 n = 64 covers
+    the rounding of the other steps (the Lyapunov solve, R^-1 B^T P): measured on one machine under
+    three OpenBLAS kernels, the discrepancy was at most 19 eps cond(U1) (at alpha = 1e-4, where
+    cond(U1) is smallest) and at most 0.16 eps cond(U1) for alpha >= 1.
+    """
+    s = np.linalg.svd(P, compute_uv=False)
+    return 16 * P.shape[0] * EPS * np.sqrt((1 + s[0] ** 2) / (1 + s[-1] ** 2))
+
+
 @pytest.mark.parametrize("alpha", ALPHAS)
 @pytest.mark.parametrize("beta", BETAS)
 def test_design_solves_riccati_and_stabilises(alpha, beta):
@@ -59,13 +78,16 @@ def test_design_solves_riccati_and_stabilises(alpha, beta):
     Q = np.eye(4)
     R = alpha * np.diag([beta, 1.0 / beta])
     assert g.K.shape == (2, 4)
-    # scipy's ARE: K = R^-1 B^T P. For alpha = 1e6 the two closed-loop pole pairs are
-    # within 1e-4 of each other and double-precision ARE solvers agree only to ~1e-4.
-    assert _rel(g.K, _care_gain(A, B, Q, R)) < (1e-6 if alpha <= 1e4 else 1e-3)
     # Optimality without any ARE solver: K is the fixed point of the Newton
-    # (Kleinman) iteration K <- R^-1 B^T P_K, P_K from the closed-loop Lyapunov equation.
+    # (Kleinman) iteration K <- R^-1 B^T P_K, P_K from the closed-loop Lyapunov equation; one
+    # Newton step from K lands on the exact gain to second order, so the step's length is K's
+    # error, which the Schur method bounds (_schur_tolerance: 3e-12 at alpha = 1, 6e-5 at alpha
+    # = 1e4 and beta = 2, where ||P|| = 6.5e9; measured 2.3e-7 there under OpenBLAS's Haswell kernel).
     P_K = _closed_loop_cost(A, B, Q, R, g.K)
-    assert _rel(np.linalg.solve(R, B.T @ P_K), g.K) < (1e-7 if alpha <= 1e4 else 1e-4)
+    tol = _schur_tolerance(P_K)
+    assert _rel(np.linalg.solve(R, B.T @ P_K), g.K) < tol
+    # scipy's ARE solver called directly: K = R^-1 B^T P, to the same accuracy.
+    assert _rel(g.K, _care_gain(A, B, Q, R)) < tol
     cl = np.linalg.eigvals(A - B @ g.K)
     np.testing.assert_allclose(np.sort_complex(g.poles_closed), np.sort_complex(cl), rtol=1e-9)
     np.testing.assert_allclose(np.sort_complex(g.poles_open), np.sort_complex(np.linalg.eigvals(A)), rtol=1e-12)
@@ -91,7 +113,8 @@ def test_design_custom_q():
     Q = np.diag([10.0, 5.0, 1.0, 0.5])
     g = design(body, 1.0, 0.3, Q=Q)
     A, B = linearize(body)
-    assert _rel(g.K, _care_gain(A, B, Q, np.diag([0.3, 1 / 0.3]))) < 1e-8
+    R = np.diag([0.3, 1 / 0.3])
+    assert _rel(g.K, _care_gain(A, B, Q, R)) < _schur_tolerance(_closed_loop_cost(A, B, Q, R, g.K))
 
 
 def _mirror_by_hand(open_poles):
@@ -128,9 +151,11 @@ def test_design_single(alpha):
     B = np.array([[0.0], [1.0 / sip.j_pivot]])
     K_ref = _care_gain(A, B, np.eye(2), np.array([[alpha]]))
     assert g.K.shape == (1, 2)
-    assert _rel(g.K, K_ref) < (1e-6 if alpha <= 1e4 else 1e-3)
     R = np.array([[alpha]])
-    assert _rel(np.linalg.solve(R, B.T @ _closed_loop_cost(A, B, np.eye(2), R, g.K)), g.K) < 1e-6
+    P_K = _closed_loop_cost(A, B, np.eye(2), R, g.K)
+    tol = _schur_tolerance(P_K)  # as in test_design_solves_riccati_and_stabilises
+    assert _rel(g.K, K_ref) < tol
+    assert _rel(np.linalg.solve(R, B.T @ P_K), g.K) < tol
     assert np.all(g.poles_closed.real < 0)
     rel = _max_rel(g.poles_closed, np.array([-lam, -lam]))
     if alpha == 1e6:
