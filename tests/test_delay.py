@@ -1,7 +1,7 @@
 """Feedback delay and sensory noise (beyond the paper: its Limitations).
 
-- zero delay and zero sensory noise reproduce today's numbers bit for bit (golden hashes taken
-  before the options existed, and the old code paths written out here);
+- zero delay and zero sensory noise reproduce today's numbers (reference numbers compared within the
+  accuracy of each computation) and take the old code paths bit for bit (written out here);
 - the closed form with the exact delay against an independent assembly of the delayed loop's
   linear equations, and against the Monte Carlo mean (4 SE at bands >= 1.1 Hz, three sets);
 - the delay line shifts a known input by exactly the configured (rounded) number of samples;
@@ -14,15 +14,16 @@
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 import math
 
+import default_set_reference as reference
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
 from conftest import TABLE1
+from numpy.linalg import eigvals
+from scipy.linalg import eig
 from workflow_helpers import ROOT, copy_project, job_counts, load_tiny, snakemake, write_config
 
 from dipbalance.core.closed_form import (
@@ -40,7 +41,7 @@ from dipbalance.core.delay import Feedback, delay_samples, sensory_noise, sensor
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.ip import IPSettings, band_centers, estimate_ip
 from dipbalance.core.lqr import design
-from dipbalance.core.model import BodyParams, body_from_config, linearize, output_matrices
+from dipbalance.core.model import BodyParams, body_from_config, linearize, mass_matrix, output_matrices
 from dipbalance.core.noise import MOTOR, SENSORY, motor_noise, set_key, trial_rng
 from dipbalance.core.simulate import COLUMNS, simulate_trial, step_loop
 from dipbalance.core.stability import delay_margin, delay_stability
@@ -65,40 +66,77 @@ def K():
     return design(BodyParams(), 1e6, 0.3).K
 
 
-def _sha(*arrays) -> str:
-    h = hashlib.sha256()
-    for a in arrays:
-        h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
+EPS = np.finfo(float).eps
+F32 = 2.0**-22  # two float32 ulps, relative: a float64 rounding difference can move a stored value by one
 
 
-# ============================================================================ bit for bit at zero
-def test_default_set_artifacts_are_todays_bit_for_bit(tmp_path):
-    """Golden hashes of the gains record, a trial file and the closed form of the best-fit set, taken with
-    the code before delay and sensory noise existed (this environment: environment.lock)."""
-    rec = gains_for_set(BEST.as_dict(), SPEC, [1.0] * 4, tmp_path / "g.json", fs=FS)
-    g = json.loads((tmp_path / "g.json").read_text())
-    assert not {"delay", "sensory_sd", "noise_set", "delay_stability"} & set(g) and rec["status"] == "ok"
-    g.pop("package_version")
-    assert (
-        hashlib.sha256(json.dumps(g, sort_keys=True).encode()).hexdigest()
-        == "9cdfef7b1d229b4142aeb40de6a49bb705cde7c29c00a77bf86b93efb72cc1f9"
-    )
-    simulate_to_file(tmp_path / "g.json", 3, SIM, tmp_path / "t.parquet")
-    cols = read_trial_columns(tmp_path / "t.parquet", COLUMNS)
-    assert _sha(*[cols[c] for c in COLUMNS]) == "52cbb5d5379dcfe0809c684a87ec0546ca2580831cdc4cf1a2de1fa8d91296c9"
-    meta = read_metadata(tmp_path / "t.parquet")
-    meta.pop("package_version"), meta.pop("kernel")
-    assert (
-        hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()
-        == "a28542dbc6fe82f67cb0a743d6a5040d2282da3d48b8ddaf62a375f2a8a27bca"
-    )
-    body, Kb = BodyParams(), design(BodyParams(), 1e6, 0.3).K
-    assert (
-        _sha(ip_band_weighted(body, Kb, 0.9, FS)) == "8c03f4b8f77e97370d6fce27ee706b1218293d37673b3f6cb658f205cc3b1a06"
-    )
-    assert _sha(ip_closed_form(body, Kb, F, 0.9)) == "905eaf811f4116f185c67fba4e23fc5e2737e4c859adf01f08fa1cef4e9c41bb"
-    assert _sha(frequency_response(body, Kb, F)) == "72d4e857e1bdc2dc9e68b5854f396d578092f7aa0f9435d96ebbb57e4fb09a0c"
+def _eig_tolerance(M, rel_entries):
+    """Per-eigenvalue bound on the change of ``eig(M)`` when ``M``'s entries move by ``rel_entries``
+    (relative) plus the eigensolver's own rounding (16 n eps): first-order perturbation theory,
+    ``|d lambda_i| <= ||dM|| / s_i`` with ``s_i = |y_i^H x_i|`` of the unit left and right eigenvectors
+    (s ~ 2e-6 for this set's closed loop, whose two pole pairs are 4e-4 apart), in the order of
+    ``np.sort_complex``."""
+    w, vl, vr = eig(M, left=True)
+    s = np.abs(np.sum(vl.conj() * vr, axis=0)) / (np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0))
+    return ((16 * len(M) * EPS + rel_entries) * np.linalg.norm(M, 2) / s)[np.lexsort((w.imag, w.real))]
+
+
+def _close_eigenvalues(got, want, M, rel_entries=0.0):
+    got, want = np.sort_complex(np.asarray(got)), np.sort_complex(np.asarray(want))
+    tol = _eig_tolerance(M, rel_entries)
+    assert np.all(np.abs(got - want) <= tol), (got, want, tol)
+
+
+def _poles(pairs):
+    return np.array([complex(re, im) for re, im in pairs])
+
+
+# ============================================================================ today's numbers at zero
+def test_default_set_artifacts_are_todays_numbers(tmp_path):
+    """The default set's gains record, trial file and closed form with the delay and sensory-noise options
+    absent are the reference numbers (tests/default_set_reference.py: what the code gave before), each
+    within the accuracy of its own computation, so that an option leaking into the paper's model fails
+    while another CPU or BLAS kernel passes. (That zero options take the old code paths bit for bit, on
+    one machine, is the next test.)"""
+    ref = reference.load()
+    g = reference.gains_record(tmp_path)
+    assert not {"delay", "sensory_sd", "noise_set", "delay_stability"} & set(g) and g["status"] == "ok"
+    floats = ("K", "A_lin", "B_lin", "poles_open", "poles_closed", "package_version")
+    assert {k: v for k, v in g.items() if k not in floats} == {k: v for k, v in ref["gains"].items() if k not in floats}
+    A, B, K = (np.asarray(g[k]) for k in ("A_lin", "B_lin", "K"))
+    # A_lin, B_lin: M(0)^-1 times the gravity stiffness, accurate to ~n eps cond(M(0)) (cond 44)
+    rel_ab = 16 * 2 * EPS * np.linalg.cond(mass_matrix(BodyParams(), (0.0, 0.0)))
+    np.testing.assert_allclose(A, ref["gains"]["A_lin"], rtol=rel_ab, atol=0)
+    np.testing.assert_allclose(B, ref["gains"]["B_lin"], rtol=rel_ab, atol=0)
+    _close_eigenvalues(_poles(g["poles_open"]), _poles(ref["gains"]["poles_open"]), A, rel_ab)
+    # K: each gain is within its own Newton step of the exact one (default_set_reference.newton_step; the
+    # step from one Newton step on agrees across kernels to 5e-15), so twice the sum of the steps bounds
+    # the difference; measured 3.1e-6 between OpenBLAS's SkylakeX and Sandybridge kernels (steps 5.3e-6, 2.1e-6)
+    R = BEST.alpha * np.diag([BEST.beta, 1 / BEST.beta])
+    tol_k = 2 * (reference.newton_step(A, B, np.eye(4), R, K) + ref["newton_step"])
+    K_ref = np.asarray(ref["gains"]["K"])
+    assert np.abs(K - K_ref).max() <= tol_k * np.abs(K_ref).max()
+    np.testing.assert_array_equal(np.sort_complex(_poles(g["poles_closed"])), np.sort_complex(eigvals(A - B @ K)))
+    _close_eigenvalues(eigvals(A - B @ K_ref), _poles(ref["gains"]["poles_closed"]), A - B @ K_ref, rel_ab)
+    # the trial and the closed form from the reference's K: only their own rounding is left
+    cols, meta = reference.trial_with_gain(g, K_ref, tmp_path)
+    assert {k: v for k, v in meta.items() if k not in reference.UNCOMPARED_META} == ref["trial_meta"]
+    for c, v in cols.items():
+        # float32 columns: two ulps of each value, and the float64 step loop's accumulated rounding
+        # (5000 steps of a stable loop, < 1e-12 of the column's scale) for values near zero
+        want, scale = np.asarray(ref["trial"][c]), np.abs(v).max()
+        np.testing.assert_allclose(v[:: ref["trial_every"]], want, rtol=F32, atol=1e-12 * scale, err_msg=c)
+        assert abs(v.mean() - ref["trial_mean"][c]) <= F32 * np.abs(v).mean() + 1e-12 * scale, c
+    # H = C (jw I - A_cl)^-1 B + D: n eps cond(jw I - A_cl) (at most 220 on this grid); the IP is a
+    # ratio of products of two H's, so four times that
+    Acl = A - B @ K_ref
+    cond = max(np.linalg.cond(2j * np.pi * f * np.eye(4) - Acl) for f in reference.F)
+    tol_h = 16 * 4 * EPS * cond
+    cf = reference.closed_form(K_ref)
+    H_ref = ref["frequency_response"]
+    np.testing.assert_allclose(cf["frequency_response"], H_ref, rtol=tol_h, atol=tol_h * np.abs(H_ref).max())
+    np.testing.assert_allclose(cf["band_weighted"], ref["band_weighted"], rtol=4 * tol_h, atol=0)
+    np.testing.assert_allclose(cf["pointwise"], ref["pointwise"], rtol=4 * tol_h, atol=0)
 
 
 def test_zero_options_take_the_old_code_paths_exactly(K):
