@@ -4,7 +4,8 @@
 record, trial 3 of a 5-s simulation (every 100th sample, and each column's mean) and the closed
 form of ``table1/alpha=1e+06_beta=0.3_sigma_r=0.9``, computed by the pipeline's own functions with
 the delay and sensory-noise options absent. The stored file was written at commit a7a2caa on a
-2-core AMD EPYC (AVX-512; OpenBLAS's SkylakeX kernel). The test compares with tolerances that
+2-core AMD EPYC with AVX-512, under OpenBLAS's Haswell kernel (``OPENBLAS_CORETYPE=Haswell``, which
+that machine's environment sets; unset, OpenBLAS picks SkylakeX there). The test compares with tolerances that
 follow from each computation, never bytes: the numbers differ between CPUs and BLAS kernels
 (README, "Same config, same numbers").
 

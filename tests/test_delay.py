@@ -109,9 +109,10 @@ def test_default_set_artifacts_are_todays_numbers(tmp_path):
     np.testing.assert_allclose(A, ref["gains"]["A_lin"], rtol=rel_ab, atol=0)
     np.testing.assert_allclose(B, ref["gains"]["B_lin"], rtol=rel_ab, atol=0)
     _close_eigenvalues(_poles(g["poles_open"]), _poles(ref["gains"]["poles_open"]), A, rel_ab)
-    # K: each gain is within its own Newton step of the exact one (default_set_reference.newton_step; the
-    # step from one Newton step on agrees across kernels to 5e-15), so twice the sum of the steps bounds
-    # the difference; measured 3.1e-6 between OpenBLAS's SkylakeX and Sandybridge kernels (steps 5.3e-6, 2.1e-6)
+    # K: each gain is within its own Newton step of the exact one (default_set_reference.newton_step; two
+    # steps on, the gains of three OpenBLAS kernels agree to 5e-15), so twice the sum of the two steps
+    # bounds the difference. Measured against the reference (Haswell kernel, step 5.3e-6): SkylakeX 5.0e-6
+    # (step 2.4e-7), Sandybridge 3.1e-6 (step 2.1e-6)
     R = BEST.alpha * np.diag([BEST.beta, 1 / BEST.beta])
     tol_k = 2 * (reference.newton_step(A, B, np.eye(4), R, K) + ref["newton_step"])
     K_ref = np.asarray(ref["gains"]["K"])
