@@ -108,11 +108,14 @@ def _rows(values, centers=None):
 @pytest.mark.parametrize(
     "case,words",
     [
-        ("short", ["37 rows", "38 bands"]),
-        ("shifted", ["0.6", "does not match", "0.5"]),
-        ("text", ["row 3", "abc"]),
-        ("nan", ["row 5", "NaN"]),
-        ("negative", ["-0.4", "row 2", "> 0"]),
+        ("short", ["37 rows", "38 bands", "missing: 7.9 Hz"]),
+        ("gap", ["37 rows", "38 bands", "missing: 1.3 Hz"]),
+        ("extra", ["39 rows", "38 bands", "not in the analysis: 8.1 Hz"]),
+        ("shifted", ["0.6", "does not match", "0.5", "line 2"]),
+        # lines as an editor numbers them: the header is line 1
+        ("text", ["line 4", "'abc'", "ip_ratio is not a finite number"]),
+        ("nan", ["line 6", "'nan'"]),
+        ("negative", ["-0.4", "line 3", "> 0"]),
         ("columns", ["f_center_hz", "required columns"]),
     ],
 )
@@ -120,6 +123,8 @@ def test_malformed_human_data_is_rejected(tmp_path, case, words):
     good = [1.0] * 38
     text = {
         "short": _rows(good[:37]),
+        "gap": _rows(good).replace("\n1.3,1.0\n", "\n"),
+        "extra": _rows(good) + "8.1,1.0\n",
         "shifted": _rows(good, [round(0.6 + 0.2 * i, 1) for i in range(38)]),
         "text": _rows(good).replace("\n0.9,1.0\n", "\n0.9,abc\n"),
         "nan": _rows(good).replace("\n1.3,1.0\n", "\n1.3,nan\n"),

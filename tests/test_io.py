@@ -26,6 +26,7 @@ from dipbalance.io import (
     atomic_path,
     json_safe,
     read_human_curve,
+    read_human_subjects,
     read_json,
     read_metadata,
     read_table,
@@ -291,8 +292,10 @@ def test_read_human_curve(tmp_path):
     [
         ("missing_column", "required columns"),
         ("few_rows", "one row each"),
-        ("nan", "non-numeric"),
-        ("text", "non-numeric"),
+        # the line as an editor numbers it (a comment line and the header come first)
+        ("nan", r"line 6 \(f_center_hz '1.1', ip_ratio 'nan'\): ip_ratio is not a finite number"),
+        ("text", r"line 6 .*'abc'"),
+        ("wrong_band_line", "on line 8"),
         ("wrong_band", "does not match"),
         ("negative", "not > 0"),
         ("no_file", "cannot be read"),
@@ -310,7 +313,7 @@ def test_read_human_curve_errors_name_the_file(tmp_path, case, match):
         rows[3][1] = "nan"
     elif case == "text":
         rows[3][1] = "abc"
-    elif case == "wrong_band":
+    elif case in ("wrong_band", "wrong_band_line"):
         rows[5][0] = "1.55"
     elif case == "negative":
         rows[7][1] = "-0.2"
@@ -320,3 +323,41 @@ def test_read_human_curve_errors_name_the_file(tmp_path, case, match):
     with pytest.raises(ConfigError, match=match) as ei:
         read_human_curve(path, c)
     assert str(path) in str(ei.value)
+
+
+def test_human_curve_with_a_missing_or_extra_band_names_them_and_the_config_key(tmp_path):
+    c = band_centers()
+    rows = [[f"{a:g}", "1.0"] for a in c]
+    path = _human_csv(tmp_path / "h.csv", rows[:3] + rows[4:9] + rows[10:] + [["8.1", "1.0"], ["8.3", "1.0"]])
+    with pytest.raises(ConfigError) as ei:
+        read_human_curve(path, c, key="human_data.young.curve")
+    msg = str(ei.value)
+    assert msg.startswith(f"config key human_data.young.curve (file {path}): frequency 1.3 Hz on line 6 does not")
+    assert msg.endswith("(missing: 1.1, 2.3 Hz; not in the analysis: 8.1, 8.3 Hz)")
+    with pytest.raises(ConfigError) as ei:
+        read_human_curve(_human_csv(tmp_path / "h2.csv", rows[:3] + rows[4:]), c)
+    assert str(ei.value).endswith(
+        "37 rows; the analysis has 38 bands (0.5 ... 7.9 Hz), one row each is required: missing: 1.1 Hz"
+    )
+
+
+def _subjects_csv(path, blocks):
+    lines = ["# per-subject values", "subject,trial,f_hz,ip_ratio"]
+    lines += [f"{s},{t},{f:g},{v}" for s, t, fs in blocks for f, v in zip(fs, [1.0] * len(fs))]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_human_subjects_errors_name_the_subject_trial_lines_and_bands(tmp_path):
+    f = [0.5, 0.7, 0.9, 1.1]
+    ok = _subjects_csv(tmp_path / "ok.csv", [(1, 0, f), (1, 1, f), (2, 0, f)])
+    assert read_human_subjects(ok, f, as_frame=False)["subject"].tolist() == [1] * 8 + [2] * 4
+    bad = _subjects_csv(tmp_path / "bad.csv", [(1, 0, f), (1, 1, f[:2] + f[3:]), (2, 0, f)])
+    with pytest.raises(ConfigError) as ei:
+        read_human_subjects(bad, f, key="human_data.old.subjects")
+    msg = str(ei.value)
+    assert msg.startswith(f"config key human_data.old.subjects (file {bad}): subject 1 trial 1 (lines 7-9) has 3 rows")
+    assert msg.endswith("missing: 0.9 Hz")
+    shifted = _subjects_csv(tmp_path / "s.csv", [(1, 0, f), (2, 0, [0.5, 0.7, 1.1, 0.9])])
+    with pytest.raises(ConfigError, match=r"subject 2 trial 0 \(lines 7-10\): frequency 1.1 Hz on line 9"):
+        read_human_subjects(shifted, f)

@@ -176,13 +176,19 @@ def read_table(path):
 FREQ_COLUMNS = ("f_center_hz", "f_hz")
 
 
-def _read_csv_rows(path, key) -> tuple[list[str], list[list[str]]]:
+def _read_csv_rows(path, key) -> tuple[list[str], list[list[str]], list[int]]:
+    """Header, data rows and each data row's line in the file (1-based, as an editor numbers them;
+    ``#`` comment lines and blank lines are skipped but counted)."""
     try:
         with open(path, newline="") as f:
-            rows = [r for r in csv.reader(line for line in f if not line.lstrip().startswith("#")) if r]
+            reader = csv.reader("\n" if line.lstrip().startswith("#") else line for line in f)
+            numbered = [(reader.line_num, r) for r in reader if r]
     except (OSError, UnicodeDecodeError, csv.Error) as e:
         raise ConfigError(f"{key}: cannot be read as CSV: {e}") from None
-    return ([h.strip() for h in rows[0]] if rows else []), rows[1:]
+    if not numbered:
+        return [], [], []
+    lines, rows = zip(*numbered)
+    return [h.strip() for h in rows[0]], list(rows[1:]), list(lines[1:])
 
 
 def _columns(header, key, need) -> list[int]:
@@ -195,7 +201,7 @@ def _columns(header, key, need) -> list[int]:
     return [header.index(c) for c in (*need, freq[0])]
 
 
-def _numbers(body, cols, key, allow_nan=()) -> np.ndarray:
+def _numbers(body, cols, key, lines, header, allow_nan=()) -> np.ndarray:
     out = np.empty((len(body), len(cols)))
     for i, r in enumerate(body):
         for j, c in enumerate(cols):
@@ -204,67 +210,106 @@ def _numbers(body, cols, key, allow_nan=()) -> np.ndarray:
             except (ValueError, IndexError):
                 out[i, j] = np.nan
             if not np.isfinite(out[i, j]) and j not in allow_nan:
-                cells = tuple(r[k] if k < len(r) else "" for k in cols)
-                raise ConfigError(f"{key}: row {i + 1} has a non-numeric or NaN value {cells}; finite numbers required")
+                cells = ", ".join(f"{header[k]} {r[k] if k < len(r) else ''!r}" for k in sorted(cols))
+                raise ConfigError(
+                    f"{key}: line {lines[i]} ({cells}): {header[c]} is not a finite number; finite numbers required"
+                    + ("" if not allow_nan else f" (NaN is allowed only in {header[cols[allow_nan[0]]]})")
+                )
     return out
 
 
-def _check_axis(f, freqs, key, row_of=lambda i: i + 1) -> None:
+def _hz(values) -> str:
+    shown = ", ".join(f"{v:g}" for v in values[:6])
+    return f"{shown}, ... ({len(values)} in all) Hz" if len(values) > 6 else f"{shown} Hz"
+
+
+def _missing_and_extra(f, freqs) -> str:
+    """What a file's frequencies ``f`` lack of ``freqs`` and have beyond them (1e-6 Hz apart)."""
+    freqs = np.asarray(freqs, dtype=float)
+    near = np.abs(np.asarray(f, dtype=float)[:, None] - freqs[None, :]) <= 1e-6
+    missing, extra = freqs[~near.any(axis=0)], np.asarray(f, dtype=float)[~near.any(axis=1)]
+    parts = ([f"missing: {_hz(missing)}"] if missing.size else []) + (
+        [f"not in the analysis: {_hz(extra)}"] if extra.size else []
+    )
+    return "; ".join(parts)
+
+
+def _check_axis(f, freqs, key, lines) -> None:
     off = np.flatnonzero(np.abs(f - np.asarray(freqs)) > 1e-6)
     if off.size:
-        i = int(off[0])
+        i, sets = int(off[0]), _missing_and_extra(f, freqs)
         raise ConfigError(
-            f"{key}: frequency {f[i]:g} Hz in row {row_of(i)} does not match the analysis "
+            f"{key}: frequency {f[i]:g} Hz on line {lines[i]} does not match the analysis "
             f"frequency {freqs[i]:g} Hz; the file must list the analysis frequencies in order"
+            + (f" ({sets})" if sets else "")
         )
 
 
-def read_human_curve(path, freqs, what: str = "bands") -> np.ndarray:
+def _file_key(path, key: str | None, default: str) -> str:
+    return f"config key {key} (file {path})" if key else f"{default} ({path})"
+
+
+def read_human_curve(path, freqs, what: str = "bands", key: str | None = None) -> np.ndarray:
     """Read a human IP/CoM curve (CSV: ``f_center_hz`` or ``f_hz``, ``ip_ratio``; ``#`` comments).
 
     ``freqs`` are the frequencies the curve must list, in order (the analysis band centres for a
     filter-method curve, the spectral bins for a co-spectral one). Raises
-    :class:`~dipbalance.core.errors.ConfigError` naming the file and the problem if they do not match
-    or a value is not a finite, positive number; ``what`` names the frequencies in messages
-    (``"bands"``, ``"spectral bins"``). Uses only the csv module and numpy: the workflow checks the
-    file before any job runs.
+    :class:`~dipbalance.core.errors.ConfigError` naming the file (and the config ``key`` that names
+    it, e.g. ``human_data.boehm2019_young.curve``, if given), the line and the problem if they do not
+    match (naming the frequencies missing and those not in the analysis) or a value is not a finite, positive
+    number; ``what`` names the frequencies in messages (``"bands"``, ``"spectral bins"``). Uses only
+    the csv module and numpy: the workflow checks the file before any job runs.
     """
-    key = f"human_data ({path})"
-    header, body = _read_csv_rows(path, key)
+    key = _file_key(path, key, "human_data")
+    header, body, lines = _read_csv_rows(path, key)
     cols = _columns(header, key, ["ip_ratio"])
+    v, f = _numbers(body, cols, key, lines, header).T
     if len(body) != len(freqs):
+        sets = _missing_and_extra(f, freqs) or "some are listed twice"
         raise ConfigError(
             f"{key}: {len(body)} rows; the analysis has {len(freqs)} {what} "
-            f"({freqs[0]:g} ... {freqs[-1]:g} Hz), one row each is required"
+            f"({freqs[0]:g} ... {freqs[-1]:g} Hz), one row each is required: {sets}"
         )
-    v, f = _numbers(body, cols, key).T
-    _check_axis(f, freqs, key)
+    _check_axis(f, freqs, key, lines)
     if np.any(v <= 0):
         i = int(np.flatnonzero(v <= 0)[0])
-        raise ConfigError(f"{key}: ip_ratio {v[i]:g} in row {i + 1} is not > 0; heights must be positive")
+        raise ConfigError(f"{key}: ip_ratio {v[i]:g} on line {lines[i]} is not > 0; heights must be positive")
     return v
 
 
-def read_human_subjects(path, freqs, as_frame: bool = True):
+def _check_subject_trials(a, freqs, key, lines) -> None:
+    """Each (subject, trial) of a subjects file lists ``freqs`` in order, in one block of rows."""
+    starts = np.flatnonzero(np.r_[True, np.any(np.diff(a[:, :2], axis=0) != 0, axis=1)])
+    for s, e in zip(starts, np.r_[starts[1:], len(a)]):
+        f = a[s:e, 3]
+        where = f"subject {a[s, 0]:g} trial {a[s, 1]:g} (lines {lines[s]}-{lines[e - 1]})"
+        if e - s != len(freqs):
+            sets = _missing_and_extra(f, freqs) or "some are listed twice"
+            raise ConfigError(
+                f"{key}: {where} has {e - s} rows; each subject's trial needs one row per analysis "
+                f"frequency ({len(freqs)}: {freqs[0]:g} ... {freqs[-1]:g} Hz): {sets}"
+            )
+        _check_axis(f, freqs, f"{key}: {where}", lines[s:e])
+
+
+def read_human_subjects(path, freqs, as_frame: bool = True, key: str | None = None):
     """Read per-subject, per-trial human IP/CoM values (CSV: ``subject, trial, f_hz`` or ``f_center_hz``,
     ``ip_ratio``; NaN allowed in ``ip_ratio`` where the source has none; single-trial values may be
     <= 0, as the source's are in a few noisy bins).
 
     Returns a DataFrame with columns ``subject, trial, f_hz, ip_ratio`` (``as_frame=False``: the same
     columns as a dict of arrays, without importing pandas, for the config check before any job runs);
-    each (subject, trial) must list ``freqs`` in order.
+    each (subject, trial) must list ``freqs`` in order, in consecutive rows. Errors name the file (and
+    the config ``key``, if given), the subject, trial and lines, and the frequencies missing or not
+    analysed.
     """
-    key = f"human_data subjects ({path})"
-    header, body = _read_csv_rows(path, key)
+    key = _file_key(path, key, "human_data subjects")
+    header, body, lines = _read_csv_rows(path, key)
     cols = _columns(header, key, ["subject", "trial", "ip_ratio"])
-    a = _numbers(body, cols, key, allow_nan=(2,))
-    n = len(freqs)
-    if len(a) == 0 or len(a) % n:
-        raise ConfigError(
-            f"{key}: {len(a)} rows; each subject's trial needs one row per analysis frequency "
-            f"({n}: {freqs[0]:g} ... {freqs[-1]:g} Hz)"
-        )
-    _check_axis(a[:, 3], np.tile(freqs, len(a) // n), key)
+    a = _numbers(body, cols, key, lines, header, allow_nan=(2,))
+    if len(a) == 0:
+        raise ConfigError(f"{key}: no rows; each subject's trial needs one row per analysis frequency")
+    _check_subject_trials(a, freqs, key, lines)
     cols = {"subject": a[:, 0].astype(int), "trial": a[:, 1].astype(int), "f_hz": a[:, 3], "ip_ratio": a[:, 2]}
     if not as_frame:
         return cols
