@@ -1,6 +1,7 @@
 """Command line: ``python -m dipbalance inspect PATH``.
 
-``inspect`` prints a parquet artifact's metadata, schema and a per-column summary.
+``inspect`` prints an artifact's metadata, schema and a per-column summary: a Parquet file (by its
+magic bytes), a CSV table or a JSON record (by the name's ending).
 """
 
 from __future__ import annotations
@@ -9,15 +10,33 @@ import argparse
 import json
 import signal
 import sys
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 
 from .core.errors import ArtifactError, SimulationError
-from .io import corrupt_message, read_metadata
+from .io import corrupt_message, read_json, read_metadata
+
+PARQUET_MAGIC = b"PAR1"
 
 
-def inspect_file(path: str, out=sys.stdout) -> None:
+def _print_columns(columns, out) -> None:
+    """``name, min, mean, max`` of each ``(name, values)``; text columns say so."""
+    print(f"{'column':<20}{'min':>14}{'mean':>14}{'max':>14}", file=out)
+    for name, values in columns:
+        try:
+            v = np.asarray(values).astype(float)
+        except (TypeError, ValueError):
+            print(f"{name:<20}{'(non-numeric)':>42}", file=out)
+            continue
+        if v.size == 0 or not np.any(np.isfinite(v)):
+            print(f"{name:<20}{'(empty)':>42}", file=out)
+            continue
+        print(f"{name:<20}{np.nanmin(v):>14.6g}{np.nanmean(v):>14.6g}{np.nanmax(v):>14.6g}", file=out)
+
+
+def inspect_parquet(path, out=sys.stdout) -> None:
     """Print metadata, schema and a short summary (rows, duration, per-column
     min/mean/max) of a parquet artifact."""
     meta = read_metadata(path)
@@ -37,24 +56,85 @@ def inspect_file(path: str, out=sys.stdout) -> None:
     print("schema:", file=out)
     for field in table.schema:
         print(f"  {field.name}: {field.type}", file=out)
-    print(f"{'column':<20}{'min':>14}{'mean':>14}{'max':>14}", file=out)
-    for name in table.column_names:
-        col = table.column(name)
+    _print_columns(((n, table.column(n).to_numpy(zero_copy_only=False)) for n in table.column_names), out)
+
+
+def inspect_csv(path, out=sys.stdout) -> None:
+    """Print the rows, the columns with their types and a per-column summary of a CSV table
+    (``#`` lines are comments, as in the human-data files)."""
+    import pandas as pd  # noqa: PLC0415 - 0.4 s that a Parquet or JSON file does not need
+
+    try:
+        df = pd.read_csv(path, comment="#")
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        raise ArtifactError(f"{path} cannot be read as CSV: {e}") from None
+    print(f"file: {path}", file=out)
+    print(f"rows: {len(df)}", file=out)
+    print("columns:", file=out)
+    for name, dtype in df.dtypes.items():
+        print(f"  {name}: {dtype}", file=out)
+    _print_columns(df.items(), out)
+
+
+def inspect_json(path, out=sys.stdout) -> None:
+    """Print each top-level field of a JSON record: a scalar or short value as it is, a numeric
+    array as its shape and min/mean/max, anything else as its type and size."""
+    obj = read_json(path)
+    print(f"file: {path}", file=out)
+    if not isinstance(obj, dict):
+        obj = {"(top level)": obj}
+    print("fields:", file=out)
+    for k, v in obj.items():
+        text = json.dumps(v)
         try:
-            v = col.to_numpy(zero_copy_only=False).astype(float)
+            a = np.asarray(v, dtype=float)
         except (TypeError, ValueError):
-            print(f"{name:<20}{'(non-numeric)':>42}", file=out)
-            continue
-        if v.size == 0 or not np.any(np.isfinite(v)):
-            print(f"{name:<20}{'(empty)':>42}", file=out)
-            continue
-        print(f"{name:<20}{np.nanmin(v):>14.6g}{np.nanmean(v):>14.6g}{np.nanmax(v):>14.6g}", file=out)
+            a = None
+        if len(text) <= 80:
+            print(f"  {k}: {text}", file=out)
+        elif a is not None:
+            print(
+                f"  {k}: array {a.shape}, min {np.nanmin(a):.6g}, mean {np.nanmean(a):.6g}, max {np.nanmax(a):.6g}",
+                file=out,
+            )
+        else:
+            print(f"  {k}: {type(v).__name__} of {len(v)}, {text[:60]}...", file=out)
+
+
+def inspect_file(path: str, out=sys.stdout) -> None:
+    """Print a summary of the artifact at ``path``: Parquet (recognised by its first bytes), else CSV
+    or JSON by the name's ending.
+
+    Raises :class:`~dipbalance.core.errors.ArtifactError` with one line: no such file; a file that
+    is neither (saying what is read); or a Parquet, CSV or JSON file that cannot be read
+    (truncated or corrupted: delete it and rerun).
+    """
+    p = Path(path)
+    if not p.exists():
+        raise ArtifactError(f"no such file: {path}")
+    if p.is_dir():
+        raise ArtifactError(f"{path} is a directory; give one artifact file (Parquet, CSV or JSON)")
+    with open(p, "rb") as f:
+        head = f.read(4)
+    if head == PARQUET_MAGIC:
+        return inspect_parquet(path, out)
+    suffix = p.suffix.lower()
+    if suffix == ".csv":
+        return inspect_csv(path, out)
+    if suffix == ".json":
+        return inspect_json(path, out)
+    not_parquet = f"{path} is not a Parquet file: it does not start with {PARQUET_MAGIC!r}"
+    if suffix == ".parquet":  # named as the workflow names its Parquet artifacts
+        raise ArtifactError(
+            f"{not_parquet}; if the workflow wrote it, it is truncated or corrupted: delete it and rerun"
+        )
+    raise ArtifactError(f"{not_parquet}, nor named .csv or .json; inspect reads Parquet, CSV and JSON artifacts")
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m dipbalance", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    i = sub.add_parser("inspect", help="print a parquet artifact's metadata, schema and summary")
+    i = sub.add_parser("inspect", help="print a Parquet, CSV or JSON artifact's metadata, schema and summary")
     i.add_argument("path")
     a = p.parse_args(argv)
     # SIGTERM (Snakemake or a cluster cancelling the job) unwinds like Ctrl-C, so the temporary
