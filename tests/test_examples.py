@@ -62,6 +62,15 @@ def test_example_1_change_one_parameter(project):
     assert sims and all("beta=0.25" in s for s in sims)
     assert "rows: 38" in out
     assert "table1/alpha=1e+06_beta=0.25_sigma_r=0.9" in out
+    # the outputs the text shows: inspect's first four lines, and the cut output's header
+    part = DOC.split("## 1. Change one parameter", 1)[1].split("\n## ", 1)[0]
+    inspect_shown, cut_shown = re.findall(r"```\n(file: .*?|pset,.*?)```", part, flags=re.S)
+    shown = out[out.index("file: ") :]  # after the plan's job stats
+    assert shown.startswith(inspect_shown), (inspect_shown, shown)
+    lines = shown.splitlines()
+    header = cut_shown.splitlines()[0]
+    assert lines[4] == header and len(lines) == 5 + n_alpha
+    assert all(ln.startswith("table1/alpha=") and "beta=0.25" in ln for ln in lines[5:])
 
 
 def test_example_2_own_human_data(project):
