@@ -633,9 +633,9 @@ def _check_human_file(key: str, path: Path, freqs, subjects: bool = False, what:
             f"analysis frequency"
         )
     if subjects:
-        read_human_subjects(path, freqs, as_frame=False)
+        read_human_subjects(path, freqs, as_frame=False, key=key)
     else:
-        read_human_curve(path, freqs, what)
+        read_human_curve(path, freqs, what, key=key)
 
 
 def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
