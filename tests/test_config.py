@@ -33,8 +33,9 @@ def test_default_config_defines_the_42_sets_of_the_study():
     assert len(study.centers) == 38 and study.centers[0] == 0.5 and study.centers[-1] == 7.9
 
 
-def test_tiny_config_is_valid():
-    check(yaml.safe_load((ROOT / "config/test/tiny.yaml").read_text()))
+@pytest.mark.parametrize("name", ["tiny.yaml", "slurm.yaml"])
+def test_test_configs_are_valid(name):
+    check(yaml.safe_load((ROOT / "config/test" / name).read_text()))
 
 
 def test_pset_id_round_trip():

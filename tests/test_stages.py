@@ -189,8 +189,10 @@ def _expected(matrix: dict, leaf: str) -> set[str]:
 
 
 def _check_leaf(study, matrix, leaf: str, name: str) -> tuple[str | None, str | None]:
-    """(why the key cannot change alone, or a mismatch between Snakemake and the matrix), both None if fine."""
+    """(why the key cannot change alone, or a mismatch between Snakemake and the matrix), both None if fine.
+    The edit is made to the validated config (defaults filled in: every leaf of the matrix is there)."""
     wd, cfg, _ = study
+    cfg = check_config(cfg, wd / "workflow/schemas/config.schema.yaml", wd).config
     try:
         new = edited(cfg, leaf, bodies=list(cfg["body_models"]))
     except CannotEditAlone as why:

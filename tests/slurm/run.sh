@@ -6,7 +6,7 @@
 # 1. installs Debian's slurm-wlm and munge if missing, creates a munge key if there is none;
 # 2. starts a private munged, slurmctld and slurmd whose config, state, spool, pid and log files all
 #    live in one temporary directory (SLURM_CONF points there; nothing under /etc is changed);
-# 3. runs the tiny study (config/test/tiny.yaml) through the SLURM executor with
+# 3. runs a small study (config/test/slurm.yaml, the paper's stages of the tiny study) through the SLURM executor with
 #    --workflow-profile profiles/slurm in a temporary copy of the project, in the three steps that
 #    docs/slurm.md gives (tables; --until fit_grid; the default target), checks that every SLURM
 #    job completed and that step 1 packed the trials 10 per submission;
@@ -29,7 +29,7 @@ fi
 PYTHON="$(command -v python)"
 read -r -a TARGETS <<<"${SLURM_TEST_TARGETS:-}"   # empty: the three steps and the default target
 TIMEOUT="${SLURM_TEST_TIMEOUT:-1800}"
-CONFIG=config/test/tiny.yaml
+CONFIG=config/test/slurm.yaml   # the paper's stages only: every SLURM job costs ~10 s here
 PARTITION=debug          # the generated cluster's one partition, passed on the command line below
 
 START=$(date +%s)
