@@ -5,12 +5,14 @@ trimming and pad-length semantics, the group curve's exclusion rule and the sum 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import replace
 
 import numpy as np
 import pytest
 from scipy.signal import butter, lfilter, lfilter_zi
 
+from dipbalance.core.bands import SpectralSettings
 from dipbalance.core.errors import RecordingError
 from dipbalance.core.recordings import (
     SOURCE_BANDS,
@@ -180,8 +182,10 @@ def test_settings_validated():
 
 
 def test_settings_from_config_nested():
-    bands = {"f_min": 0.5, "f_max": 2.0, "f_step": 0.5, "bandwidth": 0.4}
-    spec = {"slope": "principal_axis", "bands": bands, "spectral": {"method": "regression"}}
+    # the nested settings take every field (IPSettings/SpectralSettings.from_config: the schema's defaults)
+    bands = {"f_min": 0.5, "f_max": 2.0, "f_step": 0.5, "bandwidth": 0.4, "filter_order": 2, "window": "none"}
+    spectral = {**dataclasses.asdict(SpectralSettings()), "method": "regression"}
+    spec = {"slope": "principal_axis", "bands": bands, "spectral": spectral}
     st = RecordingSettings.from_config(spec)
     assert st.slope == "principal_axis" and st.centers().tolist() == [0.5, 1.0, 1.5, 2.0]
     assert st.bands.bandwidth == 0.4 and st.spectral.method == "regression"
