@@ -170,8 +170,9 @@ def test_changing_one_set_reruns_only_its_trials(study):
     sims = [o for o in outputs if o.startswith("results/sim/")]
     assert sorted(sims) == [f"results/sim/{new_set}/trial_{k:02d}.parquet" for k in range(n)]
     assert [o for o in outputs if o.startswith("results/gains/")] == [f"results/gains/{new_set}.json"]
-    assert [o for o in outputs if o.startswith("results/ip/")] == [
-        f"results/ip/{new_set}/bands.parquet, results/ip/{new_set}/summary.parquet"
+    assert sorted(o for o in outputs if o.startswith("results/ip/")) == [
+        f"results/ip/{new_set}/bands.parquet, results/ip/{new_set}/summary.parquet",
+        f"results/ip/{new_set}/spectral_trials.parquet, results/ip/{new_set}/spectral.parquet",
     ]
 
 
@@ -179,10 +180,11 @@ def test_analysis_change_reruns_no_simulation(study):
     wd, cfg, _ = study
     new = copy.deepcopy(cfg)
     new["analysis"]["window"] = "hann"
-    counts, _ = dry_run_jobs(wd, write_config(wd, new, "hann.yaml"))
+    counts, outputs = dry_run_jobs(wd, write_config(wd, new, "hann.yaml"))
     assert "simulate" not in counts and "gains" not in counts and "spectral" not in counts
-    # every set with a filter-method IP: the configured ones, the delay cells and the fitted optima
-    assert counts["ip"] == len(list((wd / "results/ip").glob("*/*/bands.parquet"))) > len(_psets(cfg))
+    # the filter-method IP of every configured set, and of the sets the workflow adds (delay cells, optima)
+    ips = {o.split(", ")[0] for o in outputs if o.startswith("results/ip/") and o.endswith("/summary.parquet")}
+    assert {f"results/ip/{p.id}/bands.parquet" for p in _psets(cfg)} < ips and counts["ip"] == len(ips)
 
 
 def test_editing_a_rule_script_reruns_only_its_rule(study):
