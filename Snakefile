@@ -20,7 +20,8 @@ include: "workflow/rules/fit.smk"
 include: "workflow/rules/replicates.smk"
 include: "workflow/rules/delay.smk"
 include: "workflow/rules/groups.smk"
-# report.smk last: it reads REPORT_SECTIONS, which groups.smk and delay.smk extend
+include: "workflow/rules/recordings.smk"
+# report.smk last: it reads REPORT_SECTIONS, which groups.smk, delay.smk and recordings.smk extend
 include: "workflow/rules/report.smk"
 
 

@@ -164,3 +164,61 @@ delay_study:
                              # costs one delayed frequency response per cell and value, sigma_r is free
     beta: {min: 0.1, max: 2.0, n: 21, include: [0.3, 1.0]}
     sigma_r: {min: 0.3, max: 3.0, n: 41, include: [0.9]}
+
+# Beyond the paper (issue 22): force-plate recordings in, the post-stroke study of Shiozawa, Sugimoto-Dimitrova,
+# Gruben & Hogan (under review; code rikasd/zIP_poststroke). Each group's records -> per-leg IP ratio per band
+# (results/recordings/{group}/ip_trials.parquet), the three-parameter (beta, sigma_r, omega) fit of the group's and
+# each subject's curve, and the comparisons (results/tables/poststroke_*.csv, results/figures/fig_poststroke.*,
+# results/report/poststroke.md). The estimator and fit settings below are the source's (also the schema defaults).
+recordings:
+  estimator:
+    estimator: bandpass       # bandpass (the source's filter method) | cospectral
+    bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}   # 11 bands
+    padlen: matlab            # filtfilt pad 3 (max(len a, len b) - 1), as MATLAB | scipy (3 max(len a, len b))
+    detrend: mean             # of theta_F and CoP: mean | none | linear
+    demean_fx: true           # Fx made zero-mean before theta_F = -Fx / Fz
+    trim_fraction: 0.06       # after filtering keep samples i0 ... N - i0 (1-based), i0 = round(0.06 N)
+    slope: regression         # cov(theta_F, CoP) / var(theta_F) | principal_axis (eq. 10)
+    com_height_factor: 0.56   # IP divided by 0.56 x the subject's height
+    legs: each                # each leg on its own (the source) | sum: one whole-body foot force
+    min_cycles: 5.0           # a record keeps >= 5 cycles of its lowest band edge after trimming
+    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls, f_min: 0.45, f_max: 7.95}  # cospectral
+  fit:                        # the source's grid: 32 x 36 x 21 = 24,192 cells (alpha = 1e6, Q = I4)
+    alpha: 1.0e+6
+    beta: [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8,
+           1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7, 2.8, 2.9, 3.0]
+    sigma_r: [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8,
+              1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7, 2.8, 2.9, 3.0, 5.0, 10.0, 15.0, 20.0]
+    omega: [-1.0, -0.9, -0.8, -0.7, -0.6, -0.5, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8,
+            0.9, 1.0]
+    n_boot: 200               # bootstrap replicates over subjects
+    seed: 22
+  comparison:
+    paired: [paretic, nonparetic]   # the same people's two legs: Wilcoxon signed-rank of the subject fits
+    reference: controls             # every other group against it: Hedges' g, probability of superiority, power
+    n_boot: 2000
+    seed: 22
+    confidence: 0.95
+  groups:
+    paretic:                  # the paretic leg of 12 people after stroke (one trial each)
+      files: {manifest: config/recordings/poststroke/poststroke.csv}
+      format: parquet
+      columns:
+        paretic: {fap: "paretic Fap (N)", fvert: "paretic Fvert (N)", cop: "paretic CPap (m)"}
+      body: {mass_kg: 86.0, height_m: 1.69}   # the group's mean mass and height (groups.json)
+      source: "Bartloff, Ochs, Nichols & Gruben (2024) J Biomech 164:111953; as published with Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan (under review), repository rikasd/zIP_poststroke"
+    nonparetic:               # the same people's non-paretic leg
+      files: {manifest: config/recordings/poststroke/poststroke.csv}
+      format: parquet
+      columns:
+        non-paretic: {fap: "non-paretic Fap (N)", fvert: "non-paretic Fvert (N)", cop: "non-paretic CPap (m)"}
+      body: {mass_kg: 86.0, height_m: 1.69}
+      source: "Bartloff, Ochs, Nichols & Gruben (2024) J Biomech 164:111953; as published with Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan (under review), repository rikasd/zIP_poststroke"
+    controls:                 # 22 age-matched unimpaired older adults x 3 trials, both legs pooled
+      files: {manifest: config/recordings/poststroke/controls.csv}
+      format: parquet
+      columns:
+        dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
+        non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}
+      body: {mass_kg: 68.7, height_m: 1.61}
+      source: "dos Santos, Fukuchi, Fukuchi & Duarte (2017) PeerJ 5:e3626; as published with Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan (under review), repository rikasd/zIP_poststroke"

@@ -51,6 +51,11 @@ set-resources:
   figA1: {mem_mb: 1000, runtime: 10}
   fig_fit: {mem_mb: 1000, runtime: 10}
   fig_tornado: {mem_mb: 1000, runtime: 10}
+  recording_ip: {mem_mb: 1000, runtime: 10}     # one recording group's records (the 66 control records: ~2 s)
+  recording_fit: {mem_mb: 2000, runtime: 20}    # the 24,192-cell grid, the group's and every subject's fit
+  poststroke_tables: {mem_mb: 1000, runtime: 10}
+  fig_poststroke: {mem_mb: 1000, runtime: 10}
+  poststroke_report: {mem_mb: 500, runtime: 5}
   reproduction: {mem_mb: 2000, runtime: 10}
 
 # Pack the trial jobs: all simulate jobs form group "trials", and one submission takes 10 of its

@@ -20,7 +20,7 @@ import fnmatch
 import json
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import ezc3d
@@ -50,6 +50,9 @@ __all__ = [
     "glob_files",
     "write_record_parquet",
     "convert_text_to_parquet",
+    "column_names",
+    "source_from_config",
+    "entries_from_config",
 ]
 
 FORMATS = ("text", "parquet", "c3d")
@@ -386,3 +389,41 @@ def convert_text_to_parquet(src, dst, metadata: Mapping) -> dict[str, np.ndarray
     if list(back) != list(cols) or not all(np.array_equal(back[k], cols[k]) for k in cols):
         raise RecordingError(f"recording {dst}: does not read back equal to {src}")
     return cols
+
+
+def column_names(path, fmt: str) -> list[str]:
+    """The column names of a text (its header line) or Parquet (its schema) recording, without reading
+    the data: the config check's look at every file before any job runs."""
+    path = Path(path)
+    try:
+        if fmt == "parquet":
+            return [c.strip() for c in pq.read_schema(path).names]
+        with open(path, newline="") as f:
+            head = f.readline()
+    except (OSError, UnicodeDecodeError, pa.ArrowException) as e:
+        raise RecordingError(f"recording {path}: cannot be read as {fmt}: {e}") from None
+    return [c.strip() for c in head.rstrip("\r\n").split(_text_delimiter(path))]
+
+
+def source_from_config(fmt: str, columns: Mapping, time: str) -> RecordingSource:
+    """A :class:`RecordingSource` from a config group's ``format``, ``columns`` (leg -> ``{fap, fvert,
+    cop}`` for text and Parquet, ``{platform, ap_axis, ap_sign}`` for C3D) and ``time`` column."""
+    kind = C3DLeg if fmt == "c3d" else LegColumns
+    names = [f.name for f in fields(kind)]
+    return RecordingSource(
+        fmt, {leg: kind(**{k: spec[k] for k in names if k in spec}) for leg, spec in columns.items()}, time
+    )
+
+
+def entries_from_config(files: Mapping, base_dir=".") -> list[RecordEntry]:
+    """The records of a config group's ``files``: ``{manifest}`` (a CSV, :func:`read_manifest`) or
+    ``{glob, pattern, heights, subject_label}`` (files matched by ``glob``, named by ``pattern``,
+    heights from the ``heights`` file: :func:`entries_from_pattern`); paths relative to ``base_dir``."""
+    base = Path(base_dir)
+    if "manifest" in files:
+        return read_manifest(base / files["manifest"])
+    folder, _, glob = str(base / files["glob"]).rpartition("/")
+    paths = glob_files(folder, glob)
+    if not paths:
+        raise RecordingError(f"recordings glob {files['glob']!r}: no file matches in {folder}")
+    return entries_from_pattern(paths, files["pattern"], read_heights(base / files["heights"]), files["subject_label"])

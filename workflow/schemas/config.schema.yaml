@@ -70,6 +70,68 @@ $defs:
         minItems: 2
         maxItems: 2
         items: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
+  recording_group:
+    description: "a named group of force-plate recordings: files (a manifest CSV, or a glob with a file-name pattern
+      and a heights file), their format, a column map per analysed leg, the group's body and the data's source"
+    type: object
+    additionalProperties: false
+    required: [files, format, columns, body, source]
+    properties:
+      files:
+        description: "{manifest: CSV with subject, trial, path, height_m (paths relative to it)} or {glob, pattern,
+          heights}: files matching glob (a folder and a shell pattern), subject and trial from the regular expression
+          pattern (named groups subject, trial) on each file name, heights from a label<TAB>height_m file"
+        type: object
+        additionalProperties: false
+        properties:
+          manifest: {type: string, minLength: 1}
+          glob: {type: string, minLength: 1}
+          pattern: {type: string, minLength: 1}
+          heights: {type: string, minLength: 1}
+          subject_label: {type: string, minLength: 1, default: "{subject}"}
+        oneOf:
+          - required: [manifest]
+            not: {anyOf: [{required: [glob]}, {required: [pattern]}, {required: [heights]}]}
+          - required: [glob, pattern, heights]
+            not: {required: [manifest]}
+      format: {enum: [text, parquet, c3d], description: "text (tab or comma, one header line), parquet or c3d (ezc3d)"}
+      time: {type: string, minLength: 1, default: "time (s)", description: "time column (s) of text and Parquet files"}
+      columns:
+        description: "the analysed legs: leg name -> {fap, fvert, cop} column names (text, parquet) or {platform,
+          ap_axis, ap_sign} (c3d: 1-based force platform, the lab axis pointing anterior-posterior, +1 or -1)"
+        type: object
+        minProperties: 1
+        additionalProperties:
+          type: object
+          additionalProperties: false
+          properties:
+            fap: {type: string, minLength: 1}
+            fvert: {type: string, minLength: 1}
+            cop: {type: string, minLength: 1}
+            platform: {type: integer, minimum: 1}
+            ap_axis: {enum: [x, y], default: y}
+            ap_sign: {enum: [1, -1], default: 1}
+          oneOf:
+            - required: [fap, fvert, cop]
+              not: {required: [platform]}
+            - required: [platform]
+              not: {anyOf: [{required: [fap]}, {required: [fvert]}, {required: [cop]}]}
+      body:
+        description: "the group's body: {mass_kg, height_m} (mean mass and height; de Leva 1996 lumped parameters,
+          CoM height recordings.estimator.com_height_factor x height_m) or a body_models name (its upright CoM height)"
+        oneOf:
+          - type: object
+            additionalProperties: false
+            required: [mass_kg, height_m]
+            properties:
+              mass_kg: {$ref: "#/$defs/posnum"}
+              height_m: {$ref: "#/$defs/posnum"}
+          - {type: string, minLength: 1}
+      source: {type: string, minLength: 1}
+  ascending:
+    type: array
+    minItems: 1
+    items: {type: number}
   sweep:
     description: "a sweep has body_model and either the lists alpha, beta and sigma_r (all combinations)
       or points, a list of {alpha, beta, sigma_r}; not both"
@@ -339,3 +401,94 @@ properties:
         properties:
           beta: {$ref: "#/$defs/fitgrid"}
           sigma_r: {$ref: "#/$defs/fitgrid"}
+  recordings:
+    description: >-
+      Optional (issue 22). Force-plate recordings in: named groups of records, each leg-record's IP ratio per band
+      (recordings.estimator), the three-parameter (beta, sigma_r, omega) fit of each group's and each subject's curve
+      (recordings.fit) and the comparisons between groups (recordings.comparison). Omitted: no such study.
+    type: object
+    additionalProperties: false
+    required: [groups]
+    properties:
+      estimator:
+        description: the recording estimator (dipbalance.core.recordings.RecordingSettings); defaults are the post-stroke analysis'
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          estimator: {enum: [bandpass, cospectral], default: bandpass}
+          bands:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              f_min: {type: number, exclusiveMinimum: 0, default: 1.0}
+              f_max: {type: number, exclusiveMinimum: 0, default: 6.0}
+              f_step: {type: number, exclusiveMinimum: 0, default: 0.5}
+              bandwidth: {type: number, exclusiveMinimum: 0, default: 0.5}
+              filter_order: {type: integer, minimum: 1, maximum: 8, default: 2}
+              window: {enum: [none, hamming, hann], default: none}
+          padlen: {enum: [matlab, scipy], default: matlab}
+          detrend: {enum: [mean, none, linear], default: mean}
+          demean_fx: {type: boolean, default: true}
+          trim_fraction: {type: number, minimum: 0, exclusiveMaximum: 0.5, default: 0.06}
+          slope: {enum: [regression, principal_axis], default: regression}
+          com_height_factor: {type: number, exclusiveMinimum: 0, default: 0.56}
+          legs: {enum: [each, sum], default: each}
+          min_cycles: {type: number, exclusiveMinimum: 0, default: 5.0}
+          spectral:
+            type: object
+            additionalProperties: false
+            default: {}
+            properties:
+              fs: {type: number, exclusiveMinimum: 0, default: 100.0}
+              window_s: {type: number, exclusiveMinimum: 0, default: 5.12}
+              overlap: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5}
+              nfft_factor: {type: integer, minimum: 1, default: 2}
+              method: {enum: [tls, regression], default: tls}
+              f_min: {type: number, minimum: 0, default: 0.45}
+              f_max: {type: number, exclusiveMinimum: 0, default: 7.95}
+      fit:
+        description: the three-parameter grid fit (dipbalance.fit.recordings); defaults are the post-stroke study's grid
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          alpha: {type: number, exclusiveMinimum: 0, default: 1.0e+6}
+          beta:
+            allOf: [{$ref: "#/$defs/ascending"}, {items: {exclusiveMinimum: 0}}]
+            default: [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7, 2.8, 2.9, 3.0]
+          sigma_r:
+            allOf: [{$ref: "#/$defs/ascending"}, {items: {exclusiveMinimum: 0}}]
+            default: [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7, 2.8, 2.9, 3.0, 5.0, 10.0, 15.0, 20.0]
+          omega:
+            allOf: [{$ref: "#/$defs/ascending"}, {items: {minimum: -1, maximum: 1}}]
+            default: [-1.0, -0.9, -0.8, -0.7, -0.6, -0.5, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]
+          n_boot: {type: integer, minimum: 10, default: 200, description: "bootstrap replicates over subjects (records for one subject)"}
+          seed: {type: integer, minimum: 0, default: 22}
+      comparison:
+        description: the comparisons of the per-subject parameters between groups
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          paired:
+            description: two groups of the same subjects compared within people (Wilcoxon signed-rank); null for none
+            oneOf:
+              - {type: "null"}
+              - {type: array, minItems: 2, maxItems: 2, uniqueItems: true, items: {type: string}}
+            default: [paretic, nonparetic]
+          reference:
+            description: the group every other group is compared with (Hedges' g, probability of superiority, power); null for none
+            oneOf:
+              - {type: "null"}
+              - {type: string, minLength: 1}
+            default: controls
+          n_boot: {type: integer, minimum: 100, default: 2000}
+          seed: {type: integer, minimum: 0, default: 22}
+          confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+      groups:
+        type: object
+        minProperties: 1
+        propertyNames: {pattern: "^[A-Za-z0-9_\\-]+$"}
+        additionalProperties: {$ref: "#/$defs/recording_group"}

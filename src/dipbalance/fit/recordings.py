@@ -57,6 +57,7 @@ __all__ = [
     "paired_comparison",
     "effect_vs_reference",
     "PARAMS",
+    "model_ratio",
 ]
 
 PARAMS = ("beta", "sigma_r", "omega")
@@ -161,7 +162,8 @@ def grid_rmse(curves: GridCurves, targets) -> np.ndarray:
     return out[0] if one else out
 
 
-def _model_ratio(body, f, com_height, alpha, beta, sigma_r, omega, Q=None) -> np.ndarray:
+def model_ratio(body, f, com_height, alpha, beta, sigma_r, omega, Q=None) -> np.ndarray:
+    """The closed-form IP ratio of one design (module docstring) at the frequencies ``f`` (Hz)."""
     A, B = linearize(body)
     K = lqr_gains_batch(A, B, state_weight(Q, 4), _r_batch(alpha, np.array([beta]), np.array([omega])))[0]
     if not np.all(np.isfinite(K)):
@@ -181,7 +183,7 @@ def refine(body: BodyParams, f, com_height: float, target, start: dict, grid: Fi
         if omega != 0 and not r_definiteness(beta, omega) > R_MIN_EIGENVALUE:
             return np.inf
         try:
-            r = _model_ratio(body, f, com_height, grid.alpha, beta, sigma_r, omega)
+            r = model_ratio(body, f, com_height, grid.alpha, beta, sigma_r, omega)
         except (ValueError, np.linalg.LinAlgError):
             return np.inf
         return float(np.sqrt(np.mean((r[keep] - t[keep]) ** 2)))

@@ -28,11 +28,22 @@ import numpy as np
 import yaml
 
 from ..core.bands import SpectralSettings, band_centers, window_mask
-from ..core.errors import ConfigError
+from ..core.errors import ConfigError, RecordingError
+from ..core.recordings import RecordingSettings
 from ..core.study import PSet, expand_sweeps
 from ..io import read_human_curve, read_human_subjects
+from ..recordings_io import column_names, entries_from_config
 
-__all__ = ["Study", "check_config", "load_schema", "normalise_config", "plain", "schema_error_message", "show_value"]
+__all__ = [
+    "Study",
+    "check_config",
+    "check_recordings",
+    "load_schema",
+    "normalise_config",
+    "plain",
+    "schema_error_message",
+    "show_value",
+]
 
 _NUMBER_HINT = "write numbers like 1000 or 1.0e+6"
 _INTEGER_HINT = "write whole numbers like 40 or 20210601"
@@ -638,6 +649,59 @@ def _check_human_file(key: str, path: Path, freqs, subjects: bool = False, what:
         read_human_curve(path, freqs, what)
 
 
+def _check_recording_files(key: str, g: Mapping, base_dir: Path) -> None:
+    """Every record of a recording group exists and (text, Parquet) has the time and leg columns."""
+    try:
+        entries = entries_from_config(g["files"], base_dir)
+    except RecordingError as e:
+        raise ConfigError(f"config key {key}.files: {e}") from None
+    want = [g["time"], *(c[k] for c in g["columns"].values() for k in ("fap", "fvert", "cop") if k in c)]
+    for e in entries:
+        if not Path(e.path).is_file():
+            raise ConfigError(f"config key {key}.files: recording {e.path} (subject {e.subject!r}) does not exist")
+        if g["format"] == "c3d":
+            continue
+        try:
+            found = column_names(e.path, g["format"])
+        except RecordingError as err:
+            raise ConfigError(f"config key {key}.format: {err}") from None
+        missing = [c for c in want if c not in found]
+        if missing:
+            raise ConfigError(
+                f"config key {key}.columns: recording {e.path} has no column {missing}; columns found: {found}"
+            )
+
+
+def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path) -> None:
+    """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
+    body models, and every group's files (exist, with their columns) before any job runs."""
+    try:
+        RecordingSettings.from_config(rec["estimator"])
+    except ValueError as e:
+        raise ConfigError(f"config key {str(e).replace('recordings.', 'recordings.estimator.', 1)}") from None
+    for name in ("beta", "sigma_r", "omega"):
+        v = rec["fit"][name]
+        if any(b <= a for a, b in zip(v, v[1:])):
+            raise ConfigError(
+                f"config key recordings.fit.{name}: value {show_value(v)} is not strictly increasing; "
+                "give the grid values in increasing order"
+            )
+    groups = rec["groups"]
+    cmp = rec["comparison"]
+    for key, names in (("paired", cmp["paired"] or []), ("reference", [cmp["reference"]] if cmp["reference"] else [])):
+        for n in names:
+            if n not in groups:
+                raise ConfigError(
+                    f"config key recordings.comparison.{key}: value {show_value(n)} is not a recordings group; "
+                    f"allowed: {', '.join(groups)} (or null for no such comparison)"
+                )
+    for name, g in groups.items():
+        key = f"recordings.groups.{name}"
+        if isinstance(g["body"], str) and g["body"] not in bodies:
+            raise _body_model_error(f"{key}.body", g["body"], bodies)
+        _check_recording_files(key, g, base_dir)
+
+
 def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     """Validate ``config`` and return the :class:`Study` it defines.
 
@@ -683,4 +747,6 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     _check_feedback(config)
     psets = expand_sweeps(config["sweeps"], bodies)
     config["human_data"] = human_groups(config, Path(base_dir), centers)
+    if config.get("recordings"):
+        check_recordings(config["recordings"], config["body_models"], Path(base_dir))
     return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config)

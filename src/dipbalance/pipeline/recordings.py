@@ -1,13 +1,14 @@
 """Recording stages: the per-leg IP of a group's force-plate recordings (``ip_trials.parquet``) and the
 three-parameter fits of the group's and each subject's curve (the post-stroke study).
 
-The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`)
-and paths; the workflow's rules (not yet written) will call them per group.
+The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`,
+:class:`FitSettings`, each with ``from_config``) and paths; rules ``recording_ip`` and ``recording_fit``
+(``workflow/rules/recordings.smk``) call them per group.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -16,10 +17,20 @@ import pandas as pd
 
 from ..core.anthropometry import body_from_anthropometry
 from ..core.errors import RecordingError
+from ..core.model import BodyParams, body_from_config
 from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
-from ..fit.recordings import SOURCE_GRID, FitGrid, fit_curve, grid_curves
+from ..fit.recordings import SOURCE_GRID, FitGrid, fit_curve, grid_curves, model_ratio
 from ..io import read_table, write_table
-from ..recordings_io import Record, RecordingSource, check_rates, read_manifest, read_record
+from ..recordings_io import (
+    Record,
+    RecordEntry,
+    RecordingSource,
+    check_rates,
+    entries_from_config,
+    read_manifest,
+    read_record,
+    source_from_config,
+)
 
 __all__ = [
     "IP_COLUMNS",
@@ -29,6 +40,8 @@ __all__ = [
     "group_ip_trials",
     "fit_group",
     "fit_subjects",
+    "fit_curves",
+    "CURVE_COLUMNS",
 ]
 
 #: Columns of ``ip_trials.parquet`` (one row per leg-record and band).
@@ -50,12 +63,28 @@ class RecordingGroup:
     legs : tuple of str
         The legs of each record that belong to the group (the controls pool both legs); with
         ``RecordingSettings.legs = "sum"`` they are summed into one foot force, leg ``"sum"``.
+    entries : tuple of RecordEntry
+        The records, when not read from ``manifest`` (a config's glob and file-name pattern).
     """
 
     name: str
     manifest: str
     source: RecordingSource
     legs: tuple
+    entries: tuple = ()
+
+    @classmethod
+    def from_config(cls, name: str, spec: Mapping, base_dir=".") -> RecordingGroup:
+        """A validated ``recordings.groups.<name>`` mapping: its files, format, time column and the legs
+        of its column map (paths relative to ``base_dir``)."""
+        files = spec["files"]
+        entries = () if "manifest" in files else tuple(entries_from_config(files, base_dir))
+        manifest = str(Path(base_dir) / files["manifest"]) if "manifest" in files else ""
+        source = source_from_config(spec["format"], spec["columns"], spec["time"])
+        return cls(name, manifest, source, tuple(spec["columns"]), entries)
+
+    def records(self) -> list[RecordEntry]:
+        return list(self.entries) if self.entries else read_manifest(self.manifest)
 
 
 def leg_signals(record: Record, legs: Sequence[str], settings: RecordingSettings) -> list[tuple]:
@@ -90,7 +119,7 @@ def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out) -> 
     """Read every record of ``group``, estimate each leg-record's IP ratio per band, flag the records
     the group curve excludes (3 SD, :func:`~dipbalance.core.recordings.group_curve`), write ``out``
     (:data:`IP_COLUMNS`) and return it."""
-    records = [read_record(e, group.source) for e in read_manifest(group.manifest)]
+    records = [read_record(e, group.source) for e in group.records()]
     check_rates(group.name, records)
     rows, curves = [], []
     for r in records:
@@ -116,21 +145,38 @@ def _curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
 class FitSettings:
     """Settings of the fit stages: the group's mean mass (kg) and height (m) (its de Leva body,
     :func:`~dipbalance.core.anthropometry.body_from_anthropometry`), the CoM height factor of the
-    normalisation, the grid, and the bootstrap's size and seed."""
+    normalisation, the grid, and the bootstrap's size and seed. With ``body`` (a config body model)
+    instead, that body and its upright CoM height."""
 
-    mass_kg: float
-    height_m: float
+    mass_kg: float | None
+    height_m: float | None
     grid: FitGrid = SOURCE_GRID
     n_boot: int = 200
     seed: int = 22
     com_height_factor: float = 0.56
+    body: BodyParams | None = None
+
+    @classmethod
+    def from_config(cls, fit: Mapping, com_height_factor: float, body, body_spec: Mapping | None = None):
+        """From ``recordings.fit``, the estimator's ``com_height_factor`` and a group's ``body``
+        (``{mass_kg, height_m}``, or a body model name with its ``body_models`` entry ``body_spec``)."""
+        grid = FitGrid(*(tuple(float(v) for v in fit[k]) for k in ("beta", "sigma_r", "omega")), alpha=fit["alpha"])
+        common = dict(grid=grid, n_boot=fit["n_boot"], seed=fit["seed"], com_height_factor=com_height_factor)
+        if isinstance(body, str):
+            return cls(None, None, body=body_from_config(body, body_spec), **common)
+        return cls(body["mass_kg"], body["height_m"], **common)
+
+    def body_and_com(self) -> tuple[BodyParams, float]:
+        """The fit's body and the CoM height the closed form is divided by (m)."""
+        if self.body is not None:
+            return self.body, self.body.com_height_upright
+        return body_from_anthropometry(self.mass_kg, self.height_m), self.com_height_factor * self.height_m
 
 
 def _prepare(ip_trials, settings: FitSettings):
     df = read_table(ip_trials)
     f, recs, index = _curves(df)
-    body = body_from_anthropometry(settings.mass_kg, settings.height_m)
-    com = settings.com_height_factor * settings.height_m
+    body, com = settings.body_and_com()
     return str(df["group"].iloc[0]), recs, index, body, com, grid_curves(body, f, com, settings.grid)
 
 
@@ -164,3 +210,40 @@ def fit_subjects(ip_trials, settings: FitSettings, out) -> pd.DataFrame:
     table = pd.DataFrame(rows)
     write_table(table, out)
     return table
+
+
+#: Columns of a group's ``curve.parquet``: the fitted closed form on a fine grid and at the data's frequencies.
+CURVE_COLUMNS = ["group", "f_hz", "ip_ratio", "at_data"]
+
+
+def fit_curves(group: str, fit_row: Mapping, f_data, settings: FitSettings, out, n_fine: int = 200) -> pd.DataFrame:
+    """The closed form of a group's refined fit (``beta, sigma_r, omega``) at ``n_fine`` frequencies across
+    the data's range and at the data's own frequencies (``at_data``); writes ``out``."""
+    body, com = settings.body_and_com()
+    f_data = np.asarray(f_data, dtype=float)
+    fine = np.linspace(f_data.min(), f_data.max(), n_fine)
+    p = [fit_row[k] for k in ("beta", "sigma_r", "omega")]
+    parts = []
+    for f, at in ((fine, False), (f_data, True)):
+        ratio = model_ratio(body, f, com, settings.grid.alpha, *p)
+        parts.append(pd.DataFrame({"group": group, "f_hz": f, "ip_ratio": ratio, "at_data": at}))
+    table = pd.concat(parts, ignore_index=True)[CURVE_COLUMNS]
+    write_table(table, out)
+    return table
+
+
+def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir=".") -> pd.DataFrame:
+    """Rule ``recording_ip``: :func:`group_ip_trials` of the config group ``spec`` (``recordings.groups.<name>``)
+    with the settings ``recordings.estimator``."""
+    return group_ip_trials(
+        RecordingGroup.from_config(name, spec, base_dir), RecordingSettings.from_config(estimator), out
+    )
+
+
+def run_recording_fit(ip_trials, settings: FitSettings, out_fit, out_subjects, out_curve) -> dict:
+    """Rule ``recording_fit``: :func:`fit_group`, :func:`fit_subjects` and :func:`fit_curves` of one group."""
+    row = fit_group(ip_trials, settings, out_fit)
+    fit_subjects(ip_trials, settings, out_subjects)
+    f = np.unique(read_table(ip_trials)["f_hz"].to_numpy(float))
+    fit_curves(row["group"], row, f, settings, out_curve)
+    return row

@@ -73,6 +73,8 @@ PRELOAD = (
     "dipbalance.pipeline.figures",
     "dipbalance.pipeline.fit",
     "dipbalance.pipeline.groups",
+    "dipbalance.pipeline.poststroke",
+    "dipbalance.pipeline.recordings",
     "dipbalance.pipeline.report",
     "snakemake.cli",
 )

@@ -60,6 +60,7 @@ _FIGURES = ("figures.style",)
 _SETS = ("sweeps", "delay_study", "fit.confirm", "fit.body_models", "figures.best_fit")
 _TRIALS = ("simulation.trials",)
 _GROUPS = ("human_data", "comparison.human_group")
+_RECORDINGS = ("recordings.groups",)
 _FIT = ("fit.alpha", "fit.rmse_f_min", "fit.beta_ref", "fit.refine", "controller.Q", "simulation.fs")
 _GROUP_FIT = ("fit.alpha", "fit.refine", "fit.groups", "controller.Q", "simulation.fs", *_FILTER, *_SPECTRAL)
 _GROUP_JOB = (
@@ -218,6 +219,29 @@ STAGES: dict[str, Stage] = {
         Stage("fig_delay", _S + "delay_figure.py", _FIGURES, structure=("delay_study", "figures.formats")),
         Stage("delay_report", _S + "delay_report.py", structure=("delay_study",)),
         Stage(
+            "recording_ip",
+            _S + "recording_ip.py",
+            ("recordings.estimator",),
+            tuple(f"recordings.groups.{{group}}.{k}" for k in ("files", "format", "time", "columns")),
+            _RECORDINGS,
+        ),
+        Stage(
+            "recording_fit",
+            _S + "recording_fit.py",
+            ("recordings.fit", "recordings.estimator.com_height_factor"),
+            ("recordings.groups.{group}.body", "body_models.{body}"),
+            _RECORDINGS,
+        ),
+        Stage("poststroke_tables", _S + "poststroke_tables.py", ("recordings.comparison",), structure=_RECORDINGS),
+        Stage("fig_poststroke", _S + "fig_poststroke.py", _FIGURES, structure=(*_RECORDINGS, "figures.formats")),
+        Stage(
+            "poststroke_report",
+            _S + "poststroke_report.py",
+            ("recordings.comparison.confidence",),
+            ("recordings.groups.{group}.source",),
+            _RECORDINGS,
+        ),
+        Stage(
             "reproduction",
             _S + "reproduction.py",
             (*_BANDS, "analysis.outlier_sd", *_COMPARISON, "figures.best_fit", "fit.confirm", "report"),
@@ -350,6 +374,10 @@ def _groups(config: Mapping) -> Mapping:
     return hd if isinstance(hd, Mapping) else {}
 
 
+def _recording_groups(config: Mapping) -> Mapping:
+    return (config.get("recordings") or {}).get("groups", {})
+
+
 def _subject_groups(config: Mapping) -> dict:
     return {n: g for n, g in _groups(config).items() if "subjects" in g}
 
@@ -366,6 +394,12 @@ _WILDCARDS = {
         "body": [g["body_model"] for g in _subject_groups(c).values()],
     },
     "delay_closed_form": lambda c: {"body": list((c.get("delay_study") or {}).get("body_models", []))},
+    "recording_ip": lambda c: {"group": list(_recording_groups(c))},
+    "recording_fit": lambda c: {
+        "group": list(_recording_groups(c)),
+        "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
+    },
+    "poststroke_report": lambda c: {"group": list(_recording_groups(c))},
 }
 
 

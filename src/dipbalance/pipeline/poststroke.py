@@ -1,0 +1,215 @@
+"""The post-stroke study's aggregate stages (rules ``poststroke_tables``, ``fig_poststroke``,
+``poststroke_report``): the study tables of every recording group, the comparisons of the per-subject
+parameters between groups, the figure and the report section.
+
+The per-group stages (each group's ``ip_trials.parquet``, its group and subject fits and the fitted
+closed form) are :mod:`dipbalance.pipeline.recordings`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..fit.recordings import PARAMS, effect_vs_reference, paired_comparison
+from ..io import atomic_path, read_table, write_table
+from ..plots.recordings import plot_poststroke
+from ..plots.style import save_figure
+
+__all__ = [
+    "group_mean_sd",
+    "comparisons",
+    "poststroke_tables",
+    "poststroke_figure",
+    "poststroke_markdown",
+    "write_poststroke_report",
+]
+
+
+def group_mean_sd(ip_trials: pd.DataFrame) -> pd.DataFrame:
+    """Per group and frequency: mean and SD (``ddof = 1``) of the leg-records the 3-SD rule keeps, and their
+    number (the group curve of :func:`dipbalance.core.recordings.group_curve`)."""
+    kept = ip_trials[~ip_trials["excluded"].astype(bool)]
+    out = kept.groupby(["group", "f_hz"], sort=False)["ip_ratio"].agg(mean="mean", sd="std", n="count")
+    return out.reset_index()
+
+
+def _paired_rows(subjects: pd.DataFrame, a: str, b: str, rng, n_boot: int, level: float) -> list[dict]:
+    wide = subjects[subjects["group"].isin([a, b])].pivot(index="subject", columns="group", values=list(PARAMS))
+    wide = wide.dropna()
+    rows = []
+    for p in PARAMS:
+        res = paired_comparison(wide[(p, a)].to_numpy(), wide[(p, b)].to_numpy(), rng, n_boot, level)
+        rows.append({"comparison": "paired", "group": a, "reference": b, "parameter": p, **res})
+    return rows
+
+
+def _reference_rows(subjects: pd.DataFrame, ref: str, level: float) -> list[dict]:
+    rows = []
+    y = subjects[subjects["group"] == ref]
+    for g in (n for n in subjects["group"].unique() if n != ref):
+        x = subjects[subjects["group"] == g]
+        for p in PARAMS:
+            res = effect_vs_reference(x[p].to_numpy(), y[p].to_numpy(), alpha=1 - level)
+            rows.append({"comparison": "vs_reference", "group": g, "reference": ref, "parameter": p, **res})
+    return rows
+
+
+def comparisons(subjects: pd.DataFrame, cmp: Mapping) -> pd.DataFrame:
+    """The comparisons of ``recordings.comparison`` on the per-subject fits: the ``paired`` groups within
+    people (Wilcoxon signed-rank, rank-biserial r, bootstrap CIs), every other group against ``reference``
+    (Hedges' g with its CI, probability of superiority, power), one row per comparison and parameter."""
+    rng = np.random.default_rng(cmp["seed"])
+    rows = []
+    if cmp["paired"]:
+        rows += _paired_rows(subjects, *cmp["paired"], rng, cmp["n_boot"], cmp["confidence"])
+    if cmp["reference"]:
+        rows += _reference_rows(subjects, cmp["reference"], cmp["confidence"])
+    return pd.DataFrame(rows)
+
+
+def poststroke_tables(
+    names: Sequence[str], ip_paths: Sequence, fit_paths: Sequence, subject_paths: Sequence, cmp: Mapping, out: Mapping
+) -> dict:
+    """Rule ``poststroke_tables``: the groups' ``ip_trials``, fits and subject fits (in the order of ``names``)
+    concatenated into ``out["ip"]``, ``out["fits"]``, ``out["subjects"]``, and :func:`comparisons` into
+    ``out["comparisons"]`` (CSV)."""
+    tables = {
+        "ip": pd.concat([read_table(p) for p in ip_paths], ignore_index=True),
+        "fits": pd.concat([read_table(p) for p in fit_paths], ignore_index=True),
+        "subjects": pd.concat([read_table(p) for p in subject_paths], ignore_index=True),
+    }
+    for t in tables.values():
+        if not set(t["group"]) <= set(names):
+            raise ValueError(f"poststroke tables: groups {sorted(set(t['group']))}, expected {list(names)}")
+    tables["comparisons"] = comparisons(tables["subjects"], cmp)
+    for key, t in tables.items():
+        write_table(t, out[key])
+    return tables
+
+
+def poststroke_figure(ip_csv, fits_csv, subjects_csv, curve_paths: Sequence, figures: Mapping, outputs) -> None:
+    """Rule ``fig_poststroke``: :func:`~dipbalance.plots.recordings.plot_poststroke` of the study tables."""
+    models = pd.concat([read_table(p) for p in curve_paths], ignore_index=True)
+    fig = plot_poststroke(
+        group_mean_sd(read_table(ip_csv)), models, read_table(fits_csv), read_table(subjects_csv), figures
+    )
+    save_figure(fig, outputs)
+
+
+# ============================================================================ report
+def _g(x, digits: int = 3) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def _fit_table(fits: pd.DataFrame) -> list[str]:
+    head = "| group | subjects | records | " + " | ".join(PARAMS) + " | RMSE | at a bound |"
+    lines = [head, "|" + " --- |" * (len(PARAMS) + 5)]
+    for r in fits.to_dict("records"):
+        cells = []
+        for p in PARAMS:
+            boot = f"; boot. {_g(r.get(f'{p}_boot_lo'))}–{_g(r.get(f'{p}_boot_hi'))}" if f"{p}_boot_lo" in r else ""
+            cells.append(f"{_g(r[p])} (profile {_g(r[f'{p}_lo'])}–{_g(r[f'{p}_hi'])}{boot})")
+        bound = r["at_bound"] if isinstance(r["at_bound"], str) and r["at_bound"] else "–"
+        lines.append(
+            f"| {r['group']} | {r['n_subjects']} | {r['n_records']} | {' | '.join(cells)} | {_g(r['rmse'])} | {bound} |"
+        )
+    return lines
+
+
+def _subject_lines(subjects: pd.DataFrame) -> list[str]:
+    lines = ["| group | n | " + " | ".join(f"{p} median (IQR)" for p in PARAMS) + " | at a bound |"]
+    lines.append("|" + " --- |" * (len(PARAMS) + 3))
+    for g, s in subjects.groupby("group", sort=False):
+        q = [s[p].quantile([0.5, 0.25, 0.75]).to_numpy() for p in PARAMS]
+        bound = int(s["at_bound"].fillna("").astype(str).str.len().gt(0).sum())
+        cells = " | ".join(f"{_g(m)} ({_g(lo)}–{_g(hi)})" for m, lo, hi in q)
+        lines.append(f"| {g} | {len(s)} | {cells} | {bound} of {len(s)} |")
+    return lines
+
+
+def _comparison_lines(cmp: pd.DataFrame, level: float) -> list[str]:
+    pct = f"{100 * level:g} %"
+    lines = []
+    for r in cmp.to_dict("records"):
+        if r["comparison"] == "paired":
+            lines.append(
+                f"- {r['parameter']}, {r['group']} − {r['reference']} within people (n = {int(r['n_pairs'])}): median "
+                f"difference {_g(r['median_diff'])} ({pct} CI {_g(r['median_diff_ci_lo'])} to "
+                f"{_g(r['median_diff_ci_hi'])}), Wilcoxon p = {_g(r['wilcoxon_p'], 2)}, rank-biserial r = "
+                f"{_g(r['rank_biserial'], 2)} ({_g(r['rank_biserial_ci_lo'], 2)} to {_g(r['rank_biserial_ci_hi'], 2)})"
+            )
+        else:
+            lines.append(
+                f"- {r['parameter']}, {r['group']} (n = {int(r['n'])}) vs {r['reference']} "
+                f"(n = {int(r['n_reference'])}): "
+                f"Hedges' g = {_g(r['hedges_g'], 2)} ({pct} CI {_g(r['hedges_g_ci_lo'], 2)} to "
+                f"{_g(r['hedges_g_ci_hi'], 2)}), P(superiority) = {_g(r['prob_superiority'], 2)} (U test p = "
+                f"{_g(r['mwu_p'], 2)}), power {_g(r['power'], 2)} for an effect of this size"
+            )
+    return lines
+
+
+_CAVEATS = [
+    "What this shows and does not show:",
+    "",
+    "- Shown: each group's mean IP curve from the raw recordings with the source's estimator, the best-fit "
+    "(β, σr, ω) of the cross-weighted controller's closed form (pointwise at the band centres, regression "
+    "slope) with profile and bootstrap intervals, the same per subject, and the comparisons of the "
+    "per-subject parameters.",
+    "- Not shown: that the fitted sets reproduce the curves in simulation (the closed form is not confirmed "
+    "by simulated trials here); the profile intervals treat the 11 bands as independent, which they are not; "
+    "a parameter flagged at a bound (ω near the limit where R stops being positive definite, or a grid edge) "
+    "has an optimum at or beyond the grid and its interval is one-sided. The intervals are sets of grid values, "
+    "so a refined optimum off the grid can lie outside its profile interval.",
+    "- Each subject is fitted with the group's body (de Leva from the group's mean mass and height; the "
+    "subjects' masses are not in the data), and a post-stroke subject has one trial, so a subject's bootstrap "
+    "is over one or two leg-records at most and left out where there is one.",
+    "- The within-person test has as many pairs as post-stroke subjects, and the per-subject parameters it "
+    "compares are point estimates, many at a bound; a non-significant test is not evidence of no difference "
+    "(the power of each comparison with the reference is given for an effect of the observed size, which "
+    "overstates the power for the true effect). No correction for the multiple comparisons is made.",
+]
+
+
+def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float) -> str:
+    """The report section "Post-stroke balance from force-plate recordings" as markdown (first line its
+    ``#`` title)."""
+    lines = [
+        "# Post-stroke balance from force-plate recordings",
+        "",
+        'Beyond the paper (its conclusion\'s "aged and impaired populations"): the post-stroke study of '
+        "Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan (under review) from the raw force-plate recordings "
+        "(tables `results/tables/recording_ip.csv`, `poststroke_fits.csv`, `poststroke_subject_fits.csv`, "
+        "`poststroke_comparisons.csv`; figure `fig_poststroke`). Groups and sources:",
+        "",
+        *[f"- {g}: {src}" for g, src in sources.items()],
+        "",
+        "### Group fits",
+        "",
+        *_fit_table(fits),
+        "",
+        "### Per subject",
+        "",
+        *_subject_lines(subjects),
+        "",
+    ]
+    if len(cmp):
+        lines += ["### Comparisons of the per-subject parameters", "", *_comparison_lines(cmp, level), ""]
+    return "\n".join(lines + _CAVEATS + [""])
+
+
+def write_poststroke_report(fits_csv, subjects_csv, comparisons_csv, sources: Mapping, cmp: Mapping, out) -> str:
+    """Rule ``poststroke_report``: :func:`poststroke_markdown` of the tables -> ``results/report/poststroke.md``."""
+    cmp_table = pd.read_csv(comparisons_csv) if _has_rows(comparisons_csv) else pd.DataFrame()
+    text = poststroke_markdown(read_table(fits_csv), read_table(subjects_csv), cmp_table, sources, cmp["confidence"])
+    with atomic_path(out) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return text
+
+
+def _has_rows(path) -> bool:
+    with open(path) as f:
+        return bool(f.read().strip())

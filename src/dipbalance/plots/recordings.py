@@ -1,0 +1,96 @@
+"""Figure of the post-stroke study (beyond the paper): :func:`plot_poststroke`.
+
+Panel a: each recording group's mean IP ratio ± SD across its kept leg-records (the 3-SD rule) with the
+fitted closed form of the cross-weighted controller; panels b-d: the per-subject beta, sigma_r and omega
+of each group, with the group fit marked. Data in, :class:`matplotlib.figure.Figure` out
+(:mod:`dipbalance.pipeline.poststroke` reads and writes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+from matplotlib import rc_context
+from matplotlib.ticker import FuncFormatter, NullFormatter
+
+from .style import FREQ_LABEL, IP_LABEL, light_grid, new_figure, rc_params, style
+
+__all__ = ["plot_poststroke", "PARAM_LABELS"]
+
+#: Axis labels of the three fitted parameters.
+PARAM_LABELS = {"beta": "β", "sigma_r": "$σ_r$", "omega": "ω"}
+
+
+def _curves_panel(ax, curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFrame, st: Mapping) -> None:
+    for i, fit in enumerate(fits.to_dict("records")):
+        g, col = str(fit["group"]), st["body_colors"][i % len(st["body_colors"])]
+        c = curves[curves["group"].astype(str) == g].sort_values("f_hz")
+        ax.errorbar(
+            c["f_hz"] + 0.03 * (i - 1),
+            c["mean"],
+            yerr=c["sd"],
+            color=col,
+            ls="none",
+            marker="o",
+            ms=st["marker_size"] + 0.5,
+            capsize=st["capsize"],
+            elinewidth=st["errorbar_linewidth"],
+            label=f"{g}: mean ± SD",
+        )
+        m = models[(models["group"].astype(str) == g) & ~models["at_data"].astype(bool)].sort_values("f_hz")
+        label = f"fit β {fit['beta']:.2g}, $σ_r$ {fit['sigma_r']:.2g}, ω {fit['omega']:.2g}"
+        ax.plot(m["f_hz"], m["ip_ratio"], color=col, lw=st["sim_linewidth"], label=label)
+    ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
+    ax.set_xlabel(FREQ_LABEL)
+    ax.set_ylabel(IP_LABEL)
+    ax.set_title("a  group curves and fitted closed forms")
+    ax.legend(loc="upper right", frameon=False)
+    light_grid(ax)
+
+
+def _param_panel(ax, param: str, subjects: pd.DataFrame, fits: pd.DataFrame, st: Mapping, letter: str) -> None:
+    rng = np.random.default_rng(0)  # horizontal jitter of the points only
+    names = [str(g) for g in fits["group"]]
+    for i, g in enumerate(names):
+        col = st["body_colors"][i % len(st["body_colors"])]
+        v = subjects.loc[subjects["group"].astype(str) == g, param].to_numpy(float)
+        ax.scatter(i + rng.uniform(-0.15, 0.15, len(v)), v, s=9, color=col, alpha=0.75, lw=0)
+        fit = fits[fits["group"].astype(str) == g].iloc[0]
+        ax.plot([i - 0.3, i + 0.3], [fit[param]] * 2, color="k", lw=1.4)
+        if f"{param}_boot_lo" in fit and np.isfinite(fit[f"{param}_boot_lo"]):
+            ax.plot([i, i], [fit[f"{param}_boot_lo"], fit[f"{param}_boot_hi"]], color="k", lw=0.8)
+    ax.set_xticks(range(len(names)), names)
+    if param in ("beta", "sigma_r"):
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    ax.set_ylabel(PARAM_LABELS[param])
+    ax.set_title(f"{letter}  per subject {PARAM_LABELS[param]}")
+    light_grid(ax, axis="y")
+
+
+def plot_poststroke(curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFrame, subjects: pd.DataFrame, figures):
+    """The post-stroke figure (module docstring).
+
+    Parameters
+    ----------
+    curves : DataFrame
+        ``group, f_hz, mean, sd`` of each group's curve.
+    models : DataFrame
+        ``group, f_hz, ip_ratio, at_data``: each group's fitted closed form (``at_data`` False: the fine grid).
+    fits, subjects : DataFrame
+        The group fits (``group, beta, sigma_r, omega`` and optional ``*_boot_lo/hi``) and per-subject fits.
+    figures : mapping or None
+        The config's ``figures`` section (its ``style``).
+    """
+    st = style(figures)
+    w, h = st["panel_size"]
+    fig = new_figure(w * 1.6 + 3 * w * 0.7, h, st["dpi"])
+    with rc_context(rc_params(st["font_size"])):
+        grid = fig.add_gridspec(1, 4, width_ratios=[1.6, 0.7, 0.7, 0.7])
+        _curves_panel(fig.add_subplot(grid[0]), curves, models, fits, st)
+        for k, p in enumerate(("beta", "sigma_r", "omega")):
+            _param_panel(fig.add_subplot(grid[k + 1]), p, subjects, fits, st, "bcd"[k])
+    return fig

@@ -1,0 +1,137 @@
+# Beyond the paper (issue 22): force-plate recordings in (config recordings). Per group: each leg-record's IP ratio
+# per band, then the three-parameter (beta, sigma_r, omega) fit of the group's and each subject's curve; then the
+# study tables with the comparisons between groups, the figure and the report section (the post-stroke study).
+# No science here (dipbalance.pipeline.recordings, dipbalance.pipeline.poststroke).
+# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
+from dipbalance.recordings_io import entries_from_config
+
+RECORDINGS = config.get("recordings")  # optional section
+REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
+REC_NAMES = list(REC_GROUPS)
+
+
+def recording_files(name):
+    """The files a recording group reads: its manifest or heights file and every record."""
+    files = REC_GROUPS[name]["files"]
+    return [*(files[k] for k in ("manifest", "heights") if k in files), *(e.path for e in entries_from_config(files))]
+
+
+def recording_spec(name):
+    """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
+    return {k: REC_GROUPS[name][k] for k in ("files", "format", "time", "columns")}
+
+
+def recording_body_spec(name):
+    """The body_models entry of a group whose body is a body model name (else None)."""
+    body = REC_GROUPS[name]["body"]
+    return dict(config["body_models"][body]) if isinstance(body, str) else None
+
+
+def recording_outputs(kind):
+    return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]
+
+
+rule recording_ip:
+    input:
+        lambda w: recording_files(w.group),
+    output:
+        "results/recordings/{group}/ip_trials.parquet",
+    log:
+        "logs/recordings/{group}/ip.log",
+    wildcard_constraints:
+        group=r"[A-Za-z0-9_\-]+",
+    params:
+        **settings("recording_ip"),
+        group=lambda w: recording_spec(w.group),
+        code=code("recording_ip"),
+    run:
+        warm_script("recording_ip.py", input, output, params, wildcards, threads, log)
+
+
+rule recording_fit:
+    input:
+        ip="results/recordings/{group}/ip_trials.parquet",
+    output:
+        fit="results/recordings/{group}/fit.csv",
+        subjects="results/recordings/{group}/subject_fits.csv",
+        curve="results/recordings/{group}/curve.parquet",
+    log:
+        "logs/recordings/{group}/fit.log",
+    wildcard_constraints:
+        group=r"[A-Za-z0-9_\-]+",
+    params:
+        **settings("recording_fit"),
+        body=lambda w: REC_GROUPS[w.group]["body"],
+        body_spec=lambda w: recording_body_spec(w.group),
+        code=code("recording_fit"),
+    run:
+        warm_script("recording_fit.py", input, output, params, wildcards, threads, log)
+
+
+rule poststroke_tables:
+    input:
+        ip=recording_outputs("ip_trials.parquet"),
+        fits=recording_outputs("fit.csv"),
+        subjects=recording_outputs("subject_fits.csv"),
+    output:
+        ip=report("results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"),
+        fits=report(
+            "results/tables/poststroke_fits.csv", caption="../report/poststroke_fits.rst", category="Beyond the paper"
+        ),
+        subjects="results/tables/poststroke_subject_fits.csv",
+        comparisons="results/tables/poststroke_comparisons.csv",
+    log:
+        "logs/recordings/tables.log",
+    params:
+        **settings("poststroke_tables"),
+        names=REC_NAMES,
+        code=code("poststroke_tables"),
+    run:
+        warm_script("poststroke_tables.py", input, output, params, wildcards, threads, log)
+
+
+rule fig_poststroke:
+    input:
+        ip="results/tables/recording_ip.csv",
+        fits="results/tables/poststroke_fits.csv",
+        subjects="results/tables/poststroke_subject_fits.csv",
+        curves=recording_outputs("curve.parquet"),
+    output:
+        report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
+    log:
+        "logs/recordings/figure.log",
+    params:
+        **settings("fig_poststroke"),
+        code=code("fig_poststroke"),
+    run:
+        warm_script("fig_poststroke.py", input, output, params, wildcards, threads, log)
+
+
+rule poststroke_report:
+    input:
+        fits="results/tables/poststroke_fits.csv",
+        subjects="results/tables/poststroke_subject_fits.csv",
+        comparisons="results/tables/poststroke_comparisons.csv",
+    output:
+        "results/report/poststroke.md",
+    log:
+        "logs/recordings/report.log",
+    params:
+        **settings("poststroke_report"),
+        sources={g: REC_GROUPS[g]["source"] for g in REC_NAMES},
+        code=code("poststroke_report"),
+    run:
+        warm_script("poststroke_report.py", input, output, params, wildcards, threads, log)
+
+
+if RECORDINGS:
+    REPORT_SECTIONS.append("results/report/poststroke.md")  # a section of results/report/reproduction.md
+    FINAL_TARGETS += [
+        *recording_outputs("ip_trials.parquet"),
+        "results/tables/recording_ip.csv",
+        "results/tables/poststroke_fits.csv",
+        "results/tables/poststroke_subject_fits.csv",
+        "results/tables/poststroke_comparisons.csv",
+        *figure_files("fig_poststroke"),
+        "results/report/poststroke.md",
+    ]
