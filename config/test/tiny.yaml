@@ -1,5 +1,5 @@
 # Tiny study for the workflow tests: 5 sets, 3 trials of 10 s each, and every stage of the default study
-# (co-spectral estimator, human groups with per-subject fits, delay study, a replicate seed): the same
+# (co-spectral estimator, human groups with per-subject fits, delay study, a replicate seed, recordings): the same
 # keys as config/config.yaml, so that every rule's rerun behaviour is tested on it (tests/test_stages.py).
 body_models:
   table1:
@@ -66,3 +66,47 @@ delay_study:
     - {sd: [0.005, 0.005, 0.02, 0.02], kind: white}
   simulate: margins
   refit: {beta: [0.2, 0.3, 1.0], sigma_r: [0.5, 0.9, 1.5]}
+recordings:
+  estimator:
+    estimator: bandpass
+    bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}
+    padlen: matlab
+    detrend: mean
+    demean_fx: true
+    trim_fraction: 0.06
+    slope: regression
+    com_height_factor: 0.56
+    legs: each
+    min_cycles: 5.0
+    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls, f_min: 0.45, f_max: 7.95}
+  fit:
+    alpha: 1.0e+6
+    beta: [0.1, 0.3, 0.7, 1.6, 3.0]
+    sigma_r: [0.1, 0.5, 0.9, 2.0]
+    omega: [-0.9, -0.5, 0.0, 0.5, 0.9]
+    n_boot: 20
+    seed: 22
+  comparison: {n_boot: 200, seed: 22, confidence: 0.95, paired: [paretic, nonparetic], reference: controls}
+  groups:
+    paretic:
+      files: {manifest: config/test/recordings_poststroke.csv}
+      format: parquet
+      columns:
+        paretic: {fap: "paretic Fap (N)", fvert: "paretic Fvert (N)", cop: "paretic CPap (m)"}
+      body: {mass_kg: 86.0, height_m: 1.69}
+      source: "Bartloff et al. (2024) J Biomech 164:111953 (3 records)"
+    nonparetic:
+      files: {manifest: config/test/recordings_poststroke.csv}
+      format: parquet
+      columns:
+        non-paretic: {fap: "non-paretic Fap (N)", fvert: "non-paretic Fvert (N)", cop: "non-paretic CPap (m)"}
+      body: {mass_kg: 86.0, height_m: 1.69}
+      source: "Bartloff et al. (2024) J Biomech 164:111953 (3 records)"
+    controls:
+      files: {manifest: config/test/recordings_controls.csv}
+      format: parquet
+      columns:
+        dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
+        non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}
+      body: table1       # a body model name: its lumped parameters and upright CoM height
+      source: "dos Santos et al. (2017) PeerJ 5:e3626 (3 records)"
