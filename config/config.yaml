@@ -203,6 +203,7 @@ recordings:
     paretic:                  # the paretic leg of 12 people after stroke (one trial each)
       files: {manifest: config/recordings/poststroke/poststroke.csv}
       format: parquet
+      time: "time (s)"
       columns:
         paretic: {fap: "paretic Fap (N)", fvert: "paretic Fvert (N)", cop: "paretic CPap (m)"}
       body: {mass_kg: 86.0, height_m: 1.69}   # the group's mean mass and height (groups.json)
@@ -210,6 +211,7 @@ recordings:
     nonparetic:               # the same people's non-paretic leg
       files: {manifest: config/recordings/poststroke/poststroke.csv}
       format: parquet
+      time: "time (s)"
       columns:
         non-paretic: {fap: "non-paretic Fap (N)", fvert: "non-paretic Fvert (N)", cop: "non-paretic CPap (m)"}
       body: {mass_kg: 86.0, height_m: 1.69}
@@ -217,6 +219,7 @@ recordings:
     controls:                 # 22 age-matched unimpaired older adults x 3 trials, both legs pooled
       files: {manifest: config/recordings/poststroke/controls.csv}
       format: parquet
+      time: "time (s)"
       columns:
         dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
         non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}

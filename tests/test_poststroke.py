@@ -144,6 +144,7 @@ def test_a_glob_of_the_raw_text_files_gives_the_ip_of_the_parquet_copies(tmp_pat
             "glob": "tests/data/recordings/Stroke*.txt",
             "pattern": r"(?P<subject>Stroke \d+)\.txt",
             "heights": "config/recordings/poststroke/heights.txt",
+            "subject_label": "{subject}",
         }
         g["format"] = "text"
 

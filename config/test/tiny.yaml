@@ -91,6 +91,7 @@ recordings:
     paretic:
       files: {manifest: config/test/recordings_poststroke.csv}
       format: parquet
+      time: "time (s)"
       columns:
         paretic: {fap: "paretic Fap (N)", fvert: "paretic Fvert (N)", cop: "paretic CPap (m)"}
       body: {mass_kg: 86.0, height_m: 1.69}
@@ -98,6 +99,7 @@ recordings:
     nonparetic:
       files: {manifest: config/test/recordings_poststroke.csv}
       format: parquet
+      time: "time (s)"
       columns:
         non-paretic: {fap: "non-paretic Fap (N)", fvert: "non-paretic Fvert (N)", cop: "non-paretic CPap (m)"}
       body: {mass_kg: 86.0, height_m: 1.69}
@@ -105,6 +107,7 @@ recordings:
     controls:
       files: {manifest: config/test/recordings_controls.csv}
       format: parquet
+      time: "time (s)"
       columns:
         dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
         non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}

@@ -71,15 +71,15 @@ $defs:
         maxItems: 2
         items: {type: array, minItems: 2, maxItems: 2, items: {type: number}}
   recording_group:
-    description: "a named group of force-plate recordings: files (a manifest CSV, or a glob with a file-name pattern
-      and a heights file), their format, a column map per analysed leg, the group's body and the data's source"
+    description: "a named group of force-plate recordings: files (a manifest CSV, or a glob with a file-name pattern,
+      a heights file and the subjects' label in it), their format, a column map per analysed leg, the group's body and the data's source"
     type: object
     additionalProperties: false
     required: [files, format, columns, body, source]
     properties:
       files:
         description: "{manifest: CSV with subject, trial, path, height_m (paths relative to it)} or {glob, pattern,
-          heights}: files matching glob (a folder and a shell pattern), subject and trial from the regular expression
+          heights, subject_label}: files matching glob (a folder and a shell pattern), subject and trial from the regular expression
           pattern (named groups subject, trial) on each file name, heights from a label<TAB>height_m file"
         type: object
         additionalProperties: false
@@ -88,11 +88,11 @@ $defs:
           glob: {type: string, minLength: 1}
           pattern: {type: string, minLength: 1}
           heights: {type: string, minLength: 1}
-          subject_label: {type: string, minLength: 1, default: "{subject}"}
+          subject_label: {type: string, minLength: 1, description: "the heights file's label of a subject, e.g. {subject}"}
         oneOf:
           - required: [manifest]
-            not: {anyOf: [{required: [glob]}, {required: [pattern]}, {required: [heights]}]}
-          - required: [glob, pattern, heights]
+            not: {anyOf: [{required: [glob]}, {required: [pattern]}, {required: [heights]}, {required: [subject_label]}]}
+          - required: [glob, pattern, heights, subject_label]
             not: {required: [manifest]}
       format: {enum: [text, parquet, c3d], description: "text (tab or comma, one header line), parquet or c3d (ezc3d)"}
       time: {type: string, minLength: 1, default: "time (s)", description: "time column (s) of text and Parquet files"}
@@ -109,12 +109,12 @@ $defs:
             fvert: {type: string, minLength: 1}
             cop: {type: string, minLength: 1}
             platform: {type: integer, minimum: 1}
-            ap_axis: {enum: [x, y], default: y}
-            ap_sign: {enum: [1, -1], default: 1}
+            ap_axis: {enum: [x, y]}
+            ap_sign: {enum: [1, -1]}
           oneOf:
             - required: [fap, fvert, cop]
               not: {required: [platform]}
-            - required: [platform]
+            - required: [platform, ap_axis, ap_sign]
               not: {anyOf: [{required: [fap]}, {required: [fvert]}, {required: [cop]}]}
       body:
         description: "the group's body: {mass_kg, height_m} (mean mass and height; de Leva 1996 lumped parameters,
