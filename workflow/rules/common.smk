@@ -9,6 +9,7 @@ from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
 from dipbalance.pipeline.runner import RuleJob, run_script
 from dipbalance.pipeline.stages import STAGES, check_rules, stage_code, stage_params
+from dipbalance.recordings_io import entries_from_config
 
 # Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
 lazy_pandas_params()
@@ -159,3 +160,30 @@ def replicate_trial_files(wildcards):
 def replicate_bands(wildcards=None):
     """{base seed: {set id: bands.parquet}} of every replicate run."""
     return {s: {p: f"results/replicates/seed={s}/ip/{p}/bands.parquet" for p in PSET_IDS} for s in REPLICATE_SEEDS}
+
+
+# Force-plate recordings (rules/recordings.smk): the optional config section recordings.
+RECORDINGS = config.get("recordings")  # optional section
+REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
+REC_NAMES = list(REC_GROUPS)
+
+
+def recording_files(name):
+    """The files a recording group reads: its manifest or heights file and every record."""
+    files = REC_GROUPS[name]["files"]
+    return [*(files[k] for k in ("manifest", "heights") if k in files), *(e.path for e in entries_from_config(files))]
+
+
+def recording_spec(name):
+    """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
+    return {k: REC_GROUPS[name][k] for k in ("files", "format", "time", "columns")}
+
+
+def recording_body_spec(name):
+    """The body_models entry of a group whose body is a body model name (else None)."""
+    body = REC_GROUPS[name]["body"]
+    return dict(config["body_models"][body]) if isinstance(body, str) else None
+
+
+def recording_outputs(kind):
+    return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]

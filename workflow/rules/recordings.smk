@@ -3,34 +3,6 @@
 # study tables with the comparisons between groups, the figure and the report section (the post-stroke study).
 # No science here (dipbalance.pipeline.recordings, dipbalance.pipeline.poststroke).
 # Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
-from dipbalance.recordings_io import entries_from_config
-
-RECORDINGS = config.get("recordings")  # optional section
-REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
-REC_NAMES = list(REC_GROUPS)
-
-
-def recording_files(name):
-    """The files a recording group reads: its manifest or heights file and every record."""
-    files = REC_GROUPS[name]["files"]
-    return [*(files[k] for k in ("manifest", "heights") if k in files), *(e.path for e in entries_from_config(files))]
-
-
-def recording_spec(name):
-    """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
-    return {k: REC_GROUPS[name][k] for k in ("files", "format", "time", "columns")}
-
-
-def recording_body_spec(name):
-    """The body_models entry of a group whose body is a body model name (else None)."""
-    body = REC_GROUPS[name]["body"]
-    return dict(config["body_models"][body]) if isinstance(body, str) else None
-
-
-def recording_outputs(kind):
-    return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]
-
-
 rule recording_ip:
     input:
         lambda w: recording_files(w.group),
