@@ -5,11 +5,13 @@ response and against simulation (Monte Carlo, 4 standard errors)."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import control
 import numpy as np
 import pytest
+from conftest import TABLE1
 from scipy.linalg import solve_continuous_are
 
 from dipbalance.core.closed_form import ip_band_weighted
@@ -20,6 +22,7 @@ from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
 from dipbalance.core.study import PSet, parse_pset_id, r_definiteness
 from dipbalance.fit.groups import pointwise_ip
+from dipbalance.pipeline.gains import gains_for_set
 
 BODY = BodyParams()
 
@@ -114,3 +117,19 @@ def test_closed_form_with_omega_matches_simulation():
     # power: omega moves the curve by more than the tolerance somewhere
     theory0 = ip_band_weighted(BODY, design(BODY, 1e6, beta).K, SR, FS, st)
     assert np.max(np.abs(theory - theory0) / (4 * se)) > 1
+
+
+def test_the_gains_stage_designs_a_set_with_its_cross_weight(tmp_path):
+    """Rule gains (pipeline/gains.py) passes the set's omega to the LQR: its K is the direct Riccati
+    solution with the cross-weighted R (as in test_gain_with_omega_solves_riccati), the record names
+    omega; a set without it gets no omega key (the paper's records are unchanged)."""
+    ps = PSet("table1", 1e4, 0.5, 0.9, omega=0.4)
+    rec = gains_for_set(ps.as_dict(), dict(TABLE1), [1.0] * 4, tmp_path / "g.json")
+    A, B = linearize(BodyParams())
+    R = 1e4 * np.array([[0.5, 0.4], [0.4, 2.0]])
+    P = solve_continuous_are(A, B, np.eye(4), R)
+    np.testing.assert_allclose(rec["K"], np.linalg.solve(R, B.T @ P), rtol=1e-6)
+    assert rec["status"] == "ok" and rec["omega"] == 0.4
+    assert json.loads((tmp_path / "g.json").read_text())["pset"].endswith("_omega=0.4")
+    plain = gains_for_set(PSet("table1", 1e4, 0.5, 0.9).as_dict(), dict(TABLE1), [1.0] * 4, tmp_path / "p.json")
+    assert "omega" not in plain and not np.allclose(plain["K"], rec["K"], rtol=1e-3)

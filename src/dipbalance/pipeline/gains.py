@@ -77,8 +77,9 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: flo
     applied delay) and the stability of the delayed loop (generalised Nyquist,
     :func:`~dipbalance.core.stability.delay_stability`, and the delay margin of
     the gain); a loop the delay destabilises is ``failed`` with the reason.
-    The paper's sets (no delay, no sensory noise) get exactly the record they
-    always had.
+    A set with a cross-weight ``omega`` (``R = alpha [[beta, omega], [omega, 1/beta]]``) is designed
+    with it and records it. The paper's sets (no delay, no sensory noise, no cross-weight) get
+    exactly the record they always had.
     """
     body = body_from_config(pset["body_model"], body_spec)
     rec = {
@@ -91,9 +92,12 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: flo
         "Q": np.asarray(Q, dtype=float).tolist(),
         "package_version": __version__,
     }
+    omega = float(pset.get("omega", 0.0))  # the set's cross-weight (PSet.as_dict has it only when non-zero)
+    if omega:
+        rec["omega"] = omega
     rec.update(feedback_record(pset, fs))
     try:
-        g = design(body, pset["alpha"], pset["beta"], Q)
+        g = design(body, pset["alpha"], pset["beta"], Q, omega=omega)
         if not np.all(np.isfinite(g.K)) or np.any(g.poles_closed.real >= 0):
             raise ValueError(f"closed loop not stable: poles {np.round(g.poles_closed, 4).tolist()}")
         rec.update(g.as_dict(), status="ok", message="")
