@@ -126,7 +126,7 @@ def test_every_module_an_entry_loads_is_in_its_digest():
     package module it then holds must be in the rule's code digest."""
     entries = {}
     for rule, st in STAGES.items():
-        mods = sorted(script_imports(ROOT / st.entry)) if st.entry.endswith(".py") else [st.entry]
+        mods = sorted(script_imports(ROOT / st.entry)) if st.script else [st.entry]
         entries.setdefault(" ".join(mods), []).append(rule)
     arg = json.dumps([k.split() for k in entries])
     r = subprocess.run([sys.executable, "-c", _LOADER, arg], capture_output=True, text=True, check=True, env=env())

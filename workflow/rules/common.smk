@@ -1,5 +1,4 @@
 # Config validation, parameter sets and input functions. No science here.
-import hashlib
 import json
 from pathlib import Path
 
@@ -8,7 +7,7 @@ from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
 from dipbalance.pipeline.runner import RuleJob, run_script
-from dipbalance.pipeline.stages import STAGES, check_rules, stage_code, stage_params
+from dipbalance.pipeline.stages import GROUP_FIELDS, RECORDING_FIELDS, STAGES, check_rules, stage_code, stage_params
 from dipbalance.recordings_io import entries_from_config
 
 # Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
@@ -51,7 +50,7 @@ def code(rule):
 
 SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
 # the modules the run: blocks call (the others run their script in a process of its own)
-RUN_MODULES = sorted({s.entry for s in STAGES.values() if not s.entry.endswith(".py")})
+RUN_MODULES = sorted({s.entry for s in STAGES.values() if not s.script})
 
 
 def warm_script(name, input, output, params, wildcards, threads, log):
@@ -129,7 +128,7 @@ SUBJECT_GROUPS = [g for g in GROUP_NAMES if HUMAN_GROUPS[g].get("subjects")]
 def group_spec(name):
     """What the group and subject fits read of a human_data group (not its file, an input, nor its source)."""
     g = HUMAN_GROUPS[name]
-    return {k: g[k] for k in ("body_model", "estimator", "com_height") if k in g}
+    return {k: g[k] for k in GROUP_FIELDS if k in g}
 
 
 def group_optimum_files(names):
@@ -176,7 +175,7 @@ def recording_files(name):
 
 def recording_spec(name):
     """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
-    return {k: REC_GROUPS[name][k] for k in ("files", "format", "time", "columns")}
+    return {k: REC_GROUPS[name][k] for k in RECORDING_FIELDS}
 
 
 def recording_body_spec(name):

@@ -35,6 +35,8 @@ from .digest import SRC, code_digest, module_closure, module_of, script_imports
 __all__ = [
     "Stage",
     "STAGES",
+    "GROUP_FIELDS",
+    "RECORDING_FIELDS",
     "stage_params",
     "restrict",
     "stage_modules",
@@ -72,12 +74,12 @@ _GROUP_FIT = (
     *_FILTER,
     *_SPECTRAL,
 )
-_GROUP_JOB = (
-    "human_data.{group}.body_model",
-    "human_data.{group}.estimator",
-    "human_data.{group}.com_height",
-    "body_models.{body}",
-)
+#: What the group and subject fits read of a ``human_data`` group (not its file, an input, nor its source),
+#: and what rule recording_ip reads of a ``recordings`` group: their job keys here, and the per-job params
+#: of ``workflow/rules/common.smk`` (``group_spec``, ``recording_spec``), from the one list.
+GROUP_FIELDS = ("body_model", "estimator", "com_height")
+RECORDING_FIELDS = ("files", "format", "time", "columns")
+_GROUP_JOB = (*(f"human_data.{{group}}.{k}" for k in GROUP_FIELDS), "body_models.{body}")
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,11 @@ class Stage:
     keys: tuple[str, ...] = ()
     job_keys: tuple[str, ...] = ()
     structure: tuple[str, ...] = ()
+
+    @property
+    def script(self) -> bool:
+        """Whether the entry is a rule script (``workflow/scripts/x.py``) rather than a module."""
+        return self.entry.endswith(".py")
 
 
 _S = "workflow/scripts/"
@@ -236,7 +243,7 @@ STAGES: dict[str, Stage] = {
             "recording_ip",
             _S + "recording_ip.py",
             ("recordings.estimator",),
-            tuple(f"recordings.groups.{{group}}.{k}" for k in ("files", "format", "time", "columns")),
+            tuple(f"recordings.groups.{{group}}.{k}" for k in RECORDING_FIELDS),
             _RECORDINGS,
         ),
         Stage(
@@ -314,19 +321,19 @@ def _root(workflow_dir) -> Path:
 
 def stage_modules(rule: str, workflow_dir=None) -> set[str]:
     """Every package module ``rule``'s entry can import (its script's imports, or its ``run:`` module)."""
-    entry = STAGES[rule].entry
-    if entry.endswith(".py"):
-        return module_closure(script_imports(_root(workflow_dir) / entry))
-    return module_closure([entry])
+    st = STAGES[rule]
+    if st.script:
+        return module_closure(script_imports(_root(workflow_dir) / st.entry))
+    return module_closure([st.entry])
 
 
 def stage_code(rule: str, workflow_dir=None) -> str:
     """The ``code`` param of ``rule``: the digest of :func:`stage_modules` and, for a rule with a script,
     of the script's own text."""
-    entry = STAGES[rule].entry
+    st = STAGES[rule]
     digest = code_digest(stage_modules(rule, workflow_dir))
-    if entry.endswith(".py"):
-        text = (_root(workflow_dir) / entry).read_bytes()
+    if st.script:
+        text = (_root(workflow_dir) / st.entry).read_bytes()
         digest = hashlib.sha256(digest.encode() + b"\0" + text).hexdigest()[:16]
     return digest
 
