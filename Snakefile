@@ -3,7 +3,7 @@
 
 from snakemake.utils import min_version
 
-min_version("9.0")
+min_version("9.27.1")  # the release the workarounds were written for (dipbalance/pipeline/workarounds.py)
 
 # A config given with --configfile replaces the default instead of being merged into it (Snakemake merges
 # nested keys, which would mix the default sweeps into a user's study); --config k=v alone edits the default.
@@ -47,5 +47,6 @@ onstart:
     from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds
 
     _install_scheduler_workarounds(workflow.scheduler)
+    set_pool_size(workflow.cores)
     for _m in RUN_MODULES:
         importlib.import_module(_m)

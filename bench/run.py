@@ -56,6 +56,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from floors import pool_floor, study_sets, trivial_workflow, write_trivial_snakefile
 
 from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.ip import IPSettings, estimate_ip
@@ -66,19 +67,29 @@ from dipbalance.core.recordings import RecordingSettings
 from dipbalance.core.simulate import KERNEL, simulate_trial
 from dipbalance.core.study import PSet, expand_sweeps
 from dipbalance.fit.recordings import grid_curves
+from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.gains import gains_for_set
 from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials
 from dipbalance.pipeline.trials import simulate_to_file
 from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
 
 ROOT = Path(__file__).resolve().parents[1]
+SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 PROJECT_FILES = ("Snakefile", "config", "workflow", "profiles")
 CORES = "2"
 SCALE_TARGET = "results/tables/human_comparison.csv"
 POLL_S = 0.25
 NOOP_RUNS = 3  # a no-op rerun varied by 1 s or more between runs on our machine; the median is reported
-#: key -> (upper bound, aim or None). Every other measure is reported without a goal.
+#: key -> (upper bound, aim or None), or (None, lower bound) for a measure that must reach a value.
+#: Every other measure is reported without a goal.
 GOALS = {
+    # issue 20, ratios to floors of the same sitting
+    "full_study_utilisation": (None, 0.90),
+    "ratio_trial_path_cpu_to_pool_floor": (1.1, None),
+    "ratio_snakemake_cpu_per_job_to_trivial": (1.2, None),
+    "speedup_1_to_2_cores_ratio": (None, 1.9),
+    "ratio_noop_to_trivial": (1.25, None),
+    **{f"gain_{w}_share": (None, 0.10) for w in ("reevaluation", "forkserver", "lazy_pandas", "sigterm")},
     "sim_per_trial_s": (0.05, None),
     "analysis_per_trial_s": (0.05, None),
     "bytes_per_trial": (3_000_000, None),
@@ -242,8 +253,8 @@ def _reap_orphans(timeout_s: float = 30.0) -> None:
             return
 
 
-def run_snakemake(wd: Path, *args: str) -> dict:
-    """Run ``python -m snakemake ARGS`` in ``wd`` and measure it.
+def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None) -> dict:
+    """Run ``python -m snakemake ARGS`` in ``wd`` (with ``env_extra`` added to the environment) and measure it.
 
     Returns
     -------
@@ -255,6 +266,7 @@ def run_snakemake(wd: Path, *args: str) -> dict:
         run's log).
     """
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
+    env.update(env_extra or {})
     logs = wd / ".snakemake/log"
     before_logs = set(logs.glob("*.log")) if logs.is_dir() else set()
     _adopt_orphans()
@@ -290,18 +302,20 @@ def parse_log(path: Path | None) -> dict:
     Returns
     -------
     dict
-        ``jobs`` (``Finished jobid`` lines), ``by_rule`` (finished jobs per rule) and ``simulate_phase_s``
+        ``jobs`` (``Finished jobid`` lines), ``by_rule`` (finished jobs per rule), ``simulate_phase_s``
         (from the timestamp before the first simulate job's start to the one before the last simulate
-        job's ``Finished`` line; 1-s resolution; None without simulate jobs).
+        job's ``Finished`` line; 1-s resolution; None without simulate jobs) and ``jobs_span_s`` (from
+        the first timestamp, before the first job, to the last; 1-s resolution).
     """
     if path is None:
-        return {"jobs": None, "by_rule": {}, "simulate_phase_s": None}
-    stamp = first = last = None
+        return {"jobs": None, "by_rule": {}, "simulate_phase_s": None, "jobs_span_s": None}
+    stamp = first = last = start = None
     jobs, by_rule = 0, {}
     for line in path.read_text(errors="replace").splitlines():
         line = line.strip()
         if m := LOG_TIME.match(line):
             stamp = datetime.strptime(m.group(1), "%a %b %d %H:%M:%S %Y")
+            start = start or stamp
         elif (m := LOG_START.match(line)) and m.group(1) == "simulate" and first is None:
             first = stamp
         elif m := LOG_END.match(line):
@@ -310,7 +324,8 @@ def parse_log(path: Path | None) -> dict:
             if m.group(1) == "simulate":
                 last = stamp
     phase = (last - first).total_seconds() if first and last else None
-    return {"jobs": jobs, "by_rule": by_rule, "simulate_phase_s": phase}
+    span = (stamp - start).total_seconds() if start and stamp else None
+    return {"jobs": jobs, "by_rule": by_rule, "simulate_phase_s": phase, "jobs_span_s": span}
 
 
 def copy_project(src: Path, dst: Path) -> Path:
@@ -356,31 +371,32 @@ def edit_one_sweep(cfg: dict) -> tuple[dict, int]:
     return new, len(added)
 
 
-def bench_study(project: Path, tmp: Path, config: str | None, targets: list[str]) -> dict:
-    """The full study from empty, a no-op rerun and the rerun after one sweep edit.
+def sweep_edit_measures(wd: Path, config: str | None, targets: list[str]) -> dict:
+    """The rerun of a finished study in ``wd`` after one sweep edit (one beta of the first grid sweep)."""
+    cfg = yaml.safe_load((wd / (config or "config/config.yaml")).read_text())
+    edited, added = edit_one_sweep(cfg)
+    (wd / "edited.yaml").write_text(yaml.safe_dump(edited, sort_keys=False))
+    edit = run_snakemake(wd, *targets, "--cores", CORES, "--configfile", "edited.yaml")
+    log = parse_log(edit["log"])
+    return {
+        "sweep_edit_rerun_s": edit["wall_s"],
+        "sweep_edit_new_sets": added,
+        "sweep_edit_jobs": log["jobs"],
+        "sweep_edit_jobs_by_rule": log["by_rule"],
+    }
 
-    ``config`` (relative to the project) and ``targets`` are for smoke tests; by default the study is
-    ``snakemake --cores 2`` with config/config.yaml, as ``make reproduce`` runs it.
-    """
+
+def bench_study(project: Path, tmp: Path, config: str | None, targets: list[str]) -> dict:
+    """A study from empty, a no-op rerun and the rerun after one sweep edit: the smoke-test path
+    (``--study-config``, ``--study-target``); the default study is :func:`bench_execution`."""
     wd = copy_project(project, tmp / "study")
     cfg_args = ["--configfile", config] if config else []
     full = run_snakemake(wd, *targets, "--cores", CORES, *cfg_args)
     res = study_measures("full_study", full, count_trials(wd))  # trials counted before any later run
     res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
     res.update(noop_measures("noop", wd, *targets, "--cores", CORES, *cfg_args))
-    cfg = yaml.safe_load((wd / (config or "config/config.yaml")).read_text())
-    edited, added = edit_one_sweep(cfg)
-    (wd / "edited.yaml").write_text(yaml.safe_dump(edited, sort_keys=False))
-    edit = run_snakemake(wd, *targets, "--cores", CORES, "--configfile", "edited.yaml")
-    log = parse_log(edit["log"])
-    res.update(
-        sweep_edit_rerun_s=edit["wall_s"],
-        sweep_edit_new_sets=added,
-        sweep_edit_jobs=log["jobs"],
-        sweep_edit_jobs_by_rule=log["by_rule"],
-    )
-    if config or targets:
-        res["full_study_variant"] = f"config {config or 'config/config.yaml'}, targets {targets or 'all'}"
+    res.update(sweep_edit_measures(wd, config, targets))
+    res["full_study_variant"] = f"config {config or 'config/config.yaml'}, targets {targets or 'all'}"
     return res
 
 
@@ -408,15 +424,108 @@ def bench_paper_study(project: Path, tmp: Path) -> dict:
     return res
 
 
-def noop_measures(key: str, wd: Path, *args: str) -> dict:
+def noop_measures(key: str, wd: Path, *args: str, env_extra: dict | None = None) -> dict:
     """``NOOP_RUNS`` no-op reruns: ``key + '_s'`` their median wall time, ``key + '_runs_s'`` each.
 
     They start after ``os.sync()``: a study has just written 4-6 GB of trial files, and the
     kernel's writeback of them would otherwise land in the no-ops (it made them 1-2 s slower and
     varied by as much)."""
     os.sync()
-    walls = [run_snakemake(wd, *args)["wall_s"] for _ in range(NOOP_RUNS)]
+    walls = [run_snakemake(wd, *args, env_extra=env_extra)["wall_s"] for _ in range(NOOP_RUNS)]
     return {f"{key}_s": statistics.median(walls), f"{key}_runs_s": walls}
+
+
+# ============================================================================ execution (issue 20)
+#: The workarounds measured side by side (dipbalance/pipeline/workarounds.py): the study without each.
+WITHOUT = ("reevaluation", "forkserver", "lazy_pandas", "sigterm")
+#: a kept workaround must save this share of the study's wall time (or, for lazy_pandas, of the no-op's)
+KEEP_SHARE = 0.10
+POOLED_LOGS = ("gains", "simulate", "ip", "spectral", "replicates")
+
+
+def trial_path_cpu_s(wd: Path) -> float:
+    """CPU time of the study's pooled jobs: the ``cpu_s:`` lines their logs end with (dipbalance.io.logged)."""
+    total = 0.0
+    for d in POOLED_LOGS:
+        for log in (wd / "logs" / d).rglob("*.log"):
+            for line in reversed(log.read_text().splitlines()):
+                if line.startswith("cpu_s: "):
+                    total += float(line.split()[1])
+                    break
+    return total
+
+
+def _ratio(a, b):
+    return a / b if a is not None and b else None
+
+
+def _study_run(project: Path, tmp: Path, name: str, cores: str, env: dict | None = None) -> tuple[Path, dict]:
+    wd = copy_project(project, tmp / name)
+    return wd, run_snakemake(wd, "--cores", cores, env_extra=env)
+
+
+def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
+    """Floor (a), the trial path in a plain process pool, and floor (b), a trivial Snakefile of the study's
+    shape (first run, no-op), next to the study run ``run`` in ``wd``."""
+    cfg = check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
+    log = parse_log(run["log"])
+    pool = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", int(CORES))
+    shape = trivial_workflow(log["by_rule"], int(cfg["simulation"]["trials"]))
+    twd = tmp / "floor_trivial"
+    write_trivial_snakefile(twd, **shape)
+    targs = ("--cores", CORES, "--scheduler", "greedy", "--force-use-threads")
+    first = run_snakemake(twd, *targs)
+    tjobs = parse_log(first["log"])["jobs"]
+    noop = noop_measures("trivial_noop", twd, *targs)
+    own = run["own_cpu_s"]
+    return {
+        "floor_pool_s": pool["wall_s"],
+        "floor_pool_cpu_s": pool["cpu_s"],
+        "floor_pool_utilisation": pool["cpu_s"] / (pool["wall_s"] * int(CORES)),
+        "floor_trivial_jobs": tjobs,
+        "floor_trivial_s": first["wall_s"],
+        "floor_trivial_cpu_per_job_s": _ratio(first["own_cpu_s"], tjobs),
+        "snakemake_cpu_per_job_s": _ratio(own, log["jobs"]),
+        **noop,
+    }
+
+
+def bench_execution(project: Path, tmp: Path) -> dict:
+    """The full default study on 2 cores and on 1, its no-op, the two floors, and the study without each
+    workaround, all in this sitting; the ratios issue 20 asks for."""
+    wd, run = _study_run(project, tmp, "study", CORES)
+    res = study_measures("full_study", run, count_trials(wd))
+    res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
+    log = parse_log(run["log"])
+    res["full_study_utilisation"] = run["cpu_s"] / (run["wall_s"] * int(CORES))
+    res["full_study_utilisation_jobs"] = _ratio(run["cpu_s"], (log["jobs_span_s"] or 0) * int(CORES))
+    res["trial_path_cpu_s"] = trial_path_cpu_s(wd)
+    res.update(noop_measures("noop", wd, "--cores", CORES))
+    res.update(bench_floors(wd, run, tmp))
+    res["ratio_study_to_pool_floor"] = _ratio(res["full_study_s"], res["floor_pool_s"])
+    res["ratio_trial_path_cpu_to_pool_floor"] = _ratio(res["trial_path_cpu_s"], res["floor_pool_cpu_s"])
+    res["ratio_snakemake_cpu_per_job_to_trivial"] = _ratio(
+        res["snakemake_cpu_per_job_s"], res["floor_trivial_cpu_per_job_s"]
+    )
+    res["ratio_noop_to_trivial"] = _ratio(res["noop_s"], res["trivial_noop_s"])
+    for name in WITHOUT:
+        env = {"DIPBALANCE_WITHOUT": name}
+        res.update(noop_measures(f"noop_without_{name}", wd, "--cores", CORES, env_extra=env))
+        _, other = _study_run(project, tmp, f"without_{name}", CORES, env)
+        res[f"without_{name}_s"] = other["wall_s"]
+        res[f"without_{name}_cpu_s"] = other["cpu_s"]
+        res[f"gain_{name}_share"] = _ratio(other["wall_s"] - run["wall_s"], other["wall_s"])
+        res[f"gain_{name}_noop_share"] = _ratio(
+            res[f"noop_without_{name}_s"] - res["noop_s"], res[f"noop_without_{name}_s"]
+        )
+        shutil.rmtree(tmp / f"without_{name}")
+    one_wd, one = _study_run(project, tmp, "study_1core", "1")
+    res["full_study_1core_s"] = one["wall_s"]
+    res["full_study_1core_cpu_s"] = one["cpu_s"]
+    res["full_study_1core_utilisation"] = one["cpu_s"] / one["wall_s"]
+    res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
+    shutil.rmtree(one_wd)
+    return res
 
 
 # ============================================================================ scale sweep
@@ -490,14 +599,16 @@ def stored_reference(path: Path) -> tuple[dict | None, str]:
 def _unit(key: str) -> str:
     if key.startswith("bytes"):
         return " B"
-    if key.endswith("ratio"):
+    if key.endswith("ratio") or key.startswith("ratio_"):
         return " x"
+    if key.endswith(("_share", "_utilisation")):
+        return ""
     return {"_s": " s", "mb": " MB"}.get(key[-2:], "")
 
 
 def _fmt(key: str, v) -> str:
     """A measure's value with its unit."""
-    digits = {" s": ".3f", " x": ".2f", " MB": ",.0f"}.get(_unit(key), ",")
+    digits = {" s": ".3f", " x": ".2f", " MB": ",.0f"}.get(_unit(key), ".3f" if isinstance(v, float) else ",")
     return f"{v:{digits}}{_unit(key)}"
 
 
@@ -507,6 +618,9 @@ def goal_status(key: str, v) -> tuple[str, str, bool | None]:
         return "", "", None
     bound, aim = GOALS[key]
     unit = _unit(key)
+    if bound is None:  # a lower bound
+        met = v >= aim
+        return f"≥ {aim:g}{unit}", "yes" if met else "NO", bool(met)
     num = "{:,}".format if isinstance(bound, int) else "{:g}".format
     text = f"≤ {num(bound)}{unit}" + (f", aim {num(aim)}{unit}" if aim is not None else "")
     met = v <= bound
@@ -538,6 +652,7 @@ def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="skip every Snakemake run")
     ap.add_argument("--scale", action="store_true", help="also run the 250-set scale sweep (~8 min)")
+    ap.add_argument("--paper", action="store_true", help="also run the paper's study alone (issue 11's scope)")
     ap.add_argument(
         "--scale-only",
         action="store_true",
@@ -564,9 +679,13 @@ def measure(a, cfg: dict, tmp: Path, old: tuple[dict | None, str]) -> dict:
     if a.quick:
         return res
     if not a.scale_only:
-        if not (a.study_config or a.study_target):
+        if a.paper:
             res.update(bench_paper_study(project, tmp))
-        res.update(bench_study(project, tmp, a.study_config, a.study_target))
+        if a.study_config or a.study_target:
+            res.update(bench_study(project, tmp, a.study_config, a.study_target))
+        else:
+            res.update(bench_execution(project, tmp))
+            res.update(sweep_edit_measures(tmp / "study", None, []))
     if a.scale or a.scale_only:
         res.update(bench_scale(project, tmp, a.scale_sets, a.trials))
         ref = (res, "default study of this run") if not a.scale_only else old

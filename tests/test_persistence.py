@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 from snakemake.persistence import PersistenceBase
 
+from dipbalance.core.errors import ConfigError
 from dipbalance.pipeline.persistence import lazy_pandas_params
 
 VALUES = [
@@ -151,7 +152,8 @@ assert out == {"value": "{'fs': 1000.0}"}, out
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
-def test_missing_methods_leave_the_class_alone():
+def test_missing_methods_stop_instead_of_a_silent_no_op():
     cls = type("Other", (), {"_serialize_param": property(lambda self: None)})
-    assert not lazy_pandas_params(cls)
+    with pytest.raises(ConfigError, match="lazy_pandas: Other has no _serialize_param_pandas"):
+        lazy_pandas_params(cls)
     assert isinstance(cls.__dict__["_serialize_param"], property)

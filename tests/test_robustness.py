@@ -18,11 +18,13 @@ import pyarrow.parquet as pq
 import pytest
 from workflow_helpers import copy_project, env, load_tiny, snakemake, write_config
 
+from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE
+
 pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
 
 TABLES = "results/tables/human_comparison.csv"
-# trials per set of the reference study (5 sets): trial jobs run in Snakemake's own process in a few
-# ms each, so the interrupts below are timed by Snakemake's progress lines, not by the clock
+# trials per set of the reference study (5 sets): trial jobs take a few ms each in the worker pool,
+# so the interrupts below are timed by Snakemake's progress lines, not by the clock
 REF_TRIALS = 10
 N_SETS = 5
 PROGRESS = re.compile(r"^(\d+) of (\d+) steps \(")
@@ -140,7 +142,9 @@ def _check_interrupted(wd: Path, killed: bool = False) -> dict[Path, int]:
 def _check_resumed(ref: Path, wd: Path, interrupted: dict[Path, int], cores: int) -> None:
     """The resumed run redid at most the jobs in flight at the interrupt and matches the reference."""
     rewritten = [p for p, m in interrupted.items() if p.stat().st_mtime_ns != m]
-    assert len(rewritten) <= cores, f"the resumed run simulated finished trials again: {rewritten}"
+    # in flight: at most POOL_JOBS_PER_CORE x cores pooled jobs (rules/common.smk, resource pool_jobs)
+    in_flight = POOL_JOBS_PER_CORE * cores
+    assert len(rewritten) <= in_flight, f"the resumed run simulated finished trials again: {rewritten}"
     files = _data_files(ref)
     assert files == _data_files(wd)
     for rel in files:

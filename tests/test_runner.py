@@ -274,3 +274,98 @@ def test_named_copies_a_namedlist():
     n = Named.of(nl)
     assert list(n) == ["h.csv", "t0", "t1"] and n.human == "h.csv" and n.trials == ["t0", "t1"]
     assert n.get("trials") == ["t0", "t1"] and n.get("absent", 5) == 5
+
+
+# ---------------------------------------------------------------- the worker pool of the trial path
+def _pid_and(x):
+    return os.getpid(), x * 2
+
+
+def _raise_simulation_error(msg):
+    from dipbalance.core.errors import SimulationError
+
+    raise SimulationError(msg)
+
+
+def _die(_):
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_pool_runs_calls_in_long_lived_workers():
+    """A call runs in another process and returns its value; the same worker serves later calls
+    (no process per job), and keyword arguments and Snakemake's path objects arrive as plain values."""
+    from snakemake.io import _IOFile
+
+    from dipbalance.pipeline.runner import in_pool
+
+    pids = set()
+    for k in range(20):
+        pid, v = in_pool(_pid_and, k)
+        assert v == 2 * k and pid != os.getpid()
+        pids.add(pid)
+    assert len(pids) <= max(1, os.cpu_count() or 1)  # at most the pool's workers, however many calls
+    assert in_pool(str.upper, _IOFile("results/a.json", None)) == "RESULTS/A.JSON"
+
+
+def test_pool_raises_the_jobs_own_error():
+    from dipbalance.core.errors import SimulationError
+    from dipbalance.pipeline.runner import in_pool
+
+    with pytest.raises(SimulationError, match="diverged at 3 s"):
+        in_pool(_raise_simulation_error, "diverged at 3 s")
+
+
+def test_a_killed_worker_fails_its_job_and_the_next_job_gets_a_new_pool():
+    from dipbalance.pipeline.runner import in_pool
+
+    with pytest.raises(RuleScriptError, match="_die: a worker process of the pool ended"):
+        in_pool(_die, 0)
+    assert in_pool(_pid_and, 4)[1] == 8
+
+
+def test_without_forkserver_a_script_runs_in_a_new_interpreter(tmp_path, monkeypatch):
+    """DIPBALANCE_WITHOUT=forkserver (make bench's side-by-side run): the script sees the same job, with
+    SCRIPT_ENV, in an interpreter that has imported none of PRELOAD beforehand."""
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "forkserver")
+    run_script(_script(tmp_path, ECHO), _job(tmp_path))
+    out = json.loads((tmp_path / "out.json").read_text())
+    assert out["pset"] == "table1/alpha=1e6" and out["trials"] == ["t0.parquet", "t1.parquet"]
+    assert all(v == "1" for v in out["env"].values())
+    assert "dipbalance.pipeline.analysis" not in out["preloaded"]
+    with pytest.raises(RuleScriptError, match="bad.py failed with exit status 3"):
+        run_script(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
+
+
+def test_here_a_script_runs_in_this_process_and_its_exit_status_is_an_error(tmp_path):
+    from dipbalance.pipeline.runner import run_script_here
+
+    run_script_here(
+        _script(tmp_path, "open(snakemake.output.table, 'w').write(str(__import__('os').getpid()))\n"), _job(tmp_path)
+    )
+    assert (tmp_path / "out.json").read_text() == str(os.getpid())
+    with pytest.raises(RuleScriptError, match="bad.py failed with exit status 3"):
+        run_script_here(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
+
+
+def test_pool_workers_end_with_the_process_that_started_them(tmp_path):
+    """SIGKILL of Snakemake (the OOM killer, a node failure) must not leave workers that go on writing
+    outputs nobody records: each worker ends with the process that started it."""
+    prog = tmp_path / "parent.py"
+    prog.write_text(
+        "import os, sys, time\n"
+        "from dipbalance.pipeline.runner import in_pool\n"
+        "if __name__ == '__main__':\n"
+        "    print(in_pool(os.getpid), flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    parent = subprocess.Popen([sys.executable, str(prog)], stdout=subprocess.PIPE, text=True)
+    worker = int(parent.stdout.readline())
+    fd = os.pidfd_open(worker)
+    try:
+        parent.kill()
+        parent.wait()
+        import select
+
+        assert select.select([fd], [], [], 10.0)[0], "the worker outlived its parent by 10 s"
+    finally:
+        os.close(fd)

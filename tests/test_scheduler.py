@@ -10,9 +10,18 @@ import threading
 import time
 import types
 
+import pytest
+from snakemake import __version__ as SNAKEMAKE_VERSION
 from snakemake.scheduling.job_scheduler import JobScheduler
 
+from dipbalance.core.errors import ConfigError
 from dipbalance.pipeline.scheduler import graceful_sigterm, install, one_pending_reevaluation
+from dipbalance.pipeline.workarounds import WRITTEN_FOR, check_snakemake
+
+
+def test_the_lock_installs_the_snakemake_the_patches_were_written_for():
+    assert SNAKEMAKE_VERSION == WRITTEN_FOR
+
 
 DELAY = 0.05
 
@@ -72,13 +81,42 @@ def test_concurrent_rounds_never_lose_the_wake_up():
 
 
 def test_workarounds_need_the_installed_snakemakes_names():
-    """Each workaround is a no-op when its method is missing; the installed Snakemake must still
-    have the names they replace, or they would silently stop working after an upgrade."""
+    """The installed Snakemake has the names the workarounds replace; a scheduler without them
+    stops the workflow with the workaround's name instead of leaving a silent no-op."""
     assert callable(JobScheduler._schedule_reevalutation) and callable(JobScheduler.exit_gracefully)
     assert "self._open_jobs = threading.Semaphore(0)" in inspect.getsource(JobScheduler.__init__)
     bare = types.SimpleNamespace()
-    install(bare)  # neither method present: nothing is added
+    with pytest.raises(ConfigError, match="workaround sigterm: .*exit_gracefully.*9.27.1"):
+        install(bare)
     assert vars(bare) == {}
+
+
+def test_switched_off_workarounds_are_not_installed(monkeypatch):
+    """DIPBALANCE_WITHOUT leaves a workaround out (make bench's side-by-side runs); an unknown name is an
+    error naming the variable, the value and the allowed names."""
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigterm,reevaluation")
+    bare = types.SimpleNamespace()
+    assert install(bare) == []
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigterm")
+    s = _stand_in()
+    old = signal.getsignal(signal.SIGTERM)
+    try:
+        assert install(s) == ["reevaluation"]
+        assert signal.getsignal(signal.SIGTERM) is old
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "reevalution")
+    with pytest.raises(ConfigError, match="DIPBALANCE_WITHOUT='reevalution'.*allowed: reevaluation, sigterm"):
+        install(s)
+
+
+def test_other_snakemake_versions_are_refused(monkeypatch):
+    """The patches stop the workflow on a Snakemake they were not written for, unless switched off."""
+    check_snakemake(WRITTEN_FOR)
+    with pytest.raises(ConfigError, match=r"Snakemake 9\.28\.0 is installed.*9\.27\.1.*DIPBALANCE_WITHOUT="):
+        check_snakemake("9.28.0")
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "reevaluation,sigterm,lazy_pandas")
+    check_snakemake("9.28.0")
 
 
 def test_sigterm_handler_stops_from_another_thread():

@@ -10,6 +10,17 @@ rerun-incomplete: true      # after an interruption, redo what was running inste
 printshellcmds: false
 scheduler: greedy           # as in profiles/default: the ILP scheduler is slow with thousands of jobs
 force-use-threads: true     # as in profiles/default: every `run:` job in the job step's own Snakemake process
+# Locally the trial-path rules take no core of Snakemake's count (threads: 0: their work queues for the
+# worker pool of --cores processes). A SLURM job step runs them in its own process, one core each, so a
+# group of 10 trials runs them one after the other instead of all at once on its one core.
+set-threads:
+  gains: 1
+  simulate: 1
+  simulate_replicate: 1
+  ip: 1
+  ip_replicate: 1
+  spectral: 1
+  spectral_tables: 1
 latency-wait: 60            # s to wait for outputs to appear on a shared file system
 # The most cores one submission asks for. It matters for group jobs (below): the executor runs a
 # group's jobs one after the other inside its allocation, so a group of 10 trials asks for 1 core,

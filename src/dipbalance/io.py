@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import tempfile
+import time
 import traceback
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -352,7 +353,11 @@ def rule_log(log_path, own_process: bool = True):
 
 
 def logged(log_path, func, *args, **kwargs):
-    """``func(*args, **kwargs)`` under :func:`rule_log` for a job run in Snakemake's own process
-    (a ``run:`` block): the one line a rule needs."""
-    with rule_log(log_path, own_process=False):
-        return func(*args, **kwargs)
+    """``func(*args, **kwargs)`` under :func:`rule_log` for a job of a ``run:`` block (in a worker of the
+    pool, or in a SLURM job step's process): the one line a rule needs. A job that succeeds ends its
+    log with ``cpu_s: <CPU time of this process during the job>`` (``make bench`` sums them)."""
+    t0 = time.process_time()
+    with rule_log(log_path, own_process=False) as log:
+        out = func(*args, **kwargs)
+        print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
+        return out

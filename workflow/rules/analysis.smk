@@ -11,17 +11,25 @@ rule ip:
         summary="results/ip/{pset}/summary.parquet",
     log:
         "logs/ip/{pset}.log",
-    # --set-threads ip=N filters N bands at a time (the compiled filter releases the GIL), same result
-    threads: 1
+    # in the worker pool, as rule gains; --set-threads ip=N filters N bands at a time on N cores, same result
+    threads: 0
+    resources:
+        pool_jobs=1,
     params:
         **settings("ip"),
         code=code("ip"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.analysis import analyse_set
 
-        logged(
-            log[0], analyse_set, input.trials, input.gains, params.analysis, output.bands, output.summary, threads
+        pooled(
+            log[0],
+            analyse_set,
+            input.trials,
+            input.gains,
+            params.analysis,
+            output.bands,
+            output.summary,
+            max(threads, 1),
         )
 
 
@@ -80,14 +88,16 @@ rule spectral:
         summary="results/ip/{pset}/spectral.parquet",
     log:
         "logs/spectral/{pset}.log",
+    threads: 0  # as rule gains
+    resources:
+        pool_jobs=1,
     params:
         **settings("spectral"),
         code=code("spectral"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.spectral import analyse_set_spectral
 
-        logged(
+        pooled(
             log[0], analyse_set_spectral, input.trials, input.gains, params.analysis, output.trials, output.summary
         )
 
@@ -100,10 +110,12 @@ rule spectral_tables:
         parquet="results/tables/spectral_summary.parquet",
     log:
         "logs/spectral_tables.log",
+    threads: 0  # as rule gains
+    resources:
+        pool_jobs=1,
     params:
         code=code("spectral_tables"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.spectral import build_spectral_table
 
-        logged(log[0], build_spectral_table, input, output.csv, output.parquet)
+        pooled(log[0], build_spectral_table, input, output.csv, output.parquet)

@@ -2,16 +2,26 @@
 import json
 from pathlib import Path
 
+from snakemake import __version__ as SNAKEMAKE_VERSION
+
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
-from dipbalance.pipeline.runner import RuleJob, run_script
+from dipbalance.io import logged
+from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_here, set_pool_size
+from dipbalance.pipeline.workarounds import check_snakemake, enabled
 from dipbalance.pipeline.stages import GROUP_FIELDS, RECORDING_FIELDS, STAGES, check_rules, stage_code, stage_params
 from dipbalance.recordings_io import entries_from_config
 
+# The workarounds of Snakemake's internals were written for one release (dipbalance/pipeline/workarounds.py)
+try:
+    check_snakemake(SNAKEMAKE_VERSION)
+except ConfigError as err:
+    raise WorkflowError(str(err)) from None
 # Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
-lazy_pandas_params()
+if enabled("lazy_pandas"):
+    lazy_pandas_params()
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
@@ -53,10 +63,33 @@ SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
 RUN_MODULES = sorted({s.entry for s in STAGES.values() if not s.script})
 
 
+# At most pool_jobs pooled jobs at once (a resource, default POOL_JOBS_PER_CORE x --cores): the pool's --cores
+# workers always have the next job queued while Snakemake records the last one, and an interrupt waits
+# for no more than these. `--resources pool_jobs=N` sets another bound.
+if (
+    workflow.local_exec
+    and not workflow.remote_exec
+    and workflow.resource_settings.cores
+    and "pool_jobs" not in workflow.global_resources
+):
+    workflow.register_resource("pool_jobs", POOL_JOBS_PER_CORE * int(workflow.resource_settings.cores))
+
+
+def pooled(log_path, func, *args, **kwargs):
+    """``func(*args, **kwargs)`` of a short library job (gains, simulate, ip, spectral) under its log, in a worker of the
+    pool of --cores processes (dipbalance/pipeline/runner.py); in a SLURM job step, which runs one job or
+    a group of them, in the step's own process (a pool would not pay back its start there)."""
+    if workflow.remote_exec:
+        return logged(log_path, func, *args, **kwargs)
+    return in_pool(logged, log_path, func, *args, **kwargs)
+
+
 def warm_script(name, input, output, params, wildcards, threads, log):
     """Run ``workflow/scripts/<name>`` for a ``run:`` job in a process forked from a warm server
-    (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter."""
-    run_script(SCRIPTS / name, RuleJob.of(input, output, params, wildcards, threads, log))
+    (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter; in a
+    SLURM job step, which runs this one job, in the step's own process."""
+    job = RuleJob.of(input, output, params, wildcards, threads, log)
+    (run_script_here if workflow.remote_exec else run_script)(SCRIPTS / name, job)
 
 
 def pset_of(wildcards):

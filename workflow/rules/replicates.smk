@@ -15,15 +15,17 @@ rule simulate_replicate:
         "results/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
     log:
         "logs/replicates/seed={seed}/simulate/{pset}/trial_{trial}.log",
+    threads: 0  # as rule simulate
+    resources:
+        pool_jobs=1,
     params:
         **settings("simulate_replicate"),
         code=code("simulate_replicate"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.trials import simulate_to_file
 
         sim = {**params.simulation, "base_seed": int(wildcards.seed)}
-        logged(log[0], simulate_to_file, input.gains, int(wildcards.trial), sim, output[0])
+        pooled(log[0], simulate_to_file, input.gains, int(wildcards.trial), sim, output[0])
 
 
 use rule ip as ip_replicate with:

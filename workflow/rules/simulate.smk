@@ -1,5 +1,6 @@
-# Controller design and the seeded trial fan-out. Both run in Snakemake's own process (`run:` under
-# --force-use-threads, set in the profiles), so the library is imported once per workflow run.
+# Controller design and the seeded trial fan-out. Like rules ip and spectral, their jobs are `run:` blocks
+# (on Snakemake's threads: --force-use-threads, set in the profiles) that hand their one library call to a
+# pool of --cores long-lived worker processes (rules/common.smk: pooled; docs/speed.md).
 # Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
@@ -8,16 +9,18 @@ rule gains:
         "results/gains/{pset}.json",
     log:
         "logs/gains/{pset}.log",
+    threads: 0  # no core of Snakemake's count: it runs in the worker pool (rules/common.smk: pooled)
+    resources:
+        pool_jobs=1,
     params:
         **settings("gains"),
         pset=pset_params,
         body=body_spec,
         code=code("gains"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.gains import gains_for_set
 
-        logged(
+        pooled(
             log[0],
             gains_for_set,
             params.pset,
@@ -36,11 +39,13 @@ rule simulate:
         "results/sim/{pset}/trial_{trial}.parquet",
     log:
         "logs/simulate/{pset}/trial_{trial}.log",
+    threads: 0  # as rule gains
+    resources:
+        pool_jobs=1,
     params:
         **settings("simulate"),
         code=code("simulate"),
     run:
-        from dipbalance.io import logged
         from dipbalance.pipeline.trials import simulate_to_file
 
-        logged(log[0], simulate_to_file, input.gains, int(wildcards.trial), params.simulation, output[0])
+        pooled(log[0], simulate_to_file, input.gains, int(wildcards.trial), params.simulation, output[0])

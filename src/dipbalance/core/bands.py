@@ -1,17 +1,32 @@
-"""Frequency layouts: the analysis bands (0.2-Hz bands, 0.5-7.9 Hz), the comparison windows and the
-bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectral`).
+"""Frequency layouts and estimator settings: the analysis bands (0.2-Hz bands, 0.5-7.9 Hz) and the
+band-pass estimator's settings (:class:`IPSettings`, :mod:`dipbalance.core.ip`), the comparison windows,
+the bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectral`) and those of the
+recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`).
 
-numpy only: the workflow validates the config with these before any job runs.
+numpy only: the workflow validates the config with these at every start, before any job runs, and
+scipy.signal alone would add ~0.9 s to each start (docs/speed.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["band_centers", "window_mask", "SpectralSettings", "METHODS"]
+__all__ = [
+    "band_centers",
+    "window_mask",
+    "IPSettings",
+    "SpectralSettings",
+    "RecordingSettings",
+    "METHODS",
+    "ESTIMATORS",
+    "SLOPES",
+    "SOURCE_BANDS",
+    "DETRENDS",
+    "LEGS",
+]
 
 #: IP from the co-spectrum: principal eigenvector (total least squares) or regression of CoP on theta_F.
 METHODS = ("tls", "regression")
@@ -76,3 +91,118 @@ class SpectralSettings:
         nper, _, nfft = self.segment()
         f = np.fft.rfftfreq(nfft, 1.0 / self.fs)
         return f[(f >= self.f_min) & (f <= self.f_max)]
+
+
+@dataclass(frozen=True)
+class IPSettings:
+    """Analysis settings (config ``analysis``).
+
+    Attributes
+    ----------
+    f_min, f_max, f_step : float
+        Band centres ``f_min, f_min + f_step, ..., f_max`` (Hz); paper: 0.5 to 7.9 by 0.2.
+    bandwidth : float
+        Width of each band (Hz); band edges ``fc -/+ bandwidth / 2``; paper: 0.2.
+    filter_order : int
+        Order ``N`` passed to ``scipy.signal.butter(N, [lo, hi], 'bandpass')``; paper: 2.
+    window : {"hamming", "hann", "none"}
+        Window over the whole record; paper: Hamming.
+    """
+
+    f_min: float = 0.5
+    f_max: float = 7.9
+    f_step: float = 0.2
+    bandwidth: float = 0.2
+    filter_order: int = 2
+    window: str = "hamming"
+
+    def centers(self) -> np.ndarray:
+        return band_centers(self.f_min, self.f_max, self.f_step)
+
+    @classmethod
+    def from_config(cls, analysis: Mapping) -> IPSettings:
+        """The settings in the config's ``analysis`` mapping (other keys are ignored; every field is
+        required: the schema holds the defaults)."""
+        return cls(**{f.name: analysis[f.name] for f in fields(cls)})
+
+
+ESTIMATORS = ("bandpass", "cospectral")
+SLOPES = ("regression", "principal_axis")
+DETRENDS = ("none", "mean", "linear")
+LEGS = ("each", "sum")
+#: The bands of the post-stroke analysis: 1.0 ... 6.0 Hz by 0.5, 0.5 Hz wide, order 2, rectangular window.
+SOURCE_BANDS = IPSettings(f_min=1.0, f_max=6.0, f_step=0.5, bandwidth=0.5, filter_order=2, window="none")
+
+
+@dataclass(frozen=True)
+class RecordingSettings:
+    """Settings of the recording estimator; the defaults are the post-stroke analysis' exactly.
+
+    Attributes
+    ----------
+    estimator : {"bandpass", "cospectral"}
+        Band-pass filter method (steps 1-5 of the module docstring) or the co-spectral estimator.
+    bands : IPSettings
+        Band centres ``f_min ... f_max`` by ``f_step`` (1.0 ... 6.0 by 0.5 Hz, 11 bands), ``bandwidth``
+        (0.5 Hz), ``filter_order`` (2, passed to ``scipy.signal.butter``) and the ``window`` over the
+        whole record (``"none"``: rectangular), as the simulated study's :class:`~dipbalance.core.ip.IPSettings`.
+    padlen : {"matlab", "scipy"}
+        ``filtfilt`` pad length: MATLAB's ``3 (max(len a, len b) - 1)`` or scipy's default.
+    detrend : {"none", "mean", "linear"}
+        Applied to theta_F and CoP before the window: mean.
+    demean_fx : bool
+        Remove the mean of ``Fx`` before ``theta_F = -Fx / Fz``: True.
+    trim_fraction : float
+        ``i0 = round(trim_fraction N)`` samples dropped at each end after filtering: 0.06.
+    slope : {"regression", "principal_axis"}
+        IP from ``cov(theta_F, CoP) / var(theta_F)`` or from the principal axis (eq. 10).
+    com_height_factor : float
+        CoM height = factor x subject height: 0.56.
+    legs : {"each", "sum"}
+        Each leg on its own (the source) or both summed into one foot force.
+    min_cycles : float
+        A record must keep at least this many cycles of its lowest band's lower edge after trimming.
+    spectral : SpectralSettings
+        Settings of the co-spectral estimator (its ``method`` follows ``slope``).
+    """
+
+    estimator: str = "bandpass"
+    bands: IPSettings = field(default_factory=lambda: SOURCE_BANDS)
+    padlen: str = "matlab"
+    detrend: str = "mean"
+    demean_fx: bool = True
+    trim_fraction: float = 0.06
+    slope: str = "regression"
+    com_height_factor: float = 0.56
+    legs: str = "each"
+    min_cycles: float = 5.0
+    spectral: SpectralSettings = field(default_factory=SpectralSettings)
+
+    def __post_init__(self):
+        for name, allowed in (
+            ("estimator", ESTIMATORS),
+            ("slope", SLOPES),
+            ("detrend", DETRENDS),
+            ("legs", LEGS),
+            ("padlen", ("matlab", "scipy")),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"recordings.{name}: {getattr(self, name)!r} is not one of {list(allowed)}")
+        if not (0 <= self.trim_fraction < 0.5):
+            raise ValueError(f"recordings.trim_fraction: {self.trim_fraction!r}; allowed: 0 <= value < 0.5")
+        if not (0 < self.bands.bandwidth / 2 < self.bands.f_min):
+            raise ValueError(f"recordings.bands.bandwidth: {self.bands.bandwidth!r}; allowed: 0 < bandwidth < 2 f_min")
+
+    def centers(self) -> np.ndarray:
+        """Band centres (Hz)."""
+        return self.bands.centers()
+
+    @classmethod
+    def from_config(cls, section: Mapping) -> RecordingSettings:
+        """From a validated config mapping (keys of this class; ``bands`` and ``spectral`` mappings)."""
+        nested = {"bands": IPSettings, "spectral": SpectralSettings}
+        kw = {f.name: section[f.name] for f in fields(cls) if f.name in section and f.name not in nested}
+        for key, kind in nested.items():
+            if key in section:
+                kw[key] = kind.from_config(section[key])
+        return cls(**kw)

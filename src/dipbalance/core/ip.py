@@ -11,15 +11,13 @@ a zero-lag Butterworth filter (forward-backward, second-order sections) in
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.signal import butter, sosfilt_zi
 
 from . import _kernel
-from .bands import band_centers
+from .bands import IPSettings, band_centers
 
 __all__ = [
     "IPSettings",
@@ -31,39 +29,6 @@ __all__ = [
     "estimate_ip",
     "band_covariances",
 ]
-
-
-@dataclass(frozen=True)
-class IPSettings:
-    """Analysis settings (config ``analysis``).
-
-    Attributes
-    ----------
-    f_min, f_max, f_step : float
-        Band centres ``f_min, f_min + f_step, ..., f_max`` (Hz); paper: 0.5 to 7.9 by 0.2.
-    bandwidth : float
-        Width of each band (Hz); band edges ``fc -/+ bandwidth / 2``; paper: 0.2.
-    filter_order : int
-        Order ``N`` passed to ``scipy.signal.butter(N, [lo, hi], 'bandpass')``; paper: 2.
-    window : {"hamming", "hann", "none"}
-        Window over the whole record; paper: Hamming.
-    """
-
-    f_min: float = 0.5
-    f_max: float = 7.9
-    f_step: float = 0.2
-    bandwidth: float = 0.2
-    filter_order: int = 2
-    window: str = "hamming"
-
-    def centers(self) -> np.ndarray:
-        return band_centers(self.f_min, self.f_max, self.f_step)
-
-    @classmethod
-    def from_config(cls, analysis: Mapping) -> IPSettings:
-        """The settings in the config's ``analysis`` mapping (other keys are ignored; every field is
-        required: the schema holds the defaults)."""
-        return cls(**{f.name: analysis[f.name] for f in fields(cls)})
 
 
 def bandpass_sos(fc: float, bandwidth: float, order: int, fs: float) -> np.ndarray:

@@ -28,15 +28,15 @@ The other estimator (``estimator = "cospectral"``) is :mod:`dipbalance.core.spec
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from .bands import SpectralSettings
+from .bands import DETRENDS, ESTIMATORS, LEGS, SLOPES, SOURCE_BANDS, RecordingSettings
 from .errors import RecordingError
-from .ip import IPSettings, principal_slope_ip, window
+from .ip import principal_slope_ip, window
 from .spectral import cross_spectra, ip_from_cross_spectra
 
 __all__ = [
@@ -58,87 +58,6 @@ __all__ = [
     "GroupCurve",
     "group_curve",
 ]
-
-ESTIMATORS = ("bandpass", "cospectral")
-SLOPES = ("regression", "principal_axis")
-DETRENDS = ("none", "mean", "linear")
-LEGS = ("each", "sum")
-#: The bands of the post-stroke analysis: 1.0 ... 6.0 Hz by 0.5, 0.5 Hz wide, order 2, rectangular window.
-SOURCE_BANDS = IPSettings(f_min=1.0, f_max=6.0, f_step=0.5, bandwidth=0.5, filter_order=2, window="none")
-
-
-@dataclass(frozen=True)
-class RecordingSettings:
-    """Settings of the recording estimator; the defaults are the post-stroke analysis' exactly.
-
-    Attributes
-    ----------
-    estimator : {"bandpass", "cospectral"}
-        Band-pass filter method (steps 1-5 of the module docstring) or the co-spectral estimator.
-    bands : IPSettings
-        Band centres ``f_min ... f_max`` by ``f_step`` (1.0 ... 6.0 by 0.5 Hz, 11 bands), ``bandwidth``
-        (0.5 Hz), ``filter_order`` (2, passed to ``scipy.signal.butter``) and the ``window`` over the
-        whole record (``"none"``: rectangular), as the simulated study's :class:`~dipbalance.core.ip.IPSettings`.
-    padlen : {"matlab", "scipy"}
-        ``filtfilt`` pad length: MATLAB's ``3 (max(len a, len b) - 1)`` or scipy's default.
-    detrend : {"none", "mean", "linear"}
-        Applied to theta_F and CoP before the window: mean.
-    demean_fx : bool
-        Remove the mean of ``Fx`` before ``theta_F = -Fx / Fz``: True.
-    trim_fraction : float
-        ``i0 = round(trim_fraction N)`` samples dropped at each end after filtering: 0.06.
-    slope : {"regression", "principal_axis"}
-        IP from ``cov(theta_F, CoP) / var(theta_F)`` or from the principal axis (eq. 10).
-    com_height_factor : float
-        CoM height = factor x subject height: 0.56.
-    legs : {"each", "sum"}
-        Each leg on its own (the source) or both summed into one foot force.
-    min_cycles : float
-        A record must keep at least this many cycles of its lowest band's lower edge after trimming.
-    spectral : SpectralSettings
-        Settings of the co-spectral estimator (its ``method`` follows ``slope``).
-    """
-
-    estimator: str = "bandpass"
-    bands: IPSettings = field(default_factory=lambda: SOURCE_BANDS)
-    padlen: str = "matlab"
-    detrend: str = "mean"
-    demean_fx: bool = True
-    trim_fraction: float = 0.06
-    slope: str = "regression"
-    com_height_factor: float = 0.56
-    legs: str = "each"
-    min_cycles: float = 5.0
-    spectral: SpectralSettings = field(default_factory=SpectralSettings)
-
-    def __post_init__(self):
-        for name, allowed in (
-            ("estimator", ESTIMATORS),
-            ("slope", SLOPES),
-            ("detrend", DETRENDS),
-            ("legs", LEGS),
-            ("padlen", ("matlab", "scipy")),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"recordings.{name}: {getattr(self, name)!r} is not one of {list(allowed)}")
-        if not (0 <= self.trim_fraction < 0.5):
-            raise ValueError(f"recordings.trim_fraction: {self.trim_fraction!r}; allowed: 0 <= value < 0.5")
-        if not (0 < self.bands.bandwidth / 2 < self.bands.f_min):
-            raise ValueError(f"recordings.bands.bandwidth: {self.bands.bandwidth!r}; allowed: 0 < bandwidth < 2 f_min")
-
-    def centers(self) -> np.ndarray:
-        """Band centres (Hz)."""
-        return self.bands.centers()
-
-    @classmethod
-    def from_config(cls, section: Mapping) -> RecordingSettings:
-        """From a validated config mapping (keys of this class; ``bands`` and ``spectral`` mappings)."""
-        nested = {"bands": IPSettings, "spectral": SpectralSettings}
-        kw = {f.name: section[f.name] for f in fields(cls) if f.name in section and f.name not in nested}
-        for key, kind in nested.items():
-            if key in section:
-                kw[key] = kind.from_config(section[key])
-        return cls(**kw)
 
 
 def force_angle(fap: np.ndarray, fvert: np.ndarray, demean_fx: bool = True) -> np.ndarray:

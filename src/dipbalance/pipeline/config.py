@@ -27,9 +27,8 @@ import jsonschema
 import numpy as np
 import yaml
 
-from ..core.bands import SpectralSettings, band_centers, window_mask
+from ..core.bands import RecordingSettings, SpectralSettings, band_centers, window_mask
 from ..core.errors import ConfigError, RecordingError
-from ..core.recordings import RecordingSettings
 from ..core.study import PSet, expand_sweeps
 from ..io import read_human_curve, read_human_subjects
 from ..recordings_io import column_names, entries_from_config

@@ -11,8 +11,9 @@ snakemake``, ``docs/speed.md``).
 once pandas has been imported (by a job, say) and the builtin one before: a value cannot be a
 pandas object otherwise. Every value
 is serialised exactly as before (``tests/test_persistence.py`` compares the serialisers). The patch is on
-the class, because the persistence object does not exist yet when the Snakefile is parsed, and
-it is a no-op when the class lacks the methods it uses.
+the class, because the persistence object does not exist yet when the Snakefile is parsed. It was
+written for Snakemake 9.27.1 (:data:`.workarounds.WRITTEN_FOR`) and raises if the class lacks a
+method it uses; ``DIPBALANCE_WITHOUT=lazy_pandas`` switches it off (``make bench`` measures both).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from __future__ import annotations
 import sys
 
 from snakemake.persistence import PersistenceBase
+
+from ..core.errors import ConfigError
+from .workarounds import WRITTEN_FOR
 
 __all__ = ["lazy_pandas_params"]
 
@@ -40,9 +44,19 @@ def _lazy_serializer(persistence):
 
 def lazy_pandas_params(persistence_class: type = PersistenceBase) -> bool:
     """Patch ``persistence_class`` (default: Snakemake's ``PersistenceBase``) so that serialising
-    params imports pandas only if it is already imported. Returns whether it patched."""
+    params imports pandas only if it is already imported.
+
+    Raises
+    ------
+    ConfigError
+        If the class lacks one of the methods the patch uses (not Snakemake :data:`WRITTEN_FOR`'s).
+    """
     needed = ("_serialize_param", "_serialize_param_pandas", "_serialize_param_builtin")
-    if not all(hasattr(persistence_class, name) for name in needed):
-        return False
+    missing = [name for name in needed if not hasattr(persistence_class, name)]
+    if missing:
+        raise ConfigError(
+            f"workaround lazy_pandas: {persistence_class.__name__} has no {', '.join(missing)}; it was written"
+            f" for Snakemake {WRITTEN_FOR} (docs/speed.md)"
+        )
     persistence_class._serialize_param = property(_lazy_serializer)
     return True

@@ -29,20 +29,37 @@ multiprocessing; a launcher script of one's own must guard its entry point in th
 
 from __future__ import annotations
 
+import concurrent.futures
+import concurrent.futures.process
 import functools
 import multiprocessing
 import multiprocessing.connection
 import os
+import pickle
 import runpy
 import select
 import signal
+import subprocess
 import sys
 import threading
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["PRELOAD", "Named", "RuleJob", "RuleScriptError", "run_script"]
+from .workarounds import enabled
+
+__all__ = [
+    "POOL_JOBS_PER_CORE",
+    "PRELOAD",
+    "Named",
+    "RuleJob",
+    "RuleScriptError",
+    "in_pool",
+    "run_script",
+    "run_script_fresh",
+    "run_script_here",
+    "set_pool_size",
+]
 
 #: The environment of the forkserver and so of every rule script: one BLAS/OpenMP thread (set by
 #: :mod:`._preload` before numpy loads). Snakemake gives a ``script:`` job as many as its
@@ -72,10 +89,13 @@ PRELOAD = (
     "dipbalance.pipeline.delay",
     "dipbalance.pipeline.figures",
     "dipbalance.pipeline.fit",
+    "dipbalance.pipeline.gains",
     "dipbalance.pipeline.groups",
     "dipbalance.pipeline.poststroke",
     "dipbalance.pipeline.recordings",
     "dipbalance.pipeline.report",
+    "dipbalance.pipeline.spectral",
+    "dipbalance.pipeline.trials",
     "snakemake.cli",
 )
 
@@ -138,6 +158,10 @@ _LOCK = threading.Lock()
 
 @functools.cache
 def _context():
+    """The forkserver with :data:`PRELOAD` imported; with ``DIPBALANCE_WITHOUT=forkserver``, ``spawn``
+    (each worker of the pool a new interpreter, started once)."""
+    if not enabled("forkserver"):
+        return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["dipbalance.pipeline._preload"])
     return ctx
@@ -176,9 +200,42 @@ def _stop(fd: int) -> bool:
     return True
 
 
+#: A new interpreter that runs a rule script with the pickled job on its stdin (as ``script:`` would).
+_FRESH = (
+    "import pickle, sys; from dipbalance.pipeline.runner import _exec_script;"
+    " _exec_script(sys.argv[1], pickle.load(sys.stdin.buffer))"
+)
+
+
+def _check_status(path: Path, job: RuleJob, status) -> None:
+    if status != 0:
+        where = f"; see {job.log[0]}" if job.log else ""
+        raise RuleScriptError(f"rule script {path.name} failed with exit status {status}{where}")
+
+
+def run_script_fresh(path, job: RuleJob) -> None:
+    """Run the rule script ``path`` in a new interpreter with the environment of :data:`SCRIPT_ENV`,
+    as Snakemake's ``script:`` does: what :func:`run_script` does with ``DIPBALANCE_WITHOUT=forkserver``."""
+    path = Path(path).resolve()
+    env = {**os.environ, **SCRIPT_ENV}
+    done = subprocess.run([sys.executable, "-c", _FRESH, str(path)], input=pickle.dumps(job), env=env, check=False)
+    _check_status(path, job, done.returncode)
+
+
+def run_script_here(path, job: RuleJob) -> None:
+    """Run the rule script ``path`` in this process: for a SLURM job step, a process that runs this one
+    job, where starting a server or an interpreter would not pay back. ``SystemExit`` from the script
+    (:func:`dipbalance.io.rule_log`) becomes :class:`RuleScriptError`."""
+    path = Path(path).resolve()
+    try:
+        _exec_script(str(path), job)
+    except SystemExit as e:
+        _check_status(path, job, e.code if isinstance(e.code, int) else 1)
+
+
 def run_script(path, job: RuleJob) -> None:
     """Run the rule script ``path`` with ``snakemake = job`` in a process forked from the warm
-    server, and wait for it.
+    server, and wait for it (with ``DIPBALANCE_WITHOUT=forkserver``: :func:`run_script_fresh`).
 
     Raises
     ------
@@ -188,6 +245,8 @@ def run_script(path, job: RuleJob) -> None:
         runs (killed, say): the script's process is then stopped (on Linux), so that it cannot
         write outputs after its job has failed. The next job starts a new forkserver.
     """
+    if not enabled("forkserver"):
+        return run_script_fresh(path, job)
     path = Path(path).resolve()
     ctx = _context()
     with _LOCK:
@@ -208,6 +267,80 @@ def run_script(path, job: RuleJob) -> None:
     finally:
         if fd is not None:
             os.close(fd)
-    if status != 0:
-        where = f"; see {job.log[0]}" if job.log else ""
-        raise RuleScriptError(f"rule script {path.name} failed with exit status {status}{where}")
+    _check_status(path, job, status)
+
+
+# ============================================================================ the trial path's worker pool
+# Rules gains, simulate, ip and spectral are thousands of short jobs (a trial: ~15 ms of work). Run on
+# Snakemake's own threads they share its GIL with the scheduler, which spends ~10-30 ms of Python per job;
+# forked one process per job they would pay a fork each. They run instead in a pool of long-lived worker
+# processes forked from the warm forkserver: the job's thread hands its call to a worker and waits,
+# releasing the GIL to the scheduler (docs/speed.md).
+_POOL_LOCK = threading.Lock()
+#: Pooled jobs Snakemake runs at once per core (resource ``pool_jobs``, rules/common.smk): the pool's
+#: workers then have the next job queued while Snakemake records the last one (issue 20, docs/speed.md).
+POOL_JOBS_PER_CORE = 2
+_POOL: list = [None, 1]  # the executor (created on first use) and its number of workers
+
+
+def set_pool_size(workers: int) -> None:
+    """The number of worker processes of the pool (Snakemake's ``--cores``); before its first use."""
+    with _POOL_LOCK:
+        if _POOL[0] is not None and _POOL[1] != int(workers):
+            raise RuntimeError(f"the worker pool already runs {_POOL[1]} workers, asked for {workers}")
+        _POOL[1] = max(1, int(workers))
+
+
+def _exit_with(pid: int) -> None:
+    """Wait until process ``pid`` (the Snakemake that started this worker) has ended, then end this
+    worker at once: a worker must not outlive its workflow (killed, say) and write outputs that nobody
+    records. Linux: the process's pidfd; elsewhere, a check every second."""
+    fd = _pidfd(pid)
+    if fd is not None:
+        select.select([fd], [], [])
+    else:
+        while True:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            threading.Event().wait(1.0)
+    os._exit(1)
+
+
+def _worker_start(parent: int) -> None:
+    """Initializer of a pool worker: a daemon thread that ends it with its Snakemake (:func:`_exit_with`)."""
+    threading.Thread(target=_exit_with, args=(parent,), daemon=True, name="exit with snakemake").start()
+
+
+def _pool() -> concurrent.futures.ProcessPoolExecutor:
+    with _POOL_LOCK:
+        if _POOL[0] is None:
+            _POOL[0] = concurrent.futures.ProcessPoolExecutor(
+                max_workers=_POOL[1], mp_context=_context(), initializer=_worker_start, initargs=(os.getpid(),)
+            )
+        return _POOL[0]
+
+
+def _discard(pool) -> None:
+    """Drop a broken pool, so that the next job starts a new one."""
+    with _POOL_LOCK:
+        if _POOL[0] is pool:
+            _POOL[0] = None
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def in_pool(func, *args, **kwargs):
+    """``func(*args, **kwargs)`` in a worker process of the pool, and its result (or its exception, raised here).
+
+    ``func`` and ``args`` must pickle (module-level functions, plain values; Snakemake's path objects
+    are passed as ``str``). A worker that dies (killed, say) fails the jobs it and the pool's other
+    workers were running with :class:`RuleScriptError`; the next job starts a new pool.
+    """
+    pool = _pool()
+    future = pool.submit(func, *(_plain(a) for a in args), **{k: _plain(v) for k, v in kwargs.items()})
+    try:
+        return future.result()
+    except concurrent.futures.process.BrokenProcessPool as e:
+        _discard(pool)
+        raise RuleScriptError(f"{getattr(func, '__name__', func)}: a worker process of the pool ended: {e}") from None

@@ -1,9 +1,11 @@
 """Two workarounds for Snakemake 9's job scheduler, installed by the ``Snakefile``'s ``onstart``.
 
 Both patch the running ``JobScheduler`` instance (``workflow.scheduler``), not the class, and
-touch nothing else. Each is a no-op when the scheduler does not have the method it replaces, so
-a Snakemake release that renames it runs unpatched; ``tests/test_scheduler.py`` checks that the
-installed Snakemake still has them.
+touch nothing else. They were written for Snakemake 9.27.1 (:data:`.workarounds.WRITTEN_FOR`): the
+workflow stops on any other version (:func:`.workarounds.check_snakemake`), and :func:`install`
+raises if the scheduler lacks a name it replaces, so a renamed method cannot leave a silent no-op.
+Each can be switched off (``DIPBALANCE_WITHOUT=reevaluation`` or ``sigterm``) for the side-by-side
+measurement of ``make bench`` (``docs/speed.md``).
 
 1. :func:`graceful_sigterm`. Snakemake 9.27's SIGTERM handler (``JobScheduler.exit_gracefully``)
    takes the scheduler's lock. When the signal lands while the main thread holds that lock (it
@@ -25,23 +27,24 @@ from __future__ import annotations
 import signal
 import threading
 
-__all__ = ["graceful_sigterm", "one_pending_reevaluation", "install"]
+from ..core.errors import ConfigError
+from .workarounds import WRITTEN_FOR, enabled
+
+__all__ = ["graceful_sigterm", "one_pending_reevaluation", "install", "NEEDS"]
+
+#: workaround -> the scheduler's attributes it relies on
+NEEDS = {"sigterm": ("exit_gracefully",), "reevaluation": ("_schedule_reevalutation", "_open_jobs")}
 
 
 def graceful_sigterm(scheduler) -> None:
     """On SIGTERM, call ``scheduler.exit_gracefully`` from a new daemon thread (workaround 1)."""
-    if hasattr(scheduler, "exit_gracefully"):
-        signal.signal(
-            signal.SIGTERM, lambda *_: threading.Thread(target=scheduler.exit_gracefully, daemon=True).start()
-        )
+    signal.signal(signal.SIGTERM, lambda *_: threading.Thread(target=scheduler.exit_gracefully, daemon=True).start())
 
 
 def one_pending_reevaluation(scheduler) -> None:
     """Replace ``scheduler._schedule_reevalutation`` (sic) by one that keeps at most one timer
     pending (workaround 2). The replacement releases ``scheduler._open_jobs`` once when its
     timer fires, as the original does."""
-    if not (hasattr(scheduler, "_schedule_reevalutation") and hasattr(scheduler, "_open_jobs")):
-        return
     lock = threading.Lock()
     pending = [False]
 
@@ -62,7 +65,25 @@ def one_pending_reevaluation(scheduler) -> None:
     scheduler._schedule_reevalutation = reevaluate_once
 
 
-def install(scheduler) -> None:
-    """Both workarounds on a running Snakemake ``JobScheduler``."""
-    graceful_sigterm(scheduler)
-    one_pending_reevaluation(scheduler)
+def install(scheduler) -> list[str]:
+    """The enabled workarounds on a running Snakemake ``JobScheduler``; returns their names.
+
+    Raises
+    ------
+    ConfigError
+        If the scheduler lacks an attribute an enabled workaround replaces (not Snakemake's
+        ``JobScheduler`` of version :data:`.workarounds.WRITTEN_FOR`).
+    """
+    done = []
+    for name, patch in (("sigterm", graceful_sigterm), ("reevaluation", one_pending_reevaluation)):
+        if not enabled(name):
+            continue
+        missing = [a for a in NEEDS[name] if not hasattr(scheduler, a)]
+        if missing:
+            raise ConfigError(
+                f"workaround {name}: Snakemake's scheduler has no {', '.join(missing)}; it was written for"
+                f" Snakemake {WRITTEN_FOR} (docs/speed.md)"
+            )
+        patch(scheduler)
+        done.append(name)
+    return done
