@@ -470,6 +470,7 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     cfg = check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
     log = parse_log(run["log"])
     pool = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", int(CORES))
+    shutil.rmtree(tmp / "floor_pool")  # ~5 GB of trial files
     shape = trivial_workflow(log["by_rule"], int(cfg["simulation"]["trials"]))
     twd = tmp / "floor_trivial"
     write_trivial_snakefile(twd, **shape)

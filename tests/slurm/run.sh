@@ -299,6 +299,8 @@ SLURM_SECONDS=$(($(date +%s) - T0))
 log "SLURM steps finished in $SLURM_SECONDS s"
 
 jobs_so_far >"$WORK/squeue.txt"
+squeue -h --states=all -o '%i|%k|%V|%S|%e' >"$WORK/squeue-times.txt"
+"$PYTHON" "$HERE/overhead.py" "$WORK/squeue-times.txt" "$WORK/slurm/.snakemake/slurm_logs" || true
 N_SUB=$(cut -d'|' -f1 "$WORK/squeue.txt" | sort -u | wc -l)
 N_BAD=$(count -v '|COMPLETED|' <"$WORK/squeue.txt")
 N_GROUPS=$(count '|rule_trials_simulate' <"$WORK/squeue.txt")
