@@ -38,10 +38,10 @@ except ConfigError as err:
     raise WorkflowError(str(err)) from None
 
 
-# Two workarounds for Snakemake 9's scheduler (a SIGTERM deadlock, and scheduling rounds that multiply
-# with the default job rate limiter), on the running scheduler: see dipbalance/pipeline/scheduler.py.
-# And the modules the run: blocks call are imported here, once, before any job: two job threads importing
-# scipy at once can fail in CPython 3.11 ("partially initialized module", seen in tests/test_robustness.py).
+# A workaround for Snakemake 9.27's SIGTERM deadlock, on the running scheduler (dipbalance/pipeline/scheduler.py);
+# the worker pool's size (rules/common.smk: pooled). And the modules the run: blocks call are imported here,
+# once, before any job: two job threads importing scipy at once can fail in CPython 3.11 ("partially
+# initialized module", seen in tests/test_robustness.py).
 onstart:
     import importlib
     from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds

@@ -85,11 +85,12 @@ NOOP_RUNS = 3  # a no-op rerun varied by 1 s or more between runs on our machine
 GOALS = {
     # issue 20, ratios to floors of the same sitting
     "full_study_utilisation": (None, 0.90),
+    "full_study_machine_busy": (None, 0.90),
     "ratio_trial_path_cpu_to_pool_floor": (1.1, None),
     "ratio_snakemake_cpu_per_job_to_trivial": (1.2, None),
     "speedup_1_to_2_cores_ratio": (None, 1.9),
     "ratio_noop_to_trivial": (1.25, None),
-    **{f"gain_{w}_share": (None, 0.10) for w in ("reevaluation", "forkserver", "lazy_pandas", "sigterm")},
+    "gain_forkserver_share": (None, 0.10),
     "sim_per_trial_s": (0.05, None),
     "analysis_per_trial_s": (0.05, None),
     "bytes_per_trial": (3_000_000, None),
@@ -253,13 +254,22 @@ def _reap_orphans(timeout_s: float = 30.0) -> None:
             return
 
 
-def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None) -> dict:
-    """Run ``python -m snakemake ARGS`` in ``wd`` (with ``env_extra`` added to the environment) and measure it.
+def _machine_times() -> tuple[float, float]:
+    """(busy, total) jiffies of all CPUs since boot (/proc/stat: idle and iowait are not busy)."""
+    v = [float(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    return sum(v) - v[3] - v[4], sum(v)
+
+
+def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set | None = None) -> dict:
+    """Run ``python -m snakemake ARGS`` in ``wd`` (with ``env_extra`` added to the environment; on the CPUs
+    ``cpus`` only, if given, it and every process it starts) and measure it.
 
     Returns
     -------
     dict
-        ``wall_s``; ``cpu_s`` (Snakemake and every process it started, children rusage; those
+        ``wall_s``; ``machine_busy`` (the share of all the machine's CPU time that was not idle
+        meanwhile: also the kernel's writeback of the trial files, and any other load); ``cpu_s``
+        (Snakemake and every process it started, children rusage; those
         that outlive it, such as the rule-script forkserver, are adopted and reaped here);
         ``own_cpu_s`` (Snakemake's process alone); ``peak_rss_mb`` (its VmHWM, or else the
         children's ru_maxrss, the largest of any process this benchmark waited for); ``log`` (the
@@ -271,14 +281,22 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None) -> dict:
     before_logs = set(logs.glob("*.log")) if logs.is_dir() else set()
     _adopt_orphans()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    busy0, total0 = _machine_times()
     t = time.perf_counter()
+    pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
     with open(wd / "bench_snakemake.out", "w") as out:
         p = subprocess.Popen(
-            [sys.executable, "-m", "snakemake", *args], cwd=wd, env=env, stdout=out, stderr=subprocess.STDOUT
+            [sys.executable, "-m", "snakemake", *args],
+            cwd=wd,
+            env=env,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            preexec_fn=pin,
         )
         own, hwm = _watch(p.pid)
         p.wait()
     wall = time.perf_counter() - t
+    busy1, total1 = _machine_times()
     _reap_orphans()
     if p.returncode:
         tail = "\n".join((wd / "bench_snakemake.out").read_text().splitlines()[-25:])
@@ -289,6 +307,7 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None) -> dict:
     peak_kb = hwm or after.ru_maxrss
     return {
         "wall_s": wall,
+        "machine_busy": (busy1 - busy0) / (total1 - total0),
         "cpu_s": cpu,
         "own_cpu_s": own,
         "peak_rss_mb": peak_kb / 1024,
@@ -437,9 +456,9 @@ def noop_measures(key: str, wd: Path, *args: str, env_extra: dict | None = None)
 
 # ============================================================================ execution (issue 20)
 #: The workarounds measured side by side (dipbalance/pipeline/workarounds.py): the study without each.
-WITHOUT = ("reevaluation", "forkserver", "lazy_pandas", "sigterm")
-#: a kept workaround must save this share of the study's wall time (or, for lazy_pandas, of the no-op's)
-KEEP_SHARE = 0.10
+#: forkserver must save 10 % of the study's wall time to be kept; sigterm is a fix of a hang, measured
+#: to show that it costs nothing.
+WITHOUT = ("forkserver", "sigterm")
 POOLED_LOGS = ("gains", "simulate", "ip", "spectral", "replicates")
 
 
@@ -460,8 +479,9 @@ def _ratio(a, b):
 
 
 def _study_run(project: Path, tmp: Path, name: str, cores: str, env: dict | None = None) -> tuple[Path, dict]:
+    """The default study from empty in a new copy, with ``--cores cores`` on that many CPUs."""
     wd = copy_project(project, tmp / name)
-    return wd, run_snakemake(wd, "--cores", cores, env_extra=env)
+    return wd, run_snakemake(wd, "--cores", cores, env_extra=env, cpus=set(range(int(cores))))
 
 
 def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
@@ -499,6 +519,7 @@ def bench_execution(project: Path, tmp: Path) -> dict:
     res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
     log = parse_log(run["log"])
     res["full_study_utilisation"] = run["cpu_s"] / (run["wall_s"] * int(CORES))
+    res["full_study_machine_busy"] = run["machine_busy"]
     res["full_study_utilisation_jobs"] = _ratio(run["cpu_s"], (log["jobs_span_s"] or 0) * int(CORES))
     res["trial_path_cpu_s"] = trial_path_cpu_s(wd)
     res.update(noop_measures("noop", wd, "--cores", CORES))
@@ -524,6 +545,7 @@ def bench_execution(project: Path, tmp: Path) -> dict:
     res["full_study_1core_s"] = one["wall_s"]
     res["full_study_1core_cpu_s"] = one["cpu_s"]
     res["full_study_1core_utilisation"] = one["cpu_s"] / one["wall_s"]
+    res["full_study_1core_machine_busy"] = one["machine_busy"]
     res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
     shutil.rmtree(one_wd)
     return res
@@ -602,7 +624,7 @@ def _unit(key: str) -> str:
         return " B"
     if key.endswith("ratio") or key.startswith("ratio_"):
         return " x"
-    if key.endswith(("_share", "_utilisation")):
+    if key.endswith(("_share", "_utilisation", "_busy")):
         return ""
     return {"_s": " s", "mb": " MB"}.get(key[-2:], "")
 

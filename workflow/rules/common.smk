@@ -7,21 +7,17 @@ from snakemake import __version__ as SNAKEMAKE_VERSION
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, parse_pset_id
 from dipbalance.pipeline.config import check_config
-from dipbalance.pipeline.persistence import lazy_pandas_params
 from dipbalance.io import logged
 from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_here, set_pool_size
-from dipbalance.pipeline.workarounds import check_snakemake, enabled
+from dipbalance.pipeline.workarounds import check_snakemake
 from dipbalance.pipeline.stages import GROUP_FIELDS, RECORDING_FIELDS, STAGES, check_rules, stage_code, stage_params
 from dipbalance.recordings_io import entries_from_config
 
-# The workarounds of Snakemake's internals were written for one release (dipbalance/pipeline/workarounds.py)
+# The workaround of Snakemake's internals was written for one release (dipbalance/pipeline/workarounds.py)
 try:
     check_snakemake(SNAKEMAKE_VERSION)
 except ConfigError as err:
     raise WorkflowError(str(err)) from None
-# Snakemake would import pandas to compare the params of every job (dipbalance/pipeline/persistence.py)
-if enabled("lazy_pandas"):
-    lazy_pandas_params()
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")

@@ -17,6 +17,5 @@ blocks are thin adapters to these functions.
 - :mod:`~dipbalance.pipeline.recordings` -- force-plate recordings: per-leg IP, three-parameter fits (no rules yet)
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
 - :mod:`~dipbalance.pipeline.scheduler` -- two workarounds for Snakemake's scheduler (``onstart``)
-- :mod:`~dipbalance.pipeline.persistence` -- params compared without importing pandas (``common.smk``)
 - :mod:`~dipbalance.pipeline.runner` -- rule scripts in processes forked from a warm server
 """
