@@ -129,6 +129,7 @@ fit:
   beta: {min: 0.1, max: 2.0, n: 41, include: [0.3, 1.0]}     # log-spaced grid plus the paper's values
   sigma_r: {min: 0.3, max: 3.0, n: 41, include: [0.9]}
   rmse_f_min: 1.1        # Hz; RMSE over bands from here up (below it the per-trial estimator is biased)
+  scoring: from_f_min    # objective of every (beta, sigma_r) fit: from_f_min (RMSE from rmse_f_min) | all_bins
   beta_ref: 1.0          # the paper's procedure fits sigma_r at this beta first
   refine: true           # also locate the optima off the grid
   sensitivity_rel: 0.02  # relative change of each body parameter in the tornado figure

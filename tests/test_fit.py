@@ -269,6 +269,7 @@ def test_scripts_and_figures(tmp_path):
         "beta": [0.2, 0.3, 1.0],
         "sigma_r": [0.7, 0.9, 1.2],
         "rmse_f_min": 1.1,
+        "scoring": "from_f_min",
         "beta_ref": 1.0,
         "refine": False,
         "sensitivity_rel": 0.02,

@@ -273,6 +273,7 @@ FIT = {  # as the validated config gives it: fit.groups filled from fit.beta / f
     "refine": False,
     "groups": {"beta": {"min": 0.1, "max": 3.0, "n": 8}, "sigma_r": {"min": 0.1, "max": 3.0, "n": 8}},
     "rmse_f_min": 1.1,
+    "scoring": "from_f_min",
 }
 ANALYSIS = {
     "f_min": 0.5,
@@ -293,12 +294,14 @@ def test_group_and_subject_stages(tmp_path):
             name, g, {}, FIT, ANALYSIS, FS, ROOT / g["file"], tmp_path / f"{name}.parquet", tmp_path / f"{name}.json"
         )
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
-        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (38 if g["estimator"] == "filter" else 77)
+        # the scored bins: the 38 bands (77 bins) from fit.rmse_f_min = 1.1 Hz on: 35 (0.5-0.9 Hz left out) and 70
+        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (35 if g["estimator"] == "filter" else 70)
         assert len(read_table(tmp_path / f"{name}.parquet")) == 64
         sc = read_json(tmp_path / f"{name}.json")["scorings"]
         assert list(sc) == ["all_bins", "from_f_min", "inverse_se2", "log_residuals"]
-        # the all-bins grid optimum is the fit's own grid optimum (the same objective)
-        assert (sc["all_bins"]["beta"], sc["all_bins"]["sigma_r"]) == pytest.approx(
+        # the from-f_min grid optimum is the fit's own grid optimum (the same objective, fit.scoring)
+        assert out["scoring"] == "from_f_min" and out["scoring_f_min_hz"] == 1.1
+        assert (sc["from_f_min"]["beta"], sc["from_f_min"]["sigma_r"]) == pytest.approx(
             (out["grid_optimum"]["beta"], out["grid_optimum"]["sigma_r"])
         )
         opts.append(out)

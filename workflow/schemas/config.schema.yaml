@@ -308,6 +308,13 @@ properties:
       beta: {$ref: "#/$defs/fitgrid"}
       sigma_r: {$ref: "#/$defs/fitgrid"}
       rmse_f_min: {type: number, minimum: 0}
+      scoring:
+        description: >-
+          the objective of every fit of (beta, sigma_r) to a curve (rules fit_grid, sensitivity, group_fit,
+          subject_fits, delay_closed_form): RMSE over the bins from rmse_f_min (from_f_min) or over every bin
+          (all_bins); one curve gets one optimum, and the group report shows the other scorings beside it
+        enum: [from_f_min, all_bins]
+        default: from_f_min
       beta_ref: {$ref: "#/$defs/posnum"}
       refine: {type: boolean}
       sensitivity_rel: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}

@@ -13,7 +13,8 @@ A group's curve is compared with the estimator that made it (config ``human_data
 Both are ``S(sigma_r) = sigma_r^2 A + B`` with the noise components ``(A, B)`` of
 :func:`dipbalance.core.closed_form.noise_components` (one LQR design per beta; every sigma_r is then
 free), divided by the group's CoM height (the height the source divided by; default the body
-model's upright CoM height). The goodness of fit is the RMSE over all frequencies of the curve.
+model's upright CoM height). The goodness of fit is the RMSE over the frequencies of config ``fit.scoring``
+(from ``fit.rmse_f_min`` by default, as the body-model fit; or all of them).
 
 :class:`CurveModel` holds one body model's closed form; :func:`fit_curves` fits any number of curves
 on one (beta, sigma_r) grid with one ratio grid (:func:`rmse_grid` is vectorised over curves and
@@ -37,7 +38,7 @@ from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.spectral import ip_from_cross_spectra
 from ..core.study import pset_id
-from .scoring import at_bound, effect_wording, group_effects
+from .scoring import Scoring, at_bound, effect_wording, group_effects, scored_curves
 
 __all__ = [
     "ESTIMATORS",
@@ -333,10 +334,17 @@ def _other_side(E_i: np.ndarray, betas, sigma_rs, beta: float, split: float) -> 
 
 
 def fit_curves(
-    model: CurveModel, betas, sigma_rs, curves, refine: bool = True, beta_split: float = 1.0
+    model: CurveModel,
+    betas,
+    sigma_rs,
+    curves,
+    refine: bool = True,
+    beta_split: float = 1.0,
+    scoring: Scoring | None = None,
 ) -> tuple[pd.DataFrame, np.ndarray]:
     """Fit (beta, sigma_r) to each curve: the grid optimum of :func:`rmse_grid`, then optionally
-    :func:`refine_curve`.
+    :func:`refine_curve`, scoring the bins of ``scoring`` (an equal-weight linear
+    :class:`~dipbalance.fit.scoring.Scoring`, config ``fit.scoring``; None: every bin).
 
     Parameters
     ----------
@@ -346,6 +354,8 @@ def fit_curves(
     curves : array_like, shape (n_curves, n_f)
         IP / CoM height at ``model.f`` (NaN: no value).
     refine : bool
+    beta_split : float
+    scoring : Scoring, optional
 
     Returns
     -------
@@ -361,6 +371,8 @@ def fit_curves(
     betas = np.asarray(betas, dtype=float)
     sigma_rs = np.asarray(sigma_rs, dtype=float)
     Y = np.atleast_2d(np.asarray(curves, dtype=float))
+    if scoring is not None:
+        Y = scored_curves(Y, model.f, scoring)
     E = rmse_grid(model.grid(betas, sigma_rs), Y)
     rows = []
     for i in range(len(Y)):

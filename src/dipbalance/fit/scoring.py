@@ -38,6 +38,10 @@ __all__ = [
     "at_bound",
     "Scoring",
     "scorings",
+    "OBJECTIVES",
+    "objective",
+    "objective_floor",
+    "scored_curves",
     "score_grid",
     "fit_scored",
     "subject_trials",
@@ -94,6 +98,36 @@ def scorings(rmse_f_min: float) -> tuple[Scoring, ...]:
         Scoring("inverse_se2", weights="inverse_variance"),
         Scoring("log_residuals", residual="log"),
     )
+
+
+#: The objectives a fit uses (config ``fit.scoring``; the schema's default is ``from_f_min``): one for the
+#: body-model fit (rule fit_grid) and the group and subject fits (group_fit, subject_fits), so that one curve
+#: gets one optimum; the other scorings are reported beside it.
+OBJECTIVES = ("from_f_min", "all_bins")
+
+
+def objective(name: str, rmse_f_min: float) -> Scoring:
+    """The :class:`Scoring` named by config ``fit.scoring`` (one of :data:`OBJECTIVES`): equal weights, linear
+    residuals, over the bins from ``rmse_f_min`` Hz (``from_f_min``) or over every bin (``all_bins``)."""
+    if name not in OBJECTIVES:
+        raise ValueError(f"fit.scoring: {name!r} is not one of {list(OBJECTIVES)}")
+    return next(s for s in scorings(rmse_f_min) if s.name == name)
+
+
+def objective_floor(name: str, rmse_f_min: float) -> float:
+    """The lowest frequency (Hz) the objective ``name`` (:func:`objective`) scores: ``rmse_f_min`` or 0."""
+    return objective(name, rmse_f_min).f_min or 0.0
+
+
+def scored_curves(curves, freqs, scoring: Scoring) -> np.ndarray:
+    """``curves`` (..., n_f) with NaN at the bins ``scoring`` leaves out (below its ``f_min``): what an
+    equal-weight RMSE over the finite values (:func:`dipbalance.fit.groups.rmse_grid`) scores as ``scoring``."""
+    if scoring.weights != "equal" or scoring.residual != "linear":
+        raise ValueError(f"scoring {scoring.name}: only equal-weight linear scorings mask bins")
+    Y = np.array(curves, dtype=float)
+    if scoring.f_min is None:
+        return Y
+    return np.where(np.asarray(freqs, dtype=float) >= scoring.f_min - 1e-9, Y, np.nan)
 
 
 def score_grid(ratio_grid: np.ndarray, curves, freqs, scoring: Scoring, se=None) -> np.ndarray:
@@ -267,11 +301,14 @@ def effect_wording(p: float, power: float, ci: tuple[float, float], null: float,
     return f"no difference detected (p {p:.2g}); the CI {ci[0]:.3g}–{ci[1]:.3g} bounds the effect"
 
 
-def subject_sensitivity(model, betas, sigma_rs, trials: list, rmse_f_min: float, split: float = 1.0) -> pd.DataFrame:
+def subject_sensitivity(
+    model, betas, sigma_rs, trials: list, rmse_f_min: float, main: Scoring, split: float = 1.0
+) -> pd.DataFrame:
     """Per subject (``trials``: its single-trial curves, (n_trials, n_f), in the order of the fits): the grid
     optimum under each of :func:`scorings` (``beta_<scoring>``, ``sigma_r_<scoring>``,
     ``censored_<scoring>``), the per-bin SE for 1/SE^2 being the SD across the subject's trials / sqrt(n);
-    and the exact bootstrap over its trials of the all-bins fit (:func:`bootstrap_over_trials`)."""
+    and the exact bootstrap over its trials of the fit under ``main`` (the fits' objective, config
+    ``fit.scoring``; :func:`bootstrap_over_trials`)."""
     betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
     G = model.grid(betas, sigma_rs)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -284,5 +321,5 @@ def subject_sensitivity(model, betas, sigma_rs, trials: list, rmse_f_min: float,
         out[f"beta_{sc.name}"] = f["beta"].to_numpy()
         out[f"sigma_r_{sc.name}"] = f["sigma_r"].to_numpy()
         out[f"censored_{sc.name}"] = f["censored"].to_numpy()
-    boot = [bootstrap_over_trials(model, betas, sigma_rs, t, Scoring("all_bins"), split, grid=G) for t in trials]
+    boot = [bootstrap_over_trials(model, betas, sigma_rs, t, main, split, grid=G) for t in trials]
     return pd.concat([out, pd.DataFrame(boot, index=out.index)], axis=1)

@@ -39,6 +39,7 @@ from ..core.stats import rmse as rmse_of
 from ..core.study import DelayStudy, PSet
 from ..fit.delay import DelayEvaluator, LoopCache, refit
 from ..fit.grid import grid_values
+from ..fit.scoring import objective_floor
 from ..io import atomic_path, read_human_curve, read_table, write_table
 from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
@@ -138,7 +139,7 @@ def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_gr
         grid_values(refit_cfg["beta"]),
         grid_values(refit_cfg["sigma_r"]),
         comparison,
-        float(fit_cfg["rmse_f_min"]),
+        objective_floor(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"])),
         float(fit_cfg["beta_ref"]),
         Q,
     )

@@ -18,6 +18,7 @@ from ..fit.grid import (
     refine_paper_procedure,
     refine_rmse,
 )
+from ..fit.scoring import objective_floor
 from ..fit.sensitivity import sensitivity
 from ..io import read_human_curve, write_json, write_table
 
@@ -51,7 +52,8 @@ def run_fit_grid(
     """Workflow stage: grid fit of one body model -> parquet grid and JSON optima.
 
     ``fit_cfg`` (config ``fit``): ``alpha``, ``beta`` and ``sigma_r`` (lists or
-    ``{min, max, n, include}``, see :func:`grid_values`), ``rmse_f_min``, ``beta_ref`` (the
+    ``{min, max, n, include}``, see :func:`grid_values`), ``scoring`` and ``rmse_f_min`` (the RMSE scores the
+    bands from ``rmse_f_min`` Hz, or all of them: :func:`dipbalance.fit.scoring.objective_floor`), ``beta_ref`` (the
     paper's step-1 beta) and ``refine``; ``paper_best_fit`` (config ``figures.best_fit``):
     ``beta``, ``sigma_r`` of the paper's set.
 
@@ -66,7 +68,7 @@ def run_fit_grid(
     body, ips, human = _setup(body_spec, body_name, analysis, human_path)
     alpha = float(fit_cfg["alpha"])
     betas, sigmas = grid_values(fit_cfg["beta"]), grid_values(fit_cfg["sigma_r"])
-    rmse_f_min = float(fit_cfg["rmse_f_min"])
+    rmse_f_min = objective_floor(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"]))
     beta_ref = float(fit_cfg["beta_ref"])
     w = band_weights(fs, ips)
     ev = Evaluator(body, alpha, fs, ips, human, comparison, Q, rmse_f_min, w)
@@ -75,6 +77,7 @@ def run_fit_grid(
         "body_model": body_name,
         "alpha": alpha,
         "rmse_f_min": rmse_f_min,
+        "scoring": str(fit_cfg["scoring"]),
         "beta_ref": beta_ref,
         "grid": {"beta": [float(v) for v in betas], "sigma_r": [float(v) for v in sigmas]},
         "paper_procedure": optimum_paper_procedure(grid, beta_ref),
@@ -125,7 +128,7 @@ def run_sensitivity(
     """Workflow stage: :func:`sensitivity` of one body model at the paper's best fit -> parquet.
 
     ``fit_cfg``: ``alpha``, ``sensitivity_rel``, ``refit_beta`` and ``refit_sigma_r`` (the coarse
-    refit grid), ``refine``, ``beta_ref``, ``rmse_f_min``; ``paper_best_fit`` as for
+    refit grid), ``refine``, ``beta_ref``, ``scoring``, ``rmse_f_min``; ``paper_best_fit`` as for
     :func:`run_fit_grid`.
     """
     body, ips, human = _setup(body_spec, body_name, analysis, human_path)
@@ -148,7 +151,7 @@ def run_sensitivity(
         grid_values(rs),
         bool(fit_cfg["refine"]),
         float(fit_cfg["beta_ref"]),
-        float(fit_cfg["rmse_f_min"]),
+        objective_floor(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"])),
     )
     meta = {
         "body_model": body_name,

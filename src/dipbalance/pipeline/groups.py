@@ -46,7 +46,15 @@ from ..fit.groups import (
     subject_curves,
     window_summary,
 )
-from ..fit.scoring import fit_scored, mode_summary, scorings, subject_sensitivity, subject_trials
+from ..fit.scoring import (
+    fit_scored,
+    mode_summary,
+    objective,
+    scored_curves,
+    scorings,
+    subject_sensitivity,
+    subject_trials,
+)
 from ..io import (
     atomic_path,
     read_human_curve,
@@ -83,6 +91,7 @@ GROUP_FIT_COLUMNS = [
     "estimator",
     "com_height_m",
     "alpha",
+    "scoring",
     "beta",
     "sigma_r",
     "rmse",
@@ -110,6 +119,22 @@ GROUP_FIT_COLUMNS = [
 ]
 #: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
 SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+#: What each objective of config ``fit.scoring`` is, and why one would choose it (the report's wording).
+SCORING_REASONS = {
+    "from_f_min": (
+        "The fits above, the body-model fit (`results/fit/<body>/`) and the subject fits all score the bins from "
+        "`fit.rmse_f_min` (config `fit.scoring: from_f_min`), so a curve fitted by two rules gets one optimum: "
+        "below it neither estimator's closed form is an unbiased model of its estimate (the filter method's "
+        "lowest bands read low against the band-weighted closed form, an effect of the record's edges), and the "
+        "few bins there can carry most of the squared error."
+    ),
+    "all_bins": (
+        "The fits above, the body-model fit (`results/fit/<body>/`) and the subject fits all score every bin of "
+        "the curve (config `fit.scoring: all_bins`), so a curve fitted by two rules gets one optimum: every value "
+        "the source published counts, at the price that the few lowest bins, where the closed form models the "
+        "estimator least well, carry most of the squared error."
+    ),
+}
 #: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
 #: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
 #: with the objective within AMBIGUOUS_REL of its minimum).
@@ -214,8 +239,10 @@ def run_group_fit(
 ) -> dict:
     """Checkpoint ``group_fit``: closed-form fit of one human group's curve (:func:`fit_curves`).
 
-    The RMSE is over all frequencies of the curve; the model is the group's estimator's closed form for
-    its body model, divided by the group's ``com_height`` (default the body's upright CoM height).
+    The RMSE is over the frequencies of config ``fit.scoring`` (:func:`~dipbalance.fit.scoring.objective`:
+    from ``fit.rmse_f_min`` or all of them, as the body-model fit of rule fit_grid); the model is the group's
+    estimator's closed form for its body model, divided by the group's ``com_height`` (default the body's upright
+    CoM height).
     Writes the grid (one row per (beta, sigma_r): ``rmse``, ``pset``) and a JSON with ``grid_optimum``,
     ``refined`` (off the grid if ``fit.refine``), ``optimum`` (the refined one rounded to 3 significant
     digits, with its ``pset`` id: the set the workflow simulates), ``at_bound`` and ``curves``
@@ -226,11 +253,12 @@ def run_group_fit(
     betas, sigmas = group_grid(fit_cfg)
     human = read_human_curve(human_path, model.f)
     refine = bool(fit_cfg["refine"])
-    fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine)
+    main = objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"]))
+    fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine, scoring=main)
     table = read_table(human_path)
     sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
     best = fits.iloc[0]
-    opt = rounded(best, model, human)
+    opt = rounded(best, model, scored_curves(human, model.f, main))
     out = {
         "group": name,
         "body_model": group["body_model"],
@@ -238,6 +266,8 @@ def run_group_fit(
         "com_height_m": model.height,
         "body_com_height_m": model.body.com_height_upright,
         "alpha": model.alpha,
+        "scoring": main.name,
+        "scoring_f_min_hz": main.f_min or 0.0,
         "n_bins": int(best["n_bins"]),
         "grid": {"beta": _floats(betas), "sigma_r": _floats(sigmas), "refine": refine},
         "grid_optimum": {k: float(best[f"{k}_grid"]) for k in ("beta", "sigma_r", "rmse")},
@@ -305,7 +335,8 @@ def _simulated(path, opt: Mapping, analysis: Mapping) -> dict:
 
 
 def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
-    human = np.asarray(opt["curves"]["human"], dtype=float)
+    f = np.asarray(opt["curves"]["f_hz"], dtype=float)
+    human = np.where(f >= opt["scoring_f_min_hz"] - 1e-9, np.asarray(opt["curves"]["human"], dtype=float), np.nan)
     ok = sim["status"] == "ok" and len(sim["mean"]) == len(human)
     sim_rmse = float(np.sqrt(np.nanmean((sim["mean"] - human) ** 2))) if ok else float("nan")
     o, r, g, near = opt["optimum"], opt["refined"], opt["grid_optimum"], opt["near_optimal"]
@@ -315,6 +346,7 @@ def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
         "estimator": opt["estimator"],
         "com_height_m": opt["com_height_m"],
         "alpha": opt["alpha"],
+        "scoring": opt["scoring"],
         "beta": o["beta"],
         "sigma_r": o["sigma_r"],
         "rmse": o["rmse"],
@@ -413,9 +445,10 @@ def run_subject_fits(
         model = _model(g, body_specs[g["body_model"]], fit_cfg, analysis, fs, Q)
         trials = read_human_subjects(sp, model.f)
         subj, curves, n = subject_curves(trials, model.f)
-        fits, E = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]))
+        main = objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"]))
+        fits, E = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]), scoring=main)
         by = subject_trials(trials, model.f)
-        sens = subject_sensitivity(model, betas, sigmas, [by[int(k)] for k in subj], float(fit_cfg["rmse_f_min"]))
+        sens = subject_sensitivity(model, betas, sigmas, [by[int(k)] for k in subj], float(fit_cfg["rmse_f_min"]), main)
         prof = [near_optimal(e, betas, sigmas, AMBIGUOUS_REL)["beta"] for e in E]
         sens = sens.assign(beta_profile_low=[p[0] for p in prof], beta_profile_high=[p[1] for p in prof])
         parts.append(pd.concat([fits.assign(group=name, subject=subj, n_trials=n), sens], axis=1))
@@ -560,10 +593,12 @@ def _group_scoring_lines(fits: pd.DataFrame) -> list[str]:
     if "beta_all_bins" not in fits:
         return []
     names = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+    main = str(fits["scoring"].iloc[0]) if "scoring" in fits and len(fits) else "from_f_min"
     out = [
-        "The same fits under other scorings (grid optima, β; σr; * on a grid limit: censored). The body-model fit "
-        "(`results/fit/<body>/`) scores the bands from `fit.rmse_f_min`; the group fits above score all bins: a "
-        "curve fitted both ways gets the two answers of the first two columns.",
+        "The same fits under other scorings (grid optima, β; σr; * on a grid limit: censored). "
+        + SCORING_REASONS[main]
+        + " The alternative: "
+        + SCORING_REASONS["all_bins" if main == "from_f_min" else "from_f_min"],
         "",
         "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |",
         "|---|---|---|---|---|",
@@ -764,6 +799,12 @@ def _bias_table(bias: pd.DataFrame, window, label: str) -> list[str]:
     return out
 
 
+def _scored_text(fits: pd.DataFrame) -> str:
+    if "scoring" not in fits or not len(fits) or fits["scoring"].iloc[0] == "all_bins":
+        return "all frequencies of the curve"
+    return "the frequencies from `fit.rmse_f_min` (config `fit.scoring`; other scorings below)"
+
+
 def groups_markdown(
     group_fits: pd.DataFrame,
     subjects: pd.DataFrame | None = None,
@@ -791,7 +832,7 @@ def groups_markdown(
         "Each human group fitted on its own, beyond the paper: the closed form of the estimator that made the "
         "group's curve (filter: band-weighted at the band centres; co-spectral: pointwise at the bins) for the "
         f"group's own body model at α = {alpha}, IP divided by the CoM height the source divided by, RMSE over "
-        f"all frequencies of the curve, on a (β, σr) grid{span}{refined}. The optimum, rounded "
+        f"{_scored_text(group_fits)}, on a (β, σr) grid{span}{refined}. The optimum, rounded "
         "to 3 significant digits, was simulated and analysed with the same estimator (figure `fig_groups`, "
         "table `results/tables/group_fits.csv`).",
         "",

@@ -63,11 +63,12 @@ _SETS = ("sweeps", "delay_study", "fit.confirm", "fit.body_models", "figures.bes
 _TRIALS = ("simulation.trials",)
 _GROUPS = ("human_data", "comparison.human_group")
 _RECORDINGS = ("recordings.groups",)
-_FIT = ("fit.alpha", "fit.rmse_f_min", "fit.beta_ref", "fit.refine", "controller.Q", "simulation.fs")
+_FIT = ("fit.alpha", "fit.rmse_f_min", "fit.scoring", "fit.beta_ref", "fit.refine", "controller.Q", "simulation.fs")
 _GROUP_FIT = (
     "fit.alpha",
     "fit.refine",
     "fit.rmse_f_min",
+    "fit.scoring",
     "fit.groups",
     "controller.Q",
     "simulation.fs",
@@ -222,6 +223,7 @@ STAGES: dict[str, Stage] = {
                 "simulation.fs",
                 "simulation.sigma2",
                 "fit.rmse_f_min",
+                "fit.scoring",
                 "fit.beta_ref",
                 "controller.Q",
                 *_FILTER,
