@@ -15,7 +15,7 @@ from workflow_helpers import ROOT
 
 from dipbalance.core.bands import SpectralSettings
 from dipbalance.core.closed_form import co_spectrum, ip_closed_form, noise_components, welch_weights
-from dipbalance.core.ip import IPSettings
+from dipbalance.core.ip import IPSettings, principal_slope_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import BodyParams
 from dipbalance.core.noise import motor_noise, trial_rng
@@ -78,6 +78,31 @@ def test_curve_model_divides_by_the_group_height(body):
     assert np.allclose(f.f, ips.centers()) and np.allclose(a.f, BINS)
     with pytest.raises(ValueError, match="estimator"):
         curve_model(body, 1e6, "wavelet", FS, ips, ss)
+
+
+def test_spectral_curve_model_is_the_welch_expectation(body):
+    """A co-spectral group's model at a bin is the expectation of a Welch estimate there: the co-spectrum
+    integrated against the squared DTFT of the Hann segment window (|W(f - nu)|^2 + |W(f + nu)|^2 on nu > 0),
+    here a direct DFT sum on a finer grid than the library's; its IP is the principal axis (eqs. 9-10)."""
+    ss = SpectralSettings()
+    m = curve_model(body, 1e6, "spectral", FS, IPSettings(), ss)
+    K = design(body, 1e6, 0.3).K
+    nper = ss.segment()[0]
+    w = np.hanning(nper + 1)[:-1]  # periodic Hann, scipy.signal.welch's
+    n = np.arange(nper)
+    nu = np.arange(0.001, 12.0, 0.001)
+    S = co_spectrum(body, K, nu, 0.9)
+
+    def kernel(x):
+        return np.abs(np.exp(-2j * np.pi * np.outer(x, n) / ss.fs) @ w) ** 2
+
+    for k in (0, 3, 10, 40):
+        c = BINS[k]
+        Sk = np.tensordot(kernel(nu - c) + kernel(nu + c), S, axes=(0, 0))
+        want = principal_slope_ip(Sk[1, 1], Sk[0, 0], Sk[0, 1]) / body.com_height_upright
+        assert m.ratio(0.3, [0.9])[0, k] == pytest.approx(want, rel=1e-4), c
+    # the leakage raises the lowest bin's IP over the co-spectrum at the bin itself
+    assert m.ratio(0.3, [0.9])[0, 0] > 1.003 * ip_closed_form(body, K, BINS[:1], 0.9)[0] / body.com_height_upright
 
 
 # ----------------------------------------------------------------------------- fits

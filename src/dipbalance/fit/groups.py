@@ -7,8 +7,10 @@ A group's curve is compared with the estimator that made it (config ``human_data
 - ``filter`` (band-pass method of eqs. 9-10, Boehm 2019): the band-weighted closed form of App. 4
   (:func:`dipbalance.core.closed_form.band_weights`) at the analysis band centres;
 - ``spectral`` (co-spectral method, dos Santos 2017 as processed by Shiozawa et al. 2024): the
-  pointwise closed form at the spectral bins (:func:`pointwise_weights`), principal axis (``tls``)
-  or regression (``regression``) as ``analysis.spectral.method``.
+  closed form at the spectral bins weighted by the Hann window's spectral kernel at the Welch settings
+  (:func:`dipbalance.core.closed_form.welch_weights`: the expectation of a Welch estimate, with the
+  window's leakage; :func:`pointwise_weights` is the co-spectrum at the bins themselves), principal axis
+  (``tls``) or regression (``regression``) as ``analysis.spectral.method``.
 
 Both are ``S(sigma_r) = sigma_r^2 A + B`` with the noise components ``(A, B)`` of
 :func:`dipbalance.core.closed_form.noise_components` (one LQR design per beta; every sigma_r is then
@@ -33,7 +35,7 @@ import pandas as pd
 from scipy import stats
 from scipy.optimize import minimize_scalar
 
-from ..core.closed_form import BandWeights, band_weights, ip_from_components, noise_components
+from ..core.closed_form import BandWeights, band_weights, ip_from_components, noise_components, welch_weights
 from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.spectral import ip_from_cross_spectra
@@ -237,12 +239,14 @@ def curve_model(
     Q=None,
 ) -> CurveModel:
     """The :class:`CurveModel` of a group made with ``estimator`` (``"filter"``: band-weighted at the
-    band centres of ``ip_settings`` for records at ``fs`` Hz; ``"spectral"``: pointwise at the bins of
-    ``spectral_settings``, with its method)."""
+    band centres of ``ip_settings`` for records at ``fs`` Hz; ``"spectral"``: at the bins of
+    ``spectral_settings``, weighted by its Welch window's kernel (:func:`welch_weights`), with its method)."""
     if estimator == "filter":
         return CurveModel(body, alpha, band_weights(fs, ip_settings), height, "tls", Q)
     if estimator == "spectral":
-        return CurveModel(body, alpha, pointwise_weights(spectral_settings.bins()), height, spectral_settings.method, Q)
+        ss = spectral_settings
+        w = welch_weights(ss.bins(), ss.fs, ss.segment()[0])
+        return CurveModel(body, alpha, w, height, ss.method, Q)
     raise ValueError(f"estimator {estimator!r} is not one of {list(ESTIMATORS)}")
 
 

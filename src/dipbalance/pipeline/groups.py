@@ -830,7 +830,8 @@ def groups_markdown(
         "# Younger and older adults",
         "",
         "Each human group fitted on its own, beyond the paper: the closed form of the estimator that made the "
-        "group's curve (filter: band-weighted at the band centres; co-spectral: pointwise at the bins) for the "
+        "group's curve (filter: band-weighted at the band centres; co-spectral: at the bins, weighted by the Hann "
+        "window's spectral kernel at the Welch settings, i.e. with the window's leakage) for the "
         f"group's own body model at α = {alpha}, IP divided by the CoM height the source divided by, RMSE over "
         f"{_scored_text(group_fits)}, on a (β, σr) grid{span}{refined}. The optimum, rounded "
         "to 3 significant digits, was simulated and analysed with the same estimator (figure `fig_groups`, "
