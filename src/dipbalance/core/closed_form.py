@@ -32,6 +32,7 @@ from scipy.signal import freqz, get_window, sosfreqz
 from .delay import Feedback, sensory_psd_factor
 from .ip import IPSettings, bandpass_sos, principal_slope_ip
 from .model import BodyParams, SingleParams, linearize, output_matrices
+from .stability import discrete_frequency_response
 
 __all__ = [
     "closed_loop",
@@ -45,6 +46,7 @@ __all__ = [
     "noise_components",
     "ip_from_components",
     "ip_band_weighted",
+    "ip_band_weighted_discrete",
     "noise_covariance",
     "ip_single_closed_form",
     "delayed_responses",
@@ -287,6 +289,18 @@ def ip_from_components(A: np.ndarray, B: np.ndarray, sigma_rs) -> np.ndarray:
     b = np.where(inf, 0.0, 1.0)[:, None, None, None]
     S = a * A[None] + b * B[None]
     return principal_slope_ip(S[..., 1, 1], S[..., 0, 0], S[..., 0, 1])
+
+
+def ip_band_weighted_discrete(
+    body: BodyParams, K, sigma_r: float, fs: float, weights: BandWeights, delay: int = 0
+) -> np.ndarray:
+    """Band-weighted IP height (m, App. 4) of the loop the simulation runs: the z-domain response of the
+    semi-implicit Euler step with a feedback delay of ``delay`` whole samples
+    (:func:`dipbalance.core.stability.discrete_frequency_response`) in place of the continuous one with the
+    exact delay; motor noise only. The Monte Carlo mean of the filter estimator near the delay margin
+    follows this one (tests/test_discrete_margin.py)."""
+    H = discrete_frequency_response(body, K, weights.f, fs, delay)
+    return ip_from_components(*_input_components(weights, H), [sigma_r])[0]
 
 
 def _band_integral(weights: BandWeights, P: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .model import BodyParams, linearize
+from .model import BodyParams, linearize, output_matrices
 
 __all__ = [
     "DelayStability",
@@ -37,6 +37,7 @@ __all__ = [
     "discrete_loop",
     "discrete_radius",
     "discrete_delay_margin",
+    "discrete_frequency_response",
 ]
 
 
@@ -206,6 +207,30 @@ def _discrete_transfer(Phi: np.ndarray, Gamma: np.ndarray, K, theta) -> np.ndarr
     z = np.exp(1j * np.atleast_1d(np.asarray(theta, dtype=float)))
     X = np.linalg.solve(z[:, None, None] * np.eye(Phi.shape[0]) - Phi, np.broadcast_to(Gamma, (len(z),) + Gamma.shape))
     return np.asarray(K, dtype=float) @ X
+
+
+def discrete_frequency_response(body: BodyParams, K, f_hz, fs: float, delay: int = 0) -> np.ndarray:
+    """The z-domain counterpart of :func:`~dipbalance.core.closed_form.frequency_response`: the response of
+    ``y = (-F_x, tau1)`` to the per-sample motor noise ``w_k`` in the loop the simulation runs, at
+    ``z = exp(j 2 pi f / fs)``, shape ``(n_f, 2, 2)``.
+
+    The linearised semi-implicit Euler step (:func:`discrete_loop`) ``x_{k+1} = Phi x_k + Gamma tau_k`` with
+    the torque ``tau_k = -K x_{k-d} + w_k`` (``d = delay`` samples, as ``core.simulate.step_loop``), and the
+    outputs of sample ``k`` from its state and torque, ``y_k = C x_k + D tau_k``
+    (:func:`~dipbalance.core.model.output_matrices`: ``-F_x = -m J ddq_k``, ``tau1``). With
+    ``zeta = z^{-d}``: ``X = (z I - Phi + Gamma K zeta)^{-1} Gamma W`` and
+    ``H = (C - D K zeta) (z I - Phi + Gamma K zeta)^{-1} Gamma + D``. As ``fs -> inf`` it tends to the
+    continuous response with the exact delay ``d / fs``.
+    """
+    dt = 1.0 / float(fs)
+    Phi, Gamma = discrete_loop(body, dt)
+    C, D = output_matrices(body)
+    K = np.asarray(K, dtype=float)
+    z = np.exp(2j * np.pi * np.atleast_1d(np.asarray(f_hz, dtype=float)) * dt)
+    Kz = K[None] * (z ** -int(delay))[:, None, None]
+    M = z[:, None, None] * np.eye(Phi.shape[0]) - Phi + Gamma @ Kz
+    X = np.linalg.solve(M, np.broadcast_to(Gamma, (len(z),) + Gamma.shape))
+    return (C - D @ Kz) @ X + D
 
 
 def discrete_delay_margin(body: BodyParams, K, fs: float, n_grid: int = 20000) -> DiscreteMargin:

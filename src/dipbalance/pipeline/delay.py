@@ -29,11 +29,11 @@ import numpy as np
 import pandas as pd
 
 from ..core.bands import band_centers
-from ..core.closed_form import BandWeights, band_weights, ip_band_weighted, ip_closed_form
+from ..core.closed_form import BandWeights, band_weights, ip_band_weighted, ip_band_weighted_discrete, ip_closed_form
 from ..core.delay import Feedback, delay_samples
 from ..core.ip import IPSettings
 from ..core.model import BodyParams, body_from_config
-from ..core.stability import delay_stability, discrete_delay_margin
+from ..core.stability import delay_stability, discrete_delay_margin, discrete_loop, discrete_radius
 from ..core.stats import compare_curve
 from ..core.stats import rmse as rmse_of
 from ..core.study import DelayStudy, PSet
@@ -76,6 +76,7 @@ DELAY_COLUMNS = [
     "diff_low",
     "diff_high",
     "rmse",
+    "asymptote_discrete",
     "beta_fit",
     "sigma_r_fit",
     "rmse_fit",
@@ -91,6 +92,7 @@ DELAY_COLUMNS = [
     "sim_diff_low",
     "sim_diff_high",
     "sim_max_abs_z",
+    "sim_max_abs_z_discrete",
 ]
 _NAN = float("nan")
 #: Columns of ``results/delay/closed_form.parquet`` (rule ``delay_closed_form``): ``cell`` (the
@@ -156,15 +158,29 @@ def _metrics(ratio, human, centers, comparison) -> dict:
     }
 
 
-def _sim_columns(ctx: _SimCtx, path, cf_ratio) -> tuple[dict, pd.DataFrame | None]:
-    """Metrics of a simulated cell's Monte Carlo mean, and its curve; NaN if not simulated or failed."""
+def _max_abs_z(mean, se, cf_ratio, keep) -> float:
+    """The largest |mean - closed form| / SE over the bands ``keep``; NaN without a closed form."""
+    return float(np.nanmax(np.abs((mean - cf_ratio) / se)[keep])) if np.isfinite(cf_ratio).all() else _NAN
+
+
+def _sim_columns(ctx: _SimCtx, path, cf_ratio, cf_discrete) -> tuple[dict, pd.DataFrame | None]:
+    """Metrics of a simulated cell's Monte Carlo mean, and its curve; NaN if not simulated or failed.
+    ``cf_ratio``, ``cf_discrete``: the continuous and the z-domain band-weighted closed forms (IP/CoM)."""
     out = {
         "simulated": path is not None,
         "sim_status": "not simulated",
         "sim_n_trials": 0,
         **{
             f"sim_{k}": _NAN
-            for k in ("crossing_hz", "crossing_interp_hz", "asymptote", "diff_low", "diff_high", "max_abs_z")
+            for k in (
+                "crossing_hz",
+                "crossing_interp_hz",
+                "asymptote",
+                "diff_low",
+                "diff_high",
+                "max_abs_z",
+                "max_abs_z_discrete",
+            )
         },
     }
     if path is None:
@@ -177,11 +193,11 @@ def _sim_columns(ctx: _SimCtx, path, cf_ratio) -> tuple[dict, pd.DataFrame | Non
     n = int(s["n_trials"].min())
     se = s["ip_ratio_sd"].to_numpy(float) / math.sqrt(n)
     hi = c >= ctx.rmse_f_min - 1e-9
-    z = (mean - cf_ratio) / se
     out.update(
         {f"sim_{k}": v for k, v in _metrics(mean, ctx.human, c, ctx.comparison).items()},
         sim_n_trials=n,
-        sim_max_abs_z=float(np.nanmax(np.abs(z[hi]))) if np.isfinite(cf_ratio).all() else _NAN,
+        sim_max_abs_z=_max_abs_z(mean, se, cf_ratio, hi),
+        sim_max_abs_z_discrete=_max_abs_z(mean, se, cf_discrete, hi),
     )
     curve = pd.DataFrame(
         {
@@ -225,26 +241,16 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
             rmse=float(rmse_of(bw, ctx.human, centers, ctx.rmse_f_min)),
         )
         row["crossing_pointwise_hz"] = _first_below(pw, ctx.f)
+        bd = _discrete_curve(ctx, body, K, ps.sigma_r, d, fb) / h
+        row["asymptote_discrete"] = _metrics(bd, ctx.human, centers, ctx.comparison)["asymptote"]
         frames += [
             pd.DataFrame({"kind": "band_weighted", "f_hz": centers, "ip_ratio": bw}),
             pd.DataFrame({"kind": "pointwise", "f_hz": ctx.f, "ip_ratio": pw}),
+            pd.DataFrame({"kind": "band_weighted_discrete", "f_hz": centers, "ip_ratio": bd}),
         ]
     else:
         bw = np.full(len(centers), np.nan)
-        row.update(
-            {
-                k: _NAN
-                for k in (
-                    "crossing_hz",
-                    "crossing_interp_hz",
-                    "crossing_pointwise_hz",
-                    "asymptote",
-                    "diff_low",
-                    "diff_high",
-                    "rmse",
-                )
-            }
-        )
+        row.update({k: _NAN for k in _CLOSED_FORM_METRICS})
     ev = DelayEvaluator(
         body, ps.alpha, ctx.fs, ctx.ips, ctx.human, ctx.comparison, ctx.Q, ctx.rmse_f_min, ctx.weights, fb, loops
     )
@@ -255,6 +261,28 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
     )
     tag = {"body_model": ps.body_model, "pset": ps.id, "delay_s": ps.delay, "sensory_level": level}
     return row, [fr.assign(**tag) for fr in frames]
+
+
+#: The closed-form metrics of a cell, NaN where the delayed loop is unstable.
+_CLOSED_FORM_METRICS = (
+    "crossing_hz",
+    "crossing_interp_hz",
+    "crossing_pointwise_hz",
+    "asymptote",
+    "diff_low",
+    "diff_high",
+    "rmse",
+    "asymptote_discrete",
+)
+
+
+def _discrete_curve(ctx: _Ctx, body: BodyParams, K, sigma_r: float, d: int, fb: Feedback) -> np.ndarray:
+    """The band-weighted IP (m) of the simulated loop (z-domain, ``d`` whole samples of delay); NaN with sensory
+    noise (not modelled there) or where the discrete loop is unstable."""
+    n = len(ctx.weights.centers)
+    if fb.has_sensory or discrete_radius(*discrete_loop(body, 1.0 / ctx.fs), K, d) >= 1.0:
+        return np.full(n, _NAN)
+    return ip_band_weighted_discrete(body, K, sigma_r, ctx.fs, ctx.weights, d)
 
 
 def _first_below(curve, f) -> float:
@@ -362,9 +390,12 @@ def run_delay_effect(
     rows, frames = [], []
     for cell in read_table(cells_path).to_dict("records"):
         own = cf[cf["cell"] == cell.pop("cell")].drop(columns="cell")
-        bw = own.loc[own["kind"] == "band_weighted", "ip_ratio"].to_numpy(float)
+        bw, bd = (
+            own.loc[own["kind"] == k, "ip_ratio"].to_numpy(float) for k in ("band_weighted", "band_weighted_discrete")
+        )
         bw = bw if bw.size else np.full(len(centers), _NAN)  # an unstable cell has no closed form
-        sim_cols, curve = _sim_columns(sc, summaries.get(cell["pset"]), bw)
+        bd = bd if bd.size else np.full(len(centers), _NAN)
+        sim_cols, curve = _sim_columns(sc, summaries.get(cell["pset"]), bw, bd)
         rows.append({**cell, **sim_cols})
         frames += [own] if len(own) else []
         if curve is not None:
@@ -471,6 +502,24 @@ def _margin_lines(t: pd.DataFrame, margins: pd.DataFrame) -> list[str]:
     return out
 
 
+def _discrete_check(sim: pd.DataFrame) -> str:
+    """The same check against the z-domain closed form of the simulated loop (cells without sensory noise)."""
+    z = sim["sim_max_abs_z_discrete"] if "sim_max_abs_z_discrete" in sim else pd.Series(dtype=float)
+    ok = sim[np.isfinite(z.to_numpy(float))] if len(z) else sim.iloc[:0]
+    if ok.empty:
+        return ""
+    w = ok.loc[ok["sim_max_abs_z_discrete"].idxmax()]
+    return (
+        " Against the closed form of the loop the simulation runs (the z-domain response of the semi-implicit "
+        "Euler step with the delay in whole samples; cells without sensory noise): largest "
+        f"{w['sim_max_abs_z_discrete']:.1f} SE ({w['body_model']}, {1e3 * w['delay_s']:g} ms; the continuous closed "
+        f"form: {w['sim_max_abs_z']:.1f} SE there), median {ok['sim_max_abs_z_discrete'].median():.1f} SE. Near the "
+        "margin the delayed loop has a lightly damped mode at about 2.2 Hz whose band has the smallest Monte Carlo "
+        "SE; there the discretised loop's IP differs from the continuous one by a few SE, which is the mismatch "
+        "the continuous closed form shows at 60–75 ms (tests/test_discrete_margin.py)."
+    )
+
+
 def delay_report(table: pd.DataFrame, margins: pd.DataFrame) -> str:
     """The markdown section on the delay and sensory-noise study (numbers from the table)."""
     r0 = table.iloc[0]
@@ -510,7 +559,7 @@ def delay_report(table: pd.DataFrame, margins: pd.DataFrame) -> str:
             f"simulated mean from the closed form at any band from 1.1 Hz: {worst['sim_max_abs_z']:.1f} SE "
             f"({worst['body_model']}, {1e3 * worst['delay_s']:g} ms, "
             f"{1e3 * (worst['delay_margin_s'] - worst['delay_s']):.1f} ms below its delay margin); median "
-            f"over cells {sim['sim_max_abs_z'].median():.1f} SE.",
+            f"over cells {sim['sim_max_abs_z'].median():.1f} SE.{_discrete_check(sim)}",
             "",
         ]
     first = table["delay_s"].iloc[0]
