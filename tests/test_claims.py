@@ -564,6 +564,8 @@ def test_markdown_has_every_claim_and_body_model(rows, ctx):
     # one kind of ± per table, said above it
     for title in ("## Results", "## The paper's printed ± (across bands)"):
         assert md.split(title, 1)[1].lstrip().startswith("± in this table:"), title
+    # the human curve's own uncertainty: none in the source, said where the ± are explained
+    assert "comes without a per-band spread" in md.split("## The paper's printed ± (across bands)", 1)[1]
     assert set(rows[0].csv()) == set(CSV_COLUMNS)
 
 

@@ -567,3 +567,22 @@ def test_plot_functions_open_no_file_but_matplotlib_fonts(tmp_path, monkeypatch)
     outside = [(f, m) for f, m in opened if not f.startswith(allowed) or any(c in m for c in "wax+")]
     assert not outside, outside
     assert not list(tmp_path.iterdir())
+
+
+# ----------------------------------------------------------------------------- the human curve's uncertainty
+def test_fig4_shows_the_human_spread_only_where_the_file_has_it():
+    """Boehm's curve (the default) has no per-band spread: panel a says so and shades nothing; a curve with an
+    ``ip_ratio_sd`` column gets its ± SD band, exactly mean ± SD."""
+    summ, comp, curves, human = make_tables(full_sets())
+    assert "ip_ratio_sd" not in human
+    fig = F.plot_fig4(summ, comp, curves, human, FIGCFG, COMP)
+    assert "no per-band spread in the source" in " ".join(t.get_text() for t in fig.axes[0].texts)
+    before = list(fig.axes[0].collections)
+    sd = np.linspace(0.05, 0.1, len(human))
+    fig = F.plot_fig4(summ, comp, curves, human.assign(ip_ratio_sd=sd), FIGCFG, COMP)
+    assert "± SD across subjects" in " ".join(t.get_text() for t in fig.axes[0].texts)
+    assert len(fig.axes[0].collections) == len(before) + 1
+    band = fig.axes[0].collections[0]  # drawn first, beneath the curve
+    ys = band.get_paths()[0].vertices[:, 1]
+    h = human.sort_values("f_center_hz")["ip_ratio"].to_numpy()
+    assert ys.max() == pytest.approx((h + sd).max()) and ys.min() == pytest.approx((h - sd).min())

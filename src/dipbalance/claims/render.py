@@ -263,6 +263,17 @@ def changes_section(rows: Sequence[Row], settings: Settings) -> list[str]:
     return out
 
 
+#: What is known of the human curve's own uncertainty (the report and Fig. 4's caption say the same).
+HUMAN_SPREAD_NOTE = (
+    "The human curve (Boehm et al. 2019, as in the paper's Fig. 4a: the median over 10 subjects) comes without a "
+    "per-band spread: its file has none, and neither the project's sources nor the paper's text give one (the text "
+    "says only that at 1.2–2.6 Hz the human IP does not differ from the CoM height at 95 % confidence, and gives "
+    "the asymptote's ± across bands). No human-side uncertainty per band therefore enters the comparisons, and "
+    "Fig. 4 draws the curve without error bars; the dos Santos groups, which have subjects, are drawn with ± SD "
+    "across subject means (figure `fig_groups`)."
+)
+
+
 def printed_pm_section(rows: Sequence[Row]) -> list[str]:
     """The paper's printed ± (a CI across frequency bands) beside the same statistic of ours."""
     sel = [r for r in rows if math.isfinite(r.paper_pm) or math.isfinite(r.ours_pm)]
@@ -271,6 +282,8 @@ def printed_pm_section(rows: Sequence[Row]) -> list[str]:
     out = [
         "± in this table: the 95 % CI half-width across the bands of a window (the paper's printed ±), not a "
         "Monte Carlo error; it is the paper's own quantity and is not used to judge.",
+        "",
+        HUMAN_SPREAD_NOTE,
         "",
         "| # | body model | quantity | paper ± | ours ± |",
         "|---|---|---|---|---|",

@@ -335,10 +335,12 @@ def _row(comparison, pset):
 
 # ============================================================================ Fig. 4
 class _Human(NamedTuple):
-    """The human curve of Fig. 4 and its high-window asymptote (mean, CI) from ``human_comparison.csv``."""
+    """The human curve of Fig. 4, its per-band SD across subjects (NaN where the file has none) and its
+    high-window asymptote (mean, CI) from ``human_comparison.csv``."""
 
     f: np.ndarray
     v: np.ndarray
+    sd: np.ndarray
     asym: tuple[float, float]
     header: str  # first line of the asymptote boxes
 
@@ -348,11 +350,23 @@ class _Human(NamedTuple):
         row = _row(comparison, "human")
         asym = (row["asymptote_mean"], row["asymptote_ci95"]) if row is not None else (np.nan, np.nan)
         header = f"{hw[0]:g}–{hw[1]:g} Hz asymptote:" if hw else "asymptote:"
-        return cls(hf["f_center_hz"].to_numpy(float), hf["ip_ratio"].to_numpy(float), asym, header)
+        sd = hf["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in hf else np.full(len(hf), np.nan)
+        return cls(hf["f_center_hz"].to_numpy(float), hf["ip_ratio"].to_numpy(float), sd, asym, header)
+
+    @property
+    def spread_note(self) -> str:
+        """What panel a says of the curve's uncertainty."""
+        if np.isfinite(self.sd).any():
+            return "human: shaded ± SD across subjects"
+        return "human: no per-band spread in the source"
 
     def draw(self, ax, ctx: _Ctx, label: str | None, zorder: float) -> None:
-        """The curve and its asymptote band."""
+        """The curve, its ± SD band where the file has one, and its asymptote band."""
         st = ctx.st
+        if np.isfinite(self.sd).any():
+            ax.fill_between(
+                self.f, self.v - self.sd, self.v + self.sd, color=st["human_color"], alpha=0.15, lw=0, zorder=zorder
+            )
         ax.plot(
             self.f,
             self.v,
@@ -419,7 +433,7 @@ def plot_fig4(summary, comparison, curves, human, figures: Mapping, comparison_c
         _freq_panels(axs, ctx)
         hum.draw(axs[0], ctx, "human", zorder=3)
         axs[0].set_title("a  human")
-        _text_box(axs[0], [hum.header, f"human {_pm(*hum.asym)}"])
+        _text_box(axs[0], [hum.header, f"human {_pm(*hum.asym)}", hum.spread_note])
         freqs, yvals = _fig4_simulations(axs[1], axs[2], ok, comparison, hum, ctx)
         _fig4_legend(fig, axs[:2], ctx.st, closed_form=bool(ok))
         for ax in axs:
