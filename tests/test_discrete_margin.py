@@ -12,7 +12,7 @@ from scipy import stats
 
 from dipbalance.core.closed_form import band_weights, frequency_response, ip_band_weighted, ip_band_weighted_discrete
 from dipbalance.core.delay import Feedback
-from dipbalance.core.ip import IPSettings, estimate_ip
+from dipbalance.core.ip import IPSettings, band_covariances, estimate_ip, principal_slope_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import body_from_config
 from dipbalance.core.noise import motor_noise, trial_rng
@@ -97,11 +97,13 @@ def near_margin():
     for t in range(MC_N):
         r = simulate_trial(body, K, motor_noise(trial_rng(7, "discrete-delay-mc", t), n, 0.9, 10.0), fs, delay=MC_D)
         cop[t], th[t] = r["cop"], r["theta_f"]
-    ip = estimate_ip(cop, th, fs, ips)
+    cov = np.stack(band_covariances(cop, th, fs, ips))  # (c_cc, c_tt, c_ct), each (trials, bands)
+    ip = principal_slope_ip(*cov)
+    assert np.array_equal(ip, estimate_ip(cop, th, fs, ips))
     w = band_weights(fs, ips)
     cont = ip_band_weighted(body, K, 0.9, fs, ips, weights=w, feedback=Feedback(MC_D / fs, sigma2=10.0, fs=fs))
     disc = ip_band_weighted_discrete(body, K, 0.9, fs, w, MC_D)
-    return ips.centers(), ip, cont, disc
+    return ips.centers(), ip, cont, disc, cov
 
 
 def test_monte_carlo_near_the_margin_follows_the_discrete_closed_form(near_margin):
@@ -109,7 +111,7 @@ def test_monte_carlo_near_the_margin_follows_the_discrete_closed_form(near_margi
     there the discretised loop differs from the continuous one by several SE: the Monte Carlo mean follows the
     z-domain closed form (every band from 1.1 Hz within 4 SE; chi-square over the 35 bands not rejected at 1e-3)
     and not the continuous one (chi-square rejected at 1e-3; at the resonance band > 3 SE)."""
-    c, ip, cont, disc = near_margin
+    c, ip, cont, disc, _ = near_margin
     hi = c >= 1.1 - 1e-9
     m, se = ip.mean(axis=0), ip.std(axis=0, ddof=1) / np.sqrt(len(ip))
     z_d, z_c = ((m - disc) / se)[hi], ((m - cont) / se)[hi]
@@ -119,3 +121,27 @@ def test_monte_carlo_near_the_margin_follows_the_discrete_closed_form(near_margi
     assert stats.chi2.sf(np.sum(z_c**2), hi.sum()) < 1e-3
     k = int(np.argmin(se[hi]))  # the resonance band: the sharpest peak gives the smallest spread
     assert 2.0 < c[hi][k] < 2.6 and abs(z_c[k]) > 3 and abs(z_d[k]) < 2
+
+
+def _jackknife_se(values: np.ndarray) -> float:
+    n = len(values)
+    return float(np.sqrt((n - 1) / n * np.sum((values - values.mean()) ** 2)))
+
+
+def test_the_asymptote_offset_near_the_margin_is_the_per_trial_estimators_bias(near_margin):
+    """The 3-8 Hz asymptote near the margin: the IP of the trial-averaged band covariances (the estimator's
+    large-sample limit) is within 3 jackknife SE of the z-domain closed form, while the mean of the per-trial IPs
+    (what the pipeline reports) lies above it by more than 2 SE of the difference (a ratio estimator's bias)."""
+    c, _, _, disc, cov = near_margin
+    hw = (c > 3.0 + 1e-9) & (c < 8.0 - 1e-9)
+
+    def pooled(C):
+        return principal_slope_ip(*C.mean(axis=1))[hw].mean()
+
+    def per_trial(C):
+        return principal_slope_ip(*C)[:, hw].mean()
+
+    loo = np.array([[f(np.delete(cov, i, axis=1)) for f in (pooled, per_trial)] for i in range(cov.shape[1])])
+    p, t = pooled(cov), per_trial(cov)
+    assert abs(p - disc[hw].mean()) < 3 * _jackknife_se(loo[:, 0])
+    assert t - p > 2 * _jackknife_se(loo[:, 1] - loo[:, 0])
