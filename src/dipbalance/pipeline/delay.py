@@ -515,8 +515,10 @@ def _discrete_check(sim: pd.DataFrame) -> str:
         f"{w['sim_max_abs_z_discrete']:.1f} SE ({w['body_model']}, {1e3 * w['delay_s']:g} ms; the continuous closed "
         f"form: {w['sim_max_abs_z']:.1f} SE there), median {ok['sim_max_abs_z_discrete'].median():.1f} SE. Near the "
         "margin the delayed loop has a lightly damped mode at about 2.2 Hz whose band has the smallest Monte Carlo "
-        "SE; there the discretised loop's IP differs from the continuous one by a few SE, which is the mismatch "
-        "the continuous closed form shows at 60–75 ms (tests/test_discrete_margin.py)."
+        "SE; there the discretised loop's IP differs from the continuous one by a few SE: most of the per-band "
+        "mismatch the continuous closed form shows at 60–75 ms. What remains near the margin, a 3–8 Hz asymptote "
+        "about 0.01 high, is the per-trial estimator's own bias (the mean of per-trial ratios): the IP of the "
+        "trial-averaged band covariances follows the z-domain closed form (tests/test_discrete_margin.py)."
     )
 
 

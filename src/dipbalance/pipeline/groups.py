@@ -119,6 +119,17 @@ GROUP_FIT_COLUMNS = [
 ]
 #: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
 SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
+#: The other objective beside the chosen one, and its reason (the report's wording).
+SCORING_ALTERNATIVES = {
+    "from_f_min": (
+        "Scoring every bin instead (`fit.scoring: all_bins`, first column) counts every value the source "
+        "published, at the price that the few lowest bins decide the fit."
+    ),
+    "all_bins": (
+        "Scoring from `fit.rmse_f_min` instead (`fit.scoring: from_f_min`, second column) leaves out the bins "
+        "where the closed form models the estimator least well."
+    ),
+}
 #: What each objective of config ``fit.scoring`` is, and why one would choose it (the report's wording).
 SCORING_REASONS = {
     "from_f_min": (
@@ -597,8 +608,8 @@ def _group_scoring_lines(fits: pd.DataFrame) -> list[str]:
     out = [
         "The same fits under other scorings (grid optima, β; σr; * on a grid limit: censored). "
         + SCORING_REASONS[main]
-        + " The alternative: "
-        + SCORING_REASONS["all_bins" if main == "from_f_min" else "from_f_min"],
+        + " "
+        + SCORING_ALTERNATIVES[main],
         "",
         "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |",
         "|---|---|---|---|---|",
