@@ -135,9 +135,10 @@ SCORING_REASONS = {
     "from_f_min": (
         "The fits above, the body-model fit (`results/fit/<body>/`) and the subject fits all score the bins from "
         "`fit.rmse_f_min` (config `fit.scoring: from_f_min`), so a curve fitted by two rules gets one optimum: "
-        "below it neither estimator's closed form is an unbiased model of its estimate (the filter method's "
-        "lowest bands read low against the band-weighted closed form, an effect of the record's edges), and the "
-        "few bins there can carry most of the squared error."
+        "below it the filter method's closed form is not an unbiased model of its estimate (its lowest bands read "
+        "low against the band-weighted closed form, an effect of the record's edges; the co-spectral estimator's "
+        "Welch-kernel closed form is within about 1 % there), and the few bins there can carry most of the "
+        "squared error."
     ),
     "all_bins": (
         "The fits above, the body-model fit (`results/fit/<body>/`) and the subject fits all score every bin of "
