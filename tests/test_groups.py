@@ -15,7 +15,7 @@ from workflow_helpers import ROOT
 
 from dipbalance.core.bands import SpectralSettings
 from dipbalance.core.closed_form import co_spectrum, ip_closed_form, noise_components, welch_weights
-from dipbalance.core.ip import IPSettings
+from dipbalance.core.ip import IPSettings, principal_slope_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import BodyParams
 from dipbalance.core.noise import motor_noise, trial_rng
@@ -78,6 +78,31 @@ def test_curve_model_divides_by_the_group_height(body):
     assert np.allclose(f.f, ips.centers()) and np.allclose(a.f, BINS)
     with pytest.raises(ValueError, match="estimator"):
         curve_model(body, 1e6, "wavelet", FS, ips, ss)
+
+
+def test_spectral_curve_model_is_the_welch_expectation(body):
+    """A co-spectral group's model at a bin is the expectation of a Welch estimate there: the co-spectrum
+    integrated against the squared DTFT of the Hann segment window (|W(f - nu)|^2 + |W(f + nu)|^2 on nu > 0),
+    here a direct DFT sum on a finer grid than the library's; its IP is the principal axis (eqs. 9-10)."""
+    ss = SpectralSettings()
+    m = curve_model(body, 1e6, "spectral", FS, IPSettings(), ss)
+    K = design(body, 1e6, 0.3).K
+    nper = ss.segment()[0]
+    w = np.hanning(nper + 1)[:-1]  # periodic Hann, scipy.signal.welch's
+    n = np.arange(nper)
+    nu = np.arange(0.001, 12.0, 0.001)
+    S = co_spectrum(body, K, nu, 0.9)
+
+    def kernel(x):
+        return np.abs(np.exp(-2j * np.pi * np.outer(x, n) / ss.fs) @ w) ** 2
+
+    for k in (0, 3, 10, 40):
+        c = BINS[k]
+        Sk = np.tensordot(kernel(nu - c) + kernel(nu + c), S, axes=(0, 0))
+        want = principal_slope_ip(Sk[1, 1], Sk[0, 0], Sk[0, 1]) / body.com_height_upright
+        assert m.ratio(0.3, [0.9])[0, k] == pytest.approx(want, rel=1e-4), c
+    # the leakage raises the lowest bin's IP over the co-spectrum at the bin itself
+    assert m.ratio(0.3, [0.9])[0, 0] > 1.003 * ip_closed_form(body, K, BINS[:1], 0.9)[0] / body.com_height_upright
 
 
 # ----------------------------------------------------------------------------- fits
@@ -273,6 +298,7 @@ FIT = {  # as the validated config gives it: fit.groups filled from fit.beta / f
     "refine": False,
     "groups": {"beta": {"min": 0.1, "max": 3.0, "n": 8}, "sigma_r": {"min": 0.1, "max": 3.0, "n": 8}},
     "rmse_f_min": 1.1,
+    "scoring": "from_f_min",
 }
 ANALYSIS = {
     "f_min": 0.5,
@@ -293,12 +319,14 @@ def test_group_and_subject_stages(tmp_path):
             name, g, {}, FIT, ANALYSIS, FS, ROOT / g["file"], tmp_path / f"{name}.parquet", tmp_path / f"{name}.json"
         )
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
-        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (38 if g["estimator"] == "filter" else 77)
+        # the scored bins: the 38 bands (77 bins) from fit.rmse_f_min = 1.1 Hz on: 35 (0.5-0.9 Hz left out) and 70
+        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (35 if g["estimator"] == "filter" else 70)
         assert len(read_table(tmp_path / f"{name}.parquet")) == 64
         sc = read_json(tmp_path / f"{name}.json")["scorings"]
         assert list(sc) == ["all_bins", "from_f_min", "inverse_se2", "log_residuals"]
-        # the all-bins grid optimum is the fit's own grid optimum (the same objective)
-        assert (sc["all_bins"]["beta"], sc["all_bins"]["sigma_r"]) == pytest.approx(
+        # the from-f_min grid optimum is the fit's own grid optimum (the same objective, fit.scoring)
+        assert out["scoring"] == "from_f_min" and out["scoring_f_min_hz"] == 1.1
+        assert (sc["from_f_min"]["beta"], sc["from_f_min"]["sigma_r"]) == pytest.approx(
             (out["grid_optimum"]["beta"], out["grid_optimum"]["sigma_r"])
         )
         opts.append(out)
