@@ -38,7 +38,8 @@ except ConfigError as err:
     raise WorkflowError(str(err)) from None
 
 
-# A workaround for Snakemake 9.27's SIGTERM deadlock, on the running scheduler (dipbalance/pipeline/scheduler.py);
+# Two workarounds for Snakemake 9.27's scheduler (a SIGTERM deadlock; re-evaluation timers that multiply
+# with the default job rate limiter, snakemake/snakemake#3744), on the running scheduler (dipbalance/pipeline/scheduler.py);
 # the worker pool's size (rules/common.smk: pooled). And the modules the run: blocks call are imported here,
 # once, before any job: two job threads importing scipy at once can fail in CPython 3.11 ("partially
 # initialized module", seen in tests/test_robustness.py).

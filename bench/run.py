@@ -91,6 +91,8 @@ GOALS = {
     "speedup_1_to_2_cores_ratio": (None, 1.9),
     "ratio_noop_to_trivial": (1.25, None),
     "gain_forkserver_share": (None, 0.10),
+    "gain_reevaluation_share": (None, 0.10),
+    "gain_reevaluation_1core_share": (None, 0.10),
     "sim_per_trial_s": (0.05, None),
     "analysis_per_trial_s": (0.05, None),
     "bytes_per_trial": (3_000_000, None),
@@ -455,10 +457,10 @@ def noop_measures(key: str, wd: Path, *args: str, env_extra: dict | None = None)
 
 
 # ============================================================================ execution (issue 20)
-#: The workarounds measured side by side (dipbalance/pipeline/workarounds.py): the study without each.
-#: forkserver must save 10 % of the study's wall time to be kept; sigterm is a fix of a hang, measured
-#: to show that it costs nothing.
-WITHOUT = ("forkserver", "sigterm")
+#: The workarounds measured side by side (dipbalance/pipeline/workarounds.py): the study without each, on
+#: 2 cores and (REEVALUATION_1CORE) on one. sigterm, a fix of a hang, was measured in two sittings to
+#: cost nothing (docs/speed.md) and is not rerun here.
+WITHOUT = ("forkserver", "reevaluation")
 POOLED_LOGS = ("gains", "simulate", "ip", "spectral", "replicates")
 
 
@@ -548,6 +550,12 @@ def bench_execution(project: Path, tmp: Path) -> dict:
     res["full_study_1core_machine_busy"] = one["machine_busy"]
     res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
     shutil.rmtree(one_wd)
+    wd1, other = _study_run(
+        project, tmp, "study_1core_without_reevaluation", "1", {"DIPBALANCE_WITHOUT": "reevaluation"}
+    )
+    res["without_reevaluation_1core_s"] = other["wall_s"]
+    res["gain_reevaluation_1core_share"] = _ratio(other["wall_s"] - one["wall_s"], other["wall_s"])
+    shutil.rmtree(wd1)
     return res
 
 

@@ -1,12 +1,13 @@
-"""Tests of dipbalance.pipeline.scheduler and .workarounds: the SIGTERM workaround's handler, that
-it stops on a Snakemake it was not written for instead of leaving a silent no-op, and the switch
-make bench uses (the workaround itself is tested on real runs in test_robustness.py)."""
+"""Tests of dipbalance.pipeline.scheduler: the workaround for Snakemake's multiplying
+reevaluation timers, on a stand-in scheduler and against the installed Snakemake's own
+method (the SIGTERM workaround is tested on real runs in test_robustness.py)."""
 
 from __future__ import annotations
 
 import inspect
 import signal
 import threading
+import time
 import types
 
 import pytest
@@ -14,7 +15,7 @@ from snakemake import __version__ as SNAKEMAKE_VERSION
 from snakemake.scheduling.job_scheduler import JobScheduler
 
 from dipbalance.core.errors import ConfigError
-from dipbalance.pipeline.scheduler import graceful_sigterm, install
+from dipbalance.pipeline.scheduler import graceful_sigterm, install, one_pending_reevaluation
 from dipbalance.pipeline.workarounds import WRITTEN_FOR, check_snakemake
 
 
@@ -22,33 +23,99 @@ def test_the_lock_installs_the_snakemake_the_patches_were_written_for():
     assert SNAKEMAKE_VERSION == WRITTEN_FOR
 
 
-def test_the_workaround_needs_the_installed_snakemakes_names():
-    """The installed Snakemake's handler takes the scheduler lock (the deadlock the workaround
-    avoids); a scheduler without the method stops the workflow, naming the workaround."""
-    assert "with self._lock" in inspect.getsource(JobScheduler.exit_gracefully)
+DELAY = 0.05
+
+
+def _stand_in():
+    """An object with the two attributes the workaround uses, and Snakemake's own method."""
+    s = types.SimpleNamespace(_open_jobs=threading.Semaphore(0))
+    s._schedule_reevalutation = types.MethodType(JobScheduler._schedule_reevalutation, s)
+    return s
+
+
+def _releases(sem: threading.Semaphore) -> int:
+    n = 0
+    while sem.acquire(blocking=False):
+        n += 1
+    return n
+
+
+def test_snakemake_starts_one_timer_per_round():
+    """The behaviour the workaround replaces: the installed Snakemake's method starts a timer
+    on every call, so n rounds in quick succession cause n more rounds."""
+    s = _stand_in()
+    for _ in range(5):
+        s._schedule_reevalutation(DELAY)
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 5
+
+
+def test_one_pending_timer_at_a_time():
+    s = _stand_in()
+    one_pending_reevaluation(s)
+    for _ in range(50):
+        s._schedule_reevalutation(DELAY)
+    timers = [t for t in threading.enumerate() if isinstance(t, threading.Timer)]
+    assert len(timers) == 1 and timers[0].daemon
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 1
+    # once it has fired, the next round gets its re-check again
+    s._schedule_reevalutation(DELAY)
+    time.sleep(6 * DELAY)
+    assert _releases(s._open_jobs) == 1
+
+
+def test_concurrent_rounds_never_lose_the_wake_up():
+    """Calls from many threads: every burst of calls (shorter than the timer's delay) is
+    followed by exactly one release, also right after the previous timer has fired."""
+    s = _stand_in()
+    one_pending_reevaluation(s)
+    for _ in range(5):
+        threads = [threading.Thread(target=s._schedule_reevalutation, args=(0.25,)) for _ in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        time.sleep(0.4)
+        assert _releases(s._open_jobs) == 1
+
+
+def test_workarounds_need_the_installed_snakemakes_names():
+    """The installed Snakemake has the names the workarounds replace; a scheduler without them
+    stops the workflow with the workaround's name instead of leaving a silent no-op."""
+    assert callable(JobScheduler._schedule_reevalutation) and callable(JobScheduler.exit_gracefully)
+    assert "self._open_jobs = threading.Semaphore(0)" in inspect.getsource(JobScheduler.__init__)
     bare = types.SimpleNamespace()
     with pytest.raises(ConfigError, match="workaround sigterm: .*exit_gracefully.*9.27.1"):
         install(bare)
+    assert vars(bare) == {}
 
 
 def test_switched_off_workarounds_are_not_installed(monkeypatch):
     """DIPBALANCE_WITHOUT leaves a workaround out (make bench's side-by-side runs); an unknown name is an
     error naming the variable, the value and the allowed names."""
-    old = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigterm,reevaluation")
+    bare = types.SimpleNamespace()
+    assert install(bare) == []
     monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigterm")
-    assert install(types.SimpleNamespace(exit_gracefully=lambda: None)) == []
-    assert signal.getsignal(signal.SIGTERM) is old
-    monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigtrem")
-    with pytest.raises(ConfigError, match="DIPBALANCE_WITHOUT='sigtrem'.*allowed: sigterm, forkserver"):
-        install(types.SimpleNamespace(exit_gracefully=lambda: None))
+    s = _stand_in()
+    old = signal.getsignal(signal.SIGTERM)
+    try:
+        assert install(s) == ["reevaluation"]
+        assert signal.getsignal(signal.SIGTERM) is old
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "reevalution")
+    with pytest.raises(ConfigError, match="DIPBALANCE_WITHOUT='reevalution'.*allowed: reevaluation, sigterm"):
+        install(s)
 
 
 def test_other_snakemake_versions_are_refused(monkeypatch):
-    """The patch stops the workflow on a Snakemake it was not written for, unless switched off."""
+    """The patches stop the workflow on a Snakemake they were not written for, unless switched off."""
     check_snakemake(WRITTEN_FOR)
-    with pytest.raises(ConfigError, match=r"Snakemake 9\.28\.0 is installed.*9\.27\.1.*DIPBALANCE_WITHOUT=sigterm"):
+    with pytest.raises(ConfigError, match=r"Snakemake 9\.28\.0 is installed.*9\.27\.1.*DIPBALANCE_WITHOUT="):
         check_snakemake("9.28.0")
-    monkeypatch.setenv("DIPBALANCE_WITHOUT", "sigterm")
+    monkeypatch.setenv("DIPBALANCE_WITHOUT", "reevaluation,sigterm")
     check_snakemake("9.28.0")
 
 

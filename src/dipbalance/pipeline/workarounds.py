@@ -20,13 +20,14 @@ WRITTEN_FOR = "9.27.1"
 
 #: name -> what it does (the names DIPBALANCE_WITHOUT accepts).
 WORKAROUNDS = {
+    "reevaluation": "patch: at most one pending scheduler re-evaluation timer (snakemake/snakemake#3744)",
     "sigterm": "patch: Snakemake's SIGTERM handler run on a thread of its own (a deadlock otherwise)",
     "forkserver": "rule scripts and the worker pool forked from a warm forkserver (else each a new interpreter)",
 }
-#: the ones that patch Snakemake's internals and so depend on its version. Two more were measured and
-#: removed (docs/speed.md): one pending scheduler re-evaluation timer (5.9 % of the study's wall time)
-#: and params serialised without importing pandas (0.7 s of a 7-s no-op, nothing of the study).
-PATCHES = ("sigterm",)
+#: the ones that patch Snakemake's internals and so depend on its version. One more was measured and
+#: removed (docs/speed.md): params serialised without importing pandas (0.7 s of a 7-s no-op, 9 %;
+#: nothing of the study's wall time).
+PATCHES = ("reevaluation", "sigterm")
 ENV = "DIPBALANCE_WITHOUT"
 
 
