@@ -5,9 +5,9 @@ paper, :mod:`dipbalance.core.delay`) is simulated with the delay line of the
 step loop and sensory noise from the trial's own ``SENSORY`` stream; its noise
 is seeded by the id of the same set without these options (``noise_set``), so
 every trial's motor noise is that of the same trial of the paper's set. The
-rule runs it in Snakemake's own process (``run:`` under ``--force-use-threads``),
-so numpy, pyarrow and this package are imported once per workflow run, not once
-per trial.
+rule runs it in a worker of the pool of warm processes (``rules/common.smk:
+pooled``), so numpy, pyarrow and this package are imported once per workflow
+run, not once per trial.
 """
 
 from __future__ import annotations
