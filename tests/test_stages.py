@@ -12,7 +12,15 @@ from types import SimpleNamespace
 
 import pytest
 import yaml
-from rerun_helpers import CannotEditAlone, config_param_changes, direct_rules, dry_run, edited, module_param_changes
+from rerun_helpers import (
+    CannotEditAlone,
+    config_param_changes,
+    direct_rules,
+    dry_run,
+    edited,
+    module_param_changes,
+    planned,
+)
 from workflow_helpers import LIB, ROOT, env, snakemake
 
 from dipbalance.core.errors import ConfigError
@@ -167,6 +175,9 @@ def test_every_leaf_of_the_default_config_is_accounted_for():
     assert m["analysis.window"]["params"] and "spectral" not in m["analysis.window"]["params"]
     assert "ip" not in m["analysis.spectral.overlap"]["params"]
     assert "delay_closed_form" not in m["fit.beta.n"]["params"]
+    # a fit key reruns the fit, which rewrites its optimum, so the fitted sets' trials rerun too
+    assert m["fit.beta.n"]["fitted"] == ["gains_fitted", "simulate", "ip", "spectral"]
+    assert m["recordings.fit.n_boot"]["fitted"] and not m["simulation.sigma2"]["fitted"]
 
 
 def test_reruns_command_prints_the_matrix():
@@ -179,7 +190,9 @@ def test_reruns_command_prints_the_matrix():
         check=True,
     )
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("analysis.window "))
-    assert "ip" in line.split() and "spectral" not in line.split()
+    direct, _, fitted = line.partition(" + fitted sets: ")
+    assert "ip" in direct.split() and "spectral" not in direct.split()
+    assert fitted.split() == ["gains_fitted", "simulate", "ip", "spectral"]  # through the group fits
     assert any(ln.startswith("dipbalance.core.bands ") and " ip" in ln for ln in r.stdout.splitlines())
 
 
@@ -203,7 +216,11 @@ def _check_leaf(study, matrix, leaf: str, name: str) -> tuple[str | None, str | 
         bad = got - want - structural
         return None, (f"{leaf}: also reruns {sorted(bad)}" if bad else None)
     got = config_param_changes(wd, new, name)  # exactly the rules whose params hold the key
-    return None, (None if got == want else f"{leaf}: reruns {sorted(got)}, derived {sorted(want)}")
+    if got != want:
+        return None, f"{leaf}: reruns {sorted(got)}, derived {sorted(want)}"
+    fitted = set(matrix[leaf]["fitted"])  # and through a fit, the fitted sets' jobs (their inputs updated)
+    missing = fitted - set(planned(dry_run(wd, new, name))) if fitted else set()
+    return None, (f"{leaf}: does not rerun the fitted sets' {sorted(missing)}" if missing else None)
 
 
 def _tiny_matrix(study) -> dict:

@@ -25,6 +25,7 @@ default-resources:
 
 set-resources:
   gains: {mem_mb: 500, runtime: 5}
+  gains_fitted: {mem_mb: 500, runtime: 5}
   simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.1 s and ~30 MB at 50 s x 1 kHz
   simulate_replicate: {mem_mb: 400, runtime: 5}
   ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once

@@ -1,9 +1,9 @@
 # Config validation, parameter sets and input functions. No science here.
-import json
+import re
 from pathlib import Path
 
 from dipbalance.core.errors import ConfigError
-from dipbalance.core.study import PSet, parse_pset_id
+from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.persistence import lazy_pandas_params
 from dipbalance.pipeline.runner import RuleJob, run_script
@@ -29,10 +29,50 @@ PSETS = STUDY.by_id()
 PSET_IDS = list(PSETS)
 N_TRIALS = int(config["simulation"]["trials"])
 FORMATS = list(config["figures"]["formats"])
+FIT_BODIES = list(config["fit"]["body_models"])
+HUMAN_NAMES = list(HUMAN_GROUPS)
+RECORDINGS = config.get("recordings")  # optional section
+REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
+REC_NAMES = list(REC_GROUPS)
+
+
+def _fitted(kind, source, body_spec, key=None, alpha=None):
+    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_spec": dict(body_spec)}
+
+
+def _recording_body(name):
+    """A recording group's body spec: its body model's entry, or its {mass_kg, height_m}."""
+    body = REC_GROUPS[name]["body"]
+    return config["body_models"][body] if isinstance(body, str) else body
+
+
+# The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
+# simulated like a configured set, with the parameters its gains job reads from the fit's output.
+FITTED = {
+    **{
+        fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", config["body_models"][b], k)
+        for b in FIT_BODIES
+        for k in config["fit"]["confirm"]
+    },
+    **{
+        fitted_set_id("group", g): _fitted(
+            "group", f"results/fit/groups/{g}/optimum.json", config["body_models"][HUMAN_GROUPS[g]["body_model"]]
+        )
+        for g in HUMAN_NAMES
+    },
+    **{
+        fitted_set_id("recording", g): _fitted(
+            "recording", f"results/recordings/{g}/fit.csv", _recording_body(g), alpha=RECORDINGS["fit"]["alpha"]
+        )
+        for g in REC_NAMES
+    },
+}
+PSET_PATTERN = r"[A-Za-z0-9_\-]+/alpha=[^/]+"  # a parameter-set id (dipbalance.core.study.pset_id)
+FITTED_PATTERN = "|".join(re.escape(n) for n in FITTED) or "(?!)"  # exactly the fitted sets' ids
 
 
 wildcard_constraints:
-    pset=r"[A-Za-z0-9_\-]+/alpha=[^/]+",
+    pset=rf"{PSET_PATTERN}|{FITTED_PATTERN}",
     trial=r"\d+",
 
 
@@ -60,7 +100,8 @@ def warm_script(name, input, output, params, wildcards, threads, log):
 
 
 def pset_of(wildcards):
-    """A configured set, or one named only by its id (the fitted optima of rule fit_grid)."""
+    """A configured set, or one named only by its id (a set asked for by name, e.g. the best-fit sets of
+    rule estimator_bias when no sweep has them)."""
     if wildcards.pset in PSETS:
         return PSETS[wildcards.pset]
     p = parse_pset_id(wildcards.pset)
@@ -77,25 +118,20 @@ def body_spec(wildcards):
     return dict(config["body_models"][pset_of(wildcards).body_model])
 
 
-def read_fit_optimum(path):
-    return json.loads(Path(path).read_text())
-
-
-FIT_BODIES = list(config["fit"]["body_models"])
+def fitted_params(wildcards):
+    """What the gains job of a fitted set reads (its kind, the fit's output, key, alpha), not its body."""
+    return {k: v for k, v in FITTED[wildcards.pset].items() if k != "body_spec"}
 
 
 def fit_params(wildcards):
     return dict(config["body_models"][wildcards.body])
 
 
-def confirm_sets(wildcards):
-    """Summaries of the fitted optima, simulated like any other set (read from the fit checkpoints)."""
-    out = []
-    for body in FIT_BODIES:
-        opt = read_fit_optimum(checkpoints.fit_grid.get(body=body).output.optimum)
-        for key in config["fit"]["confirm"]:
-            out.append(f"results/ip/{opt[key]['pset']}/summary.parquet")
-    return sorted(set(out))
+# The grid fits' optima of every fit.confirm key, simulated as fitted sets (two keys with the same optimum
+# simulate the same trials twice: docs/speed.md)
+CONFIRM_SETS = [
+    f"results/ip/{fitted_set_id('fit', b, k)}/summary.parquet" for b in FIT_BODIES for k in config["fit"]["confirm"]
+]
 
 
 def trial_files(wildcards):
@@ -121,7 +157,7 @@ FINAL_TARGETS = [
 
 
 # Per-group and per-subject fits (rules/groups.smk).
-GROUP_NAMES = list(HUMAN_GROUPS)
+GROUP_NAMES = HUMAN_NAMES
 SUBJECT_GROUPS = [g for g in GROUP_NAMES if HUMAN_GROUPS[g].get("subjects")]
 
 
@@ -135,15 +171,11 @@ def group_optimum_files(names):
     return [f"results/fit/groups/{g}/optimum.json" for g in names]
 
 
-def group_confirm_files(wildcards):
-    """Per group, the summary of its simulated optimum (read from the group_fit checkpoint): the filter
-    estimator's summary.parquet or the co-spectral spectral.parquet, as the group's curve was made."""
-    out = []
-    for g in GROUP_NAMES:
-        opt = read_fit_optimum(checkpoints.group_fit.get(group=g).output.optimum)
-        kind = "summary" if HUMAN_GROUPS[g]["estimator"] == "filter" else "spectral"
-        out.append(f"results/ip/{opt['optimum']['pset']}/{kind}.parquet")
-    return out
+def group_confirm_files(names):
+    """Per group, the summary of its fitted set (fitted/group-<group>): the filter estimator's summary.parquet
+    or the co-spectral spectral.parquet, as the group's curve was made."""
+    kinds = {"filter": "summary", "spectral": "spectral"}
+    return [f"results/ip/{fitted_set_id('group', g)}/{kinds[HUMAN_GROUPS[g]['estimator']]}.parquet" for g in names]
 
 
 # True replicates (rules/replicates.smk): the configured sets under extra base seeds.
@@ -161,10 +193,7 @@ def replicate_bands(wildcards=None):
     return {s: {p: f"results/replicates/seed={s}/ip/{p}/bands.parquet" for p in PSET_IDS} for s in REPLICATE_SEEDS}
 
 
-# Force-plate recordings (rules/recordings.smk): the optional config section recordings.
-RECORDINGS = config.get("recordings")  # optional section
-REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
-REC_NAMES = list(REC_GROUPS)
+# Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).
 
 
 def recording_files(name):

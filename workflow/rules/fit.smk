@@ -2,7 +2,7 @@
 # Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
-checkpoint fit_grid:
+rule fit_grid:
     input:
         human=HUMAN_FILE,
     output:

@@ -12,7 +12,7 @@ BIAS_SETS = [pset_id(b, _BF["alpha"], _BF["beta"], _BF["sigma_r"]) for b in FIT_
 ruleorder: group_fit > fit_grid
 
 
-checkpoint group_fit:
+rule group_fit:
     input:
         human=lambda w: HUMAN_GROUPS[w.group]["file"],
     output:
@@ -34,7 +34,7 @@ checkpoint group_fit:
 rule group_fits:
     input:
         optimum=group_optimum_files(GROUP_NAMES),
-        confirm=group_confirm_files,
+        confirm=group_confirm_files(GROUP_NAMES),
         human=[HUMAN_GROUPS[g]["file"] for g in GROUP_NAMES],
     output:
         table=report("results/tables/group_fits.csv", caption="../report/group_fits.rst", category="Beyond the paper"),

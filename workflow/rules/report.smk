@@ -12,7 +12,7 @@ rule reproduction:
         human=HUMAN_FILE,
         optima=expand("results/fit/{body}/optimum.json", body=FIT_BODIES),
         sensitivity=expand("results/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
-        confirm=confirm_sets,
+        confirm=CONFIRM_SETS,
         replicates=[f for runs in replicate_bands().values() for f in runs.values()],
         extra_md=REPORT_SECTIONS,
     output:

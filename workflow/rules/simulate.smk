@@ -8,6 +8,8 @@ rule gains:
         "results/gains/{pset}.json",
     log:
         "logs/gains/{pset}.log",
+    wildcard_constraints:
+        pset=PSET_PATTERN,
     params:
         **settings("gains"),
         pset=pset_params,
@@ -21,6 +23,38 @@ rule gains:
             log[0],
             gains_for_set,
             params.pset,
+            params.body,
+            params.controller["Q"],
+            output[0],
+            fs=params.simulation["fs"],
+        )
+
+
+# A fitted set (fitted/<kind>-<name>[-<key>], FITTED in common.smk): its parameters are its fit's optimum, read
+# here from the fit's output; the record's pset is the parameter-set id, which seeds its trials (rule simulate).
+rule gains_fitted:
+    input:
+        source=lambda w: FITTED[w.pset]["source"],
+    output:
+        "results/gains/{pset}.json",
+    log:
+        "logs/gains/{pset}.log",
+    wildcard_constraints:
+        pset=FITTED_PATTERN,
+    params:
+        **settings("gains_fitted"),
+        fitted=fitted_params,
+        body=lambda w: dict(FITTED[w.pset]["body_spec"]),
+        code=code("gains_fitted"),
+    run:
+        from dipbalance.io import logged
+        from dipbalance.pipeline.gains import fitted_gains
+
+        logged(
+            log[0],
+            fitted_gains,
+            wildcards.pset,
+            {**params.fitted, "source": input.source},
             params.body,
             params.controller["Q"],
             output[0],

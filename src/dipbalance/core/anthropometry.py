@@ -31,11 +31,19 @@ Table 1, the masses and inertias are 0.16-0.19 % lower (m1 26.256, m2 42.799, j1
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .model import BodyParams
+from .model import BodyParams, body_from_config
 
-__all__ = ["Segment", "DE_LEVA_STATURE_MM", "SHOULDER_ABOVE_HIP_MM", "DE_LEVA_MALE", "body_from_anthropometry"]
+__all__ = [
+    "Segment",
+    "DE_LEVA_STATURE_MM",
+    "SHOULDER_ABOVE_HIP_MM",
+    "DE_LEVA_MALE",
+    "body_from_anthropometry",
+    "body_from_spec",
+]
 
 #: Stature of de Leva's (1996) mean male subject (mm), the scale of every length below.
 DE_LEVA_STATURE_MM = 1741.0
@@ -139,3 +147,24 @@ def body_from_anthropometry(
     m1, c1, j1 = _lump(link1)
     m2, c2, j2 = _lump(link2)
     return BodyParams(m1=m1, m2=m2, l1=l1, l2=l2, c1=c1, c2=c2, j1=j1, j2=j2, g=float(g), name=name)
+
+
+def body_from_spec(name: str, spec: Mapping) -> BodyParams:
+    """The body of a body spec: ``{mass_kg, height_m}`` (optionally ``g``) -> :func:`body_from_anthropometry`,
+    any other spec (a ``body_models`` entry: Table 1 keys, ``mass_matrix_upright``) ->
+    :func:`~dipbalance.core.model.body_from_config`; named ``name`` either way.
+
+    The one code path of every stage that builds a body from a spec (the gains stage's sets, the fits of the
+    recording groups), so a body given by mass and height is the same de Leva body everywhere.
+    """
+    if "mass_kg" in spec or "height_m" in spec:
+        unknown = sorted(set(spec) - {"mass_kg", "height_m", "g"})
+        if unknown or not {"mass_kg", "height_m"} <= set(spec):
+            raise ValueError(
+                f"body {name}: a body from anthropometry takes mass_kg and height_m (and optionally g), "
+                f"got keys {sorted(spec)}"
+            )
+        return body_from_anthropometry(
+            float(spec["mass_kg"]), float(spec["height_m"]), float(spec.get("g", 9.81)), name=name
+        )
+    return body_from_config(name, spec)

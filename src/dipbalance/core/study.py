@@ -36,6 +36,9 @@ __all__ = [
     "parse_pset_id",
     "DelayStudy",
     "SENSORY_TAGS",
+    "FITTED_KINDS",
+    "FITTED_ID_PATTERN",
+    "fitted_set_id",
 ]
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
@@ -49,6 +52,27 @@ def r_definiteness(beta, omega):
     ``tr = beta + 1/beta``; elementwise on arrays."""
     beta, omega = np.asarray(beta, dtype=float), np.asarray(omega, dtype=float)
     return 0.5 * (beta + 1.0 / beta - np.sqrt((beta - 1.0 / beta) ** 2 + 4.0 * omega**2))
+
+
+#: The kinds of fitted set: the optimum of a grid fit (rule fit_grid, per body model and ``fit.confirm`` key),
+#: of a human group's fit (rule group_fit), of a recording group's fit (rule recording_fit).
+FITTED_KINDS = ("fit", "group", "recording")
+#: A fitted set's id, ``fitted/<kind>-<name>[-<key>]`` (:func:`fitted_set_id`); never a parameter-set id,
+#: which has ``/alpha=``.
+FITTED_ID_PATTERN = r"fitted/(?:fit|group|recording)-[A-Za-z0-9_\-]+"
+
+
+def fitted_set_id(kind: str, name: str, key: str | None = None) -> str:
+    """The fixed id of a fitted set: ``fitted/fit-<body>-<key>`` (the ``key`` optimum of the grid fit of a
+    body model), ``fitted/group-<group>`` (a human group's fit), ``fitted/recording-<group>`` (a recording
+    group's fit). Known before any fit runs; the set's parameters are its fit's optimum, read by its gains
+    job (:func:`dipbalance.pipeline.gains.fitted_gains`), and its trials are seeded by its parameter-set id."""
+    if kind not in FITTED_KINDS:
+        raise ValueError(f"fitted set kind {kind!r}: allowed {FITTED_KINDS}")
+    sid = f"fitted/{kind}-{name}" + (f"-{key}" if key else "")
+    if not re.fullmatch(FITTED_ID_PATTERN, sid):
+        raise ValueError(f"fitted set {sid!r}: names may hold letters, digits, '_' and '-' only")
+    return sid
 
 
 #: Id tag of the sensory-noise SD per kind.

@@ -8,14 +8,15 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..core.anthropometry import body_from_spec
 from ..core.delay import delay_samples
 from ..core.lqr import design
-from ..core.model import BodyParams, body_from_config
+from ..core.model import BodyParams
 from ..core.stability import delay_margin, delay_stability
-from ..core.study import pset_id
-from ..io import write_json
+from ..core.study import FITTED_KINDS, parse_pset_id, pset_id
+from ..io import read_json, read_table, write_json
 
-__all__ = ["gains_for_set", "feedback_record"]
+__all__ = ["gains_for_set", "feedback_record", "fitted_parameters", "fitted_gains"]
 
 
 def feedback_record(pset: Mapping, fs: float | None = None) -> dict:
@@ -67,7 +68,9 @@ def _check_delayed_loop(rec: dict, body: BodyParams) -> None:
         )
 
 
-def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: float | None = None) -> dict:
+def gains_for_set(
+    pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: float | None = None, extra: Mapping | None = None
+) -> dict:
     """LQR design of one set -> JSON with K, poles, A_lin, B_lin and the body.
 
     A design that fails (the Riccati solver raises, or the closed loop is not
@@ -79,9 +82,11 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: flo
     the gain); a loop the delay destabilises is ``failed`` with the reason.
     A set with a cross-weight ``omega`` (``R = alpha [[beta, omega], [omega, 1/beta]]``) is designed
     with it and records it. The paper's sets (no delay, no sensory noise, no cross-weight) get
-    exactly the record they always had.
+    exactly the record they always had. ``body_spec``: a ``body_models`` entry or ``{mass_kg, height_m}``
+    (:func:`~dipbalance.core.anthropometry.body_from_spec`). ``extra``: more fields of the record (a fitted
+    set's name and source, :func:`fitted_gains`).
     """
-    body = body_from_config(pset["body_model"], body_spec)
+    body = body_from_spec(pset["body_model"], body_spec)
     rec = {
         "pset": pset["pset"],
         "body_model": pset["body_model"],
@@ -96,6 +101,7 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: flo
     if omega:
         rec["omega"] = omega
     rec.update(feedback_record(pset, fs))
+    rec.update(extra or {})
     try:
         g = design(body, pset["alpha"], pset["beta"], Q, omega=omega)
         if not np.all(np.isfinite(g.K)) or np.any(g.poles_closed.real >= 0):
@@ -106,3 +112,42 @@ def gains_for_set(pset: Mapping, body_spec: Mapping, Q, out: str | Path, fs: flo
     _check_delayed_loop(rec, body)
     write_json(out, rec)
     return rec
+
+
+def fitted_parameters(kind: str, source, key: str | None = None, alpha: float | None = None) -> dict:
+    """The parameter set of a fit's optimum, as :meth:`~dipbalance.core.study.PSet.as_dict` gives it.
+
+    ``kind`` ``fit``: the ``key`` optimum of a grid fit's ``optimum.json`` (rule fit_grid); ``group``: the
+    ``optimum`` of a human group's ``optimum.json`` (rule group_fit); ``recording``: the one row (``group``,
+    ``beta``, ``sigma_r``, ``omega``) of a recording group's ``fit.csv`` (rule recording_fit), with ``alpha``
+    (``recordings.fit.alpha``) and the group as its body model's name. The values are those of the set's id
+    (6 significant digits, :func:`~dipbalance.core.study.pset_id`), exactly as a set named by that id is
+    simulated, so the trials of a fitted set and of the same set named by its id are the same.
+    """
+    if kind == "fit":
+        pid = read_json(source)[key]["pset"]
+    elif kind == "group":
+        pid = read_json(source)["optimum"]["pset"]
+    elif kind == "recording":
+        row = read_table(source).iloc[0]
+        pid = pset_id(
+            str(row["group"]), float(alpha), float(row["beta"]), float(row["sigma_r"]), omega=float(row["omega"])
+        )
+    else:
+        raise ValueError(f"fitted set kind {kind!r}: allowed {FITTED_KINDS}")
+    p = parse_pset_id(pid)
+    return {**p, "pset": pid}
+
+
+def fitted_gains(name: str, fitted: Mapping, body_spec: Mapping, Q, out, fs: float | None = None) -> dict:
+    """Rule ``gains_fitted``: the LQR design (:func:`gains_for_set`) of the fitted set ``name``
+    (``fitted/<kind>-<name>[-<key>]``), whose parameters are read here from its fit's output.
+
+    ``fitted``: ``kind``, ``source`` (the fit's output file), ``key`` (grid fits; else None), ``alpha``
+    (recording fits; else None).
+    The record is that of the parameter set (its ``pset`` is the parameter-set id, which seeds the trials),
+    plus ``set`` (``name``) and ``fitted_from`` (kind, source, key).
+    """
+    p = fitted_parameters(fitted["kind"], fitted["source"], fitted["key"], fitted["alpha"])
+    src = {"kind": fitted["kind"], "source": str(fitted["source"]), "key": fitted["key"]}
+    return gains_for_set(p, body_spec, Q, out, fs, extra={"set": name, "fitted_from": src})

@@ -37,6 +37,8 @@ __all__ = [
     "STAGES",
     "GROUP_FIELDS",
     "RECORDING_FIELDS",
+    "FITTED_UPSTREAM",
+    "FITTED_TRIAL_PATH",
     "stage_params",
     "restrict",
     "stage_modules",
@@ -59,7 +61,15 @@ _SPECTRAL = tuple(
 _COMPARISON = tuple(f"comparison.{k}" for k in ("low_window", "high_window", "sign", "ci_method", "confidence"))
 _WINDOWS = ("comparison.low_window", "comparison.high_window")
 _FIGURES = ("figures.style",)
-_SETS = ("sweeps", "delay_study", "fit.confirm", "fit.body_models", "figures.best_fit")
+_SETS = (
+    "sweeps",
+    "delay_study",
+    "fit.confirm",
+    "fit.body_models",
+    "figures.best_fit",
+    "human_data",
+    "recordings.groups",
+)
 _TRIALS = ("simulation.trials",)
 _GROUPS = ("human_data", "comparison.human_group")
 _RECORDINGS = ("recordings.groups",)
@@ -80,6 +90,14 @@ _GROUP_FIT = (
 GROUP_FIELDS = ("body_model", "estimator", "com_height")
 RECORDING_FIELDS = ("files", "format", "time", "columns")
 _GROUP_JOB = (*(f"human_data.{{group}}.{k}" for k in GROUP_FIELDS), "body_models.{body}")
+
+
+#: The rules whose outputs a fitted set's gains job reads (directly: the fits; or through them): when one of
+#: them reruns, it rewrites the fit's output, and so the fitted sets' gains, trials and IP rerun
+#: (:data:`FITTED_TRIAL_PATH`), even when the optimum stays the same (Snakemake compares file times).
+FITTED_UPSTREAM = ("fit_grid", "group_fit", "recording_ip", "recording_fit")
+#: The jobs of a fitted set that rerun then (its gains, its ``simulation.trials`` trials, its IP summaries).
+FITTED_TRIAL_PATH = ("gains_fitted", "simulate", "ip", "spectral")
 
 
 @dataclass(frozen=True)
@@ -103,6 +121,13 @@ STAGES: dict[str, Stage] = {
     s.rule: s
     for s in (
         Stage("gains", "dipbalance.pipeline.gains", ("controller.Q", "simulation.fs"), ("body_models.{body}",), _SETS),
+        Stage(
+            "gains_fitted",
+            "dipbalance.pipeline.gains",
+            ("controller.Q", "simulation.fs"),
+            ("body_models.{body}", "recordings.groups.{group}.body", "recordings.fit.alpha"),
+            _SETS,
+        ),
         Stage(
             "simulate",
             "dipbalance.pipeline.trials",
@@ -381,12 +406,20 @@ def key_matches(key: str, leaf: str) -> bool:
 
 
 def _set_bodies(config: Mapping) -> list[str]:
-    """Body models of every set a study simulates: the sweeps, the delay study, the fitted optima of
-    ``fit.body_models`` and of the human groups."""
+    """Body models of every set named by its id that a study simulates: the sweeps, the delay study and the
+    best-fit sets of ``fit.body_models`` (rule estimator_bias)."""
     out = [sw["body_model"] for sw in config["sweeps"].values()]
     out += list((config.get("delay_study") or {}).get("body_models", []))
     out += list(config["fit"]["body_models"])
+    return list(dict.fromkeys(out))
+
+
+def _fitted_bodies(config: Mapping) -> list[str]:
+    """Body models of the fitted sets: those of ``fit.body_models``, of the human groups, and of the recording
+    groups whose body is a body model name."""
+    out = list(config["fit"]["body_models"])
     out += [g["body_model"] for g in _groups(config).values()]
+    out += [g["body"] for g in _recording_groups(config).values() if isinstance(g["body"], str)]
     return list(dict.fromkeys(out))
 
 
@@ -406,6 +439,7 @@ def _subject_groups(config: Mapping) -> dict:
 #: The values of a job key's wildcards, per rule: which bodies and groups its jobs read.
 _WILDCARDS = {
     "gains": lambda c: {"body": _set_bodies(c)},
+    "gains_fitted": lambda c: {"body": _fitted_bodies(c), "group": list(_recording_groups(c))},
     "appendix1": lambda c: {"body": [c["appendix1"]["body_model"]]},
     "fit_grid": lambda c: {"body": list(c["fit"]["body_models"])},
     "sensitivity": lambda c: {"body": list(c["fit"]["body_models"])},
@@ -440,14 +474,18 @@ def job_keys(config: Mapping, rule: str) -> list[str]:
 
 def rerun_matrix(config: Mapping, rules: Iterable[str] | None = None) -> dict[str, dict[str, list[str]]]:
     """For every leaf of ``config``: ``{"params": rules whose params hold it, "structure": rules whose
-    jobs or inputs it decides}`` (rules in the order of :data:`STAGES`)."""
+    jobs or inputs it decides, "fitted": the fitted sets' rules it reruns through a fit}`` (rules in the
+    order of :data:`STAGES`; ``fitted`` is :data:`FITTED_TRIAL_PATH` when a rule of :data:`FITTED_UPSTREAM`
+    holds the leaf, else empty)."""
     names = list(rules) if rules is not None else list(STAGES)
     held = {r: (*STAGES[r].keys, *job_keys(config, r)) for r in names}
     out = {}
     for leaf in leaf_paths(config):
+        params = [r for r in names if any(key_matches(k, leaf) for k in held[r])]
         out[leaf] = {
-            "params": [r for r in names if any(key_matches(k, leaf) for k in held[r])],
+            "params": params,
             "structure": [r for r in names if any(key_matches(k, leaf) for k in STAGES[r].structure)],
+            "fitted": list(FITTED_TRIAL_PATH) if set(params) & set(FITTED_UPSTREAM) else [],
         }
     return out
 
@@ -464,9 +502,13 @@ def format_matrix(config: Mapping, workflow_dir=None) -> str:
     """The rerun matrix as text (``python -m dipbalance reruns``): per config leaf the rules whose
     params hold it (and, after ``|``, those whose jobs or inputs it decides), per module the rules
     whose code digest includes it."""
-    lines = ["# config key: rules it reruns | rules whose jobs or inputs it decides"]
+    lines = [
+        "# config key: rules it reruns | rules whose jobs or inputs it decides"
+        " [+ the fitted sets' jobs it reruns through a fit]"
+    ]
     for leaf, v in rerun_matrix(config).items():
         tail = f" | {' '.join(v['structure'])}" if v["structure"] else ""
+        tail += f" + fitted sets: {' '.join(v['fitted'])}" if v["fitted"] else ""
         lines.append(f"{leaf} {' '.join(v['params']) or '-'}{tail}")
     lines.append("")
     lines.append("# module: rules whose code digest includes it")
