@@ -9,12 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import TABLE1
+from workflow_helpers import ROOT
 
 from dipbalance.core.anthropometry import body_from_anthropometry, body_from_spec
 from dipbalance.core.model import body_from_config
 from dipbalance.core.simulate import COLUMNS
 from dipbalance.core.study import FITTED_ID_PATTERN, PSet, fitted_set_id, parse_pset_id, pset_id
-from dipbalance.io import read_json, read_trial_columns, write_json, write_table
+from dipbalance.io import read_json, read_metadata, read_table, read_trial_columns, write_json, write_table, write_trial
 from dipbalance.pipeline.gains import fitted_gains, fitted_parameters, gains_for_set
 from dipbalance.pipeline.trials import simulate_to_file
 
@@ -105,3 +106,92 @@ def test_body_spec_takes_mass_and_height_or_a_body_model():
         body_from_spec("x", {"mass_kg": 68.7})
     with pytest.raises(ValueError, match="m1"):
         body_from_spec("x", {"mass_kg": 68.7, "height_m": 1.61, "m1": 3.0})
+
+
+# ============================================================================ post-stroke best-fit sets
+def _synthetic_trial(path, k, z_ip, fs=1000.0, duration=20.0, status="ok"):
+    """A trial whose CoP is z_ip x theta_F plus independent noise, theta_F = -fx / fz: IP = z_ip in every band."""
+    rng = np.random.default_rng(100 + k)
+    n = int(fs * duration)
+    fz = 700.0 + rng.normal(0, 5, n)
+    fx = rng.normal(0, 5.0, n)  # white: every band has the same power
+    fx -= fx.mean()
+    theta = -fx / fz
+    cop = z_ip * theta + rng.normal(0, 1e-6, n)
+    meta = {"pset": "paretic/alpha=1e+06_beta=1_sigma_r=1", "trial": k, "fs": fs, "status": status}
+    cols = {"t": np.arange(n) / fs, "fx": fx, "fz": fz, "cop": cop} if status == "ok" else {}
+    write_trial(path, cols, meta)
+
+
+def test_recording_estimator_on_simulated_trials_recovers_a_known_slope(tmp_path):
+    from dipbalance.core.recordings import RecordingSettings
+    from dipbalance.pipeline.recordings import FitSettings, simulated_recording_ip
+
+    z_ip, height = 0.8, 1.69
+    paths = []
+    for k in range(4):
+        paths.append(tmp_path / f"trial_{k:02d}.parquet")
+        _synthetic_trial(paths[-1], k, z_ip, status="ok" if k < 3 else "failed")
+    est = RecordingSettings()
+    settings = FitSettings.from_body({"mass_kg": 86.0, "height_m": height}, None, est.com_height_factor)
+    t = simulated_recording_ip("paretic", paths, est, settings, tmp_path / "sim.parquet")
+    ok = t[t["status"] == "ok"]
+    assert len(ok) == 3 * len(est.centers()) and t[t["status"] != "ok"]["ip_ratio"].isna().all()
+    # the slope over the ratio's denominator 0.56 x height. The CoP noise (SD 1e-6 m against z_ip theta_F,
+    # SD ~ 0.8 x 5 / 700 = 5.7e-3 m) moves a band's slope by ~ (1e-6 / 5.7e-3) / sqrt(2 x 0.5 Hz x 18.8 s)
+    # = 4e-5 relative (one SE), float32 storage by ~1e-7: rtol 1e-3 is > 20 SE
+    np.testing.assert_allclose(ok["ip_ratio"], z_ip / (0.56 * height), rtol=1e-3)
+
+
+def test_simulated_rmse_beside_the_closed_form(tmp_path):
+    from dipbalance.pipeline.poststroke import simulated_mean_ci, with_simulated_rmse
+
+    f = [1.0, 1.5, 2.0]
+    ip = pd.DataFrame(
+        [{"group": "g", "f_hz": x, "ip_ratio": v, "excluded": False} for x in f for v in (0.9, 1.1)]
+    )  # group mean 1.0 at every band
+    sim = pd.DataFrame(
+        [
+            {
+                "group": "g",
+                "pset": "p",
+                "trial": k,
+                "f_hz": x,
+                "ip_ratio": 1.0 + d + 0.1 * (k - 1),
+                "excluded": False,
+                "status": "ok",
+            }
+            for k in range(3)
+            for x, d in zip(f, (0.3, -0.4, 0.0), strict=True)
+        ]
+    )  # simulated mean 1.3, 0.6, 1.0: RMSE sqrt((0.09 + 0.16) / 3)
+    out = with_simulated_rmse(pd.DataFrame([{"group": "g", "rmse": 0.2}]), ip, sim)
+    assert out["sim_rmse"].iloc[0] == pytest.approx(np.sqrt(0.25 / 3))
+    assert out["sim_n_trials"].iloc[0] == 3 and out["sim_status"].iloc[0] == "ok" and out["rmse"].iloc[0] == 0.2
+    ci = simulated_mean_ci(sim)
+    # t_{2, 0.975} x SD 0.1 / sqrt(3)
+    assert (ci["hi"] - ci["mean"]).to_numpy() == pytest.approx(np.full(3, 4.302652729911275 * 0.1 / np.sqrt(3)))
+
+
+# ============================================================================ in the tiny study
+@pytest.mark.workflow
+def test_tiny_study_simulates_every_fitted_set_under_its_fixed_name(tiny_study):
+    wd, cfg, _ = tiny_study
+    assert not re.search(r"^checkpoint ", "".join(p.read_text() for p in (ROOT / "workflow/rules").glob("*.smk")), re.M)
+    expect = {}
+    for b in cfg["fit"]["body_models"]:
+        opt = read_json(wd / f"results/fit/{b}/optimum.json")
+        expect.update({fitted_set_id("fit", b, k): opt[k]["pset"] for k in cfg["fit"]["confirm"]})
+    for g in cfg["human_data"]:
+        expect[fitted_set_id("group", g)] = read_json(wd / f"results/fit/groups/{g}/optimum.json")["optimum"]["pset"]
+    fits = read_table(wd / "results/tables/poststroke_fits.csv").set_index("group")
+    for g in cfg["recordings"]["groups"]:
+        r = fits.loc[g]
+        expect[fitted_set_id("recording", g)] = pset_id(g, 1e6, r["beta"], r["sigma_r"], omega=r["omega"])
+        assert r["sim_pset"] == expect[fitted_set_id("recording", g)] and r["sim_status"] == "ok"
+        assert np.isfinite(r["sim_rmse"]) and r["sim_n_trials"] == cfg["simulation"]["trials"]
+    for name, pid in expect.items():
+        g = read_json(wd / f"results/gains/{name}.json")
+        assert (g["set"], g["pset"], g["status"]) == (name, pid, "ok")
+        meta = read_metadata(wd / f"results/sim/{name}/trial_00.parquet")
+        assert meta["pset"] == pid and meta["K"] == g["K"]

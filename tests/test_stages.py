@@ -176,7 +176,7 @@ def test_every_leaf_of_the_default_config_is_accounted_for():
     assert "ip" not in m["analysis.spectral.overlap"]["params"]
     assert "delay_closed_form" not in m["fit.beta.n"]["params"]
     # a fit key reruns the fit, which rewrites its optimum, so the fitted sets' trials rerun too
-    assert m["fit.beta.n"]["fitted"] == ["gains_fitted", "simulate", "ip", "spectral"]
+    assert m["fit.beta.n"]["fitted"] == ["gains_fitted", "simulate", "ip"]
     assert m["recordings.fit.n_boot"]["fitted"] and not m["simulation.sigma2"]["fitted"]
 
 
@@ -192,7 +192,7 @@ def test_reruns_command_prints_the_matrix():
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("analysis.window "))
     direct, _, fitted = line.partition(" + fitted sets: ")
     assert "ip" in direct.split() and "spectral" not in direct.split()
-    assert fitted.split() == ["gains_fitted", "simulate", "ip", "spectral"]  # through the group fits
+    assert {"gains_fitted", "simulate", "ip", "spectral"} <= set(fitted.split())  # through the group fits
     assert any(ln.startswith("dipbalance.core.bands ") and " ip" in ln for ln in r.stdout.splitlines())
 
 

@@ -54,6 +54,7 @@ set-resources:
   fig_tornado: {mem_mb: 1000, runtime: 10}
   recording_ip: {mem_mb: 1000, runtime: 10}     # one recording group's records (the 66 control records: ~2 s)
   recording_fit: {mem_mb: 2000, runtime: 20}    # the 24,192-cell grid, the group's and every subject's fit
+  recording_sim: {mem_mb: 1000, runtime: 10}    # the recordings' estimator on the fitted set's 40 trials
   poststroke_tables: {mem_mb: 1000, runtime: 10}
   fig_poststroke: {mem_mb: 1000, runtime: 10}
   poststroke_report: {mem_mb: 500, runtime: 5}

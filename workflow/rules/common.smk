@@ -134,8 +134,12 @@ CONFIRM_SETS = [
 ]
 
 
+def fitted_trial_files(pset):
+    return [f"results/sim/{pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
+
+
 def trial_files(wildcards):
-    return [f"results/sim/{wildcards.pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
+    return fitted_trial_files(wildcards.pset)
 
 
 def figure_files(name):

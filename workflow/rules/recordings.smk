@@ -40,11 +40,34 @@ rule recording_fit:
         warm_script("recording_fit.py", input, output, params, wildcards, threads, log)
 
 
+# The group's fitted set (fitted/recording-<group>: its fit's beta, sigma_r, omega, alpha = recordings.fit.alpha, the
+# group's body) simulated through the trial path (rules gains_fitted, simulate) and analysed with the recordings'
+# estimator: the simulated confirmation of the fitted closed form.
+rule recording_sim:
+    input:
+        trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
+        gains=lambda w: f"results/gains/{fitted_set_id('recording', w.group)}.json",
+    output:
+        "results/recordings/{group}/simulated.parquet",
+    log:
+        "logs/recordings/{group}/simulated.log",
+    wildcard_constraints:
+        group=r"[A-Za-z0-9_\-]+",
+    params:
+        **settings("recording_sim"),
+        body=lambda w: REC_GROUPS[w.group]["body"],
+        body_spec=lambda w: recording_body_spec(w.group),
+        code=code("recording_sim"),
+    run:
+        warm_script("recording_sim.py", input, output, params, wildcards, threads, log)
+
+
 rule poststroke_tables:
     input:
         ip=recording_outputs("ip_trials.parquet"),
         fits=recording_outputs("fit.csv"),
         subjects=recording_outputs("subject_fits.csv"),
+        simulated=recording_outputs("simulated.parquet"),
     output:
         ip=report("results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"),
         fits=report(
@@ -68,6 +91,7 @@ rule fig_poststroke:
         fits="results/tables/poststroke_fits.csv",
         subjects="results/tables/poststroke_subject_fits.csv",
         curves=recording_outputs("curve.parquet"),
+        simulated=recording_outputs("simulated.parquet"),
     output:
         report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
     log:
@@ -100,6 +124,7 @@ if RECORDINGS:
     REPORT_SECTIONS.append("results/report/poststroke.md")  # a section of results/report/reproduction.md
     FINAL_TARGETS += [
         *recording_outputs("ip_trials.parquet"),
+        *recording_outputs("simulated.parquet"),
         "results/tables/recording_ip.csv",
         "results/tables/poststroke_fits.csv",
         "results/tables/poststroke_subject_fits.csv",

@@ -1,8 +1,11 @@
-"""Rule fig_poststroke: the groups' mean +/- SD curves with their fitted closed forms; the per-subject parameters."""
+"""Rule fig_poststroke: the groups' mean +/- SD curves with their fitted closed forms and simulated confirmations;
+the per-subject parameters."""
 
 from dipbalance.io import rule_log
 from dipbalance.pipeline.poststroke import poststroke_figure
 
 i = snakemake.input
 with rule_log(snakemake.log[0]):
-    poststroke_figure(i.ip, i.fits, i.subjects, list(i.curves), snakemake.params.figures, list(snakemake.output))
+    poststroke_figure(
+        i.ip, i.fits, i.subjects, list(i.curves), snakemake.params.figures, list(snakemake.output), list(i.simulated)
+    )

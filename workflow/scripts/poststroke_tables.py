@@ -6,4 +6,6 @@ from dipbalance.pipeline.poststroke import poststroke_tables
 p, i, o = snakemake.params, snakemake.input, snakemake.output
 with rule_log(snakemake.log[0]):
     out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons")}
-    poststroke_tables(p.names, list(i.ip), list(i.fits), list(i.subjects), p.recordings["comparison"], out)
+    poststroke_tables(
+        p.names, list(i.ip), list(i.fits), list(i.subjects), p.recordings["comparison"], out, list(i.simulated)
+    )

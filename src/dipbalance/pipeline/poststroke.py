@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ..core.stats import mean_ci
 from ..fit.recordings import PARAMS, effect_vs_reference, paired_comparison
 from ..io import atomic_path, read_table, write_table
 from ..plots.recordings import plot_poststroke
@@ -20,6 +21,8 @@ from ..plots.style import save_figure
 
 __all__ = [
     "group_mean_sd",
+    "simulated_mean_ci",
+    "with_simulated_rmse",
     "comparisons",
     "poststroke_tables",
     "poststroke_figure",
@@ -34,6 +37,41 @@ def group_mean_sd(ip_trials: pd.DataFrame) -> pd.DataFrame:
     kept = ip_trials[~ip_trials["excluded"].astype(bool)]
     out = kept.groupby(["group", "f_hz"], sort=False)["ip_ratio"].agg(mean="mean", sd="std", n="count")
     return out.reset_index()
+
+
+def simulated_mean_ci(simulated: pd.DataFrame, confidence: float = 0.95) -> pd.DataFrame:
+    """Per group and frequency of the simulated confirmations (``simulated.parquet``): the mean of the trials
+    the 3-SD rule keeps, its t-based CI (``lo``, ``hi``) and their number ``n``."""
+    kept = simulated[~simulated["excluded"].astype(bool) & np.isfinite(simulated["ip_ratio"].to_numpy(float))]
+    rows = []
+    for (g, f), d in kept.groupby(["group", "f_hz"], sort=False):
+        v = d["ip_ratio"].to_numpy(float)
+        m, h = mean_ci(v, "t", confidence) if len(v) > 1 else (float(v.mean()), np.nan)
+        rows.append({"group": g, "f_hz": float(f), "mean": m, "lo": m - h, "hi": m + h, "n": len(v)})
+    return pd.DataFrame(rows, columns=["group", "f_hz", "mean", "lo", "hi", "n"])
+
+
+def with_simulated_rmse(fits: pd.DataFrame, ip: pd.DataFrame, simulated: pd.DataFrame) -> pd.DataFrame:
+    """The group fits with their simulated confirmation beside the closed form's ``rmse``: ``sim_rmse`` (the
+    simulated mean curve against the group mean, over the bands), ``sim_n_trials`` (trials with every band
+    finite), ``sim_pset`` (the parameter-set id simulated) and ``sim_status`` (``ok`` or the failure)."""
+    means = group_mean_sd(ip).set_index(["group", "f_hz"])["mean"]
+    sims = simulated_mean_ci(simulated).set_index(["group", "f_hz"])["mean"]
+    extra = []
+    for g in fits["group"]:
+        s = simulated[simulated["group"] == g]
+        ok = (s["status"] == "ok").all() and len(s) > 0
+        d = (sims.get(g, pd.Series(dtype=float)) - means.get(g, pd.Series(dtype=float))).dropna()
+        full = s.groupby("trial")["ip_ratio"].apply(lambda v: bool(np.isfinite(v.to_numpy(float)).all()))
+        extra.append(
+            {
+                "sim_rmse": float(np.sqrt(np.mean(d.to_numpy() ** 2))) if ok and len(d) else np.nan,
+                "sim_n_trials": int(full.sum()),
+                "sim_pset": str(s["pset"].iloc[0]) if len(s) else "",
+                "sim_status": "ok" if ok else "; ".join(sorted(set(s["status"]) - {"ok"})) or "missing",
+            }
+        )
+    return pd.concat([fits.reset_index(drop=True), pd.DataFrame(extra)], axis=1)
 
 
 def _paired_rows(subjects: pd.DataFrame, a: str, b: str, rng, n_boot: int, level: float) -> list[dict]:
@@ -71,16 +109,26 @@ def comparisons(subjects: pd.DataFrame, cmp: Mapping) -> pd.DataFrame:
 
 
 def poststroke_tables(
-    names: Sequence[str], ip_paths: Sequence, fit_paths: Sequence, subject_paths: Sequence, cmp: Mapping, out: Mapping
+    names: Sequence[str],
+    ip_paths: Sequence,
+    fit_paths: Sequence,
+    subject_paths: Sequence,
+    cmp: Mapping,
+    out: Mapping,
+    simulated_paths: Sequence = (),
 ) -> dict:
     """Rule ``poststroke_tables``: the groups' ``ip_trials``, fits and subject fits (in the order of ``names``)
-    concatenated into ``out["ip"]``, ``out["fits"]``, ``out["subjects"]``, and :func:`comparisons` into
+    concatenated into ``out["ip"]``, ``out["fits"]`` (with :func:`with_simulated_rmse` of the groups'
+    ``simulated.parquet`` in ``simulated_paths``), ``out["subjects"]``, and :func:`comparisons` into
     ``out["comparisons"]`` (CSV)."""
     tables = {
         "ip": pd.concat([read_table(p) for p in ip_paths], ignore_index=True),
         "fits": pd.concat([read_table(p) for p in fit_paths], ignore_index=True),
         "subjects": pd.concat([read_table(p) for p in subject_paths], ignore_index=True),
     }
+    if simulated_paths:
+        sim = pd.concat([read_table(p) for p in simulated_paths], ignore_index=True)
+        tables["fits"] = with_simulated_rmse(tables["fits"], tables["ip"], sim)
     for t in tables.values():
         if not set(t["group"]) <= set(names):
             raise ValueError(f"poststroke tables: groups {sorted(set(t['group']))}, expected {list(names)}")
@@ -90,11 +138,19 @@ def poststroke_tables(
     return tables
 
 
-def poststroke_figure(ip_csv, fits_csv, subjects_csv, curve_paths: Sequence, figures: Mapping, outputs) -> None:
-    """Rule ``fig_poststroke``: :func:`~dipbalance.plots.recordings.plot_poststroke` of the study tables."""
+def poststroke_figure(
+    ip_csv, fits_csv, subjects_csv, curve_paths: Sequence, figures: Mapping, outputs, simulated_paths: Sequence = ()
+) -> None:
+    """Rule ``fig_poststroke``: :func:`~dipbalance.plots.recordings.plot_poststroke` of the study tables, with
+    the simulated confirmations (mean and 95 % CI of the fitted sets' trials) of ``simulated_paths``."""
     models = pd.concat([read_table(p) for p in curve_paths], ignore_index=True)
+    sims = (
+        simulated_mean_ci(pd.concat([read_table(p) for p in simulated_paths], ignore_index=True))
+        if simulated_paths
+        else None
+    )
     fig = plot_poststroke(
-        group_mean_sd(read_table(ip_csv)), models, read_table(fits_csv), read_table(subjects_csv), figures
+        group_mean_sd(read_table(ip_csv)), models, read_table(fits_csv), read_table(subjects_csv), figures, sims
     )
     save_figure(fig, outputs)
 
@@ -105,16 +161,20 @@ def _g(x, digits: int = 3) -> str:
 
 
 def _fit_table(fits: pd.DataFrame) -> list[str]:
+    sim = "sim_rmse" in fits.columns
     head = "| group | subjects | records | " + " | ".join(PARAMS) + " | RMSE | at a bound |"
-    lines = [head, "|" + " --- |" * (len(PARAMS) + 5)]
+    head += " RMSE simulated (trials) |" if sim else ""
+    lines = [head, "|" + " --- |" * (len(PARAMS) + 5 + sim)]
     for r in fits.to_dict("records"):
         cells = []
         for p in PARAMS:
             boot = f"; boot. {_g(r.get(f'{p}_boot_lo'))}–{_g(r.get(f'{p}_boot_hi'))}" if f"{p}_boot_lo" in r else ""
             cells.append(f"{_g(r[p])} (profile {_g(r[f'{p}_lo'])}–{_g(r[f'{p}_hi'])}{boot})")
         bound = r["at_bound"] if isinstance(r["at_bound"], str) and r["at_bound"] else "–"
+        tail = f" {_g(r['sim_rmse'])} ({int(r['sim_n_trials'])}) |" if sim else ""
         lines.append(
             f"| {r['group']} | {r['n_subjects']} | {r['n_records']} | {' | '.join(cells)} | {_g(r['rmse'])} | {bound} |"
+            + tail
         )
     return lines
 
@@ -159,8 +219,14 @@ _CAVEATS = [
     "(β, σr, ω) of the cross-weighted controller's closed form (pointwise at the band centres, regression "
     "slope) with profile and bootstrap intervals, the same per subject, and the comparisons of the "
     "per-subject parameters.",
-    "- Not shown: that the fitted sets reproduce the curves in simulation (the closed form is not confirmed "
-    "by simulated trials here); the profile intervals treat the 11 bands as independent, which they are not; "
+    "- The simulated confirmation (column RMSE simulated; figure panel a, crosses): each group's refined "
+    "(β, σr, ω) with α = 1e6, Q = I4 and the group's body, simulated with `simulation.trials` trials through "
+    "the study's trial path (`results/sim/fitted/recording-<group>/`) and analysed with the recordings' "
+    "estimator, but at the simulation's rate and length (`simulation.fs`, `simulation.duration`; the "
+    "recordings are 100 Hz and ~60 s), with one foot force (the model has one) and no force-plate noise. "
+    "Its RMSE is that of the trials' mean curve against the group mean; it differs from the closed form's "
+    "by the estimator's bias and the Monte Carlo error of the mean.",
+    "- Not shown: the profile intervals treat the 11 bands as independent, which they are not; "
     "a parameter flagged at a bound (ω near the limit where R stops being positive definite, or a grid edge) "
     "has an optimum at or beyond the grid and its interval is one-sided. The intervals are sets of grid values, "
     "so a refined optimum off the grid can lie outside its profile interval.",

@@ -20,7 +20,7 @@ from ..core.errors import RecordingError
 from ..core.model import BodyParams, body_from_config
 from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
 from ..fit.recordings import SOURCE_GRID, FitGrid, fit_curve, grid_curves, model_ratio
-from ..io import read_table, write_table
+from ..io import read_metadata, read_table, read_trial_columns, write_table
 from ..recordings_io import (
     Record,
     RecordEntry,
@@ -33,6 +33,8 @@ from ..recordings_io import (
 )
 
 __all__ = [
+    "SIMULATED_COLUMNS",
+    "simulated_recording_ip",
     "IP_COLUMNS",
     "RecordingGroup",
     "FitSettings",
@@ -161,10 +163,15 @@ class FitSettings:
         """From ``recordings.fit``, the estimator's ``com_height_factor`` and a group's ``body``
         (``{mass_kg, height_m}``, or a body model name with its ``body_models`` entry ``body_spec``)."""
         grid = FitGrid(*(tuple(float(v) for v in fit[k]) for k in ("beta", "sigma_r", "omega")), alpha=fit["alpha"])
-        common = dict(grid=grid, n_boot=fit["n_boot"], seed=fit["seed"], com_height_factor=com_height_factor)
+        return cls.from_body(body, body_spec, com_height_factor, grid=grid, n_boot=fit["n_boot"], seed=fit["seed"])
+
+    @classmethod
+    def from_body(cls, body, body_spec: Mapping | None, com_height_factor: float, **kw):
+        """From a group's ``body`` (``{mass_kg, height_m}``, or a body model name with its entry ``body_spec``)
+        and the CoM height factor; ``kw``: the other fields."""
         if isinstance(body, str):
-            return cls(None, None, body=body_from_config(body, body_spec), **common)
-        return cls(body["mass_kg"], body["height_m"], **common)
+            return cls(None, None, body=body_from_config(body, body_spec), com_height_factor=com_height_factor, **kw)
+        return cls(body["mass_kg"], body["height_m"], com_height_factor=com_height_factor, **kw)
 
     def body_and_com(self) -> tuple[BodyParams, float]:
         """The fit's body and the CoM height the closed form is divided by (m)."""
@@ -228,6 +235,53 @@ def fit_curves(group: str, fit_row: Mapping, f_data, settings: FitSettings, out,
         ratio = model_ratio(body, f, com, settings.grid.alpha, *p)
         parts.append(pd.DataFrame({"group": group, "f_hz": f, "ip_ratio": ratio, "at_data": at}))
     table = pd.concat(parts, ignore_index=True)[CURVE_COLUMNS]
+    write_table(table, out)
+    return table
+
+
+#: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set.
+SIMULATED_COLUMNS = ["group", "pset", "trial", "f_hz", "ip_ratio", "excluded", "status"]
+
+
+def _trial_ratio(path, estimator: RecordingSettings, com: float):
+    """``(metadata, f, ip_ratio)`` of one simulated trial (``f, ip_ratio`` None for a failed trial)."""
+    meta = read_metadata(path)
+    if meta.get("status") != "ok":
+        return meta, None, None
+    c = read_trial_columns(path, ("fx", "fz", "cop"))
+    # the foot force (Fx, Fz) = (-Fap, Fvert), as the recordings' columns map it
+    height = com / estimator.com_height_factor
+    f, ratio = record_ip_ratio(-c["fx"], c["fz"], c["cop"], float(meta["fs"]), height, estimator)
+    return meta, f, ratio
+
+
+def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: RecordingSettings, settings: FitSettings, out):
+    """Rule ``recording_sim``: the recording estimator (``estimator``: bands, detrend, trimming, slope, as for
+    the group's records) on every simulated trial of the group's fitted set (``fitted/recording-<group>``),
+    divided by the CoM height of the group's fit (:meth:`FitSettings.body_and_com`), and the 3-SD rule of the
+    group curve over the trials (``excluded``). What differs from the records: the trials' own rate and length
+    (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the model has one), no noise of
+    a force plate. A failed trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
+    _, com = settings.body_and_com()
+    done = [_trial_ratio(p, estimator, com) for p in trial_paths]
+    metas = [m for m, _, _ in done]
+    f = next((fk for _, fk, _ in done if fk is not None), estimator.centers())
+    R = np.asarray([np.full(len(f), np.nan) if r is None else r for _, _, r in done]).reshape(len(done), len(f))
+    excluded = group_curve(R).excluded if np.isfinite(R).any() else np.ones(R.shape, dtype=bool)
+    rows = [
+        {
+            "group": group,
+            "pset": str(m.get("pset", "")),
+            "trial": int(m.get("trial", k)),
+            "f_hz": float(f[j]),
+            "ip_ratio": float(R[k, j]),
+            "excluded": bool(excluded[k, j]),
+            "status": str(m.get("status", "missing")),
+        }
+        for k, m in enumerate(metas)
+        for j in range(len(f))
+    ]
+    table = pd.DataFrame(rows, columns=SIMULATED_COLUMNS)
     write_table(table, out)
     return table
 

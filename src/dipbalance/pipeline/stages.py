@@ -92,12 +92,18 @@ RECORDING_FIELDS = ("files", "format", "time", "columns")
 _GROUP_JOB = (*(f"human_data.{{group}}.{k}" for k in GROUP_FIELDS), "body_models.{body}")
 
 
-#: The rules whose outputs a fitted set's gains job reads (directly: the fits; or through them): when one of
-#: them reruns, it rewrites the fit's output, and so the fitted sets' gains, trials and IP rerun
-#: (:data:`FITTED_TRIAL_PATH`), even when the optimum stays the same (Snakemake compares file times).
-FITTED_UPSTREAM = ("fit_grid", "group_fit", "recording_ip", "recording_fit")
-#: The jobs of a fitted set that rerun then (its gains, its ``simulation.trials`` trials, its IP summaries).
-FITTED_TRIAL_PATH = ("gains_fitted", "simulate", "ip", "spectral")
+#: The rules whose outputs a fitted set's gains job reads (directly: the fits; or through them), each with the
+#: jobs of its fitted sets that rerun when it reruns: it rewrites the fit's output, and so the fitted sets'
+#: gains, ``simulation.trials`` trials and IP summaries rerun, even when the optimum stays the same (Snakemake
+#: compares file times).
+FITTED_UPSTREAM = {
+    "fit_grid": ("gains_fitted", "simulate", "ip"),
+    "group_fit": ("gains_fitted", "simulate", "ip", "spectral"),
+    "recording_ip": ("gains_fitted", "simulate", "recording_sim"),
+    "recording_fit": ("gains_fitted", "simulate", "recording_sim"),
+}
+#: Every rule of a fitted set's trial path, in order.
+FITTED_TRIAL_PATH = ("gains_fitted", "simulate", "ip", "spectral", "recording_sim")
 
 
 @dataclass(frozen=True)
@@ -278,6 +284,13 @@ STAGES: dict[str, Stage] = {
             ("recordings.groups.{group}.body", "body_models.{body}"),
             _RECORDINGS,
         ),
+        Stage(
+            "recording_sim",
+            _S + "recording_sim.py",
+            ("recordings.estimator",),
+            ("recordings.groups.{group}.body", "body_models.{body}"),
+            (*_RECORDINGS, *_TRIALS),
+        ),
         Stage("poststroke_tables", _S + "poststroke_tables.py", ("recordings.comparison",), structure=_RECORDINGS),
         Stage("fig_poststroke", _S + "fig_poststroke.py", _FIGURES, structure=(*_RECORDINGS, "figures.formats")),
         Stage(
@@ -450,6 +463,10 @@ _WILDCARDS = {
     },
     "delay_closed_form": lambda c: {"body": list((c.get("delay_study") or {}).get("body_models", []))},
     "recording_ip": lambda c: {"group": list(_recording_groups(c))},
+    "recording_sim": lambda c: {
+        "group": list(_recording_groups(c)),
+        "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
+    },
     "recording_fit": lambda c: {
         "group": list(_recording_groups(c)),
         "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
@@ -475,8 +492,8 @@ def job_keys(config: Mapping, rule: str) -> list[str]:
 def rerun_matrix(config: Mapping, rules: Iterable[str] | None = None) -> dict[str, dict[str, list[str]]]:
     """For every leaf of ``config``: ``{"params": rules whose params hold it, "structure": rules whose
     jobs or inputs it decides, "fitted": the fitted sets' rules it reruns through a fit}`` (rules in the
-    order of :data:`STAGES`; ``fitted`` is :data:`FITTED_TRIAL_PATH` when a rule of :data:`FITTED_UPSTREAM`
-    holds the leaf, else empty)."""
+    order of :data:`STAGES`; ``fitted``: the :data:`FITTED_UPSTREAM` jobs of every fit whose params hold
+    the leaf)."""
     names = list(rules) if rules is not None else list(STAGES)
     held = {r: (*STAGES[r].keys, *job_keys(config, r)) for r in names}
     out = {}
@@ -485,7 +502,7 @@ def rerun_matrix(config: Mapping, rules: Iterable[str] | None = None) -> dict[st
         out[leaf] = {
             "params": params,
             "structure": [r for r in names if any(key_matches(k, leaf) for k in STAGES[r].structure)],
-            "fitted": list(FITTED_TRIAL_PATH) if set(params) & set(FITTED_UPSTREAM) else [],
+            "fitted": [r for r in FITTED_TRIAL_PATH if any(r in FITTED_UPSTREAM.get(u, ()) for u in params)],
         }
     return out
 

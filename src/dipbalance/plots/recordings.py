@@ -1,8 +1,9 @@
 """Figure of the post-stroke study (beyond the paper): :func:`plot_poststroke`.
 
 Panel a: each recording group's mean IP ratio ± SD across its kept leg-records (the 3-SD rule) with the
-fitted closed form of the cross-weighted controller; panels b-d: the per-subject beta, sigma_r and omega
-of each group, with the group fit marked. Data in, :class:`matplotlib.figure.Figure` out
+fitted closed form of the cross-weighted controller and, where given, its simulated confirmation (the
+fitted set's trials through the recordings' estimator: mean ± 95 % CI); panels b-d: the per-subject
+beta, sigma_r and omega of each group, with the group fit marked. Data in, :class:`matplotlib.figure.Figure` out
 (:mod:`dipbalance.pipeline.poststroke` reads and writes).
 """
 
@@ -23,29 +24,41 @@ __all__ = ["plot_poststroke", "PARAM_LABELS"]
 PARAM_LABELS = {"beta": "β", "sigma_r": "$σ_r$", "omega": "ω"}
 
 
-def _curves_panel(ax, curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFrame, st: Mapping) -> None:
+def _points(ax, f, mean, err, col, marker: str, size: float, label: str, st: Mapping) -> None:
+    ax.errorbar(
+        f,
+        mean,
+        yerr=err,
+        color=col,
+        ls="none",
+        marker=marker,
+        ms=size,
+        capsize=st["capsize"],
+        elinewidth=st["errorbar_linewidth"],
+        label=label,
+    )
+
+
+def _curves_panel(
+    ax, curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFrame, st: Mapping, sims: pd.DataFrame | None
+) -> None:
     for i, fit in enumerate(fits.to_dict("records")):
         g, col = str(fit["group"]), st["body_colors"][i % len(st["body_colors"])]
         c = curves[curves["group"].astype(str) == g].sort_values("f_hz")
-        ax.errorbar(
-            c["f_hz"] + 0.03 * (i - 1),
-            c["mean"],
-            yerr=c["sd"],
-            color=col,
-            ls="none",
-            marker="o",
-            ms=st["marker_size"] + 0.5,
-            capsize=st["capsize"],
-            elinewidth=st["errorbar_linewidth"],
-            label=f"{g}: mean ± SD",
-        )
+        dx = 0.03 * (i - 1)
+        _points(ax, c["f_hz"] + dx, c["mean"], c["sd"], col, "o", st["marker_size"] + 0.5, f"{g}: mean ± SD", st)
         m = models[(models["group"].astype(str) == g) & ~models["at_data"].astype(bool)].sort_values("f_hz")
         label = f"fit β {fit['beta']:.2g}, $σ_r$ {fit['sigma_r']:.2g}, ω {fit['omega']:.2g}"
         ax.plot(m["f_hz"], m["ip_ratio"], color=col, lw=st["sim_linewidth"], label=label)
+        s = sims[sims["group"].astype(str) == g].sort_values("f_hz") if sims is not None else sims
+        if s is not None and len(s):  # the simulated confirmation, beside the data's points
+            err = [s["mean"] - s["lo"], s["hi"] - s["mean"]]
+            label = f"{g}: simulated, mean ± 95 % CI ({int(s['n'].min())} trials)"
+            _points(ax, s["f_hz"] + dx + 0.09, s["mean"], err, col, "x", st["marker_size"] + 1, label, st)
     ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
     ax.set_xlabel(FREQ_LABEL)
     ax.set_ylabel(IP_LABEL)
-    ax.set_title("a  group curves and fitted closed forms")
+    ax.set_title("a  group curves, fitted closed forms, simulations")
     ax.legend(loc="upper right", frameon=False)
     light_grid(ax)
 
@@ -71,7 +84,14 @@ def _param_panel(ax, param: str, subjects: pd.DataFrame, fits: pd.DataFrame, st:
     light_grid(ax, axis="y")
 
 
-def plot_poststroke(curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFrame, subjects: pd.DataFrame, figures):
+def plot_poststroke(
+    curves: pd.DataFrame,
+    models: pd.DataFrame,
+    fits: pd.DataFrame,
+    subjects: pd.DataFrame,
+    figures,
+    sims: pd.DataFrame | None = None,
+):
     """The post-stroke figure (module docstring).
 
     Parameters
@@ -84,13 +104,15 @@ def plot_poststroke(curves: pd.DataFrame, models: pd.DataFrame, fits: pd.DataFra
         The group fits (``group, beta, sigma_r, omega`` and optional ``*_boot_lo/hi``) and per-subject fits.
     figures : mapping or None
         The config's ``figures`` section (its ``style``).
+    sims : DataFrame, optional
+        ``group, f_hz, mean, lo, hi, n``: the simulated confirmation of each group's fitted set (crosses).
     """
     st = style(figures)
     w, h = st["panel_size"]
     fig = new_figure(w * 1.6 + 3 * w * 0.7, h, st["dpi"])
     with rc_context(rc_params(st["font_size"])):
         grid = fig.add_gridspec(1, 4, width_ratios=[1.6, 0.7, 0.7, 0.7])
-        _curves_panel(fig.add_subplot(grid[0]), curves, models, fits, st)
+        _curves_panel(fig.add_subplot(grid[0]), curves, models, fits, st, sims)
         for k, p in enumerate(("beta", "sigma_r", "omega")):
             _param_panel(fig.add_subplot(grid[k + 1]), p, subjects, fits, st, "bcd"[k])
     return fig
