@@ -170,29 +170,35 @@ def test_mixed_rates_named():
         check_rates("g", [a, a, b])
 
 
-def _c3d(path, fs, fx, fz, cop_x, cop_y):
-    """A C3D file with one type-2 force platform (Fx Fy Fz Mx My Mz about its origin, N and N mm)."""
+def _c3d(path, fs, fx, fz, cop_x, cop_y, moments=None, corners=None, origin=(0.0, 0.0, 0.0), units=None):
+    """A C3D file with one type-2 force platform (analog channels Fx Fy Fz Mx My Mz, about its transducer
+    origin: N and N x position unit), its corners, ``ORIGIN`` and ``POINT:UNITS``."""
     n = len(fx)
     c = ezc3d.c3d()
     c["parameters"]["POINT"]["RATE"]["value"] = [fs]
     c["parameters"]["POINT"]["LABELS"]["value"] = ("m",)
+    if units is not None:
+        c.add_parameter("POINT", "UNITS", [units])
     c["data"]["points"] = np.ones((4, 1, n))
     c["parameters"]["ANALOG"]["RATE"]["value"] = [fs]
     c["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
     zero = np.zeros(n)
-    # moments about the plate origin of the force at the CoP (surface at the origin's height)
-    c["data"]["analogs"] = np.array([fx, zero, fz, cop_y * fz, -cop_x * fz, cop_x * zero - cop_y * fx])[None]
+    if moments is None:  # about the plate origin, of the force at the CoP (surface at the origin's height)
+        moments = (cop_y * fz, -cop_x * fz, cop_x * zero - cop_y * fx)
+    c["data"]["analogs"] = np.array([fx, zero, fz, *moments])[None]
 
     def add(name, value, integer=False):
         c.add_parameter("FORCE_PLATFORM", name, np.asarray(value, dtype=float))
         if integer:
             c["parameters"]["FORCE_PLATFORM"][name]["type"] = ezc3d_swig.INT
 
+    if corners is None:
+        corners = np.array([[250, 250, 0], [-250, 250, 0], [-250, -250, 0], [250, -250, 0]], float)
     add("USED", [1], True)
     add("TYPE", [2], True)
     add("ZERO", [1, 0], True)
-    add("CORNERS", np.array([[250, 250, 0], [-250, 250, 0], [-250, -250, 0], [250, -250, 0]], float).T[..., None])
-    add("ORIGIN", np.zeros((3, 1)))
+    add("CORNERS", np.asarray(corners, float).T[..., None])
+    add("ORIGIN", np.asarray(origin, float).reshape(3, 1))
     add("CHANNEL", np.arange(1, 7).reshape(6, 1), True)
     add("CAL_MATRIX", np.zeros((6, 6, 1)))
     c.write(str(path))
@@ -218,8 +224,71 @@ def test_c3d_forces_and_cop_from_moments(tmp_path):
 
 def test_unreadable_c3d(tmp_path):
     (tmp_path / "bad.c3d").write_bytes(b"\x00" * 600)
-    with pytest.raises(RecordingError, match=r"bad.c3d: unreadable C3D file"):
+    with pytest.raises(RecordingError, match=r"bad.c3d: unreadable C3D file") as e:
         read_record(_entry(tmp_path / "bad.c3d"), RecordingSource("c3d", {"left": C3DLeg(platform=1)}))
+    assert "\n" not in str(e.value)  # one line
+
+
+def test_truncated_c3d_is_one_error_naming_the_file(tmp_path):
+    """A valid C3D cut short (its data block gone): the same one error, naming the file."""
+    fs, n = 100.0, 400
+    t = np.arange(n) / fs
+    _c3d(tmp_path / "ok.c3d", fs, 5 * np.cos(t), -(700 + 0 * t), 0.05 + 0 * t, 0 * t)
+    data = (tmp_path / "ok.c3d").read_bytes()
+    (tmp_path / "cut.c3d").write_bytes(data[: len(data) // 3])
+    with pytest.raises(RecordingError, match=r"recording .*cut.c3d: unreadable C3D file") as e:
+        read_record(_entry(tmp_path / "cut.c3d"), RecordingSource("c3d", {"left": C3DLeg(platform=1)}))
+    assert "\n" not in str(e.value)
+
+
+def test_c3d_end_to_end_known_slope_and_cop_from_moments_about_an_offset_origin(tmp_path):
+    """A C3D with forces and moments only (no CoP channel) of a plate away from the lab origin, its transducer
+    off the surface centre: the CoP the reader computes from forces, moments and ORIGIN is the generating one,
+    and the source estimator's IP is the generating slope in every band.
+
+    Generating signals: the foot's AP ground reaction ``Fap`` white, ``Fvert = 700 N`` plus noise, so
+    ``theta_F = Fap / Fvert`` (the estimator's ``-Fx / Fz`` with ``Fx = -Fap``) and the CoP (m)
+    ``cop = z_ip theta_F + 0.31``: IP height ``z_ip`` exactly. The plate's force is minus the foot's; the
+    moment about the surface centre of the force at the CoP is ``P x F``, and about the transducer (at
+    ``-ORIGIN`` from the centre, C3D's convention as ezc3d reads it) ``P x F + ORIGIN x F``."""
+    from dipbalance.core.recordings import RecordingSettings, record_ip_ratio
+
+    fs, n, z_ip, height = 100.0, 6000, 0.9, 1.7
+    rng = np.random.default_rng(3)
+    fap = rng.normal(0, 4.0, n)
+    fap -= fap.mean()
+    fvert = 700.0 + rng.normal(0, 3.0, n)
+    cop = z_ip * fap / fvert + 0.31  # m, lab frame
+    centre = np.array([300.0, 120.0, 0.0])  # mm: the plate's surface centre in the lab
+    corners = centre + np.array([[250, 250, 0], [-250, 250, 0], [-250, -250, 0], [250, -250, 0]], float)
+    origin = np.array([2.0, -3.0, -40.0])  # mm, transducer to surface centre
+    F = np.stack([-fap, np.zeros(n), -fvert], axis=1)  # N, on the plate
+    P = np.stack([1e3 * cop - centre[0], np.zeros(n), np.zeros(n)], axis=1)  # mm, from the surface centre
+    M = np.cross(P, F) + np.cross(np.broadcast_to(origin, F.shape), F)  # N mm, about the transducer
+    _c3d(
+        tmp_path / "r.c3d",
+        fs,
+        F[:, 0],
+        F[:, 2],
+        None,
+        None,
+        moments=tuple(M.T),
+        corners=corners,
+        origin=origin,
+        units="mm",
+    )
+    rec = read_record(
+        _entry(tmp_path / "r.c3d", height), RecordingSource("c3d", {"l": C3DLeg(platform=1, ap_axis="x")})
+    )
+    got_fap, got_fvert, got_cop = rec.legs["l"]
+    # the file holds float32 channels: forces to ~1e-7 relative, the CoP (moment / force) to ~1e-7 x 0.6 m
+    np.testing.assert_allclose(got_fap, fap, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(got_fvert, fvert, rtol=1e-6)
+    np.testing.assert_allclose(got_cop, cop, rtol=0, atol=1e-6)
+    f, ratio = record_ip_ratio(got_fap, got_fvert, got_cop, rec.fs, height, RecordingSettings())
+    assert len(f) == 11
+    # float32 rounding of the channels (~1e-7 relative) moves each band's slope far below 1e-4
+    np.testing.assert_allclose(ratio, z_ip / (0.56 * height), rtol=1e-4)
 
 
 def test_source_validation():

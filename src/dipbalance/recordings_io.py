@@ -19,6 +19,7 @@ import csv
 import fnmatch
 import json
 import re
+import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -188,13 +189,45 @@ def read_columns(path, fmt: str, names: Sequence[str] | None = None) -> dict[str
     return out
 
 
-def _c3d_legs(path: Path, legs: Mapping) -> tuple[float, dict]:
+#: The C3D header's last-frame word when the file has more frames than 16 bits count (kept elsewhere then).
+_C3D_LONG = 0xFFFF
+
+
+def _c3d_header_frames(path: Path) -> int | None:
+    """The number of frames a C3D file's own header announces (words 4 and 5: first and last frame, in the
+    byte order of the processor type its parameter section names: 86 = MIPS, big-endian; else little-endian),
+    or None where the header cannot say (a count beyond 16 bits)."""
+    with open(path, "rb") as f:
+        head = f.read(512)
+        f.seek(512 * (head[0] - 1) + 3)
+        processor = f.read(1)
+    order = ">" if processor == b"\x56" else "<"
+    first, last = struct.unpack(order + "2H", head[6:10])
+    return None if last == _C3D_LONG else last - first + 1
+
+
+def _c3d_read(path: Path):
+    """``(ezc3d.c3d, rate)``; a file ezc3d cannot parse, or one that holds fewer frames than its header
+    announces (ezc3d reads a truncated file's frames silently), is a :class:`RecordingError` naming it."""
     try:
         c = ezc3d.c3d(str(path), extract_forceplat_data=True)
-        platforms = c["data"]["platform"]
         fs = float(c["parameters"]["ANALOG"]["RATE"]["value"][0])
-    except (RuntimeError, ValueError, KeyError, IndexError, OSError) as e:
+        announced = _c3d_header_frames(path)
+    except (RuntimeError, ValueError, KeyError, IndexError, OSError, struct.error) as e:
         raise RecordingError(f"recording {path}: unreadable C3D file: {e}") from None
+    h = c["header"]["points"]
+    held = int(h["last_frame"]) - int(h["first_frame"]) + 1
+    if announced is not None and held < announced:
+        raise RecordingError(
+            f"recording {path}: unreadable C3D file: truncated: its header announces {announced} frames, "
+            f"the file holds {held}"
+        )
+    return c, fs
+
+
+def _c3d_legs(path: Path, legs: Mapping) -> tuple[float, dict]:
+    c, fs = _c3d_read(path)
+    platforms = c["data"]["platform"]
     out = {}
     for name, leg in legs.items():
         if not 1 <= leg.platform <= len(platforms):
