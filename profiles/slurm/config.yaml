@@ -63,8 +63,9 @@ set-resources:
 # Pack the trial jobs: all simulate jobs form group "trials", and one submission takes 10 of its
 # connected components (each trial is its own component), so 40 trials of a set need 4 submissions,
 # not 40. Chunks are cut across sets, so a submission may hold trials of two sets. Snakemake 9.27
-# packs more than 10 once the DAG holds the fit checkpoint's dependants, and a checkpoint that
-# finishes while group jobs are pending makes it submit trials twice and stop: hence the steps above.
+# packed more than 10 once the DAG held a checkpoint's dependants, and a checkpoint that finished
+# while group jobs were pending made it submit trials twice and stop: hence the steps of docs/slurm.md
+# (the fits are no longer checkpoints; docs/slurm.md, "Why three steps").
 groups:
   simulate: trials
 group-components:
