@@ -181,7 +181,17 @@ def test_analysis_change_reruns_no_simulation(study):
     new = copy.deepcopy(cfg)
     new["analysis"]["window"] = "hann"
     counts, outputs = dry_run_jobs(wd, write_config(wd, new, "hann.yaml"))
-    assert "simulate" not in counts and "gains" not in counts and "spectral" not in counts
+    assert "gains" not in counts and "spectral" not in counts
+    # but the fits read the window too: they rerun and rewrite their optima, so the fitted sets' trials
+    # rerun (their gains and IP with them), and no other set's
+    sims = [o for o in outputs if o.startswith("results/sim/")]
+    fitted = {o.split("/trial_")[0] for o in sims}
+    assert fitted and all(f.startswith("results/sim/fitted/") for f in fitted)
+    assert (
+        counts["simulate"]
+        == len(fitted) * cfg["simulation"]["trials"]
+        == counts["gains_fitted"] * cfg["simulation"]["trials"]
+    )
     # the filter-method IP of every configured set, and of the sets the workflow adds (delay cells, optima)
     ips = {o.split(", ")[0] for o in outputs if o.startswith("results/ip/") and o.endswith("/summary.parquet")}
     assert {f"results/ip/{p.id}/bands.parquet" for p in _psets(cfg)} < ips and counts["ip"] == len(ips)
