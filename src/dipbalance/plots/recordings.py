@@ -53,7 +53,8 @@ def _curves_panel(
         s = sims[sims["group"].astype(str) == g].sort_values("f_hz") if sims is not None else sims
         if s is not None and len(s):  # the simulated confirmation, beside the data's points
             err = [s["mean"] - s["lo"], s["hi"] - s["mean"]]
-            label = f"{g}: simulated, mean ± 95 % CI ({int(s['n'].min())} trials)"
+            lo, hi = int(s["n"].min()), int(s["n"].max())  # trials the 3-SD rule keeps per band
+            label = f"{g}: simulated, mean ± 95 % CI ({lo if lo == hi else f'{lo}–{hi}'} trials kept)"
             _points(ax, s["f_hz"] + dx + 0.09, s["mean"], err, col, "x", st["marker_size"] + 1, label, st)
     ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
     ax.set_xlabel(FREQ_LABEL)
