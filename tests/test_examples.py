@@ -63,10 +63,14 @@ def test_example_1_change_one_parameter(project):
 
 def test_example_2_own_human_data(project):
     (block,) = _blocks("2. Bring your own human data")
-    before = {p: p.stat().st_mtime_ns for p in (project / "results/sim").rglob("trial_*.parquet")}
+    sims = project / "results/sim"
+    before = {p: p.stat().st_mtime_ns for p in sims.rglob("trial_*.parquet")}
     out = _run(project, block)
+    # no configured set is simulated again; the fitted sets are, since their fits rerun (docs/examples.md)
+    fitted = sims / "fitted"
+    assert any(p.is_relative_to(fitted) for p in before)
     for p, m in before.items():
-        assert p.stat().st_mtime_ns == m, f"{p} was simulated again"
+        assert p.is_relative_to(fitted) or p.stat().st_mtime_ns == m, f"{p} was simulated again"
     mine = pd.read_csv(project / "my_human.csv", comment="#")
     sel = (mine["f_center_hz"] > 3) & (mine["f_center_hz"] < 8)
     human_row = pd.read_csv(project / "results/tables/human_comparison.csv").iloc[0]

@@ -181,9 +181,11 @@ def test_analysis_change_reruns_no_simulation(study):
     new = copy.deepcopy(cfg)
     new["analysis"]["window"] = "hann"
     counts, outputs = dry_run_jobs(wd, write_config(wd, new, "hann.yaml"))
-    assert "gains" not in counts and "spectral" not in counts
+    assert "gains" not in counts
     # but the fits read the window too: they rerun and rewrite their optima, so the fitted sets' trials
-    # rerun (their gains and IP with them), and no other set's
+    # rerun (their gains and IP, the co-spectral one of a co-spectral group too), and no other set's
+    spectral = [o for o in outputs if o.startswith("results/ip/") and o.endswith("/spectral.parquet")]
+    assert spectral and all(o.startswith("results/ip/fitted/") for o in spectral)
     sims = [o for o in outputs if o.startswith("results/sim/")]
     fitted = {o.split("/trial_")[0] for o in sims}
     assert fitted and all(f.startswith("results/sim/fitted/") for f in fitted)
@@ -261,7 +263,10 @@ def test_deleted_trial_file_is_not_regenerated_unless_asked_for(study, tmp_path)
     hann = copy.deepcopy(cfg)
     hann["analysis"]["window"] = "hann"
     counts, outputs = dry_run_jobs(wd, write_config(wd, hann, "hann.yaml"))
-    assert counts["simulate"] == 1 and [o for o in outputs if o.startswith("results/sim/")] == [rel]
+    # the deleted trial, and the trials of the fitted sets whose fits read the window (test above)
+    sims = [o for o in outputs if o.startswith("results/sim/")]
+    assert [o for o in sims if not o.startswith("results/sim/fitted/")] == [rel]
+    assert counts["simulate"] == len(sims) == 1 + counts["gains_fitted"] * cfg["simulation"]["trials"]
 
     r = snakemake(wd, "--cores", "2", rel)
     assert job_counts(r.stdout + r.stderr) == {"simulate": 1}

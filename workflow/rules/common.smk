@@ -48,25 +48,32 @@ def _recording_body(name):
 
 # The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
 # simulated like a configured set, with the parameters its gains job reads from the fit's output.
-FITTED = {
-    **{
-        fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", config["body_models"][b], k)
-        for b in FIT_BODIES
-        for k in config["fit"]["confirm"]
-    },
-    **{
-        fitted_set_id("group", g): _fitted(
-            "group", f"results/fit/groups/{g}/optimum.json", config["body_models"][HUMAN_GROUPS[g]["body_model"]]
-        )
-        for g in HUMAN_NAMES
-    },
-    **{
-        fitted_set_id("recording", g): _fitted(
-            "recording", f"results/recordings/{g}/fit.csv", _recording_body(g), alpha=RECORDINGS["fit"]["alpha"]
-        )
-        for g in REC_NAMES
-    },
-}
+def _fitted_sets():
+    return {
+        **{
+            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", config["body_models"][b], k)
+            for b in FIT_BODIES
+            for k in config["fit"]["confirm"]
+        },
+        **{
+            fitted_set_id("group", g): _fitted(
+                "group", f"results/fit/groups/{g}/optimum.json", config["body_models"][HUMAN_GROUPS[g]["body_model"]]
+            )
+            for g in HUMAN_NAMES
+        },
+        **{
+            fitted_set_id("recording", g): _fitted(
+                "recording", f"results/recordings/{g}/fit.csv", _recording_body(g), alpha=RECORDINGS["fit"]["alpha"]
+            )
+            for g in REC_NAMES
+        },
+    }
+
+
+try:
+    FITTED = _fitted_sets()
+except ValueError as err:  # a name that cannot be part of a set id (fitted_set_id)
+    raise WorkflowError(f"Invalid config: {err}") from None
 PSET_PATTERN = r"[A-Za-z0-9_\-]+/alpha=[^/]+"  # a parameter-set id (dipbalance.core.study.pset_id)
 FITTED_PATTERN = "|".join(re.escape(n) for n in FITTED) or "(?!)"  # exactly the fitted sets' ids
 

@@ -35,6 +35,7 @@ from ..recordings_io import (
 __all__ = [
     "SIMULATED_COLUMNS",
     "simulated_recording_ip",
+    "run_recording_sim",
     "IP_COLUMNS",
     "RecordingGroup",
     "FitSettings",
@@ -284,6 +285,15 @@ def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: Recordi
     table = pd.DataFrame(rows, columns=SIMULATED_COLUMNS)
     write_table(table, out)
     return table
+
+
+def run_recording_sim(group: str, trial_paths: Sequence, estimator: Mapping, body, body_spec, out) -> pd.DataFrame:
+    """Rule ``recording_sim``: :func:`simulated_recording_ip` with the settings ``recordings.estimator`` and
+    the group's ``body`` (``{mass_kg, height_m}``, or a body model name with its entry ``body_spec``)."""
+    est = RecordingSettings.from_config(estimator)
+    return simulated_recording_ip(
+        group, trial_paths, est, FitSettings.from_body(body, body_spec, est.com_height_factor), out
+    )
 
 
 def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir=".") -> pd.DataFrame:
