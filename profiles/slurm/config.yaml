@@ -15,6 +15,7 @@ force-use-threads: true     # as in profiles/default: every `run:` job in the jo
 # group of 10 trials runs them one after the other instead of all at once on its one core.
 set-threads:
   gains: 1
+  gains_fitted: 1
   simulate: 1
   simulate_replicate: 1
   ip: 1
@@ -36,6 +37,7 @@ default-resources:
 
 set-resources:
   gains: {mem_mb: 500, runtime: 5}
+  gains_fitted: {mem_mb: 500, runtime: 5}
   simulate: {mem_mb: 400, runtime: 5}        # one trial; ~0.1 s and ~30 MB at 50 s x 1 kHz
   simulate_replicate: {mem_mb: 400, runtime: 5}
   ip: {mem_mb: 3000, runtime: 20}            # reads the set's 40 trials at once
@@ -64,6 +66,7 @@ set-resources:
   fig_tornado: {mem_mb: 1000, runtime: 10}
   recording_ip: {mem_mb: 1000, runtime: 10}     # one recording group's records (the 66 control records: ~2 s)
   recording_fit: {mem_mb: 2000, runtime: 20}    # the 24,192-cell grid, the group's and every subject's fit
+  recording_sim: {mem_mb: 1000, runtime: 10}    # the recordings' estimator on the fitted set's 40 trials
   poststroke_tables: {mem_mb: 1000, runtime: 10}
   fig_poststroke: {mem_mb: 1000, runtime: 10}
   poststroke_report: {mem_mb: 500, runtime: 5}
@@ -72,8 +75,9 @@ set-resources:
 # Pack the trial jobs: all simulate jobs form group "trials", and one submission takes 10 of its
 # connected components (each trial is its own component), so 40 trials of a set need 4 submissions,
 # not 40. Chunks are cut across sets, so a submission may hold trials of two sets. Snakemake 9.27
-# packs more than 10 once the DAG holds the fit checkpoint's dependants, and a checkpoint that
-# finishes while group jobs are pending makes it submit trials twice and stop: hence the steps above.
+# packed more than 10 once the DAG held a checkpoint's dependants, and a checkpoint that finished
+# while group jobs were pending made it submit trials twice and stop: hence the steps of docs/slurm.md
+# (the fits are no longer checkpoints; docs/slurm.md, "Why three steps").
 groups:
   simulate: trials
 group-components:

@@ -9,6 +9,8 @@ rule gains:
         "results/gains/{pset}.json",
     log:
         "logs/gains/{pset}.log",
+    wildcard_constraints:
+        pset=PSET_PATTERN,
     threads: 0  # no core of Snakemake's count: it runs in the worker pool (rules/common.smk: pooled)
     resources:
         pool_jobs=1,
@@ -24,6 +26,40 @@ rule gains:
             log[0],
             gains_for_set,
             params.pset,
+            params.body,
+            params.controller["Q"],
+            output[0],
+            fs=params.simulation["fs"],
+        )
+
+
+# A fitted set (fitted/<kind>-<name>[-<key>], FITTED in common.smk): its parameters are its fit's optimum, read
+# here from the fit's output; the record's pset is the parameter-set id, which seeds its trials (rule simulate).
+rule gains_fitted:
+    input:
+        source=lambda w: FITTED[w.pset]["source"],
+    output:
+        "results/gains/{pset}.json",
+    log:
+        "logs/gains/{pset}.log",
+    wildcard_constraints:
+        pset=FITTED_PATTERN,
+    threads: 0  # as rule gains
+    resources:
+        pool_jobs=1,
+    params:
+        **settings("gains_fitted"),
+        fitted=fitted_params,
+        body=lambda w: dict(FITTED[w.pset]["body_spec"]),
+        code=code("gains_fitted"),
+    run:
+        from dipbalance.pipeline.gains import fitted_gains
+
+        pooled(
+            log[0],
+            fitted_gains,
+            wildcards.pset,
+            {**params.fitted, "source": str(input.source)},
             params.body,
             params.controller["Q"],
             output[0],

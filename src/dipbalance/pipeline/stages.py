@@ -37,6 +37,8 @@ __all__ = [
     "STAGES",
     "GROUP_FIELDS",
     "RECORDING_FIELDS",
+    "FITTED_UPSTREAM",
+    "FITTED_TRIAL_PATH",
     "stage_params",
     "restrict",
     "stage_modules",
@@ -59,7 +61,15 @@ _SPECTRAL = tuple(
 _COMPARISON = tuple(f"comparison.{k}" for k in ("low_window", "high_window", "sign", "ci_method", "confidence"))
 _WINDOWS = ("comparison.low_window", "comparison.high_window")
 _FIGURES = ("figures.style",)
-_SETS = ("sweeps", "delay_study", "fit.confirm", "fit.body_models", "figures.best_fit")
+_SETS = (
+    "sweeps",
+    "delay_study",
+    "fit.confirm",
+    "fit.body_models",
+    "figures.best_fit",
+    "human_data",
+    "recordings.groups",
+)
 _TRIALS = ("simulation.trials",)
 _GROUPS = ("human_data", "comparison.human_group")
 _RECORDINGS = ("recordings.groups",)
@@ -83,6 +93,20 @@ RECORDING_FIELDS = ("files", "format", "time", "columns")
 _GROUP_JOB = (*(f"human_data.{{group}}.{k}" for k in GROUP_FIELDS), "body_models.{body}")
 
 
+#: The rules whose outputs a fitted set's gains job reads (directly: the fits; or through them), each with the
+#: jobs of its fitted sets that rerun when it reruns: it rewrites the fit's output, and so the fitted sets'
+#: gains, ``simulation.trials`` trials and IP summaries rerun, even when the optimum stays the same (Snakemake
+#: compares file times).
+FITTED_UPSTREAM = {
+    "fit_grid": ("gains_fitted", "simulate", "ip"),
+    "group_fit": ("gains_fitted", "simulate", "ip", "spectral"),
+    "recording_ip": ("gains_fitted", "simulate", "recording_sim"),
+    "recording_fit": ("gains_fitted", "simulate", "recording_sim"),
+}
+#: Every rule of a fitted set's trial path, in order.
+FITTED_TRIAL_PATH = ("gains_fitted", "simulate", "ip", "spectral", "recording_sim")
+
+
 @dataclass(frozen=True)
 class Stage:
     """What one rule reads and runs (see the module docstring)."""
@@ -104,6 +128,13 @@ STAGES: dict[str, Stage] = {
     s.rule: s
     for s in (
         Stage("gains", "dipbalance.pipeline.gains", ("controller.Q", "simulation.fs"), ("body_models.{body}",), _SETS),
+        Stage(
+            "gains_fitted",
+            "dipbalance.pipeline.gains",
+            ("controller.Q", "simulation.fs"),
+            ("body_models.{body}", "recordings.groups.{group}.body", "recordings.fit.alpha"),
+            _SETS,
+        ),
         Stage(
             "simulate",
             "dipbalance.pipeline.trials",
@@ -255,6 +286,13 @@ STAGES: dict[str, Stage] = {
             ("recordings.groups.{group}.body", "body_models.{body}"),
             _RECORDINGS,
         ),
+        Stage(
+            "recording_sim",
+            _S + "recording_sim.py",
+            ("recordings.estimator",),
+            ("recordings.groups.{group}.body", "body_models.{body}"),
+            (*_RECORDINGS, *_TRIALS),
+        ),
         Stage("poststroke_tables", _S + "poststroke_tables.py", ("recordings.comparison",), structure=_RECORDINGS),
         Stage("fig_poststroke", _S + "fig_poststroke.py", _FIGURES, structure=(*_RECORDINGS, "figures.formats")),
         Stage(
@@ -383,12 +421,20 @@ def key_matches(key: str, leaf: str) -> bool:
 
 
 def _set_bodies(config: Mapping) -> list[str]:
-    """Body models of every set a study simulates: the sweeps, the delay study, the fitted optima of
-    ``fit.body_models`` and of the human groups."""
+    """Body models of every set named by its id that a study simulates: the sweeps, the delay study and the
+    best-fit sets of ``fit.body_models`` (rule estimator_bias)."""
     out = [sw["body_model"] for sw in config["sweeps"].values()]
     out += list((config.get("delay_study") or {}).get("body_models", []))
     out += list(config["fit"]["body_models"])
+    return list(dict.fromkeys(out))
+
+
+def _fitted_bodies(config: Mapping) -> list[str]:
+    """Body models of the fitted sets: those of ``fit.body_models``, of the human groups, and of the recording
+    groups whose body is a body model name."""
+    out = list(config["fit"]["body_models"])
     out += [g["body_model"] for g in _groups(config).values()]
+    out += [g["body"] for g in _recording_groups(config).values() if isinstance(g["body"], str)]
     return list(dict.fromkeys(out))
 
 
@@ -408,6 +454,7 @@ def _subject_groups(config: Mapping) -> dict:
 #: The values of a job key's wildcards, per rule: which bodies and groups its jobs read.
 _WILDCARDS = {
     "gains": lambda c: {"body": _set_bodies(c)},
+    "gains_fitted": lambda c: {"body": _fitted_bodies(c), "group": list(_recording_groups(c))},
     "appendix1": lambda c: {"body": [c["appendix1"]["body_model"]]},
     "fit_grid": lambda c: {"body": list(c["fit"]["body_models"])},
     "sensitivity": lambda c: {"body": list(c["fit"]["body_models"])},
@@ -418,6 +465,10 @@ _WILDCARDS = {
     },
     "delay_closed_form": lambda c: {"body": list((c.get("delay_study") or {}).get("body_models", []))},
     "recording_ip": lambda c: {"group": list(_recording_groups(c))},
+    "recording_sim": lambda c: {
+        "group": list(_recording_groups(c)),
+        "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
+    },
     "recording_fit": lambda c: {
         "group": list(_recording_groups(c)),
         "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
@@ -442,14 +493,18 @@ def job_keys(config: Mapping, rule: str) -> list[str]:
 
 def rerun_matrix(config: Mapping, rules: Iterable[str] | None = None) -> dict[str, dict[str, list[str]]]:
     """For every leaf of ``config``: ``{"params": rules whose params hold it, "structure": rules whose
-    jobs or inputs it decides}`` (rules in the order of :data:`STAGES`)."""
+    jobs or inputs it decides, "fitted": the fitted sets' rules it reruns through a fit}`` (rules in the
+    order of :data:`STAGES`; ``fitted``: the :data:`FITTED_UPSTREAM` jobs of every fit whose params hold
+    the leaf)."""
     names = list(rules) if rules is not None else list(STAGES)
     held = {r: (*STAGES[r].keys, *job_keys(config, r)) for r in names}
     out = {}
     for leaf in leaf_paths(config):
+        params = [r for r in names if any(key_matches(k, leaf) for k in held[r])]
         out[leaf] = {
-            "params": [r for r in names if any(key_matches(k, leaf) for k in held[r])],
+            "params": params,
             "structure": [r for r in names if any(key_matches(k, leaf) for k in STAGES[r].structure)],
+            "fitted": [r for r in FITTED_TRIAL_PATH if any(r in FITTED_UPSTREAM.get(u, ()) for u in params)],
         }
     return out
 
@@ -466,9 +521,13 @@ def format_matrix(config: Mapping, workflow_dir=None) -> str:
     """The rerun matrix as text (``python -m dipbalance reruns``): per config leaf the rules whose
     params hold it (and, after ``|``, those whose jobs or inputs it decides), per module the rules
     whose code digest includes it."""
-    lines = ["# config key: rules it reruns | rules whose jobs or inputs it decides"]
+    lines = [
+        "# config key: rules it reruns | rules whose jobs or inputs it decides"
+        " [+ the fitted sets' jobs it reruns through a fit]"
+    ]
     for leaf, v in rerun_matrix(config).items():
         tail = f" | {' '.join(v['structure'])}" if v["structure"] else ""
+        tail += f" + fitted sets: {' '.join(v['fitted'])}" if v["fitted"] else ""
         lines.append(f"{leaf} {' '.join(v['params']) or '-'}{tail}")
     lines.append("")
     lines.append("# module: rules whose code digest includes it")
