@@ -55,6 +55,18 @@ __all__ = [
     "delay_report",
 ]
 
+#: The closed-form metrics of a cell, NaN where the delayed loop is unstable.
+_CLOSED_FORM_METRICS = (
+    "crossing_hz",
+    "crossing_interp_hz",
+    "crossing_pointwise_hz",
+    "asymptote",
+    "diff_low",
+    "diff_high",
+    "rmse",
+    "asymptote_discrete",
+)
+
 #: Columns of ``results/tables/delay_effect.csv``, one row per body model x delay x sensory level.
 DELAY_COLUMNS = [
     "body_model",
@@ -69,14 +81,7 @@ DELAY_COLUMNS = [
     "sigma_r",
     "stable",
     "delay_margin_s",
-    "crossing_hz",
-    "crossing_interp_hz",
-    "crossing_pointwise_hz",
-    "asymptote",
-    "diff_low",
-    "diff_high",
-    "rmse",
-    "asymptote_discrete",
+    *_CLOSED_FORM_METRICS,
     "beta_fit",
     "sigma_r_fit",
     "rmse_fit",
@@ -261,19 +266,6 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
     )
     tag = {"body_model": ps.body_model, "pset": ps.id, "delay_s": ps.delay, "sensory_level": level}
     return row, [fr.assign(**tag) for fr in frames]
-
-
-#: The closed-form metrics of a cell, NaN where the delayed loop is unstable.
-_CLOSED_FORM_METRICS = (
-    "crossing_hz",
-    "crossing_interp_hz",
-    "crossing_pointwise_hz",
-    "asymptote",
-    "diff_low",
-    "diff_high",
-    "rmse",
-    "asymptote_discrete",
-)
 
 
 def _discrete_curve(ctx: _Ctx, body: BodyParams, K, sigma_r: float, d: int, fb: Feedback) -> np.ndarray:
