@@ -107,6 +107,15 @@ def _interrupt(
         while not (_sim_entries(wd) - seen) and time.monotonic() < deadline:
             pass
     proc.send_signal(sig)
+    # One Ctrl-C can be lost: while Snakemake's main thread runs an asyncio loop (asyncio.run), the
+    # first SIGINT only cancels that loop's task, and a task that finishes first swallows it. A user
+    # presses Ctrl-C again; so does the test, up to five times, while the run is still going.
+    for _ in range(5 if sig == signal.SIGINT else 0):
+        try:
+            proc.wait(timeout=3.0)
+            break
+        except subprocess.TimeoutExpired:
+            proc.send_signal(sig)
     try:
         proc.wait(timeout=wait)
     except subprocess.TimeoutExpired:
