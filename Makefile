@@ -64,7 +64,7 @@ test-reruns: $(STAMP)
 test-slurm: $(SLURM_STAMP)
 	PATH="$(SLURM_BIN):$$PATH" bash tests/slurm/run.sh
 
-# make bench [ARGS=--quick | ARGS=--scale]; bench-scale: the 250-set scale sweep alone (~8 min on 2 cores),
+# make bench [ARGS=--quick | ARGS=--floors-only | ARGS=--scale]; bench-scale: the 250-set scale sweep alone (~8 min on 2 cores),
 # compared with the default study already in results/bench.json (see bench/run.py).
 bench: $(STAMP)
 	PATH="$(BIN):$$PATH" python bench/run.py $(ARGS)

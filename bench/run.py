@@ -513,9 +513,10 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     }
 
 
-def bench_execution(project: Path, tmp: Path) -> dict:
+def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict:
     """The full default study on 2 cores and on 1, its no-op, the two floors, and the study without each
-    workaround, all in this sitting; the ratios issue 20 asks for."""
+    workaround, all in this sitting; the ratios issue 20 asks for. ``side_by_side=False`` (``--floors-only``)
+    stops after the floors: the study, its no-op and the two floors (~7 min)."""
     wd, run = _study_run(project, tmp, "study", CORES)
     res = study_measures("full_study", run, count_trials(wd))
     res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
@@ -532,6 +533,8 @@ def bench_execution(project: Path, tmp: Path) -> dict:
         res["snakemake_cpu_per_job_s"], res["floor_trivial_cpu_per_job_s"]
     )
     res["ratio_noop_to_trivial"] = _ratio(res["noop_s"], res["trivial_noop_s"])
+    if not side_by_side:
+        return res
     for name in WITHOUT:
         env = {"DIPBALANCE_WITHOUT": name}
         res.update(noop_measures(f"noop_without_{name}", wd, "--cores", CORES, env_extra=env))
@@ -684,6 +687,7 @@ def parse_args(argv):
     ap.add_argument("--quick", action="store_true", help="skip every Snakemake run")
     ap.add_argument("--scale", action="store_true", help="also run the 250-set scale sweep (~8 min)")
     ap.add_argument("--paper", action="store_true", help="also run the paper's study alone (issue 11's scope)")
+    ap.add_argument("--floors-only", action="store_true", help="the study, its no-op and the floors only (~7 min)")
     ap.add_argument(
         "--scale-only",
         action="store_true",
@@ -715,7 +719,7 @@ def measure(a, cfg: dict, tmp: Path, old: tuple[dict | None, str]) -> dict:
         if a.study_config or a.study_target:
             res.update(bench_study(project, tmp, a.study_config, a.study_target))
         else:
-            res.update(bench_execution(project, tmp))
+            res.update(bench_execution(project, tmp, side_by_side=not a.floors_only))
             res.update(sweep_edit_measures(tmp / "study", None, []))
     if a.scale or a.scale_only:
         res.update(bench_scale(project, tmp, a.scale_sets, a.trials))
