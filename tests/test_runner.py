@@ -336,17 +336,6 @@ def test_without_forkserver_a_script_runs_in_a_new_interpreter(tmp_path, monkeyp
         run_script(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
 
 
-def test_here_a_script_runs_in_this_process_and_its_exit_status_is_an_error(tmp_path):
-    from dipbalance.pipeline.runner import run_script_here
-
-    run_script_here(
-        _script(tmp_path, "open(snakemake.output.table, 'w').write(str(__import__('os').getpid()))\n"), _job(tmp_path)
-    )
-    assert (tmp_path / "out.json").read_text() == str(os.getpid())
-    with pytest.raises(RuleScriptError, match="bad.py failed with exit status 3"):
-        run_script_here(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
-
-
 def test_pool_workers_end_with_the_process_that_started_them(tmp_path):
     """SIGKILL of Snakemake (the OOM killer, a node failure) must not leave workers that go on writing
     outputs nobody records: each worker ends with the process that started it."""

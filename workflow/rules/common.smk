@@ -8,7 +8,7 @@ from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.io import logged
-from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_here, set_pool_size
+from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_fresh, set_pool_size
 from dipbalance.pipeline.workarounds import check_snakemake
 from dipbalance.pipeline.stages import GROUP_FIELDS, RECORDING_FIELDS, STAGES, check_rules, stage_code, stage_params
 from dipbalance.recordings_io import entries_from_config
@@ -130,9 +130,11 @@ def pooled(log_path, func, *args, **kwargs):
 def warm_script(name, input, output, params, wildcards, threads, log):
     """Run ``workflow/scripts/<name>`` for a ``run:`` job in a process forked from a warm server
     (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter; in a
-    SLURM job step, which runs this one job, in the step's own process."""
+    SLURM job step, which runs this one job, in a new interpreter with one BLAS thread (a forkserver's
+    start would not pay back, and the step's own process has loaded BLAS with its default threads,
+    which changes the closed forms' last digits)."""
     job = RuleJob.of(input, output, params, wildcards, threads, log)
-    (run_script_here if workflow.remote_exec else run_script)(SCRIPTS / name, job)
+    (run_script_fresh if workflow.remote_exec else run_script)(SCRIPTS / name, job)
 
 
 def pset_of(wildcards):

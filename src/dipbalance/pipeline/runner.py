@@ -57,7 +57,6 @@ __all__ = [
     "in_pool",
     "run_script",
     "run_script_fresh",
-    "run_script_here",
     "set_pool_size",
 ]
 
@@ -220,17 +219,6 @@ def run_script_fresh(path, job: RuleJob) -> None:
     env = {**os.environ, **SCRIPT_ENV}
     done = subprocess.run([sys.executable, "-c", _FRESH, str(path)], input=pickle.dumps(job), env=env, check=False)
     _check_status(path, job, done.returncode)
-
-
-def run_script_here(path, job: RuleJob) -> None:
-    """Run the rule script ``path`` in this process: for a SLURM job step, a process that runs this one
-    job, where starting a server or an interpreter would not pay back. ``SystemExit`` from the script
-    (:func:`dipbalance.io.rule_log`) becomes :class:`RuleScriptError`."""
-    path = Path(path).resolve()
-    try:
-        _exec_script(str(path), job)
-    except SystemExit as e:
-        _check_status(path, job, e.code if isinstance(e.code, int) else 1)
 
 
 def run_script(path, job: RuleJob) -> None:
