@@ -5,6 +5,10 @@ from snakemake.utils import min_version
 
 min_version("9.27.1")  # the release the workarounds were written for (dipbalance/pipeline/workarounds.py)
 
+from dipbalance.pipeline.workarounds import settle_gc
+
+settle_gc()  # Snakemake's own modules out of the garbage collector's walks; again below, and after the DAG
+
 # A config given with --configfile replaces the default instead of being merged into it (Snakemake merges
 # nested keys, which would mix the default sweeps into a user's study); --config k=v alone edits the default.
 if not workflow.overwrite_configfiles:
@@ -37,6 +41,9 @@ try:
 except ConfigError as err:
     raise WorkflowError(str(err)) from None
 
+save_import_cache()
+settle_gc()  # the validated config, the parameter sets and the rules
+
 
 # Two workarounds for Snakemake 9.27's scheduler (a SIGTERM deadlock; re-evaluation timers that multiply
 # with the default job rate limiter, snakemake/snakemake#3744), on the running scheduler (dipbalance/pipeline/scheduler.py);
@@ -48,6 +55,7 @@ onstart:
     from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds
 
     _install_scheduler_workarounds(workflow.scheduler)
+    settle_gc()  # the DAG's jobs, which every scheduling round would otherwise walk
     set_pool_size(workflow.cores)
     for _m in RUN_MODULES:
         importlib.import_module(_m)

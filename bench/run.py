@@ -460,7 +460,7 @@ def noop_measures(key: str, wd: Path, *args: str, env_extra: dict | None = None)
 #: The workarounds measured side by side (dipbalance/pipeline/workarounds.py): the study without each, on
 #: 2 cores and (REEVALUATION_1CORE) on one. sigterm, a fix of a hang, was measured in two sittings to
 #: cost nothing (docs/speed.md) and is not rerun here.
-WITHOUT = ("forkserver", "reevaluation")
+WITHOUT = ("forkserver", "reevaluation", "gc")
 POOLED_LOGS = ("gains", "simulate", "ip", "spectral", "replicates")
 
 
@@ -541,6 +541,10 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
         _, other = _study_run(project, tmp, f"without_{name}", CORES, env)
         res[f"without_{name}_s"] = other["wall_s"]
         res[f"without_{name}_cpu_s"] = other["cpu_s"]
+        jobs = parse_log(other["log"])["jobs"]
+        res[f"without_{name}_snakemake_cpu_per_job_s"] = (
+            other["own_cpu_s"] / jobs if jobs and other["own_cpu_s"] else None
+        )
         res[f"gain_{name}_share"] = _ratio(other["wall_s"] - run["wall_s"], other["wall_s"])
         res[f"gain_{name}_noop_share"] = _ratio(
             res[f"noop_without_{name}_s"] - res["noop_s"], res[f"noop_without_{name}_s"]

@@ -16,7 +16,7 @@ from snakemake.scheduling.job_scheduler import JobScheduler
 
 from dipbalance.core.errors import ConfigError
 from dipbalance.pipeline.scheduler import graceful_sigterm, install, one_pending_reevaluation
-from dipbalance.pipeline.workarounds import WRITTEN_FOR, check_snakemake
+from dipbalance.pipeline.workarounds import GC_THRESHOLD, WRITTEN_FOR, check_snakemake
 
 
 def test_the_lock_installs_the_snakemake_the_patches_were_written_for():
@@ -129,3 +129,43 @@ def test_sigterm_handler_stops_from_another_thread():
         assert called.wait(2.0)
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+_GC_PROBE = """
+import gc, json, sys
+from dipbalance.pipeline.workarounds import settle_gc
+class Node:  # an object the collector tracks
+    pass
+alive = [Node() for _ in range(1000)]
+before = (gc.get_threshold()[0], gc.get_freeze_count())
+done = settle_gc()
+young = Node()
+print(json.dumps({"done": done, "before": before, "threshold": gc.get_threshold()[0],
+                  "frozen": gc.get_freeze_count(),
+                  "old_in_generations": any(o is alive[0] for g in range(3) for o in gc.get_objects(g)),
+                  "young_in_generations": any(o is young for g in range(3) for o in gc.get_objects(g))}))
+"""
+
+
+@pytest.mark.parametrize("without", ["", "gc"])
+def test_settle_gc_freezes_what_exists_and_raises_the_threshold(without):
+    """In a fresh interpreter (the test process's collector is left alone): settle_gc moves every
+    object that exists to the permanent generation, where the collector no longer walks it
+    (gc.get_objects of the three generations misses it), leaves later objects to the collector,
+    and sets the young threshold; DIPBALANCE_WITHOUT=gc leaves Python's collector as it is."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, DIPBALANCE_WITHOUT=without)
+    out = json.loads(
+        subprocess.run([sys.executable, "-c", _GC_PROBE], env=env, capture_output=True, text=True, check=True).stdout
+    )
+    assert out["before"] == [700, 0]  # Python's defaults, independent of the code under test
+    if without:
+        assert out == {**out, "done": False, "threshold": 700, "frozen": 0, "old_in_generations": True}
+    else:
+        assert out["done"] and out["threshold"] == GC_THRESHOLD
+        assert out["frozen"] >= 1000  # at least the Node objects made before the call
+        assert out["young_in_generations"] and not out["old_in_generations"]

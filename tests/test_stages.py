@@ -24,6 +24,7 @@ from rerun_helpers import (
 from workflow_helpers import LIB, ROOT, env, snakemake
 
 from dipbalance.core.errors import ConfigError
+from dipbalance.pipeline import digest
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.digest import SRC, module_closure, script_imports, source_file
 from dipbalance.pipeline.stages import (
@@ -144,6 +145,43 @@ def test_every_module_an_entry_loads_is_in_its_digest():
         for rule in rules:
             missing = set(loaded[key]) - stage_modules(rule, ROOT)
             assert not missing, f"rule {rule}: {sorted(missing)} loaded but not in its code digest"
+
+
+def test_import_cache_gives_the_closures_of_a_full_parse(tmp_path, monkeypatch):
+    """The import cache (what a Snakemake start reads instead of parsing every file): a cached start
+    gives every stage the closure and digest a parse of every file gives; it parses nothing it has
+    seen (ast.parse made to fail), parses a changed text again, and a damaged cache file is ignored."""
+    cache = tmp_path / ".snakemake/dipbalance/imports.json"
+
+    def closures():
+        return {r: (stage_modules(r, ROOT), stage_code(r, ROOT)) for r in STAGES}
+
+    try:
+        digest.use_import_cache(None)
+        parsed = closures()
+        digest.use_import_cache(cache)
+        assert closures() == parsed
+        digest.save_import_cache()
+        written = json.loads(cache.read_text())
+        modules = {m for r in parsed for m in parsed[r][0] if source_file(m).suffix == ".py"}
+        scripts = {(ROOT / st.entry).read_text() for st in STAGES.values() if st.script}
+        assert len(written) == len(modules) + len(scripts)  # one entry per file parsed, nothing else
+
+        digest.use_import_cache(cache)  # a new start
+        with monkeypatch.context() as m:
+            m.setattr(digest.ast, "parse", lambda *a, **k: pytest.fail("parsed a file the cache holds"))
+            assert closures() == parsed
+            with pytest.raises(pytest.fail.Exception):  # a changed text is parsed again
+                digest._imported("import dipbalance.core.ip\n", "edited.py", None)
+        assert digest._imported("import dipbalance.core.ip\n", "edited.py", None) == {"dipbalance.core.ip"}
+        digest.save_import_cache()
+        assert set(json.loads(cache.read_text())) > set(written)
+
+        cache.write_text("{not json")
+        digest.use_import_cache(cache)
+        assert closures() == parsed
+    finally:
+        digest.use_import_cache(None)
 
 
 def test_editing_a_module_changes_the_digest_of_the_rules_that_import_it(tmp_path):

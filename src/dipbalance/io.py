@@ -203,19 +203,23 @@ def _columns(header, key, need) -> list[int]:
 
 
 def _numbers(body, cols, key, lines, header, allow_nan=()) -> np.ndarray:
-    out = np.empty((len(body), len(cols)))
-    for i, r in enumerate(body):
-        for j, c in enumerate(cols):
-            try:
-                out[i, j] = float(r[c])
-            except (ValueError, IndexError):
-                out[i, j] = np.nan
-            if not np.isfinite(out[i, j]) and j not in allow_nan:
-                cells = ", ".join(f"{header[k]} {r[k] if k < len(r) else ''!r}" for k in sorted(cols))
-                raise ConfigError(
-                    f"{key}: line {lines[i]} ({cells}): {header[c]} is not a finite number; finite numbers required"
-                    + ("" if not allow_nan else f" (NaN is allowed only in {header[cols[allow_nan[0]]]})")
-                )
+    def number(r, c) -> float:
+        try:
+            return float(r[c])
+        except (ValueError, IndexError):
+            return math.nan
+
+    out = np.array([[number(r, c) for c in cols] for r in body], dtype=float).reshape(len(body), len(cols))
+    bad = ~np.isfinite(out)
+    bad[:, list(allow_nan)] = False
+    if bad.any():
+        i, j = (int(x) for x in np.argwhere(bad)[0])  # the first in file order
+        r, c = body[i], cols[j]
+        cells = ", ".join(f"{header[k]} {r[k] if k < len(r) else ''!r}" for k in sorted(cols))
+        raise ConfigError(
+            f"{key}: line {lines[i]} ({cells}): {header[c]} is not a finite number; finite numbers required"
+            + ("" if not allow_nan else f" (NaN is allowed only in {header[cols[allow_nan[0]]]})")
+        )
     return out
 
 

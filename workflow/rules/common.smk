@@ -7,6 +7,7 @@ from snakemake import __version__ as SNAKEMAKE_VERSION
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.digest import save_import_cache, use_import_cache
 from dipbalance.io import logged
 from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_fresh, set_pool_size
 from dipbalance.pipeline.workarounds import check_snakemake
@@ -93,6 +94,11 @@ def settings(rule):
     """The params of ``rule``'s stage: the validated config restricted to the keys it reads, one param per
     top-level section (dipbalance/pipeline/stages.py). An edit of any other key does not rerun it."""
     return stage_params(config, rule)
+
+
+# what each library file imports, parsed once per version of the file (dipbalance/pipeline/digest.py);
+# the Snakefile writes it back after its last rule
+use_import_cache(".snakemake/dipbalance/imports.json")
 
 
 def code(rule):

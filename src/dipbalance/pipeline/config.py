@@ -77,7 +77,9 @@ class Study:
 
 
 def load_schema(path) -> dict:
-    return yaml.safe_load(Path(path).read_text())
+    # libyaml's loader (PyYAML's wheels have it): 12 ms for the schema against 77 ms in pure Python,
+    # paid at every Snakemake start
+    return yaml.load(Path(path).read_text(), Loader=yaml.CSafeLoader)
 
 
 # ============================================================================ plain values and messages

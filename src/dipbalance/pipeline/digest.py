@@ -11,24 +11,42 @@ The walk is conservative: an import inside a function counts as much as one at t
 closure holds every module the stage can load (``tests/test_stages.py`` checks that it holds
 every module an import of the entry point actually loads). Sources are read once per process
 (a Snakemake run parses the workflow once).
+
+Parsing the ~100 files takes ~0.3 s, at every Snakemake start. :func:`use_import_cache` keeps what
+each file's import statements name in a JSON file (the Snakefile's: ``.snakemake/dipbalance/imports.json``),
+keyed by the SHA-256 of the file's text and the module's name, so a changed file is parsed again and
+an unchanged one is not; which of the named modules exist is looked up again at each start.
 """
 
 from __future__ import annotations
 
 import ast
 import hashlib
+import json
+import os
 from collections.abc import Iterable
 from functools import cache
 from pathlib import Path
 
 import dipbalance
 
-__all__ = ["PACKAGE", "SRC", "module_closure", "script_imports", "source_file", "code_digest", "module_of"]
+__all__ = [
+    "PACKAGE",
+    "SRC",
+    "module_closure",
+    "script_imports",
+    "source_file",
+    "code_digest",
+    "module_of",
+    "use_import_cache",
+    "save_import_cache",
+]
 
 PACKAGE = "dipbalance"
 SRC = Path(dipbalance.__file__).parent  # the installed (or editable) package's sources
 
 
+@cache
 def source_file(module: str) -> Path | None:
     """The file a ``dipbalance`` module is built from: ``x.py``, ``x/__init__.py``, or for a compiled
     module the C source ``x.c``; None for a name that is not a module of the package (a class or
@@ -72,9 +90,9 @@ def _import_nodes(body: list) -> list:
     return out
 
 
-def _imported(tree: ast.Module, module: str | None, is_package: bool = False) -> set[str]:
-    """Every ``dipbalance`` module named by an import statement of ``tree`` (also ``from m import x``
-    where ``x`` is a submodule)."""
+def _named(tree: ast.Module, module: str | None, is_package: bool = False) -> set[str]:
+    """Every dotted name an import statement of ``tree`` names as a module or may name as one (also
+    ``m.x`` for ``from m import x``, where ``x`` may be a submodule), inside the package or not."""
     out: set[str] = set()
     for node in _import_nodes(tree.body):
         if isinstance(node, ast.Import):
@@ -85,7 +103,63 @@ def _imported(tree: ast.Module, module: str | None, is_package: bool = False) ->
             target = _resolve(node, module, is_package) if node.level else (node.module or "")
             out.add(target)
             out |= {f"{target}.{a.name}" for a in node.names}
-    return {m for m in out if m.split(".")[0] == PACKAGE and source_file(m) is not None}
+    return out
+
+
+class _ImportCache:
+    """What :func:`_named` gave for a file's text and module name: loaded from ``path``, and the
+    entries used since, which :meth:`save` writes back (so the file never holds a stale entry)."""
+
+    def __init__(self, path: Path | None):
+        self.path, self.used, self.loaded = path, {}, {}
+        if path is not None:
+            try:
+                loaded = json.loads(path.read_text())
+                self.loaded = loaded if isinstance(loaded, dict) else {}
+            except (OSError, ValueError):
+                pass  # none yet, or unreadable: every file is parsed
+
+    def named(self, text: str, filename: str, module: str | None, is_package: bool) -> set[str]:
+        key = hashlib.sha256(f"{module}\0{is_package}\0{text}".encode()).hexdigest()
+        if key not in self.used:
+            hit = self.loaded.get(key)
+            if not isinstance(hit, list):
+                hit = sorted(_named(ast.parse(text, filename), module, is_package))
+            self.used[key] = hit
+        return set(self.used[key])
+
+    def save(self) -> None:
+        if self.path is None or self.used == self.loaded:
+            return
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(self.used, sort_keys=True))
+            os.replace(tmp, self.path)  # whole or not at all, also with two Snakemake starts at once
+        except OSError:
+            pass  # a read-only working directory: the next start parses again
+
+
+_CACHE = _ImportCache(None)
+
+
+def use_import_cache(path) -> None:
+    """Look up and keep the files' import statements in the JSON file ``path`` from now on
+    (:func:`save_import_cache` writes it); ``None``: parse every file, keep nothing."""
+    global _CACHE
+    _CACHE = _ImportCache(None if path is None else Path(path))
+    _direct.cache_clear()
+
+
+def save_import_cache() -> None:
+    """Write the entries used since :func:`use_import_cache`, if they differ from the file's."""
+    _CACHE.save()
+
+
+def _imported(text: str, filename: str, module: str | None, is_package: bool = False) -> set[str]:
+    """Every ``dipbalance`` module named by an import statement of the source ``text``."""
+    named = _CACHE.named(text, filename, module, is_package)
+    return {m for m in named if m.split(".")[0] == PACKAGE and source_file(m) is not None}
 
 
 def _with_parents(module: str) -> set[str]:
@@ -98,8 +172,7 @@ def _direct(module: str) -> frozenset[str]:
     path = source_file(module)
     if path is None or path.suffix != ".py":
         return frozenset()
-    tree = ast.parse(path.read_text(), str(path))
-    return frozenset(_imported(tree, module, path.name == "__init__.py"))
+    return frozenset(_imported(path.read_text(), str(path), module, path.name == "__init__.py"))
 
 
 def module_closure(entries: Iterable[str]) -> set[str]:
@@ -120,7 +193,7 @@ def module_closure(entries: Iterable[str]) -> set[str]:
 def script_imports(path) -> set[str]:
     """The ``dipbalance`` modules a rule script (or any Python file outside the package) imports."""
     p = Path(path)
-    return _imported(ast.parse(p.read_text(), str(p)), None)
+    return _imported(p.read_text(), str(p), None)
 
 
 @cache

@@ -9,11 +9,12 @@ but the one they were written for, instead of turning into silent no-ops.
 
 from __future__ import annotations
 
+import gc
 import os
 
 from ..core.errors import ConfigError
 
-__all__ = ["WORKAROUNDS", "WRITTEN_FOR", "check_snakemake", "enabled"]
+__all__ = ["GC_THRESHOLD", "WORKAROUNDS", "WRITTEN_FOR", "check_snakemake", "enabled", "settle_gc"]
 
 #: The Snakemake release the patches of its internals were written and measured against (environment.lock).
 WRITTEN_FOR = "9.27.1"
@@ -23,6 +24,7 @@ WORKAROUNDS = {
     "reevaluation": "patch: at most one pending scheduler re-evaluation timer (snakemake/snakemake#3744)",
     "sigterm": "patch: Snakemake's SIGTERM handler run on a thread of its own (a deadlock otherwise)",
     "forkserver": "rule scripts and the worker pool forked from a warm forkserver (else each a new interpreter)",
+    "gc": "Snakemake's process: long-lived objects frozen out of the garbage collector, a larger young generation",
 }
 #: the ones that patch Snakemake's internals and so depend on its version. One more was measured and
 #: removed (docs/speed.md): params serialised without importing pandas (0.7 s of a 7-s no-op, 9 %;
@@ -65,3 +67,28 @@ def check_snakemake(version: str) -> None:
             f" ({', '.join(active)}: docs/speed.md). Install the pinned environment (make, environment.lock),"
             f" or run without the patches: {ENV}={','.join(active)}"
         )
+
+
+#: the collector's young-generation threshold in Snakemake's process (Python's default is 700)
+GC_THRESHOLD = 50_000
+
+
+def settle_gc() -> bool:
+    """Freeze the objects that exist now out of the cyclic garbage collector (:func:`gc.freeze`) and
+    raise its young-generation threshold to :data:`GC_THRESHOLD`; returns whether it did (``gc``
+    not in ``DIPBALANCE_WITHOUT``).
+
+    Called by the ``Snakefile`` before its includes, at its end and in ``onstart`` (after the DAG):
+    the imported modules, the validated config and the DAG's jobs live until Snakemake exits, and
+    with Python's default threshold (700 allocations) every young collection of the DAG's build and
+    of each scheduling round also walked them. In a no-op of the default study that was 1.6 s of
+    5.6 s (``gc.callbacks``; a trivial Snakefile of the same size: 0.7 of 2.9 s; ``docs/speed.md``).
+    Frozen objects are never collected, which costs nothing for objects that live to the end; the
+    larger threshold lets at most that many objects of cyclic garbage wait for a collection.
+    Uses only :mod:`gc`'s public interface: no Snakemake internals, so no version check.
+    """
+    if not enabled("gc"):
+        return False
+    gc.freeze()
+    gc.set_threshold(GC_THRESHOLD, *gc.get_threshold()[1:])
+    return True
