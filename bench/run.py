@@ -26,7 +26,8 @@ skipped by ``--quick``):
   wall per trial job (study wall / trials) and the same for the simulate phase alone (log timestamps of
   the first simulate job's start and the last one's end; 1-s resolution);
 - three no-op reruns (``noop_s``: their median; ``noop_runs_s``: each), and the rerun after one sweep edit
-  (one beta value of the first grid sweep);
+  (one beta value of the first grid sweep); ``report_html_s``: ``snakemake --report`` of the finished study
+  (``make reproduce``'s second step);
 - ``--scale``: a 250-set sweep (10 beta log-spaced 0.1-2 x 25 sigma_r log-spaced 0.3-3, 3 significant
   digits, alpha 1e6, table1, 40 trials: 10,000 trials) up to results/tables/human_comparison.csv, with
   the default config's other sections: wall, CPU per trial, Snakemake CPU per job, peak memory of
@@ -526,6 +527,8 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res["full_study_utilisation_jobs"] = _ratio(run["cpu_s"], (log["jobs_span_s"] or 0) * int(CORES))
     res["trial_path_cpu_s"] = trial_path_cpu_s(wd)
     res.update(noop_measures("noop", wd, "--cores", CORES))
+    # make reproduce's second step: Snakemake's HTML report of the finished study
+    res["report_html_s"] = run_snakemake(wd, "--cores", "1", "--report", "results/report.html")["wall_s"]
     res.update(bench_floors(wd, run, tmp))
     res["ratio_study_to_pool_floor"] = _ratio(res["full_study_s"], res["floor_pool_s"])
     res["ratio_trial_path_cpu_to_pool_floor"] = _ratio(res["trial_path_cpu_s"], res["floor_pool_cpu_s"])
