@@ -336,6 +336,20 @@ def test_without_forkserver_a_script_runs_in_a_new_interpreter(tmp_path, monkeyp
         run_script(_script(tmp_path, "raise SystemExit(3)\n", "bad.py"), _job(tmp_path))
 
 
+def test_without_forkserver_pool_workers_are_spawned_with_one_blas_thread():
+    """DIPBALANCE_WITHOUT=forkserver: the pool's workers, new interpreters, have SCRIPT_ENV as a forked
+    worker has (a fair side-by-side), though the parent process has none of it."""
+    code = (
+        "import os\n"
+        "from dipbalance.pipeline.runner import in_pool\n"
+        "print(os.getenv('OPENBLAS_NUM_THREADS'), in_pool(os.getenv, 'OPENBLAS_NUM_THREADS'))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in SCRIPT_ENV}
+    env["DIPBALANCE_WITHOUT"] = "forkserver"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["None", "1"]
+
+
 def test_pool_workers_end_with_the_process_that_started_them(tmp_path):
     """SIGKILL of Snakemake (the OOM killer, a node failure) must not leave workers that go on writing
     outputs nobody records: each worker ends with the process that started it."""

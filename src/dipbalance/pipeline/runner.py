@@ -296,8 +296,11 @@ def _exit_with(pid: int) -> None:
     os._exit(1)
 
 
-def _worker_start(parent: int) -> None:
-    """Initializer of a pool worker: a daemon thread that ends it with its Snakemake (:func:`_exit_with`)."""
+def _worker_start(parent: int, env: dict) -> None:
+    """Initializer of a pool worker: ``env`` (:data:`SCRIPT_ENV`, which a worker forked from the
+    forkserver has already; a spawned one, ``DIPBALANCE_WITHOUT=forkserver``, gets it here, before
+    it imports numpy), and a daemon thread that ends it with its Snakemake (:func:`_exit_with`)."""
+    os.environ.update(env)
     threading.Thread(target=_exit_with, args=(parent,), daemon=True, name="exit with snakemake").start()
 
 
@@ -305,7 +308,10 @@ def _pool() -> concurrent.futures.ProcessPoolExecutor:
     with _POOL_LOCK:
         if _POOL[0] is None:
             _POOL[0] = concurrent.futures.ProcessPoolExecutor(
-                max_workers=_POOL[1], mp_context=_context(), initializer=_worker_start, initargs=(os.getpid(),)
+                max_workers=_POOL[1],
+                mp_context=_context(),
+                initializer=_worker_start,
+                initargs=(os.getpid(), SCRIPT_ENV),
             )
         return _POOL[0]
 
