@@ -514,6 +514,20 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     }
 
 
+def pinned_pool_floor(wd: Path, tmp: Path, cpus: set) -> dict:
+    """Floor (a) with one worker per CPU of ``cpus``, this process and its workers pinned to them (as
+    the one-CPU study is): the same computation's own speedup, against which the study's is read."""
+    cfg = check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, cpus)
+    try:
+        pool = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", len(cpus))
+    finally:
+        os.sched_setaffinity(0, before)
+        shutil.rmtree(tmp / "floor_pool", ignore_errors=True)
+    return pool
+
+
 def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict:
     """The full default study on 2 cores and on 1, its no-op, the two floors, and the study without each
     workaround, all in this sitting; the ratios issue 20 asks for. ``side_by_side=False`` (``--floors-only``)
@@ -559,6 +573,13 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res["full_study_1core_utilisation"] = one["cpu_s"] / one["wall_s"]
     res["full_study_1core_machine_busy"] = one["machine_busy"]
     res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
+    pool1 = pinned_pool_floor(wd, tmp, {0})
+    res["floor_pool_1core_s"] = pool1["wall_s"]
+    res["floor_pool_1core_cpu_s"] = pool1["cpu_s"]
+    res["floor_speedup_1_to_2_cores_ratio"] = _ratio(pool1["wall_s"], res["floor_pool_s"])
+    res["ratio_speedup_to_floor_speedup"] = _ratio(
+        res["speedup_1_to_2_cores_ratio"], res["floor_speedup_1_to_2_cores_ratio"]
+    )
     shutil.rmtree(one_wd)
     wd1, other = _study_run(
         project, tmp, "study_1core_without_reevaluation", "1", {"DIPBALANCE_WITHOUT": "reevaluation"}
