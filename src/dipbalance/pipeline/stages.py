@@ -434,7 +434,7 @@ def _fitted_bodies(config: Mapping) -> list[str]:
     groups whose body is a body model name."""
     out = list(config["fit"]["body_models"])
     out += [g["body_model"] for g in _groups(config).values()]
-    out += [g["body"] for g in _recording_groups(config).values() if isinstance(g["body"], str)]
+    out += _recording_bodies(config)
     return list(dict.fromkeys(out))
 
 
@@ -445,6 +445,11 @@ def _groups(config: Mapping) -> Mapping:
 
 def _recording_groups(config: Mapping) -> Mapping:
     return (config.get("recordings") or {}).get("groups", {})
+
+
+def _recording_bodies(config: Mapping) -> list[str]:
+    """The body models named by recording groups (a group's body may instead be ``{mass_kg, height_m}``)."""
+    return [g["body"] for g in _recording_groups(config).values() if isinstance(g["body"], str)]
 
 
 def _subject_groups(config: Mapping) -> dict:
@@ -467,11 +472,11 @@ _WILDCARDS = {
     "recording_ip": lambda c: {"group": list(_recording_groups(c))},
     "recording_sim": lambda c: {
         "group": list(_recording_groups(c)),
-        "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
+        "body": _recording_bodies(c),
     },
     "recording_fit": lambda c: {
         "group": list(_recording_groups(c)),
-        "body": [g["body"] for g in _recording_groups(c).values() if isinstance(g["body"], str)],
+        "body": _recording_bodies(c),
     },
     "poststroke_report": lambda c: {"group": list(_recording_groups(c))},
 }
