@@ -46,7 +46,7 @@ settle_gc()  # the validated config, the parameter sets and the rules
 
 
 # Two workarounds for Snakemake 9.27's scheduler (a SIGTERM deadlock; re-evaluation timers that multiply
-# with the default job rate limiter, snakemake/snakemake#3744), on the running scheduler (dipbalance/pipeline/scheduler.py);
+# with the default job rate limiter; docs/speed.md), on the running scheduler (dipbalance/pipeline/scheduler.py);
 # the worker pool's size (rules/common.smk: pooled). And the modules the run: blocks call are imported here,
 # once, before any job: two job threads importing scipy at once can fail in CPython 3.11 ("partially
 # initialized module", seen in tests/test_robustness.py).

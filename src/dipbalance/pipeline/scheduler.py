@@ -14,9 +14,10 @@ measurement of ``make bench`` (``docs/speed.md``).
    without the deadlock (``tests/test_robustness.py``).
 2. :func:`one_pending_reevaluation`. With the default ``--max-jobs-per-timespan`` (100/1s) every
    scheduling round starts a timer that triggers another round after the timespan, and that
-   round starts another timer; every finished job starts such a chain (known upstream:
-   snakemake/snakemake#3744). In the paper's study this made 25,749 rounds for 1,993 jobs, each
-   re-examining the ~1,800 ready trials (cProfile of Snakemake's main thread, ``docs/speed.md``).
+   round starts another timer; every finished job starts such a chain (no upstream report we could
+   confirm; the closest is snakemake/snakemake#2967, docs/speed.md). In the paper's study this
+   made 25,749 rounds for 1,993 jobs, each re-examining the ~1,800 ready trials (cProfile of
+   Snakemake's main thread, ``docs/speed.md``).
    With one pending timer at a time the rate limiter still gets its re-check, and a finished
    job still triggers a round of its own. The timer is a daemon thread, so it never delays the
    exit.

@@ -21,7 +21,7 @@ WRITTEN_FOR = "9.27.1"
 
 #: name -> what it does (the names DIPBALANCE_WITHOUT accepts).
 WORKAROUNDS = {
-    "reevaluation": "patch: at most one pending scheduler re-evaluation timer (snakemake/snakemake#3744)",
+    "reevaluation": "patch: at most one pending scheduler re-evaluation timer (docs/speed.md)",
     "sigterm": "patch: Snakemake's SIGTERM handler run on a thread of its own (a deadlock otherwise)",
     "forkserver": "rule scripts and the worker pool forked from a warm forkserver (else each a new interpreter)",
     "gc": "Snakemake's process: long-lived objects frozen out of the garbage collector, a larger young generation",
