@@ -490,10 +490,9 @@ def _study_run(project: Path, tmp: Path, name: str, cores: str, env: dict | None
 def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     """Floor (a), the trial path in a plain process pool, and floor (b), a trivial Snakefile of the study's
     shape (first run, no-op), next to the study run ``run`` in ``wd``."""
-    cfg = check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
+    cfg = _study_config(wd)
     log = parse_log(run["log"])
-    pool = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", int(CORES))
-    shutil.rmtree(tmp / "floor_pool")  # ~5 GB of trial files
+    pool = study_pool_floor(wd, tmp, int(CORES))
     shape = trivial_workflow(log["by_rule"], int(cfg["simulation"]["trials"]))
     twd = tmp / "floor_trivial"
     write_trivial_snakefile(twd, **shape)
@@ -514,18 +513,23 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     }
 
 
-def pinned_pool_floor(wd: Path, tmp: Path, cpus: set) -> dict:
-    """Floor (a) with one worker per CPU of ``cpus``, this process and its workers pinned to them (as
-    the one-CPU study is): the same computation's own speedup, against which the study's is read."""
-    cfg = check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
+def _study_config(wd: Path) -> dict:
+    return check_config(yaml.safe_load((wd / "config/config.yaml").read_text()), SCHEMA, base_dir=str(wd)).config
+
+
+def study_pool_floor(wd: Path, tmp: Path, cores: int, cpus: set | None = None) -> dict:
+    """Floor (a) of the finished study in ``wd`` with ``cores`` workers; with ``cpus``, this process and its
+    workers pinned to them (as the one-CPU study is: the same computation's own speedup, against which the
+    study's is read). Its ~5 GB of trial files are removed afterwards."""
+    cfg = _study_config(wd)
     before = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, cpus)
+    if cpus:
+        os.sched_setaffinity(0, cpus)
     try:
-        pool = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", len(cpus))
+        return pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", cores)
     finally:
         os.sched_setaffinity(0, before)
         shutil.rmtree(tmp / "floor_pool", ignore_errors=True)
-    return pool
 
 
 def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict:
@@ -573,7 +577,7 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res["full_study_1core_utilisation"] = one["cpu_s"] / one["wall_s"]
     res["full_study_1core_machine_busy"] = one["machine_busy"]
     res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
-    pool1 = pinned_pool_floor(wd, tmp, {0})
+    pool1 = study_pool_floor(wd, tmp, 1, cpus={0})
     res["floor_pool_1core_s"] = pool1["wall_s"]
     res["floor_pool_1core_cpu_s"] = pool1["cpu_s"]
     res["floor_speedup_1_to_2_cores_ratio"] = _ratio(pool1["wall_s"], res["floor_pool_s"])
