@@ -371,6 +371,23 @@ def test_slurm_profile_has_resources_for_every_rule():
     assert set(prof["set-resources"]) == set(STAGES), sorted(set(STAGES) ^ set(prof["set-resources"]))
 
 
+def test_slurm_profile_gives_a_thread_to_every_pooled_rule():
+    """The pooled rules take threads: 0 locally (their work queues for the worker pool); in a SLURM job
+    step they run in the step's process, so the profile's set-threads must name exactly them."""
+    import re
+
+    pooled = set()
+    for smk in (ROOT / "workflow/rules").glob("*.smk"):
+        for name, body in re.findall(r"^rule (\w+):\n((?:[ \t].*\n|\n)*)", smk.read_text(), flags=re.M):
+            if "pooled(" in body:
+                assert re.search(r"^\s+threads: 0\b", body, flags=re.M), f"rule {name} is pooled without threads: 0"
+                pooled.add(name)
+    for smk in (ROOT / "workflow/rules").glob("*.smk"):  # `use rule a as b with:` inherits a's run block
+        pooled |= {b for a, b in re.findall(r"^use rule (\w+) as (\w+)", smk.read_text(), flags=re.M) if a in pooled}
+    prof = yaml.safe_load((ROOT / "profiles/slurm/config.yaml").read_text())
+    assert pooled and set(prof["set-threads"]) == pooled, sorted(pooled ^ set(prof["set-threads"]))
+
+
 def test_leaf_paths_of_a_nested_config():
     assert leaf_paths({"a": {"b": 1, "c": {"d": [1]}}, "e": {}}) == ["a.b", "a.c.d", "e"]
 
