@@ -563,9 +563,7 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
         res[f"without_{name}_s"] = other["wall_s"]
         res[f"without_{name}_cpu_s"] = other["cpu_s"]
         jobs = parse_log(other["log"])["jobs"]
-        res[f"without_{name}_snakemake_cpu_per_job_s"] = (
-            other["own_cpu_s"] / jobs if jobs and other["own_cpu_s"] else None
-        )
+        res[f"without_{name}_snakemake_cpu_per_job_s"] = _ratio(other["own_cpu_s"], jobs)
         res[f"gain_{name}_share"] = _ratio(other["wall_s"] - run["wall_s"], other["wall_s"])
         res[f"gain_{name}_noop_share"] = _ratio(
             res[f"noop_without_{name}_s"] - res["noop_s"], res[f"noop_without_{name}_s"]
