@@ -47,15 +47,11 @@ settle_gc()  # the validated config, the parameter sets and the rules
 
 # Two workarounds for Snakemake 9.27's scheduler (a SIGTERM deadlock; re-evaluation timers that multiply
 # with the default job rate limiter; docs/speed.md), on the running scheduler (dipbalance/pipeline/scheduler.py);
-# the worker pool's size (rules/common.smk: pooled). And the modules the run: blocks call are imported here,
-# once, before any job: two job threads importing scipy at once can fail in CPython 3.11 ("partially
-# initialized module", seen in tests/test_robustness.py).
+# the worker pool's size (rules/common.smk: pooled). The run: blocks name their functions (pooled), which the
+# pool's workers import: no job thread of this process imports a module.
 onstart:
-    import importlib
     from dipbalance.pipeline.scheduler import install as _install_scheduler_workarounds
 
     _install_scheduler_workarounds(workflow.scheduler)
     settle_gc()  # the DAG's jobs, which every scheduling round would otherwise walk
     set_pool_size(workflow.cores)
-    for _m in RUN_MODULES:
-        importlib.import_module(_m)

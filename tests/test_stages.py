@@ -34,6 +34,7 @@ from dipbalance.pipeline.stages import (
     module_matrix,
     rerun_matrix,
     restrict,
+    stage_call,
     stage_code,
     stage_modules,
     stage_params,
@@ -371,21 +372,59 @@ def test_slurm_profile_has_resources_for_every_rule():
     assert set(prof["set-resources"]) == set(STAGES), sorted(set(STAGES) ^ set(prof["set-resources"]))
 
 
+def _pooled_rules() -> dict[str, str]:
+    """The rules whose run: block calls pooled, each with its body (a `use rule a as b` copy with a's)."""
+    import re
+
+    bodies, pooled = {}, {}
+    for smk in (ROOT / "workflow/rules").glob("*.smk"):
+        for name, body in re.findall(r"^rule (\w+):\n((?:[ \t].*\n|\n)*)", smk.read_text(), flags=re.M):
+            bodies[name] = body
+            if "pooled(" in body:
+                pooled[name] = body
+    for smk in (ROOT / "workflow/rules").glob("*.smk"):
+        for a, b in re.findall(r"^use rule (\w+) as (\w+)", smk.read_text(), flags=re.M):
+            if a in pooled:
+                pooled[b] = bodies[a]
+    return pooled
+
+
 def test_slurm_profile_gives_a_thread_to_every_pooled_rule():
     """The pooled rules take threads: 0 locally (their work queues for the worker pool); in a SLURM job
     step they run in the step's process, so the profile's set-threads must name exactly them."""
     import re
 
-    pooled = set()
-    for smk in (ROOT / "workflow/rules").glob("*.smk"):
-        for name, body in re.findall(r"^rule (\w+):\n((?:[ \t].*\n|\n)*)", smk.read_text(), flags=re.M):
-            if "pooled(" in body:
-                assert re.search(r"^\s+threads: 0\b", body, flags=re.M), f"rule {name} is pooled without threads: 0"
-                pooled.add(name)
-    for smk in (ROOT / "workflow/rules").glob("*.smk"):  # `use rule a as b with:` inherits a's run block
-        pooled |= {b for a, b in re.findall(r"^use rule (\w+) as (\w+)", smk.read_text(), flags=re.M) if a in pooled}
+    pooled = _pooled_rules()
+    for name, body in pooled.items():
+        assert re.search(r"^\s+threads: 0\b", body, flags=re.M), f"rule {name} is pooled without threads: 0"
     prof = yaml.safe_load((ROOT / "profiles/slurm/config.yaml").read_text())
-    assert pooled and set(prof["set-threads"]) == pooled, sorted(pooled ^ set(prof["set-threads"]))
+    assert pooled and set(prof["set-threads"]) == set(pooled), sorted(set(pooled) ^ set(prof["set-threads"]))
+
+
+def test_pooled_rules_call_a_function_of_their_stage_module_and_import_nothing():
+    """A pooled run: block names a function of its own stage's module (stage_call), which the code digest
+    covers; a fresh interpreter resolves every name to a function defined in that module. No run: block
+    imports: Snakemake's process would load numpy, scipy and control in its job threads."""
+    import re
+
+    calls = {}
+    for name, body in _pooled_rules().items():
+        run = body[body.index("    run:") :]
+        assert not re.search(r"^\s+(from \S+ )?import ", run, flags=re.M), f"rule {name}'s run: block imports"
+        funcs = re.findall(r'pooled\(\s*rule,\s*log\[0\],\s*"(\w+)"', run)
+        assert len(funcs) == run.count("pooled("), f'rule {name}: pooled(rule, log[0], "<function>", ...)'
+        calls.update({f"{name}:{f}": stage_call(name, f) for f in funcs})
+    code = (
+        "import json, pkgutil, sys\n"
+        "t = json.loads(sys.argv[1])\n"
+        "print(json.dumps({k: [callable(f := pkgutil.resolve_name(v)), f.__module__] for k, v in t.items()}))"
+    )
+    r = subprocess.run([sys.executable, "-c", code, json.dumps(calls)], capture_output=True, text=True, env=env())
+    assert r.returncode == 0, r.stderr
+    for key, (is_callable, module) in json.loads(r.stdout).items():
+        assert is_callable and module == calls[key].split(":")[0], (key, module)
+    with pytest.raises(ConfigError, match="script"):
+        stage_call(next(r for r, st in STAGES.items() if st.script), "main")
 
 
 def test_leaf_paths_of_a_nested_config():

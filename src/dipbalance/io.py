@@ -15,8 +15,10 @@ import csv
 import json
 import math
 import os
+import pkgutil
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Iterator, Mapping
@@ -58,6 +60,7 @@ def _process_umask() -> int:
 
 
 _UMASK = _process_umask()
+_IMPORT_LOCK = threading.Lock()  # logged: a job's function imported by one thread at a time
 
 
 @contextlib.contextmanager
@@ -358,10 +361,15 @@ def rule_log(log_path, own_process: bool = True):
 
 def logged(log_path, func, *args, **kwargs):
     """``func(*args, **kwargs)`` under :func:`rule_log` for a job of a ``run:`` block (in a worker of the
-    pool, or in a SLURM job step's process): the one line a rule needs. A job that succeeds ends its
-    log with ``cpu_s: <CPU time of this process during the job>`` (``make bench`` sums them)."""
+    pool, or in a SLURM job step's process): the one line a rule needs. ``func`` is a callable or its
+    name ``"module:function"`` (:func:`pkgutil.resolve_name`), imported here, in the process that runs
+    the job. A job that succeeds ends its log with ``cpu_s: <CPU time of this process during the job>``
+    (``make bench`` sums them)."""
     t0 = time.process_time()
     with rule_log(log_path, own_process=False) as log:
+        if isinstance(func, str):
+            with _IMPORT_LOCK:  # one job thread at a time (CPython 3.11 can fail a concurrent first import)
+                func = pkgutil.resolve_name(func)
         out = func(*args, **kwargs)
         print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
         return out

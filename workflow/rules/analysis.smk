@@ -19,11 +19,10 @@ rule ip:
         **settings("ip"),
         code=code("ip"),
     run:
-        from dipbalance.pipeline.analysis import analyse_set
-
         pooled(
+            rule,
             log[0],
-            analyse_set,
+            "analyse_set",
             input.trials,
             input.gains,
             params.analysis,
@@ -95,10 +94,15 @@ rule spectral:
         **settings("spectral"),
         code=code("spectral"),
     run:
-        from dipbalance.pipeline.spectral import analyse_set_spectral
-
         pooled(
-            log[0], analyse_set_spectral, input.trials, input.gains, params.analysis, output.trials, output.summary
+            rule,
+            log[0],
+            "analyse_set_spectral",
+            input.trials,
+            input.gains,
+            params.analysis,
+            output.trials,
+            output.summary,
         )
 
 
@@ -116,6 +120,4 @@ rule spectral_tables:
     params:
         code=code("spectral_tables"),
     run:
-        from dipbalance.pipeline.spectral import build_spectral_table
-
-        pooled(log[0], build_spectral_table, input, output.csv, output.parquet)
+        pooled(rule, log[0], "build_spectral_table", input, output.csv, output.parquet)

@@ -11,7 +11,15 @@ from dipbalance.pipeline.digest import save_import_cache, use_import_cache
 from dipbalance.io import logged
 from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_fresh, set_pool_size
 from dipbalance.pipeline.workarounds import check_snakemake
-from dipbalance.pipeline.stages import GROUP_FIELDS, RECORDING_FIELDS, STAGES, check_rules, stage_code, stage_params
+from dipbalance.pipeline.stages import (
+    GROUP_FIELDS,
+    RECORDING_FIELDS,
+    STAGES,
+    check_rules,
+    stage_call,
+    stage_code,
+    stage_params,
+)
 from dipbalance.recordings_io import entries_from_config
 
 # The workaround of Snakemake's internals was written for one release (dipbalance/pipeline/workarounds.py)
@@ -108,8 +116,6 @@ def code(rule):
 
 
 SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
-# the modules the run: blocks call (the others run their script in a process of its own)
-RUN_MODULES = sorted({s.entry for s in STAGES.values() if not s.script})
 
 
 # At most pool_jobs pooled jobs at once (a resource, default POOL_JOBS_PER_CORE x --cores): the pool's --cores
@@ -124,13 +130,16 @@ if (
     workflow.register_resource("pool_jobs", POOL_JOBS_PER_CORE * int(workflow.resource_settings.cores))
 
 
-def pooled(log_path, func, *args, **kwargs):
+def pooled(rule, log_path, func, *args, **kwargs):
     """``func(*args, **kwargs)`` of a short library job (gains, simulate, ip, spectral) under its log, in a worker of the
     pool of --cores processes (dipbalance/pipeline/runner.py); in a SLURM job step, which runs one job or
-    a group of them, in the step's own process (a pool would not pay back its start there)."""
+    a group of them, in the step's own process (a pool would not pay back its start there). ``func`` is the
+    name of a function of ``rule``'s stage module (stage_call), imported where the job runs: Snakemake's
+    process imports none of the numerical libraries, and a rule can call only what its code digest covers."""
+    target = stage_call(rule, func)
     if workflow.remote_exec:
-        return logged(log_path, func, *args, **kwargs)
-    return in_pool(logged, log_path, func, *args, **kwargs)
+        return logged(log_path, target, *args, **kwargs)
+    return in_pool(logged, log_path, target, *args, **kwargs)
 
 
 def warm_script(name, input, output, params, wildcards, threads, log):

@@ -22,10 +22,8 @@ rule simulate_replicate:
         **settings("simulate_replicate"),
         code=code("simulate_replicate"),
     run:
-        from dipbalance.pipeline.trials import simulate_to_file
-
         sim = {**params.simulation, "base_seed": int(wildcards.seed)}
-        pooled(log[0], simulate_to_file, input.gains, int(wildcards.trial), sim, output[0])
+        pooled(rule, log[0], "simulate_to_file", input.gains, int(wildcards.trial), sim, output[0])
 
 
 use rule ip as ip_replicate with:

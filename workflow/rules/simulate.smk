@@ -20,11 +20,10 @@ rule gains:
         body=body_spec,
         code=code("gains"),
     run:
-        from dipbalance.pipeline.gains import gains_for_set
-
         pooled(
+            rule,
             log[0],
-            gains_for_set,
+            "gains_for_set",
             params.pset,
             params.body,
             params.controller["Q"],
@@ -53,11 +52,10 @@ rule gains_fitted:
         body=lambda w: dict(FITTED[w.pset]["body_spec"]),
         code=code("gains_fitted"),
     run:
-        from dipbalance.pipeline.gains import fitted_gains
-
         pooled(
+            rule,
             log[0],
-            fitted_gains,
+            "fitted_gains",
             wildcards.pset,
             {**params.fitted, "source": str(input.source)},
             params.body,
@@ -82,6 +80,4 @@ rule simulate:
         **settings("simulate"),
         code=code("simulate"),
     run:
-        from dipbalance.pipeline.trials import simulate_to_file
-
-        pooled(log[0], simulate_to_file, input.gains, int(wildcards.trial), params.simulation, output[0])
+        pooled(rule, log[0], "simulate_to_file", input.gains, int(wildcards.trial), params.simulation, output[0])

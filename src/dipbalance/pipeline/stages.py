@@ -43,6 +43,7 @@ __all__ = [
     "restrict",
     "stage_modules",
     "stage_code",
+    "stage_call",
     "check_rules",
     "leaf_paths",
     "key_matches",
@@ -376,6 +377,18 @@ def stage_code(rule: str, workflow_dir=None) -> str:
         text = (_root(workflow_dir) / st.entry).read_bytes()
         digest = hashlib.sha256(digest.encode() + b"\0" + text).hexdigest()[:16]
     return digest
+
+
+def stage_call(rule: str, func: str) -> str:
+    """The name ``"module:function"`` of function ``func`` of ``rule``'s ``run:`` module (its stage's entry),
+    which :func:`dipbalance.io.logged` resolves in the process that runs the job: a ``run:`` block can call
+    only what its code digest covers, and Snakemake's own process never imports the numerical modules.
+
+    Raises :class:`~dipbalance.core.errors.ConfigError` for a rule whose entry is a script."""
+    st = STAGES[rule]
+    if st.script:
+        raise ConfigError(f"rule {rule} runs the script {st.entry}, not a function of a module")
+    return f"{st.entry}:{func}"
 
 
 def check_rules(rules: Iterable, config: Mapping, workflow_dir=None) -> None:
