@@ -34,6 +34,9 @@ skipped by ``--quick``):
   Snakemake's process (VmHWM) and the cost per trial relative to the default study's.
   ``--scale-only`` runs just that and compares with the default study in an existing results/bench.json
   (the file is updated, not replaced).
+- ``--speedup N`` runs only the 1 -> 2 core speedup, N rounds of the study and of floor (a) on 2 cores and
+  pinned to one CPU, in ABBA order, with the hypervisor's steal share of each run (:func:`bench_speedup`;
+  results/bench.json is updated, not replaced).
 """
 
 from __future__ import annotations
@@ -90,6 +93,7 @@ GOALS = {
     "ratio_trial_path_cpu_to_pool_floor": (1.1, None),
     "ratio_snakemake_cpu_per_job_to_trivial": (1.2, None),
     "speedup_1_to_2_cores_ratio": (None, 1.9),
+    "speedup_median_ratio": (None, 1.9),
     "ratio_noop_to_trivial": (1.25, None),
     "gain_forkserver_share": (None, 0.10),
     "gain_reevaluation_share": (None, 0.10),
@@ -257,10 +261,29 @@ def _reap_orphans(timeout_s: float = 30.0) -> None:
             return
 
 
+def _cpu_times(cpus: set | None = None) -> tuple[float, float, float]:
+    """(busy, steal, total) jiffies since boot of the CPUs ``cpus``, all of them if None (/proc/stat).
+    Busy is all but idle and iowait, steal included; steal is the time the hypervisor ran another guest
+    while this one had work (the share of it is ``steal_share``: wall time that no process here was given)."""
+    rows = [ln.split() for ln in Path("/proc/stat").read_text().splitlines() if re.match(r"cpu\d+ ", ln)]
+    busy = steal = total = 0.0
+    for r in rows:
+        if cpus is None or int(r[0][3:]) in cpus:
+            v = [float(x) for x in r[1:]]
+            busy, steal, total = busy + sum(v) - v[3] - v[4], steal + v[7], total + sum(v)
+    return busy, steal, total
+
+
 def _machine_times() -> tuple[float, float]:
     """(busy, total) jiffies of all CPUs since boot (/proc/stat: idle and iowait are not busy)."""
-    v = [float(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
-    return sum(v) - v[3] - v[4], sum(v)
+    busy, _, total = _cpu_times()
+    return busy, total
+
+
+def _steal_share(before: tuple, after: tuple) -> float | None:
+    """The share of the CPUs' time stolen between two :func:`_cpu_times` readings."""
+    total = after[2] - before[2]
+    return (after[1] - before[1]) / total if total else None
 
 
 def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set | None = None) -> dict:
@@ -271,7 +294,9 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set
     -------
     dict
         ``wall_s``; ``machine_busy`` (the share of all the machine's CPU time that was not idle
-        meanwhile: also the kernel's writeback of the trial files, and any other load); ``cpu_s``
+        meanwhile: also the kernel's writeback of the trial files, and any other load); ``steal_share``
+        (the share of the time of the CPUs it ran on, ``cpus`` or all, that the hypervisor gave to another
+        guest: :func:`_cpu_times`); ``cpu_s``
         (Snakemake and every process it started, children rusage; those
         that outlive it, such as the rule-script forkserver, are adopted and reaped here);
         ``own_cpu_s`` (Snakemake's process alone); ``peak_rss_mb`` (its VmHWM, or else the
@@ -285,6 +310,7 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set
     _adopt_orphans()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     busy0, total0 = _machine_times()
+    used0 = _cpu_times(cpus)
     t = time.perf_counter()
     pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
     with open(wd / "bench_snakemake.out", "w") as out:
@@ -300,6 +326,7 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set
         p.wait()
     wall = time.perf_counter() - t
     busy1, total1 = _machine_times()
+    steal = _steal_share(used0, _cpu_times(cpus))
     _reap_orphans()
     if p.returncode:
         tail = "\n".join((wd / "bench_snakemake.out").read_text().splitlines()[-25:])
@@ -311,6 +338,7 @@ def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set
     return {
         "wall_s": wall,
         "machine_busy": (busy1 - busy0) / (total1 - total0),
+        "steal_share": steal,
         "cpu_s": cpu,
         "own_cpu_s": own,
         "peak_rss_mb": peak_kb / 1024,
@@ -505,6 +533,7 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
         "floor_pool_s": pool["wall_s"],
         "floor_pool_cpu_s": pool["cpu_s"],
         "floor_pool_utilisation": pool["cpu_s"] / (pool["wall_s"] * int(CORES)),
+        "floor_pool_steal_share": pool["steal_share"],
         "floor_trivial_jobs": tjobs,
         "floor_trivial_s": first["wall_s"],
         "floor_trivial_cpu_per_job_s": _ratio(first["own_cpu_s"], tjobs),
@@ -520,13 +549,16 @@ def _study_config(wd: Path) -> dict:
 def study_pool_floor(wd: Path, tmp: Path, cores: int, cpus: set | None = None) -> dict:
     """Floor (a) of the finished study in ``wd`` with ``cores`` workers; with ``cpus``, this process and its
     workers pinned to them (as the one-CPU study is: the same computation's own speedup, against which the
-    study's is read). Its ~5 GB of trial files are removed afterwards."""
+    study's is read). Its ~5 GB of trial files are removed afterwards. Returns :func:`floors.pool_floor`'s
+    measures and ``steal_share`` (of the CPUs it ran on, as :func:`run_snakemake`)."""
     cfg = _study_config(wd)
     before = os.sched_getaffinity(0)
     if cpus:
         os.sched_setaffinity(0, cpus)
     try:
-        return pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", cores)
+        t0 = _cpu_times(cpus)
+        res = pool_floor(study_sets(wd), cfg["simulation"], cfg["analysis"], tmp / "floor_pool", cores)
+        return {**res, "steal_share": _steal_share(t0, _cpu_times(cpus))}
     finally:
         os.sched_setaffinity(0, before)
         shutil.rmtree(tmp / "floor_pool", ignore_errors=True)
@@ -542,6 +574,7 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     log = parse_log(run["log"])
     res["full_study_utilisation"] = run["cpu_s"] / (run["wall_s"] * int(CORES))
     res["full_study_machine_busy"] = run["machine_busy"]
+    res["full_study_steal_share"] = run["steal_share"]
     res["full_study_utilisation_jobs"] = _ratio(run["cpu_s"], (log["jobs_span_s"] or 0) * int(CORES))
     res["trial_path_cpu_s"] = trial_path_cpu_s(wd)
     res.update(noop_measures("noop", wd, "--cores", CORES))
@@ -574,11 +607,15 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res["full_study_1core_cpu_s"] = one["cpu_s"]
     res["full_study_1core_utilisation"] = one["cpu_s"] / one["wall_s"]
     res["full_study_1core_machine_busy"] = one["machine_busy"]
+    res["full_study_1core_steal_share"] = one["steal_share"]
     res["speedup_1_to_2_cores_ratio"] = _ratio(one["wall_s"], run["wall_s"])
+    res["full_study_cpu_2_to_1_core_ratio"] = _ratio(run["cpu_s"], one["cpu_s"])
     pool1 = study_pool_floor(wd, tmp, 1, cpus={0})
     res["floor_pool_1core_s"] = pool1["wall_s"]
     res["floor_pool_1core_cpu_s"] = pool1["cpu_s"]
+    res["floor_pool_1core_steal_share"] = pool1["steal_share"]
     res["floor_speedup_1_to_2_cores_ratio"] = _ratio(pool1["wall_s"], res["floor_pool_s"])
+    res["floor_pool_cpu_2_to_1_core_ratio"] = _ratio(res["floor_pool_cpu_s"], pool1["cpu_s"])
     res["ratio_speedup_to_floor_speedup"] = _ratio(
         res["speedup_1_to_2_cores_ratio"], res["floor_speedup_1_to_2_cores_ratio"]
     )
@@ -590,6 +627,61 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res["gain_reevaluation_1core_share"] = _ratio(other["wall_s"] - one["wall_s"], other["wall_s"])
     shutil.rmtree(wd1)
     return res
+
+
+def _unstolen(run: dict, cpus: int) -> float:
+    """CPU-seconds the hypervisor left to a run on ``cpus`` CPUs: wall x cpus x (1 - its steal share)."""
+    return run["wall_s"] * cpus * (1 - (run["steal_share"] or 0.0))
+
+
+def bench_speedup(project: Path, tmp: Path, rounds: int) -> dict:
+    """The 1 -> 2 core speedup, settled over ``rounds`` rounds (``--speedup N``): in each, the study from empty
+    on 2 cores and pinned to one CPU, and floor (a) with 2 workers and pinned to one CPU; round 0 in the
+    order study 2, study 1, floor 2, floor 1 and every other round reversed (ABBA), so that a drift of
+    the machine's speed falls on both sides. Returns each round's speedups and steal shares, and their
+    medians: the study's speedup, the plain pool's, their ratio, and the study's speedup of the CPU time
+    the hypervisor left (:func:`_unstolen`: wall x CPUs x (1 - steal share), 1 CPU over 2)."""
+    rows = {k: [] for k in ("study_2", "study_1", "floor_2", "floor_1")}
+    gains_wd = None
+
+    def study(cores):
+        nonlocal gains_wd
+        wd, r = _study_run(project, tmp, f"speedup_study_{cores}_{len(rows['study_' + cores])}", cores)
+        rows["study_" + cores].append(r)
+        if gains_wd is None:
+            gains_wd = wd  # the floor simulates from this study's gains
+        else:
+            shutil.rmtree(wd)
+
+    def floor(cores):
+        rows[f"floor_{cores}"].append(study_pool_floor(gains_wd, tmp, int(cores), cpus=set(range(int(cores)))))
+
+    steps = (lambda: study(CORES), lambda: study("1"), lambda: floor(CORES), lambda: floor("1"))
+    for r in range(rounds):
+        for step in steps if r % 2 == 0 else steps[::-1]:
+            step()
+    s2, s1, f2, f1 = (rows[k] for k in ("study_2", "study_1", "floor_2", "floor_1"))
+    speedup = [a["wall_s"] / b["wall_s"] for a, b in zip(s1, s2)]
+    floor_speedup = [a["wall_s"] / b["wall_s"] for a, b in zip(f1, f2)]
+    unstolen = [_unstolen(a, 1) / (_unstolen(b, int(CORES)) / int(CORES)) for a, b in zip(s1, s2)]
+    med = statistics.median
+    return {
+        "speedup_rounds": rounds,
+        "speedup_study_2_cores_s": [r["wall_s"] for r in s2],
+        "speedup_study_1_core_s": [r["wall_s"] for r in s1],
+        "speedup_floor_2_cores_s": [r["wall_s"] for r in f2],
+        "speedup_floor_1_core_s": [r["wall_s"] for r in f1],
+        "speedup_study_2_cores_steal": [r["steal_share"] for r in s2],
+        "speedup_floor_2_cores_steal": [r["steal_share"] for r in f2],
+        "speedup_study_cpu_2_to_1_core": [a["cpu_s"] / b["cpu_s"] for a, b in zip(s2, s1)],
+        "speedup_floor_cpu_2_to_1_core": [a["cpu_s"] / b["cpu_s"] for a, b in zip(f2, f1)],
+        "speedup_each_ratio": speedup,
+        "floor_speedup_each_ratio": floor_speedup,
+        "speedup_median_ratio": med(speedup),
+        "floor_speedup_median_ratio": med(floor_speedup),
+        "ratio_speedup_to_floor_speedup_median": med(a / b for a, b in zip(speedup, floor_speedup)),
+        "speedup_of_unstolen_time_median_ratio": med(unstolen),
+    }
 
 
 # ============================================================================ scale sweep
@@ -699,6 +791,9 @@ def print_table(res: dict) -> dict:
     verdicts = {}
     print(f"{'measure':<40}{'value':>14}  {'goal':<22}{'met'}")
     for k, v in res.items():
+        if isinstance(v, list) and v and all(isinstance(x, float) for x in v):  # one value per round
+            print(f"{k:<40}  {', '.join(_fmt(k, x) for x in v)}")
+            continue
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             continue
         goal, verdict, met = goal_status(k, v)
@@ -723,6 +818,13 @@ def parse_args(argv):
         action="store_true",
         help="run only the scale sweep; compare with the default study in --out, and update it",
     )
+    ap.add_argument(
+        "--speedup",
+        type=int,
+        metavar="N",
+        default=0,
+        help="run only N rounds of the 1 -> 2 core speedup of the study and of floor (a), ABBA (~9 min a round)",
+    )
     ap.add_argument("--out", default=str(ROOT / "results/bench.json"))
     hidden = argparse.SUPPRESS  # smoke tests of the Snakemake code paths on a small study
     ap.add_argument("--project", default=str(ROOT), help=hidden)  # the checkout whose workflow is copied
@@ -737,6 +839,8 @@ def measure(a, cfg: dict, tmp: Path, old: tuple[dict | None, str]) -> dict:
     """Run the measures that ``a`` asks for; return them in report order."""
     res = {}
     project = Path(a.project).resolve()
+    if a.speedup:
+        return bench_speedup(project, tmp, a.speedup)
     if not a.scale_only:
         res.update(bench_library(cfg))
         res.update(bench_trial_job(cfg, tmp))
@@ -775,8 +879,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="dipbalance-bench-") as tmp:
         res = measure(a, cfg, Path(tmp), old)
     verdicts = print_table(res)
-    if a.scale_only and old[0]:  # keep the default-study numbers next to the new scale ones
-        res = {**old[0], **res, "scale_measured_at": started, "scale_machine": machine}
+    if (a.scale_only or a.speedup) and old[0]:  # keep the default-study numbers next to the new ones
+        tag = "scale" if a.scale_only else "speedup"
+        res = {**old[0], **res, f"{tag}_measured_at": started, f"{tag}_machine": machine}
     else:
         res.update(measured_at=started, machine=machine)
     res.update(goals={k: list(v) for k, v in GOALS.items()}, goals_met={**res.get("goals_met", {}), **verdicts})
