@@ -173,11 +173,15 @@ def test_simulated_rmse_beside_the_closed_form(tmp_path):
     assert (ci["hi"] - ci["mean"]).to_numpy() == pytest.approx(np.full(3, 4.302652729911275 * 0.1 / np.sqrt(3)))
 
 
+def test_no_rule_is_a_checkpoint():
+    """The fitted sets have fixed names known at parse time: no checkpoint (a second DAG pass at every start)."""
+    assert not re.search(r"^checkpoint ", "".join(p.read_text() for p in (ROOT / "workflow/rules").glob("*.smk")), re.M)
+
+
 # ============================================================================ in the tiny study
 @pytest.mark.workflow
 def test_tiny_study_simulates_every_fitted_set_under_its_fixed_name(tiny_study):
     wd, cfg, _ = tiny_study
-    assert not re.search(r"^checkpoint ", "".join(p.read_text() for p in (ROOT / "workflow/rules").glob("*.smk")), re.M)
     expect = {}
     for b in cfg["fit"]["body_models"]:
         opt = read_json(wd / f"results/fit/{b}/optimum.json")
