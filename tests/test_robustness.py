@@ -18,8 +18,6 @@ import pyarrow.parquet as pq
 import pytest
 from workflow_helpers import copy_project, env, load_tiny, snakemake, write_config
 
-from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE
-
 pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
 
 TABLES = "results/tables/human_comparison.csv"
@@ -28,6 +26,9 @@ TABLES = "results/tables/human_comparison.csv"
 REF_TRIALS = 10
 N_SETS = 5
 PROGRESS = re.compile(r"^(\d+) of (\d+) steps \(")
+# pooled jobs in flight at once in an interrupted run (--resources pool_jobs; the default is 2 x --cores):
+# a resumed run may redo at most these
+POOL_JOBS = 3
 
 
 def _cfg(trials=REF_TRIALS):
@@ -80,6 +81,7 @@ def _interrupt(
     ``at_new_file``, as soon as a file appears in results/sim after that (a trial job has just started
     writing), and wait for it to exit. Returns its output."""
     cmd = [sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", str(cores), TABLES]
+    cmd += ["--resources", f"pool_jobs={POOL_JOBS}"]  # the bound _check_resumed holds it to
     # default SIGINT handling, as under a terminal's Ctrl-C: a shell that starts the suite in the
     # background (no job control) passes SIGINT on as ignored, and Python then installs no handler
     proc = subprocess.Popen(
@@ -148,12 +150,11 @@ def _check_interrupted(wd: Path, killed: bool = False) -> dict[Path, int]:
     return done
 
 
-def _check_resumed(ref: Path, wd: Path, interrupted: dict[Path, int], cores: int) -> None:
+def _check_resumed(ref: Path, wd: Path, interrupted: dict[Path, int]) -> None:
     """The resumed run redid at most the jobs in flight at the interrupt and matches the reference."""
     rewritten = [p for p, m in interrupted.items() if p.stat().st_mtime_ns != m]
-    # in flight: at most POOL_JOBS_PER_CORE x cores pooled jobs (rules/common.smk, resource pool_jobs)
-    in_flight = POOL_JOBS_PER_CORE * cores
-    assert len(rewritten) <= in_flight, f"the resumed run simulated finished trials again: {rewritten}"
+    # in flight: at most POOL_JOBS pooled jobs (the interrupted run's --resources pool_jobs)
+    assert len(rewritten) <= POOL_JOBS, f"the resumed run simulated finished trials again: {rewritten}"
     files = _data_files(ref)
     assert files == _data_files(wd)
     for rel in files:
@@ -170,7 +171,7 @@ def test_interrupted_run_resumes_to_identical_results_on_one_core(reference, tmp
     _interrupt(wd, cfgfile, signal.SIGINT, cores=1, after_steps=N_SETS + 4)  # 9 jobs: gains and trials
     done = _check_interrupted(wd)
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "1", TABLES)
-    _check_resumed(ref, wd, done, cores=1)
+    _check_resumed(ref, wd, done)
 
 
 def test_sigterm_lets_running_jobs_finish_and_leaves_no_partial_trial(reference, tmp_path):
@@ -185,7 +186,7 @@ def test_sigterm_lets_running_jobs_finish_and_leaves_no_partial_trial(reference,
         assert "Will exit after finishing currently running jobs" in out, out[-3000:]
         done = _check_interrupted(wd)
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
-    _check_resumed(ref, wd, done, cores=2)
+    _check_resumed(ref, wd, done)
 
 
 def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
@@ -202,7 +203,7 @@ def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
         done = _check_interrupted(wd, killed=True)
         snakemake(wd, "--configfile", str(cfgfile), "--unlock")
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
-    _check_resumed(ref, wd, done, cores=2)
+    _check_resumed(ref, wd, done)
 
 
 def test_more_trials_leave_existing_trials_untouched(reference, tmp_path):
