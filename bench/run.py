@@ -391,9 +391,10 @@ def count_trials(wd: Path) -> int:
 
 
 # ============================================================================ default study
-def study_measures(prefix: str, run: dict, trials: int) -> dict:
-    """The measures of one study run (keys prefixed with ``prefix``, except the per-trial ones)."""
-    log = parse_log(run["log"])
+def study_measures(prefix: str, run: dict, trials: int, log: dict | None = None) -> dict:
+    """The measures of one study run (keys prefixed with ``prefix``, except the per-trial ones); ``log``:
+    the run's :func:`parse_log`, if already read."""
+    log = log or parse_log(run["log"])
     jobs, phase = log["jobs"], log["simulate_phase_s"]
     n_sim = log["by_rule"].get("simulate", 0)
     return {
@@ -490,11 +491,13 @@ def noop_measures(key: str, wd: Path, *args: str, env_extra: dict | None = None)
 #: 2 cores and (REEVALUATION_1CORE) on one. sigterm, a fix of a hang, was measured in two sittings to
 #: cost nothing (docs/speed.md) and is not rerun here.
 WITHOUT = ("forkserver", "reevaluation", "gc")
-POOLED_LOGS = ("gains", "simulate", "ip", "spectral", "replicates")
+#: The logs of the pooled jobs that floor (a) does again (it reads the study's gains files).
+POOLED_LOGS = ("simulate", "ip", "spectral")
 
 
 def trial_path_cpu_s(wd: Path) -> float:
-    """CPU time of the study's pooled jobs: the ``cpu_s:`` lines their logs end with (dipbalance.io.logged)."""
+    """CPU time of the study's jobs that floor (a) does again (:data:`POOLED_LOGS`): the ``cpu_s:`` lines
+    their logs end with (dipbalance.io.logged)."""
     total = 0.0
     for d in POOLED_LOGS:
         for log in (wd / "logs" / d).rglob("*.log"):
@@ -515,11 +518,10 @@ def _study_run(project: Path, tmp: Path, name: str, cores: str, env: dict | None
     return wd, run_snakemake(wd, "--cores", cores, env_extra=env, cpus=set(range(int(cores))))
 
 
-def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
+def bench_floors(wd: Path, log: dict, tmp: Path) -> dict:
     """Floor (a), the trial path in a plain process pool, and floor (b), a trivial Snakefile of the study's
-    shape (first run, no-op), next to the study run ``run`` in ``wd``."""
+    shape (first run, no-op), next to the finished study in ``wd`` (``log``: its run's :func:`parse_log`)."""
     cfg = _study_config(wd)
-    log = parse_log(run["log"])
     pool = study_pool_floor(wd, tmp, int(CORES))
     shape = trivial_workflow(log["by_rule"], int(cfg["simulation"]["trials"]))
     twd = tmp / "floor_trivial"
@@ -528,7 +530,6 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
     first = run_snakemake(twd, *targs)
     tjobs = parse_log(first["log"])["jobs"]
     noop = noop_measures("trivial_noop", twd, *targs)
-    own = run["own_cpu_s"]
     return {
         "floor_pool_s": pool["wall_s"],
         "floor_pool_cpu_s": pool["cpu_s"],
@@ -537,7 +538,6 @@ def bench_floors(wd: Path, run: dict, tmp: Path) -> dict:
         "floor_trivial_jobs": tjobs,
         "floor_trivial_s": first["wall_s"],
         "floor_trivial_cpu_per_job_s": _ratio(first["own_cpu_s"], tjobs),
-        "snakemake_cpu_per_job_s": _ratio(own, log["jobs"]),
         **noop,
     }
 
@@ -569,9 +569,9 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     workaround, all in this sitting; the ratios issue 20 asks for. ``side_by_side=False`` (``--floors-only``)
     stops after the floors: the study, its no-op and the two floors (~7 min)."""
     wd, run = _study_run(project, tmp, "study", CORES)
-    res = study_measures("full_study", run, count_trials(wd))
-    res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
     log = parse_log(run["log"])
+    res = study_measures("full_study", run, count_trials(wd), log)
+    res["wall_per_trial_job_s"] = res.pop("full_study_wall_per_trial_s")
     res["full_study_utilisation"] = run["cpu_s"] / (run["wall_s"] * int(CORES))
     res["full_study_machine_busy"] = run["machine_busy"]
     res["full_study_steal_share"] = run["steal_share"]
@@ -580,11 +580,11 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     res.update(noop_measures("noop", wd, "--cores", CORES))
     # make reproduce's second step: Snakemake's HTML report of the finished study
     res["report_html_s"] = run_snakemake(wd, "--cores", "1", "--report", "results/report.html")["wall_s"]
-    res.update(bench_floors(wd, run, tmp))
+    res.update(bench_floors(wd, log, tmp))
     res["ratio_study_to_pool_floor"] = _ratio(res["full_study_s"], res["floor_pool_s"])
     res["ratio_trial_path_cpu_to_pool_floor"] = _ratio(res["trial_path_cpu_s"], res["floor_pool_cpu_s"])
     res["ratio_snakemake_cpu_per_job_to_trivial"] = _ratio(
-        res["snakemake_cpu_per_job_s"], res["floor_trivial_cpu_per_job_s"]
+        res["full_study_snakemake_cpu_per_job_s"], res["floor_trivial_cpu_per_job_s"]
     )
     res["ratio_noop_to_trivial"] = _ratio(res["noop_s"], res["trivial_noop_s"])
     if not side_by_side:
