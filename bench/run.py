@@ -672,7 +672,9 @@ def bench_speedup(project: Path, tmp: Path, rounds: int) -> dict:
         "speedup_floor_2_cores_s": [r["wall_s"] for r in f2],
         "speedup_floor_1_core_s": [r["wall_s"] for r in f1],
         "speedup_study_2_cores_steal": [r["steal_share"] for r in s2],
+        "speedup_study_1_core_steal": [r["steal_share"] for r in s1],
         "speedup_floor_2_cores_steal": [r["steal_share"] for r in f2],
+        "speedup_floor_1_core_steal": [r["steal_share"] for r in f1],
         "speedup_study_cpu_2_to_1_core": [a["cpu_s"] / b["cpu_s"] for a, b in zip(s2, s1)],
         "speedup_floor_cpu_2_to_1_core": [a["cpu_s"] / b["cpu_s"] for a, b in zip(f2, f1)],
         "speedup_each_ratio": speedup,
@@ -864,6 +866,8 @@ def measure(a, cfg: dict, tmp: Path, old: tuple[dict | None, str]) -> dict:
 
 def main(argv=None) -> int:
     a = parse_args(argv)
+    if a.speedup and (a.scale_only or a.quick):
+        sys.exit("--speedup runs only the speedup: not with --scale-only or --quick")
     if a.quick and (a.scale or a.scale_only):
         print("--quick skips every Snakemake run, the scale sweep too")
     out = Path(a.out)

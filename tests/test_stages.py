@@ -27,6 +27,7 @@ from dipbalance.core.errors import ConfigError
 from dipbalance.pipeline import digest
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.digest import SRC, module_closure, script_imports, source_file
+from dipbalance.pipeline.runner import PRELOAD
 from dipbalance.pipeline.stages import (
     STAGES,
     check_rules,
@@ -372,16 +373,23 @@ def test_slurm_profile_has_resources_for_every_rule():
     assert set(prof["set-resources"]) == set(STAGES), sorted(set(STAGES) ^ set(prof["set-resources"]))
 
 
+def _rule_bodies() -> dict[str, str]:
+    """Every rule of workflow/rules with its body."""
+    import re
+
+    return {
+        name: body
+        for smk in (ROOT / "workflow/rules").glob("*.smk")
+        for name, body in re.findall(r"^rule (\w+):\n((?:[ \t].*\n|\n)*)", smk.read_text(), flags=re.M)
+    }
+
+
 def _pooled_rules() -> dict[str, str]:
     """The rules whose run: block calls pooled, each with its body (a `use rule a as b` copy with a's)."""
     import re
 
-    bodies, pooled = {}, {}
-    for smk in (ROOT / "workflow/rules").glob("*.smk"):
-        for name, body in re.findall(r"^rule (\w+):\n((?:[ \t].*\n|\n)*)", smk.read_text(), flags=re.M):
-            bodies[name] = body
-            if "pooled(" in body:
-                pooled[name] = body
+    bodies = _rule_bodies()
+    pooled = {name: body for name, body in bodies.items() if "pooled(" in body}
     for smk in (ROOT / "workflow/rules").glob("*.smk"):
         for a, b in re.findall(r"^use rule (\w+) as (\w+)", smk.read_text(), flags=re.M):
             if a in pooled:
@@ -403,17 +411,22 @@ def test_slurm_profile_gives_a_thread_to_every_pooled_rule():
 
 def test_pooled_rules_call_a_function_of_their_stage_module_and_import_nothing():
     """A pooled run: block names a function of its own stage's module (stage_call), which the code digest
-    covers; a fresh interpreter resolves every name to a function defined in that module. No run: block
-    imports: Snakemake's process would load numpy, scipy and control in its job threads."""
+    covers and the forkserver preloads; a fresh interpreter resolves every name to a function defined in
+    that module. No run: block imports: Snakemake's process would load scipy and control in its job
+    threads."""
     import re
 
+    for name, body in _rule_bodies().items():
+        run = body[body.index("    run:") :]
+        assert not re.search(r"^\s+(from \S+ )?import ", run, flags=re.M), f"rule {name}'s run: block imports"
     calls = {}
     for name, body in _pooled_rules().items():
         run = body[body.index("    run:") :]
-        assert not re.search(r"^\s+(from \S+ )?import ", run, flags=re.M), f"rule {name}'s run: block imports"
         funcs = re.findall(r'pooled\(\s*rule,\s*log\[0\],\s*"(\w+)"', run)
         assert len(funcs) == run.count("pooled("), f'rule {name}: pooled(rule, log[0], "<function>", ...)'
+        assert STAGES[name].entry in PRELOAD, f"rule {name}: {STAGES[name].entry} is not preloaded"
         calls.update({f"{name}:{f}": stage_call(name, f) for f in funcs})
+    assert {c.split(":")[0] for c in calls} >= {"simulate", "ip", "gains"}
     code = (
         "import json, pkgutil, sys\n"
         "t = json.loads(sys.argv[1])\n"

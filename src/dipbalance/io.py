@@ -363,13 +363,13 @@ def logged(log_path, func, *args, **kwargs):
     """``func(*args, **kwargs)`` under :func:`rule_log` for a job of a ``run:`` block (in a worker of the
     pool, or in a SLURM job step's process): the one line a rule needs. ``func`` is a callable or its
     name ``"module:function"`` (:func:`pkgutil.resolve_name`), imported here, in the process that runs
-    the job. A job that succeeds ends its log with ``cpu_s: <CPU time of this process during the job>``
+    the job. A job that succeeds ends its log with ``cpu_s: <CPU time of this process during the call>``
     (``make bench`` sums them)."""
-    t0 = time.process_time()
     with rule_log(log_path, own_process=False) as log:
         if isinstance(func, str):
             with _IMPORT_LOCK:  # one job thread at a time (CPython 3.11 can fail a concurrent first import)
                 func = pkgutil.resolve_name(func)
+        t0 = time.process_time()  # the call's CPU, not a first import's
         out = func(*args, **kwargs)
         print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
         return out

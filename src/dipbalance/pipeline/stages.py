@@ -382,7 +382,8 @@ def stage_code(rule: str, workflow_dir=None) -> str:
 def stage_call(rule: str, func: str) -> str:
     """The name ``"module:function"`` of function ``func`` of ``rule``'s ``run:`` module (its stage's entry),
     which :func:`dipbalance.io.logged` resolves in the process that runs the job: a ``run:`` block can call
-    only what its code digest covers, and Snakemake's own process never imports the numerical modules.
+    only what its code digest covers, and Snakemake's own process does not import the stage modules (scipy.signal,
+    control).
 
     Raises :class:`~dipbalance.core.errors.ConfigError` for a rule whose entry is a script."""
     st = STAGES[rule]
