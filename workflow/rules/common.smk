@@ -135,7 +135,8 @@ def pooled(rule, log_path, func, *args, **kwargs):
     pool of --cores processes (dipbalance/pipeline/runner.py); in a SLURM job step, which runs one job or
     a group of them, in the step's own process (a pool would not pay back its start there). ``func`` is the
     name of a function of ``rule``'s stage module (stage_call), imported where the job runs: Snakemake's
-    process imports none of the stage modules (scipy.signal, control), and a rule can call only what its code digest covers."""
+    process imports none of the stage modules (scipy.signal, control), and a rule can call only what its
+    code digest covers."""
     target = stage_call(rule, func)
     if workflow.remote_exec:
         return logged(log_path, target, *args, **kwargs)
