@@ -629,9 +629,9 @@ def bench_execution(project: Path, tmp: Path, side_by_side: bool = True) -> dict
     return res
 
 
-def _unstolen(run: dict, cpus: int) -> float:
-    """CPU-seconds the hypervisor left to a run on ``cpus`` CPUs: wall x cpus x (1 - its steal share)."""
-    return run["wall_s"] * cpus * (1 - (run["steal_share"] or 0.0))
+def _unstolen(run: dict) -> float:
+    """The wall time of a run that the hypervisor left to its CPUs: wall x (1 - its steal share)."""
+    return run["wall_s"] * (1 - (run["steal_share"] or 0.0))
 
 
 def bench_speedup(project: Path, tmp: Path, rounds: int) -> dict:
@@ -640,7 +640,7 @@ def bench_speedup(project: Path, tmp: Path, rounds: int) -> dict:
     order study 2, study 1, floor 2, floor 1 and every other round reversed (ABBA), so that a drift of
     the machine's speed falls on both sides. Returns each round's speedups and steal shares, and their
     medians: the study's speedup, the plain pool's, their ratio, and the study's speedup of the CPU time
-    the hypervisor left (:func:`_unstolen`: wall x CPUs x (1 - steal share), 1 CPU over 2)."""
+    the hypervisor left (:func:`_unstolen`: wall x (1 - steal share), 1 CPU over 2)."""
     rows = {k: [] for k in ("study_2", "study_1", "floor_2", "floor_1")}
     gains_wd = None
 
@@ -663,7 +663,7 @@ def bench_speedup(project: Path, tmp: Path, rounds: int) -> dict:
     s2, s1, f2, f1 = (rows[k] for k in ("study_2", "study_1", "floor_2", "floor_1"))
     speedup = [a["wall_s"] / b["wall_s"] for a, b in zip(s1, s2)]
     floor_speedup = [a["wall_s"] / b["wall_s"] for a, b in zip(f1, f2)]
-    unstolen = [_unstolen(a, 1) / (_unstolen(b, int(CORES)) / int(CORES)) for a, b in zip(s1, s2)]
+    unstolen = [_unstolen(a) / _unstolen(b) for a, b in zip(s1, s2)]
     med = statistics.median
     return {
         "speedup_rounds": rounds,
