@@ -8,12 +8,14 @@ CORES ?= all
 .PHONY: reproduce test test-fast test-reruns test-slurm bench lint lock
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
-PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c
+PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c workflow/engine/pyproject.toml
 define venv
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
 	test -x $(abspath $(1))/bin/python || $(PYTHON) -m venv $(1)
 	$(abspath $(1))/bin/python -m pip install --quiet --require-hashes --no-deps -r $(2)
 	$(abspath $(1))/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(abspath $(1))/bin/python -m pip install --quiet --no-deps --no-build-isolation \
+		--config-settings editable_mode=compat -e workflow/engine
 	touch $(1)/.installed
 endef
 

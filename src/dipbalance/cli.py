@@ -1,8 +1,7 @@
-"""Command line: ``python -m dipbalance inspect PATH`` and ``python -m dipbalance reruns``.
+"""Command line: ``python -m dipbalance inspect PATH``.
 
 ``inspect`` prints an artifact's metadata, schema and a per-column summary: a Parquet file (by its
-magic bytes), a CSV table or a JSON record (by the name's ending). ``reruns`` prints which rules an
-edit of each config key and each library module reruns.
+magic bytes), a CSV table or a JSON record (by the name's ending).
 """
 
 from __future__ import annotations
@@ -15,12 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
-import yaml
 
-from .core.errors import ArtifactError, ConfigError, SimulationError
+from .core.errors import ArtifactError, SimulationError
 from .io import corrupt_message, read_json, read_metadata
-from .pipeline.config import check_config
-from .pipeline.stages import format_matrix
 
 PARQUET_MAGIC = b"PAR1"
 
@@ -135,30 +131,12 @@ def inspect_file(path: str, out=sys.stdout) -> None:
     raise ArtifactError(f"{not_parquet}, nor named .csv or .json; inspect reads Parquet, CSV and JSON artifacts")
 
 
-def print_reruns(configfile: str, workflow_dir: str, out=sys.stdout) -> int:
-    """Print :func:`dipbalance.pipeline.stages.format_matrix` of the validated ``configfile``."""
-    root = Path(workflow_dir)
-    try:
-        raw = yaml.safe_load(Path(configfile).read_text())
-        cfg = check_config(raw, root / "workflow/schemas/config.schema.yaml", root).config
-    except (OSError, ConfigError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    out.write(format_matrix(cfg, root))
-    return 0
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m dipbalance", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     i = sub.add_parser("inspect", help="print a Parquet, CSV or JSON artifact's metadata, schema and summary")
     i.add_argument("path")
-    r = sub.add_parser("reruns", help="print the rules an edit of each config key and library module reruns")
-    r.add_argument("--configfile", default="config/config.yaml", help="the study (default: config/config.yaml)")
-    r.add_argument("--workflow", default=".", help="the workflow's directory (default: here)")
     a = p.parse_args(argv)
-    if a.cmd == "reruns":
-        return print_reruns(a.configfile, a.workflow)
     # SIGTERM (Snakemake or a cluster cancelling the job) unwinds like Ctrl-C, so the temporary
     # file of an unfinished artifact is removed.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))

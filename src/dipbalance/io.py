@@ -15,12 +15,7 @@ import csv
 import json
 import math
 import os
-import pkgutil
-import sys
 import tempfile
-import threading
-import time
-import traceback
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
@@ -28,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .core.errors import ArtifactError, ConfigError, SimulationError
+from .core.errors import ArtifactError, ConfigError
 
 __all__ = [
     "META_KEY",
@@ -43,8 +38,6 @@ __all__ = [
     "read_table",
     "read_human_curve",
     "read_human_subjects",
-    "rule_log",
-    "logged",
     "corrupt_message",
 ]
 
@@ -53,14 +46,13 @@ META_KEY = b"dipbalance"
 
 def _process_umask() -> int:
     """The process's umask. Reading it means setting it, which is not safe while other threads
-    create files (jobs run on Snakemake's threads), so it is read once, when the module is imported."""
+    create files (a job's own threads may), so it is read once, when the module is imported."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
 
 
 _UMASK = _process_umask()
-_IMPORT_LOCK = threading.Lock()  # logged: a job's function imported by one thread at a time
 
 
 @contextlib.contextmanager
@@ -324,52 +316,3 @@ def read_human_subjects(path, freqs, as_frame: bool = True, key: str | None = No
     import pandas as pd  # noqa: PLC0415 - pandas costs 0.4 s at each Snakemake start, where as_frame=False
 
     return pd.DataFrame(cols)
-
-
-@contextlib.contextmanager
-def rule_log(log_path, own_process: bool = True):
-    """Run a job's body with its log.
-
-    ``own_process=True`` (a ``script:`` job): stderr goes to the log, and an
-    expected failure (corrupted artifact, bad config value, diverged
-    simulation) is written as one line to the log and the terminal, and the
-    job exits with status 1 instead of printing a stack trace.
-    ``own_process=False`` (a job run in Snakemake's process): stderr is left
-    alone (it is shared by every job), the failure is written to the log and
-    re-raised for Snakemake to report. Any other exception is re-raised in
-    both modes, with its traceback written to the log as well.
-    """
-    Path(log_path).parent.mkdir(parents=True, exist_ok=True)
-    terminal = sys.stderr
-    with open(log_path, "w") as log:
-        if own_process:
-            sys.stderr = log
-        try:
-            yield log
-        except (ArtifactError, ConfigError, SimulationError) as e:
-            print(f"error: {e}", file=log)
-            if not own_process:
-                raise
-            print(f"error: {e}", file=terminal)
-            raise SystemExit(1) from None
-        except Exception:
-            traceback.print_exc(file=log)  # the log has the traceback too, not only the terminal
-            raise
-        finally:
-            sys.stderr = terminal
-
-
-def logged(log_path, func, *args, **kwargs):
-    """``func(*args, **kwargs)`` under :func:`rule_log` for a job of a ``run:`` block (in a worker of the
-    pool, or in a SLURM job step's process): the one line a rule needs. ``func`` is a callable or its
-    name ``"module:function"`` (:func:`pkgutil.resolve_name`), imported here, in the process that runs
-    the job. A job that succeeds ends its log with ``cpu_s: <CPU time of this process during the call>``
-    (``make bench`` sums them)."""
-    with rule_log(log_path, own_process=False) as log:
-        if isinstance(func, str):
-            with _IMPORT_LOCK:  # one job thread at a time (CPython 3.11 can fail a concurrent first import)
-                func = pkgutil.resolve_name(func)
-        t0 = time.process_time()  # the call's CPU, not a first import's
-        out = func(*args, **kwargs)
-        print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
-        return out

@@ -1,5 +1,4 @@
 # Band-wise IP per set, study tables, closed-form curves and Appendix 1.
-# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 rule ip:
@@ -11,25 +10,15 @@ rule ip:
         summary="results/ip/{pset}/summary.parquet",
     log:
         "logs/ip/{pset}.log",
-    # in the worker pool, as rule gains; --set-threads ip=N filters N bands at a time on N cores, same result
-    threads: 0
     resources:
-        pool_jobs=1,
+        mem_mb=3000,  # reads the set's trials at once
+        runtime=20,
     params:
-        **settings("ip"),
-        code=code("ip"),
-    run:
-        pooled(
-            rule,
-            log[0],
-            "analyse_set",
-            input.trials,
-            input.gains,
-            params.analysis,
-            output.bands,
-            output.summary,
-            max(threads, 1),
-        )
+        analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window com_height outlier_sd confidence"),
+        code=code("ip.py"),
+    # --set-threads ip=N filters N bands at a time on N cores (the same result)
+    script:
+        "../scripts/ip.py"
 
 
 rule tables:
@@ -45,10 +34,11 @@ rule tables:
     log:
         "logs/tables.log",
     params:
-        **settings("tables"),
-        code=code("tables"),
-    run:
-        warm_script("tables.py", input, output, params, wildcards, threads, log)
+        analysis=keys("analysis", "f_min f_max f_step"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
+        code=code("tables.py"),
+    script:
+        "../scripts/tables.py"
 
 
 rule closed_form:
@@ -59,10 +49,12 @@ rule closed_form:
     log:
         "logs/closed_form.log",
     params:
-        **settings("closed_form"),
-        code=code("closed_form"),
-    run:
-        warm_script("closed_form.py", input, output, params, wildcards, threads, log)
+        simulation=keys("simulation", "fs sigma2"),
+        analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
+        closed_form=keys("closed_form", "f_grid"),
+        code=code("closed_form.py"),
+    script:
+        "../scripts/closed_form.py"
 
 
 rule appendix1:
@@ -71,11 +63,14 @@ rule appendix1:
     log:
         "logs/appendix1.log",
     params:
-        **settings("appendix1"),
+        appendix1=keys("appendix1"),
+        simulation=keys("simulation", "fs duration base_seed angle_bound"),
+        analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
+        closed_form=keys("closed_form", "f_grid"),
         body=config["body_models"][config["appendix1"]["body_model"]],
-        code=code("appendix1"),
-    run:
-        warm_script("appendix1.py", input, output, params, wildcards, threads, log)
+        code=code("appendix1.py"),
+    script:
+        "../scripts/appendix1.py"
 
 
 rule spectral:
@@ -87,37 +82,33 @@ rule spectral:
         summary="results/ip/{pset}/spectral.parquet",
     log:
         "logs/spectral/{pset}.log",
-    threads: 0  # as rule gains
     resources:
-        pool_jobs=1,
+        mem_mb=3000,  # as rule ip
+        runtime=20,
     params:
-        **settings("spectral"),
-        code=code("spectral"),
-    run:
-        pooled(
-            rule,
-            log[0],
-            "analyse_set_spectral",
-            input.trials,
-            input.gains,
-            params.analysis,
-            output.trials,
-            output.summary,
-        )
+        analysis=keys(
+            "analysis",
+            "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min"
+            " spectral.f_max com_height confidence",
+        ),
+        code=code("spectral.py"),
+    script:
+        "../scripts/spectral.py"
 
 
-rule spectral_tables:
-    input:
-        expand("results/ip/{pset}/spectral.parquet", pset=PSET_IDS),
-    output:
-        csv="results/tables/spectral_summary.csv",
-        parquet="results/tables/spectral_summary.parquet",
-    log:
-        "logs/spectral_tables.log",
-    threads: 0  # as rule gains
-    resources:
-        pool_jobs=1,
-    params:
-        code=code("spectral_tables"),
-    run:
-        pooled(rule, log[0], "build_spectral_table", input, output.csv, output.parquet)
+if SPECTRAL:
+
+    rule spectral_tables:
+        input:
+            summaries=expand("results/ip/{pset}/spectral.parquet", pset=PSET_IDS),
+        output:
+            csv=report(
+                "results/tables/spectral_summary.csv", caption="../report/spectral_summary.rst", category="Tables"
+            ),
+            parquet="results/tables/spectral_summary.parquet",
+        log:
+            "logs/spectral_tables.log",
+        params:
+            code=code("spectral_tables.py"),
+        script:
+            "../scripts/spectral_tables.py"

@@ -1,32 +1,15 @@
-# Config validation, parameter sets and input functions. No science here.
+# Config validation, the rules' helpers and input functions. No science here.
 import re
 from pathlib import Path
 
-from snakemake import __version__ as SNAKEMAKE_VERSION
+from snakemake.io import is_flagged
 
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
-from dipbalance.pipeline.digest import save_import_cache, use_import_cache
-from dipbalance.io import logged
-from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_fresh, set_pool_size
-from dipbalance.pipeline.workarounds import check_snakemake
-from dipbalance.pipeline.stages import (
-    GROUP_FIELDS,
-    RECORDING_FIELDS,
-    STAGES,
-    check_rules,
-    stage_call,
-    stage_code,
-    stage_params,
-)
 from dipbalance.recordings_io import entries_from_config
-
-# The workaround of Snakemake's internals was written for one release (dipbalance/pipeline/workarounds.py)
-try:
-    check_snakemake(SNAKEMAKE_VERSION)
-except ConfigError as err:
-    raise WorkflowError(str(err)) from None
+from dipbalance_workflow.digest import script_code, use_import_cache
+from dipbalance_workflow.keys import keys as config_keys
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
@@ -36,6 +19,25 @@ except ConfigError as err:
 # in place, because workflow.config is the same object
 config.clear()
 config.update(STUDY.config)
+
+
+def keys(section, names=None):
+    """A param of the config keys ``names`` (space-separated, dotted below ``section``) of the config section
+    ``section``, or all of it: what the rule's script may read, and what reruns the rule when edited
+    (dipbalance_workflow/keys.py)."""
+    return config_keys(config, section, names)
+
+
+# what each library file imports, parsed once per version of the file (kept when Snakemake exits)
+use_import_cache(".snakemake/dipbalance/imports.json")
+
+
+def code(script):
+    """The ``code`` param of a rule whose script is ``workflow/scripts/<script>``: a digest of the script and of
+    every library module it can import, since Snakemake does not track imported modules
+    (dipbalance_workflow/digest.py)."""
+    return script_code(Path(workflow.basedir) / "workflow/scripts" / script)
+
 
 HUMAN_GROUPS = config["human_data"]  # named groups (pipeline.config.human_groups)
 HUMAN_FILE = HUMAN_GROUPS[config["comparison"]["human_group"]]["file"]  # the paper's comparison curve
@@ -96,61 +98,7 @@ FITTED_PATTERN = "|".join(re.escape(n) for n in FITTED) or "(?!)"  # exactly the
 wildcard_constraints:
     pset=rf"{PSET_PATTERN}|{FITTED_PATTERN}",
     trial=r"\d+",
-
-
-def settings(rule):
-    """The params of ``rule``'s stage: the validated config restricted to the keys it reads, one param per
-    top-level section (dipbalance/pipeline/stages.py). An edit of any other key does not rerun it."""
-    return stage_params(config, rule)
-
-
-# what each library file imports, parsed once per version of the file (dipbalance/pipeline/digest.py);
-# the Snakefile writes it back after its last rule
-use_import_cache(".snakemake/dipbalance/imports.json")
-
-
-def code(rule):
-    """Digest of every library module ``rule``'s stage can import, and of its script: a param, since
-    Snakemake does not track imported modules (dipbalance/pipeline/digest.py)."""
-    return stage_code(rule, workflow.basedir)
-
-
-SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
-
-
-# At most pool_jobs pooled jobs at once (a resource, default POOL_JOBS_PER_CORE x --cores): the pool's --cores
-# workers always have the next job queued while Snakemake records the last one, and an interrupt waits
-# for no more than these. `--resources pool_jobs=N` sets another bound.
-if (
-    workflow.local_exec
-    and not workflow.remote_exec
-    and workflow.resource_settings.cores
-    and "pool_jobs" not in workflow.global_resources
-):
-    workflow.register_resource("pool_jobs", POOL_JOBS_PER_CORE * int(workflow.resource_settings.cores))
-
-
-def pooled(rule, log_path, func, *args, **kwargs):
-    """``func(*args, **kwargs)`` of a short library job (gains, simulate, ip, spectral) under its log, in a worker of the
-    pool of --cores processes (dipbalance/pipeline/runner.py); in a SLURM job step, which runs one job or
-    a group of them, in the step's own process (a pool would not pay back its start there). ``func`` is the
-    name of a function of ``rule``'s stage module (stage_call), imported where the job runs: Snakemake's
-    process imports none of the stage modules (scipy.signal, control), and a rule can call only what its
-    code digest covers."""
-    target = stage_call(rule, func)
-    if workflow.remote_exec:
-        return logged(log_path, target, *args, **kwargs)
-    return in_pool(logged, log_path, target, *args, **kwargs)
-
-
-def warm_script(name, input, output, params, wildcards, threads, log):
-    """Run ``workflow/scripts/<name>`` for a ``run:`` job in a process forked from a warm server
-    (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter; in a
-    SLURM job step, which runs this one job, in a new interpreter with one BLAS thread (a forkserver's
-    start would not pay back, and the step's own process has loaded BLAS with its default threads,
-    which changes the closed forms' last digits)."""
-    job = RuleJob.of(input, output, params, wildcards, threads, log)
-    (run_script_fresh if workflow.remote_exec else run_script)(SCRIPTS / name, job)
+    group=r"[A-Za-z0-9_\-]+",
 
 
 def pset_of(wildcards):
@@ -200,23 +148,14 @@ def figure_files(name):
     return [f"results/figures/{name}.{ext}" for ext in FORMATS]
 
 
-# Markdown sections that other stages write for the reproduction report (groups.smk, delay.smk append)
+# Markdown sections that other stages write for the reproduction report (groups.smk, delay.smk and
+# recordings.smk append)
 REPORT_SECTIONS = []
-
-FINAL_TARGETS = [
-    "results/tables/ip_summary.csv",
-    "results/tables/ip_summary.parquet",
-    "results/tables/human_comparison.csv",
-    "results/closed_form/ip_curves.parquet",
-    *[f for name in ("fig4", "fig5", "fig6", "figA1", "fit_grid", "tornado") for f in figure_files(name)],
-    "results/report/reproduction.md",
-    *(["results/tables/spectral_summary.csv"] if SPECTRAL else []),
-]
-
 
 # Per-group and per-subject fits (rules/groups.smk).
 GROUP_NAMES = HUMAN_NAMES
 SUBJECT_GROUPS = [g for g in GROUP_NAMES if HUMAN_GROUPS[g].get("subjects")]
+GROUP_FIELDS = ("body_model", "estimator", "com_height")  # what the fits read of a human_data group
 
 
 def group_spec(name):
@@ -252,6 +191,7 @@ def replicate_bands(wildcards=None):
 
 
 # Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).
+RECORDING_FIELDS = ("files", "format", "time", "columns")  # what rule recording_ip reads of a group
 
 
 def recording_files(name):
@@ -273,3 +213,9 @@ def recording_body_spec(name):
 
 def recording_outputs(kind):
     return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]
+
+
+def final_targets():
+    """What ``rule all`` makes: every output that the HTML report shows (flagged ``report()``), and with it
+    everything they are made from (the rules' inputs). Called after every rule is defined."""
+    return [str(f) for r in workflow.rules for f in r.output if is_flagged(f, "report") and not r.wildcard_names]

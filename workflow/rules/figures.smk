@@ -1,5 +1,4 @@
 # One rule and one script per figure of the paper.
-# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 rule fig4:
@@ -13,10 +12,11 @@ rule fig4:
     log:
         "logs/fig4.log",
     params:
-        **settings("fig4"),
-        code=code("fig4"),
-    run:
-        warm_script("fig4.py", input, output, params, wildcards, threads, log)
+        figures=keys("figures", "style best_fit body_model"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
+        code=code("fig4.py"),
+    script:
+        "../scripts/fig4.py"
 
 
 rule fig5:
@@ -29,10 +29,11 @@ rule fig5:
     log:
         "logs/fig5.log",
     params:
-        **settings("fig5"),
-        code=code("fig5"),
-    run:
-        warm_script("fig5.py", input, output, params, wildcards, threads, log)
+        figures=keys("figures", "style best_fit body_model"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
+        code=code("fig5.py"),
+    script:
+        "../scripts/fig5.py"
 
 
 rule fig6:
@@ -44,10 +45,10 @@ rule fig6:
     log:
         "logs/fig6.log",
     params:
-        **settings("fig6"),
-        code=code("fig6"),
-    run:
-        warm_script("fig6.py", input, output, params, wildcards, threads, log)
+        figures=keys("figures", "style best_fit body_model"),
+        code=code("fig6.py"),
+    script:
+        "../scripts/fig6.py"
 
 
 rule figA1:
@@ -58,7 +59,7 @@ rule figA1:
     log:
         "logs/figA1.log",
     params:
-        **settings("figA1"),
-        code=code("figA1"),
-    run:
-        warm_script("figA1.py", input, output, params, wildcards, threads, log)
+        figures=keys("figures", "style"),
+        code=code("figA1.py"),
+    script:
+        "../scripts/figA1.py"

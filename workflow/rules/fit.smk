@@ -1,5 +1,4 @@
 # Beyond the paper: closed-form grid fit, body-parameter sensitivity and their figures.
-# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 
 
 rule fit_grid:
@@ -11,11 +10,16 @@ rule fit_grid:
     log:
         "logs/fit/{body}/grid.log",
     params:
-        **settings("fit_grid"),
+        fit=keys("fit", "alpha rmse_f_min scoring beta_ref refine beta sigma_r"),
+        controller=keys("controller", "Q"),
+        simulation=keys("simulation", "fs"),
+        figures=keys("figures", "best_fit.beta best_fit.sigma_r"),
+        analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
         body_spec=fit_params,
-        code=code("fit_grid"),
-    run:
-        warm_script("fit_grid.py", input, output, params, wildcards, threads, log)
+        code=code("fit_grid.py"),
+    script:
+        "../scripts/fit_grid.py"
 
 
 rule sensitivity:
@@ -26,11 +30,16 @@ rule sensitivity:
     log:
         "logs/fit/{body}/sensitivity.log",
     params:
-        **settings("sensitivity"),
+        fit=keys("fit", "alpha rmse_f_min scoring beta_ref refine sensitivity_rel refit_beta refit_sigma_r"),
+        controller=keys("controller", "Q"),
+        simulation=keys("simulation", "fs"),
+        figures=keys("figures", "best_fit.beta best_fit.sigma_r"),
+        analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
         body_spec=fit_params,
-        code=code("sensitivity"),
-    run:
-        warm_script("sensitivity.py", input, output, params, wildcards, threads, log)
+        code=code("sensitivity.py"),
+    script:
+        "../scripts/sensitivity.py"
 
 
 rule fig_fit:
@@ -42,10 +51,10 @@ rule fig_fit:
     log:
         "logs/fig_fit.log",
     params:
-        **settings("fig_fit"),
-        code=code("fig_fit"),
-    run:
-        warm_script("fig_fit.py", input, output, params, wildcards, threads, log)
+        comparison=keys("comparison", "low_window high_window"),
+        code=code("fig_fit.py"),
+    script:
+        "../scripts/fig_fit.py"
 
 
 rule fig_tornado:
@@ -56,6 +65,6 @@ rule fig_tornado:
     log:
         "logs/fig_tornado.log",
     params:
-        code=code("fig_tornado"),
-    run:
-        warm_script("fig_tornado.py", input, output, params, wildcards, threads, log)
+        code=code("fig_tornado.py"),
+    script:
+        "../scripts/fig_tornado.py"

@@ -1,7 +1,6 @@
 # Beyond the paper: the closed-form fit of (beta, sigma_r) per human group and per subject, the simulated
 # confirmation of each group's optimum, and the bias of the IP estimators against their closed forms.
 # No science here (dipbalance.pipeline.groups).
-# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
 from dipbalance.core.study import pset_id
 
 _BF = config["figures"]["best_fit"]
@@ -23,12 +22,18 @@ rule group_fit:
     wildcard_constraints:
         group=r"[A-Za-z0-9_\-]+",
     params:
-        **settings("group_fit"),
+        fit=keys("fit", "alpha refine rmse_f_min scoring groups"),
+        controller=keys("controller", "Q"),
+        simulation=keys("simulation", "fs"),
+        analysis=keys(
+            "analysis",
+            "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+        ),
         group=lambda w: group_spec(w.group),
         body_spec=lambda w: dict(config["body_models"][HUMAN_GROUPS[w.group]["body_model"]]),
-        code=code("group_fit"),
-    run:
-        warm_script("group_fit.py", input, output, params, wildcards, threads, log)
+        code=code("group_fit.py"),
+    script:
+        "../scripts/group_fit.py"
 
 
 rule group_fits:
@@ -42,36 +47,48 @@ rule group_fits:
     log:
         "logs/group_fits.log",
     params:
-        **settings("group_fits"),
+        figures=keys("figures", "style"),
+        analysis=keys("analysis", "com_height"),
         names=GROUP_NAMES,
-        code=code("group_fits"),
-    run:
-        warm_script("group_fits.py", input, output, params, wildcards, threads, log)
+        code=code("group_fits.py"),
+    script:
+        "../scripts/group_fits.py"
 
 
-rule subject_fits:
-    input:
-        subjects=[HUMAN_GROUPS[g]["subjects"] for g in SUBJECT_GROUPS],
-        optimum=group_optimum_files(SUBJECT_GROUPS),
-    output:
-        fits=report(
-            "results/tables/subject_fits.csv", caption="../report/subject_fits.rst", category="Beyond the paper"
-        ),
-        tests="results/tables/subject_tests.csv",
-        figures=report(figure_files("fig_subjects"), caption="../report/fig_subjects.rst", category="Beyond the paper"),
-    log:
-        "logs/subject_fits.log",
-    params:
-        **settings("subject_fits"),
-        names=SUBJECT_GROUPS,
-        groups={g: group_spec(g) for g in SUBJECT_GROUPS},
-        body_specs={
-            HUMAN_GROUPS[g]["body_model"]: dict(config["body_models"][HUMAN_GROUPS[g]["body_model"]])
-            for g in SUBJECT_GROUPS
-        },
-        code=code("subject_fits"),
-    run:
-        warm_script("subject_fits.py", input, output, params, wildcards, threads, log)
+if SUBJECT_GROUPS:
+
+    rule subject_fits:
+        input:
+            subjects=[HUMAN_GROUPS[g]["subjects"] for g in SUBJECT_GROUPS],
+            optimum=group_optimum_files(SUBJECT_GROUPS),
+        output:
+            fits=report(
+                "results/tables/subject_fits.csv", caption="../report/subject_fits.rst", category="Beyond the paper"
+            ),
+            tests="results/tables/subject_tests.csv",
+            figures=report(
+                figure_files("fig_subjects"), caption="../report/fig_subjects.rst", category="Beyond the paper"
+            ),
+        log:
+            "logs/subject_fits.log",
+        params:
+            fit=keys("fit", "alpha refine rmse_f_min scoring groups"),
+            controller=keys("controller", "Q"),
+            simulation=keys("simulation", "fs"),
+            analysis=keys(
+                "analysis",
+                "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+            ),
+            figures=keys("figures", "style"),
+            names=SUBJECT_GROUPS,
+            groups={g: group_spec(g) for g in SUBJECT_GROUPS},
+            body_specs={
+                HUMAN_GROUPS[g]["body_model"]: dict(config["body_models"][HUMAN_GROUPS[g]["body_model"]])
+                for g in SUBJECT_GROUPS
+            },
+            code=code("subject_fits.py"),
+        script:
+            "../scripts/subject_fits.py"
 
 
 rule estimator_bias:
@@ -90,10 +107,14 @@ rule estimator_bias:
     # the filter estimator runs `threads` bands at a time (same result)
     threads: 2
     params:
-        **settings("estimator_bias"),
-        code=code("estimator_bias"),
-    run:
-        warm_script("estimator_bias.py", input, output, params, wildcards, threads, log)
+        analysis=keys(
+            "analysis",
+            "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max com_height",
+        ),
+        figures=keys("figures", "style"),
+        code=code("estimator_bias.py"),
+    script:
+        "../scripts/estimator_bias.py"
 
 
 rule groups_report:
@@ -111,22 +132,9 @@ rule groups_report:
     log:
         "logs/groups_report.log",
     params:
-        code=code("groups_report"),
-    run:
-        warm_script("groups_report.py", input, output, params, wildcards, threads, log)
+        code=code("groups_report.py"),
+    script:
+        "../scripts/groups_report.py"
 
 
 REPORT_SECTIONS.append("results/report/groups.md")  # a section of results/report/reproduction.md
-
-FINAL_TARGETS += [
-    "results/tables/group_fits.csv",
-    *figure_files("fig_groups"),
-    "results/tables/estimator_bias.csv",
-    *figure_files("fig_estimator_bias"),
-    "results/report/groups.md",
-    *(
-        ["results/tables/subject_fits.csv", "results/tables/subject_tests.csv", *figure_files("fig_subjects")]
-        if SUBJECT_GROUPS
-        else []
-    ),
-]

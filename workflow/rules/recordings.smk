@@ -2,133 +2,121 @@
 # per band, then the three-parameter (beta, sigma_r, omega) fit of the group's and each subject's curve; then the
 # study tables with the comparisons between groups, the figure and the report section (the post-stroke study).
 # No science here (dipbalance.pipeline.recordings, dipbalance.pipeline.poststroke).
-# Every rule's params: its stage's settings and code (dipbalance/pipeline/stages.py).
-rule recording_ip:
-    input:
-        lambda w: recording_files(w.group),
-    output:
-        "results/recordings/{group}/ip_trials.parquet",
-    log:
-        "logs/recordings/{group}/ip.log",
-    wildcard_constraints:
-        group=r"[A-Za-z0-9_\-]+",
-    params:
-        **settings("recording_ip"),
-        group=lambda w: recording_spec(w.group),
-        code=code("recording_ip"),
-    run:
-        warm_script("recording_ip.py", input, output, params, wildcards, threads, log)
-
-
-rule recording_fit:
-    input:
-        ip="results/recordings/{group}/ip_trials.parquet",
-    output:
-        fit="results/recordings/{group}/fit.csv",
-        subjects="results/recordings/{group}/subject_fits.csv",
-        curve="results/recordings/{group}/curve.parquet",
-    log:
-        "logs/recordings/{group}/fit.log",
-    wildcard_constraints:
-        group=r"[A-Za-z0-9_\-]+",
-    params:
-        **settings("recording_fit"),
-        body=lambda w: REC_GROUPS[w.group]["body"],
-        body_spec=lambda w: recording_body_spec(w.group),
-        code=code("recording_fit"),
-    run:
-        warm_script("recording_fit.py", input, output, params, wildcards, threads, log)
-
-
-# The group's fitted set (fitted/recording-<group>: its fit's beta, sigma_r, omega, alpha = recordings.fit.alpha, the
-# group's body) simulated through the trial path (rules gains_fitted, simulate) and analysed with the recordings'
-# estimator: the simulated confirmation of the fitted closed form.
-rule recording_sim:
-    input:
-        trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
-        gains=lambda w: f"results/gains/{fitted_set_id('recording', w.group)}.json",
-    output:
-        "results/recordings/{group}/simulated.parquet",
-    log:
-        "logs/recordings/{group}/simulated.log",
-    wildcard_constraints:
-        group=r"[A-Za-z0-9_\-]+",
-    params:
-        **settings("recording_sim"),
-        body=lambda w: REC_GROUPS[w.group]["body"],
-        body_spec=lambda w: recording_body_spec(w.group),
-        code=code("recording_sim"),
-    run:
-        warm_script("recording_sim.py", input, output, params, wildcards, threads, log)
-
-
-rule poststroke_tables:
-    input:
-        ip=recording_outputs("ip_trials.parquet"),
-        fits=recording_outputs("fit.csv"),
-        subjects=recording_outputs("subject_fits.csv"),
-        simulated=recording_outputs("simulated.parquet"),
-    output:
-        ip=report("results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"),
-        fits=report(
-            "results/tables/poststroke_fits.csv", caption="../report/poststroke_fits.rst", category="Beyond the paper"
-        ),
-        subjects="results/tables/poststroke_subject_fits.csv",
-        comparisons="results/tables/poststroke_comparisons.csv",
-    log:
-        "logs/recordings/tables.log",
-    params:
-        **settings("poststroke_tables"),
-        names=REC_NAMES,
-        code=code("poststroke_tables"),
-    run:
-        warm_script("poststroke_tables.py", input, output, params, wildcards, threads, log)
-
-
-rule fig_poststroke:
-    input:
-        ip="results/tables/recording_ip.csv",
-        fits="results/tables/poststroke_fits.csv",
-        subjects="results/tables/poststroke_subject_fits.csv",
-        curves=recording_outputs("curve.parquet"),
-        simulated=recording_outputs("simulated.parquet"),
-    output:
-        report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
-    log:
-        "logs/recordings/figure.log",
-    params:
-        **settings("fig_poststroke"),
-        code=code("fig_poststroke"),
-    run:
-        warm_script("fig_poststroke.py", input, output, params, wildcards, threads, log)
-
-
-rule poststroke_report:
-    input:
-        fits="results/tables/poststroke_fits.csv",
-        subjects="results/tables/poststroke_subject_fits.csv",
-        comparisons="results/tables/poststroke_comparisons.csv",
-    output:
-        "results/report/poststroke.md",
-    log:
-        "logs/recordings/report.log",
-    params:
-        **settings("poststroke_report"),
-        sources={g: REC_GROUPS[g]["source"] for g in REC_NAMES},
-        code=code("poststroke_report"),
-    run:
-        warm_script("poststroke_report.py", input, output, params, wildcards, threads, log)
-
-
 if RECORDINGS:
+
+    rule recording_ip:
+        input:
+            lambda w: recording_files(w.group),
+        output:
+            "results/recordings/{group}/ip_trials.parquet",
+        log:
+            "logs/recordings/{group}/ip.log",
+        wildcard_constraints:
+            group=r"[A-Za-z0-9_\-]+",
+        params:
+            recordings=keys("recordings", "estimator"),
+            group=lambda w: recording_spec(w.group),
+            code=code("recording_ip.py"),
+        script:
+            "../scripts/recording_ip.py"
+
+    rule recording_fit:
+        input:
+            ip="results/recordings/{group}/ip_trials.parquet",
+        output:
+            fit="results/recordings/{group}/fit.csv",
+            subjects="results/recordings/{group}/subject_fits.csv",
+            curve="results/recordings/{group}/curve.parquet",
+        log:
+            "logs/recordings/{group}/fit.log",
+        wildcard_constraints:
+            group=r"[A-Za-z0-9_\-]+",
+        params:
+            recordings=keys("recordings", "fit estimator.com_height_factor"),
+            body=lambda w: REC_GROUPS[w.group]["body"],
+            body_spec=lambda w: recording_body_spec(w.group),
+            code=code("recording_fit.py"),
+        script:
+            "../scripts/recording_fit.py"
+
+    # The group's fitted set (fitted/recording-<group>: its fit's beta, sigma_r, omega, alpha = recordings.fit.alpha, the
+    # group's body) simulated through the trial path (rules gains_fitted, simulate) and analysed with the recordings'
+    # estimator: the simulated confirmation of the fitted closed form.
+    rule recording_sim:
+        input:
+            trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
+            gains=lambda w: f"results/gains/{fitted_set_id('recording', w.group)}.json",
+        output:
+            "results/recordings/{group}/simulated.parquet",
+        log:
+            "logs/recordings/{group}/simulated.log",
+        wildcard_constraints:
+            group=r"[A-Za-z0-9_\-]+",
+        params:
+            recordings=keys("recordings", "estimator"),
+            body=lambda w: REC_GROUPS[w.group]["body"],
+            body_spec=lambda w: recording_body_spec(w.group),
+            code=code("recording_sim.py"),
+        script:
+            "../scripts/recording_sim.py"
+
+    rule poststroke_tables:
+        input:
+            ip=recording_outputs("ip_trials.parquet"),
+            fits=recording_outputs("fit.csv"),
+            subjects=recording_outputs("subject_fits.csv"),
+            simulated=recording_outputs("simulated.parquet"),
+        output:
+            ip=report(
+                "results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"
+            ),
+            fits=report(
+                "results/tables/poststroke_fits.csv",
+                caption="../report/poststroke_fits.rst",
+                category="Beyond the paper",
+            ),
+            subjects="results/tables/poststroke_subject_fits.csv",
+            comparisons="results/tables/poststroke_comparisons.csv",
+        log:
+            "logs/recordings/tables.log",
+        params:
+            recordings=keys("recordings", "comparison"),
+            names=REC_NAMES,
+            code=code("poststroke_tables.py"),
+        script:
+            "../scripts/poststroke_tables.py"
+
+    rule fig_poststroke:
+        input:
+            ip="results/tables/recording_ip.csv",
+            fits="results/tables/poststroke_fits.csv",
+            subjects="results/tables/poststroke_subject_fits.csv",
+            curves=recording_outputs("curve.parquet"),
+            simulated=recording_outputs("simulated.parquet"),
+        output:
+            report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
+        log:
+            "logs/recordings/figure.log",
+        params:
+            figures=keys("figures", "style"),
+            code=code("fig_poststroke.py"),
+        script:
+            "../scripts/fig_poststroke.py"
+
+    rule poststroke_report:
+        input:
+            fits="results/tables/poststroke_fits.csv",
+            subjects="results/tables/poststroke_subject_fits.csv",
+            comparisons="results/tables/poststroke_comparisons.csv",
+        output:
+            "results/report/poststroke.md",
+        log:
+            "logs/recordings/report.log",
+        params:
+            recordings=keys("recordings", "comparison.confidence"),
+            sources={g: REC_GROUPS[g]["source"] for g in REC_NAMES},
+            code=code("poststroke_report.py"),
+        script:
+            "../scripts/poststroke_report.py"
+
     REPORT_SECTIONS.append("results/report/poststroke.md")  # a section of results/report/reproduction.md
-    FINAL_TARGETS += [
-        *recording_outputs("ip_trials.parquet"),
-        *recording_outputs("simulated.parquet"),
-        "results/tables/recording_ip.csv",
-        "results/tables/poststroke_fits.csv",
-        "results/tables/poststroke_subject_fits.csv",
-        "results/tables/poststroke_comparisons.csv",
-        *figure_files("fig_poststroke"),
-        "results/report/poststroke.md",
-    ]

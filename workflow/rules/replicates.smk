@@ -7,23 +7,22 @@ wildcard_constraints:
     seed=r"\d+",
 
 
-# as rule simulate, with the base seed of the path (its stage's settings hold no simulation.base_seed)
+# as rule simulate, with the base seed of the path (its params hold no simulation.base_seed)
 rule simulate_replicate:
     input:
         gains="results/gains/{pset}.json",
     output:
-        "results/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
+        trial="results/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
     log:
         "logs/replicates/seed={seed}/simulate/{pset}/trial_{trial}.log",
-    threads: 0  # as rule simulate
     resources:
-        pool_jobs=1,
+        mem_mb=400,
+        runtime=5,
     params:
-        **settings("simulate_replicate"),
-        code=code("simulate_replicate"),
-    run:
-        sim = {**params.simulation, "base_seed": int(wildcards.seed)}
-        pooled(rule, log[0], "simulate_to_file", input.gains, int(wildcards.trial), sim, output[0])
+        simulation=keys("simulation", "fs duration sigma2 angle_bound on_failure"),
+        code=code("simulate.py"),
+    script:
+        "../scripts/simulate.py"
 
 
 use rule ip as ip_replicate with:

@@ -22,8 +22,12 @@ rule reproduction:
     log:
         "logs/reproduction.log",
     params:
-        **settings("reproduction"),
+        analysis=keys("analysis", "f_min f_max f_step outlier_sd"),
+        comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
+        figures=keys("figures", "best_fit"),
+        fit=keys("fit", "confirm"),
+        report=keys("report"),
         replicate_map=replicate_bands(),
-        code=code("reproduction"),
-    run:
-        warm_script("reproduction.py", input, output, params, wildcards, threads, log)
+        code=code("reproduction.py"),
+    script:
+        "../scripts/reproduction.py"

@@ -1,11 +1,12 @@
 """Rule appendix1: single inverted pendulum IP for several controllers (Appendix 1)."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.appendix1 import appendix1_table
 
 p = snakemake.params
 sim, a1 = p.simulation, p.appendix1
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     appendix1_table(
         p.body,
         a1["body_model"],

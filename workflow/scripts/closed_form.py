@@ -1,10 +1,11 @@
 """Rule closed_form: Appendix 4 curves of every set and the sigma_r = 0 / inf bounds."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.closed_form import closed_form_curves
 
 p = snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     closed_form_curves(
         snakemake.input.gains,
         p.simulation["fs"],

@@ -1,10 +1,11 @@
 """Rule delay_closed_form: closed form, stability, delay margin and refit of every delay-study cell."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.delay import run_delay_closed_form
 
 p, o = snakemake.params, snakemake.output
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_delay_closed_form(
         p.delay_study,
         p.bodies,

@@ -1,10 +1,11 @@
 """Rule delay_effect: the delay study's closed-form cells with the metrics of the simulated ones."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.delay import run_delay_effect
 
 p, i, o = snakemake.params, snakemake.input, snakemake.output
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_delay_effect(
         i.cells,
         i.curves,

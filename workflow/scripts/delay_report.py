@@ -1,7 +1,8 @@
 """Rule delay_report: the markdown section on feedback delay and sensory noise (results/report/delay.md)."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.delay import write_delay_report
 
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     write_delay_report(snakemake.input.table, snakemake.input.margins, snakemake.output[0])

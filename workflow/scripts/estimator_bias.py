@@ -1,10 +1,11 @@
 """Rule estimator_bias: filter (Hamming, Hann) and co-spectral IP of the best-fit sets against their closed forms."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.groups import run_estimator_bias
 
 o = snakemake.output
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_estimator_bias(
         list(snakemake.input.trials),
         list(snakemake.input.gains),

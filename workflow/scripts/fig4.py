@@ -1,9 +1,10 @@
 """Rule fig4: human vs. best-fit simulated IP/CoM (Fig. 4)."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.figures import render_fig4
 
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     render_fig4(
         snakemake.input.summary,
         snakemake.input.comparison,

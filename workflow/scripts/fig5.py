@@ -1,9 +1,10 @@
 """Rule fig5: parameter sweeps and differences from the human curve (Fig. 5)."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.figures import render_fig5
 
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     render_fig5(
         snakemake.input.summary,
         snakemake.input.comparison,

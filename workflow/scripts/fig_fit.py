@@ -1,9 +1,10 @@
 """Rule fig_fit: RMSE heat map over (beta, sigma_r) with the fitted optima, one column per body model."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.figures import render_heat_map
 
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     render_heat_map(
         list(snakemake.input.grid),
         list(snakemake.input.optimum),

@@ -1,10 +1,11 @@
 """Rule fit_grid: band-weighted closed-form fit of (beta, sigma_r) to the human curve for one body model."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.fit import run_fit_grid
 
 p = snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_fit_grid(
         p.body_spec,
         snakemake.wildcards.body,

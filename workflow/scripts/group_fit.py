@@ -1,10 +1,11 @@
 """Checkpoint group_fit: closed-form fit of (beta, sigma_r) to one human group's curve."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.groups import run_group_fit
 
 p = snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_group_fit(
         snakemake.wildcards.group,
         p.group,

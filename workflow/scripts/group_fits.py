@@ -1,10 +1,11 @@
 """Rule group_fits: every group's optimum against its simulation; table and Fig. 4-style figure."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.groups import run_group_fits
 
 p, i = snakemake.params, snakemake.input
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_group_fits(
         p.names,
         list(i.optimum),

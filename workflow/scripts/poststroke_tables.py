@@ -1,10 +1,11 @@
 """Rule poststroke_tables: the recording groups' tables and the comparisons of their per-subject fits."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.poststroke import poststroke_tables
 
 p, i, o = snakemake.params, snakemake.input, snakemake.output
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons")}
     poststroke_tables(
         p.names, list(i.ip), list(i.fits), list(i.subjects), p.recordings["comparison"], out, list(i.simulated)

@@ -1,11 +1,12 @@
 """Rule recording_sim: the recording estimator on the simulated trials of a recording group's fitted set
 (results/recordings/{group}/simulated.parquet)."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.recordings import run_recording_sim
 
 p = snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     trials = list(snakemake.input.trials)
     run_recording_sim(
         snakemake.wildcards.group, trials, p.recordings["estimator"], p.body, p.body_spec, snakemake.output[0]

@@ -1,10 +1,11 @@
 """Rule reproduction: the claim-by-claim reproduction report and claims.csv."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.report import reproduction_report
 
 i, p = snakemake.input, snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     reproduction_report(
         comparison=i.comparison,
         summary=i.summary,

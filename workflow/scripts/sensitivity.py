@@ -1,10 +1,11 @@
 """Rule sensitivity: crossing frequency and asymptote under +/- rel changes of the body parameters."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.fit import run_sensitivity
 
 p = snakemake.params
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_sensitivity(
         p.body_spec,
         snakemake.wildcards.body,

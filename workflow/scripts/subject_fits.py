@@ -1,10 +1,11 @@
 """Rule subject_fits: the group fit for each subject's mean curve, the two-sample tests and the figure."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.groups import run_subject_fits
 
 p, o = snakemake.params, snakemake.output
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     run_subject_fits(
         p.names,
         p.groups,

@@ -1,9 +1,10 @@
 """Rule tables: study-wide band statistics and the comparison with the human curve."""
 
-from dipbalance.io import rule_log
+from dipbalance_workflow.script import job_log
+
 from dipbalance.pipeline.analysis import build_tables
 
-with rule_log(snakemake.log[0]):
+with job_log(snakemake):
     build_tables(
         snakemake.input.summaries,
         snakemake.input.human,

@@ -1,26 +1,27 @@
 """Code digests from imports: what a rule's ``code`` param hashes.
 
-Snakemake tracks a rule's own code and script, not the modules they import. A rule therefore
-declares a ``code`` param whose value changes whenever a module of this package that its stage
-imports changes. The modules are found, not listed: :func:`module_closure` walks the
-``import`` statements (``ast``) of the stage's entry point and of every ``dipbalance`` module
-it reaches, transitively, with the packages' ``__init__.py`` (executed on import). A compiled
-module has no Python source; its C source of the same name (``core/_kernel.c``) stands for it.
+Snakemake reruns a ``script:`` rule when its script changes, not when a module the script imports
+changes. A rule therefore passes ``code=code("<script>")`` (``workflow/rules/common.smk``), whose value
+changes whenever the script or a module of the ``dipbalance`` library it can load changes. The modules are
+found, not listed: :func:`module_closure` walks the ``import`` statements (``ast``) of the script and of
+every ``dipbalance`` module it reaches, transitively, with the packages' ``__init__.py`` (executed on
+import). A compiled module has no Python source; its C source of the same name (``core/_kernel.c``)
+stands for it.
 
 The walk is conservative: an import inside a function counts as much as one at the top, so the
-closure holds every module the stage can load (``tests/test_stages.py`` checks that it holds
-every module an import of the entry point actually loads). Sources are read once per process
+closure holds every module the script can load (``tests/test_workflow_contract.py`` checks that it
+holds every module an import of the script's modules actually loads). Sources are read once per process
 (a Snakemake run parses the workflow once).
 
-Parsing the ~100 files takes ~0.3 s, at every Snakemake start. :func:`use_import_cache` keeps what
-each file's import statements name in a JSON file (the Snakefile's: ``.snakemake/dipbalance/imports.json``),
-keyed by the SHA-256 of the file's text and the module's name, so a changed file is parsed again and
-an unchanged one is not; which of the named modules exist is looked up again at each start.
+:func:`use_import_cache` keeps what each file's import statements name in a JSON file (the workflow's:
+``.snakemake/dipbalance/imports.json``), keyed by the SHA-256 of the file's text and the module's name, so a
+start parses only the files that changed; which of the named modules exist is looked up again at each start.
 """
 
 from __future__ import annotations
 
 import ast
+import atexit
 import hashlib
 import json
 import os
@@ -40,6 +41,7 @@ __all__ = [
     "module_of",
     "use_import_cache",
     "save_import_cache",
+    "script_code",
 ]
 
 PACKAGE = "dipbalance"
@@ -144,11 +146,12 @@ _CACHE = _ImportCache(None)
 
 
 def use_import_cache(path) -> None:
-    """Look up and keep the files' import statements in the JSON file ``path`` from now on
-    (:func:`save_import_cache` writes it); ``None``: parse every file, keep nothing."""
+    """Look up and keep the files' import statements in the JSON file ``path`` from now on (written back by
+    :func:`save_import_cache`, which runs when the process exits); ``None``: parse every file, keep nothing."""
     global _CACHE
     _CACHE = _ImportCache(None if path is None else Path(path))
     _direct.cache_clear()
+    atexit.register(save_import_cache)
 
 
 def save_import_cache() -> None:
@@ -208,3 +211,11 @@ def code_digest(modules: Iterable[str]) -> str:
     for m in sorted(set(modules)):
         h.update(m.encode() + b"\0" + _file_digest(m))
     return h.hexdigest()[:16]
+
+
+def script_code(path) -> str:
+    """The ``code`` param of a rule with the script ``path``: 16 hex digits of the digest of every library
+    module the script can load (:func:`module_closure` of its imports) and of the script's own text."""
+    p = Path(path)
+    digest = code_digest(module_closure(script_imports(p)))
+    return hashlib.sha256(digest.encode() + b"\0" + p.read_bytes()).hexdigest()[:16]

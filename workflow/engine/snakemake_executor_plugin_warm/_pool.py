@@ -1,0 +1,208 @@
+"""Long-lived worker processes, forked from one warm forkserver, that run one Python script at a time.
+
+A worker is a process of its own (a crash, a stray global or a signal reaches no other job and not
+Snakemake); it stays alive between jobs, so that a job pays neither a new interpreter nor the import of
+its libraries, which the forkserver has done once (:mod:`._preload`). When a worker dies while it runs a
+job (killed, out of memory), only that job fails, and the next job gets a new worker.
+
+The forkserver and every worker end with the Snakemake process that started them: the forkserver when its
+connection to that process closes (the standard library's behaviour), a worker when a thread of its own sees
+that process end (:func:`_exit_with`).
+"""
+
+from __future__ import annotations
+
+import atexit
+import collections
+import multiprocessing
+import multiprocessing.connection
+import os
+import runpy
+import select
+import sys
+import threading
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+#: The variable that tells :mod:`._preload` which modules to import.
+PRELOAD_ENV = "SNAKEMAKE_WARM_PRELOAD"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a job ended: ``ok``; else ``error`` (the first line of the failure, and its traceback, empty for a
+    script that exited with a status of its own) or ``lost`` (the worker process ended during the job)."""
+
+    status: str
+    message: str = ""
+    traceback: str = ""
+    cpu_s: float = 0.0
+
+
+def _exit_with(pid: int) -> None:
+    """End this worker at once when process ``pid`` (its Snakemake) has ended: a worker must not outlive its
+    workflow and write outputs that nobody records. Linux: the process's pidfd; elsewhere a check per second."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])
+    else:
+        while os.getppid() != 1:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(1.0)
+    os._exit(1)
+
+
+def _run(path: str, smk) -> Outcome:
+    """Run the script ``path`` with ``snakemake = smk``, as Snakemake's ``script:`` would (its directory on the
+    module path, ``sys.argv`` its own name)."""
+    sys.argv = [path]
+    scriptdir = os.path.dirname(path)
+    if scriptdir not in sys.path:
+        sys.path.append(scriptdir)
+    t0 = time.process_time()
+    try:
+        runpy.run_path(path, init_globals={"snakemake": smk}, run_name="__main__")
+    except SystemExit as e:
+        if e.code not in (None, 0):
+            return Outcome("error", f"the script exited with status {e.code}")
+    except BaseException as e:  # noqa: BLE001 - reported to Snakemake, which fails the job
+        first = str(e).splitlines()[0] if str(e) else ""
+        return Outcome("error", f"{type(e).__name__}: {first}".rstrip(": "), traceback.format_exc())
+    return Outcome("ok", cpu_s=time.process_time() - t0)
+
+
+def _serve(conn, parent: int) -> None:
+    """A worker's life: run each script it is sent, answer with its :class:`Outcome`, until it gets ``None``."""
+    threading.Thread(target=_exit_with, args=(parent,), daemon=True, name="exit with snakemake").start()
+    while True:
+        task = conn.recv()
+        if task is None:
+            return
+        conn.send(_run(*task))
+
+
+class _Worker:
+    def __init__(self, ctx, parent: int):
+        self.conn, child = ctx.Pipe()
+        # not daemonic: a script may start processes of its own (a daemonic process may not)
+        self.process = ctx.Process(target=_serve, args=(child, parent), name="warm worker")
+        self.process.start()
+        child.close()
+        self.task = None
+
+
+class Pool:
+    """``size`` workers (started when the first jobs need them) that run queued scripts one at a time each.
+
+    Parameters
+    ----------
+    size : int
+        Workers at most.
+    preload : sequence of str
+        Modules the forkserver imports before it forks the first worker (:mod:`._preload`).
+    """
+
+    def __init__(self, size: int, preload: Sequence[str] = ()):
+        self.size = max(1, int(size))
+        self._preload = ",".join(preload)
+        self._ctx = multiprocessing.get_context("forkserver")
+        self._ctx.set_forkserver_preload([f"{__package__}._preload"])
+        self._queue: collections.deque = collections.deque()
+        self._idle: list[_Worker] = []
+        self._busy: list[_Worker] = []
+        self._lock = threading.Lock()
+        self._wake_r, self._wake_w = self._ctx.Pipe(duplex=False)
+        self._closed = False
+        self._thread: threading.Thread | None = None
+        atexit.register(self.shutdown, kill=True)  # before multiprocessing's own exit handler, which would wait
+
+    def submit(self, path: str, smk, done: Callable[[Outcome], None]) -> None:
+        """Queue the script ``path`` with ``snakemake = smk``; ``done(outcome)`` is called (on the pool's own
+        thread) when it has ended."""
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the pool is shut down")
+            self._queue.append(((path, smk), done))
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._dispatch, daemon=True, name="warm pool")
+                self._thread.start()
+        self._wake_w.send(None)
+
+    def _start_worker(self) -> _Worker:
+        # the forkserver starts with the first worker and inherits this process's environment then
+        if self._preload and PRELOAD_ENV not in os.environ:
+            os.environ[PRELOAD_ENV] = self._preload
+        return _Worker(self._ctx, os.getpid())
+
+    def _assign(self) -> None:
+        while True:
+            with self._lock:
+                if not self._queue or (not self._idle and len(self._busy) >= self.size):
+                    return
+                task, done = self._queue.popleft()
+            while self._idle and not self._idle[-1].process.is_alive():  # ended while idle
+                self._idle.pop().conn.close()
+            worker = self._idle.pop() if self._idle else self._start_worker()
+            worker.task = done
+            self._busy.append(worker)
+            try:
+                worker.conn.send(task)
+            except (BrokenPipeError, OSError):
+                self._finish(worker, None)
+
+    def _finish(self, worker: _Worker, outcome: Outcome | None) -> None:
+        self._busy.remove(worker)
+        done, worker.task = worker.task, None
+        if outcome is None:  # the worker has ended
+            worker.process.join(1.0)
+            code = worker.process.exitcode
+            how = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+            outcome = Outcome("lost", f"its worker process {worker.process.pid} ended ({how})")
+            worker.conn.close()
+        else:
+            self._idle.append(worker)
+        done(outcome)
+
+    def _dispatch(self) -> None:
+        while not self._closed:
+            self._assign()
+            waits = {w.conn: w for w in self._busy}
+            waits.update({w.process.sentinel: w for w in self._busy})
+            for ready in multiprocessing.connection.wait([self._wake_r, *waits]):
+                if ready is self._wake_r:
+                    self._wake_r.recv()
+                    continue
+                worker = waits[ready]
+                if worker not in self._busy:
+                    continue  # both its connection and its sentinel were ready
+                try:
+                    outcome = worker.conn.recv() if worker.conn.poll() else None
+                except (EOFError, OSError):
+                    outcome = None
+                self._finish(worker, outcome)
+
+    def shutdown(self, kill: bool = False) -> None:
+        """Stop the workers: ask idle ones to end (``kill``: end every one at once)."""
+        with self._lock:
+            self._closed = True
+            self._queue.clear()
+        if self._thread is not None:
+            self._wake_w.send(None)
+        for w in [*self._idle, *self._busy]:
+            if kill or w.task is not None:
+                w.process.kill()
+            else:
+                try:
+                    w.conn.send(None)
+                except (BrokenPipeError, OSError):
+                    pass
+        for w in [*self._idle, *self._busy]:
+            w.process.join(5.0)

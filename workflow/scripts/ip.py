@@ -1,0 +1,11 @@
+"""Rules ip and ip_replicate: the band-wise IP of every trial of a set and the set's band statistics (eqs. 9-10)."""
+
+from dipbalance_workflow.script import job_log
+
+from dipbalance.pipeline.analysis import analyse_set
+
+o = snakemake.output
+with job_log(snakemake):
+    analyse_set(
+        snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis, o.bands, o.summary, snakemake.threads
+    )
