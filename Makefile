@@ -60,7 +60,7 @@ test-fast: $(STAMP)
 
 # Every config key and every library module of the tiny study against a real dry run (several minutes).
 test-reruns: $(STAMP)
-	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_stages.py
+	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_contract.py
 
 # The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
 test-slurm: $(SLURM_STAMP)

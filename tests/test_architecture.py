@@ -16,12 +16,13 @@ PY_FILES = sorted(p for p in SRC.rglob("*.py"))
 
 
 def test_layer_contract():
-    """core -> fit | claims | plots -> io -> pipeline -> cli, checked by import-linter (pyproject.toml)."""
+    """core -> fit | claims | plots -> io -> pipeline -> cli, and nothing of Snakemake nor of the workflow's
+    machinery (workflow/engine), checked by import-linter (pyproject.toml)."""
     r = subprocess.run(
         [str(Path(sys.executable).parent / "lint-imports"), "--no-cache"], cwd=ROOT, capture_output=True, text=True
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
-    assert "1 kept, 0 broken" in r.stdout
+    assert "2 kept, 0 broken" in r.stdout
 
 
 def test_contract_catches_an_upward_import(tmp_path):

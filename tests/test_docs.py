@@ -17,7 +17,7 @@ NAMED = re.compile(r"`((?:\w+/)*\w+)\.py:(\w+)`")
 def _rules() -> set[str]:
     names = set()
     for f in (ROOT / "workflow/rules").glob("*.smk"):
-        names |= set(re.findall(r"^(?:rule|checkpoint) (\w+):", f.read_text(), flags=re.M))
+        names |= set(re.findall(r"^ *(?:rule|checkpoint) (\w+):", f.read_text(), flags=re.M))  # also in an if block
         names |= set(re.findall(r"^use rule \w+ as (\w+)", f.read_text(), flags=re.M))
     return names
 

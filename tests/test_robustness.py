@@ -21,14 +21,14 @@ from workflow_helpers import copy_project, env, load_tiny, snakemake, write_conf
 pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
 
 TABLES = "results/tables/human_comparison.csv"
-# trials per set of the reference study (5 sets): trial jobs take a few ms each in the worker pool,
+# trials per set of the reference study (5 sets): trial jobs take a few ms each in the warm workers,
 # so the interrupts below are timed by Snakemake's progress lines, not by the clock
 REF_TRIALS = 10
 N_SETS = 5
 PROGRESS = re.compile(r"^(\d+) of (\d+) steps \(")
-# pooled jobs in flight at once in an interrupted run (--resources pool_jobs; the default is 2 x --cores):
-# a resumed run may redo at most these
-POOL_JOBS = 3
+# jobs in flight at once in an interrupted run (its --cores, 2 at the most here): a resumed run may redo at
+# most these
+IN_FLIGHT = 2
 
 
 def _cfg(trials=REF_TRIALS):
@@ -81,7 +81,6 @@ def _interrupt(
     ``at_new_file``, as soon as a file appears in results/sim after that (a trial job has just started
     writing), and wait for it to exit. Returns its output."""
     cmd = [sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", str(cores), TABLES]
-    cmd += ["--resources", f"pool_jobs={POOL_JOBS}"]  # the bound _check_resumed holds it to
     # default SIGINT handling, as under a terminal's Ctrl-C: a shell that starts the suite in the
     # background (no job control) passes SIGINT on as ignored, and Python then installs no handler
     proc = subprocess.Popen(
@@ -153,8 +152,8 @@ def _check_interrupted(wd: Path, killed: bool = False) -> dict[Path, int]:
 def _check_resumed(ref: Path, wd: Path, interrupted: dict[Path, int]) -> None:
     """The resumed run redid at most the jobs in flight at the interrupt and matches the reference."""
     rewritten = [p for p, m in interrupted.items() if p.stat().st_mtime_ns != m]
-    # in flight: at most POOL_JOBS pooled jobs (the interrupted run's --resources pool_jobs)
-    assert len(rewritten) <= POOL_JOBS, f"the resumed run simulated finished trials again: {rewritten}"
+    # in flight: at most one job per core of the interrupted run
+    assert len(rewritten) <= IN_FLIGHT, f"the resumed run simulated finished trials again: {rewritten}"
     files = _data_files(ref)
     assert files == _data_files(wd)
     for rel in files:
@@ -190,8 +189,8 @@ def test_sigterm_lets_running_jobs_finish_and_leaves_no_partial_trial(reference,
 
 
 def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
-    # SIGKILL (the OOM killer, a node failure, SLURM after KillWait): the job threads die with the
-    # process. Sent as a trial job creates its file, it cuts the write short: the atomic writes leave at
+    # SIGKILL (the OOM killer, a node failure, SLURM after KillWait): Snakemake dies at once, and its warm
+    # workers end with it. Sent as a trial job creates its file, it cuts the write short: the atomic writes leave at
     # most a hidden temporary file, never a partial trial file. Snakemake's lock stays behind:
     # --unlock, then resume.
     ref, _ = reference

@@ -129,8 +129,7 @@ def test_noop_rerun_does_nothing(study):
 def test_noop_whichever_launcher_starts_snakemake(study):
     # `snakemake`, `python -m snakemake` and `python3 -m snakemake` of the same environment: no param
     # of any rule may depend on how Snakemake was started, or a change of launcher would rerun jobs
-    # (the old trial rule named the interpreter and reran every trial; its jobs now run in
-    # Snakemake's own process and name none, and this stays a no-rerun check)
+    # (a rule that named the interpreter in its params would rerun every job)
     wd, _, cfgfile = study
     bindir = Path(sys.executable).parent
     for cmd in ([str(bindir / "python3"), "-m", "snakemake"], [str(bindir / "snakemake")]):
@@ -200,9 +199,8 @@ def test_analysis_change_reruns_no_simulation(study):
 
 
 def test_editing_a_rule_script_reruns_only_its_rule(study):
-    """Scripts run through warm_script (a run: block), so Snakemake does not see them as code; the
-    rule's code=code(...) param (its script's text with the library modules it imports) makes an edit
-    rerun the rule (and only what follows)."""
+    """An edit of a rule's script reruns the rule (Snakemake's own trigger: the script's time; and the rule's
+    code=code(...) param: its script's text with the library modules it imports), and only what follows."""
     wd, _, cfgfile = study
     script = wd / "workflow/scripts/fig5.py"
     original = script.read_text()
@@ -313,7 +311,7 @@ def test_lint_has_only_software_deployment_findings(study):
             where = ln[len("Lints for ") :].split(" (")[0].rstrip(":")
         elif ln.strip().startswith("* "):
             findings.append((where, ln.strip()[2:].rstrip(":")))
-    # every rule is a run: block now, so Snakemake has no script or shell job to ask a conda env for
+    # every rule is a script: rule without a conda env or container: those findings are expected
     clean = "your workflow is in a good condition" in text
     assert findings or clean, f"lint printed neither findings nor its all-clear:\n{text[-2000:]}"
     others = [f"{w}: {f}" for w, f in findings if "conda environment or container" not in f]

@@ -20,12 +20,12 @@ LIB = ".lib"
 
 
 def copy_project(dest: Path) -> Path:
-    """Copy the Snakefile, config, workflow and profiles into ``dest``, and a snapshot of the installed
-    library into ``dest/.lib`` that every run in ``dest`` imports (:func:`env`).
+    """Copy the Snakefile, config, workflow (with its machinery, workflow/engine) and profiles into ``dest``,
+    and a snapshot of the installed library into ``dest/.lib``, which every run in ``dest`` imports (:func:`env`).
 
     The snapshot keeps the library and the rules of one copy consistent while the sources are being
-    edited: the rules name library files in their ``code`` params, and a job runs in Snakemake's own
-    process, which imports the library once per run.
+    edited: the rules name library files in their ``code`` params, and the warm workers import the library
+    once per run.
     """
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copy(ROOT / "Snakefile", dest / "Snakefile")
@@ -46,8 +46,9 @@ def env(workdir: Path | None = None) -> dict:
     e["PATH"] = str(Path(sys.executable).parent) + os.pathsep + e.get("PATH", "")
     e.setdefault("MPLBACKEND", "Agg")
     if workdir is not None and (Path(workdir) / LIB).is_dir():
-        lib = str((Path(workdir) / LIB).resolve())
-        e["PYTHONPATH"] = lib + (os.pathsep + e["PYTHONPATH"] if e.get("PYTHONPATH") else "")
+        # the copy's library and its workflow machinery (workflow/engine) before the installed ones
+        libs = [str((Path(workdir) / p).resolve()) for p in (LIB, "workflow/engine")]
+        e["PYTHONPATH"] = os.pathsep.join([*libs, *([e["PYTHONPATH"]] if e.get("PYTHONPATH") else [])])
     return e
 
 

@@ -67,7 +67,7 @@ rule appendix1:
         simulation=keys("simulation", "fs duration base_seed angle_bound"),
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         closed_form=keys("closed_form", "f_grid"),
-        body=config["body_models"][config["appendix1"]["body_model"]],
+        body=keys(f"body_models.{config['appendix1']['body_model']}"),
         code=code("appendix1.py"),
     script:
         "../scripts/appendix1.py"

@@ -9,6 +9,7 @@ from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
 from dipbalance.recordings_io import entries_from_config
 from dipbalance_workflow.digest import script_code, use_import_cache
+from dipbalance_workflow.keys import ConfigKeys
 from dipbalance_workflow.keys import keys as config_keys
 
 try:
@@ -53,14 +54,14 @@ REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
 REC_NAMES = list(REC_GROUPS)
 
 
-def _fitted(kind, source, body_spec, key=None, alpha=None):
-    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_spec": dict(body_spec)}
+def _fitted(kind, source, body_path, key=None, alpha=None):
+    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_path": body_path}
 
 
 def _recording_body(name):
-    """A recording group's body spec: its body model's entry, or its {mass_kg, height_m}."""
+    """The config path of a recording group's body: its body model's entry, or its own {mass_kg, height_m}."""
     body = REC_GROUPS[name]["body"]
-    return config["body_models"][body] if isinstance(body, str) else body
+    return f"body_models.{body}" if isinstance(body, str) else f"recordings.groups.{name}.body"
 
 
 # The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
@@ -68,13 +69,13 @@ def _recording_body(name):
 def _fitted_sets():
     return {
         **{
-            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", config["body_models"][b], k)
+            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", f"body_models.{b}", k)
             for b in FIT_BODIES
             for k in config["fit"]["confirm"]
         },
         **{
             fitted_set_id("group", g): _fitted(
-                "group", f"results/fit/groups/{g}/optimum.json", config["body_models"][HUMAN_GROUPS[g]["body_model"]]
+                "group", f"results/fit/groups/{g}/optimum.json", f"body_models.{HUMAN_GROUPS[g]['body_model']}"
             )
             for g in HUMAN_NAMES
         },
@@ -117,16 +118,26 @@ def pset_params(wildcards):
 
 
 def body_spec(wildcards):
-    return dict(config["body_models"][pset_of(wildcards).body_model])
+    """The body model of the job's set (its entry of config body_models)."""
+    return keys(f"body_models.{pset_of(wildcards).body_model}")
 
 
 def fitted_params(wildcards):
-    """What the gains job of a fitted set reads (its kind, the fit's output, key, alpha), not its body."""
-    return {k: v for k, v in FITTED[wildcards.pset].items() if k != "body_spec"}
+    """What the gains job of a fitted set reads (its kind, the fit's output, key, alpha), not its body; a
+    recording group's alpha is recordings.fit.alpha."""
+    f = FITTED[wildcards.pset]
+    read = ["recordings.fit.alpha"] if f["kind"] == "recording" else []
+    return ConfigKeys({k: v for k, v in f.items() if k != "body_path"}, read)
 
 
-def fit_params(wildcards):
-    return dict(config["body_models"][wildcards.body])
+def fitted_body(wildcards):
+    """The body of a fitted set: that of its fit (config body_models, or a recording group's own body)."""
+    return keys(FITTED[wildcards.pset]["body_path"])
+
+
+def fit_body(wildcards):
+    """The body model of a fit_grid or sensitivity job (wildcard body)."""
+    return keys(f"body_models.{wildcards.body}")
 
 
 # The grid fits' optima of every fit.confirm key, simulated as fitted sets (two keys with the same optimum
@@ -160,8 +171,12 @@ GROUP_FIELDS = ("body_model", "estimator", "com_height")  # what the fits read o
 
 def group_spec(name):
     """What the group and subject fits read of a human_data group (not its file, an input, nor its source)."""
-    g = HUMAN_GROUPS[name]
-    return {k: g[k] for k in GROUP_FIELDS if k in g}
+    return keys(f"human_data.{name}", GROUP_FIELDS)
+
+
+def group_body(name):
+    """The body model of a human_data group."""
+    return keys(f"body_models.{HUMAN_GROUPS[name]['body_model']}")
 
 
 def group_optimum_files(names):
@@ -202,13 +217,18 @@ def recording_files(name):
 
 def recording_spec(name):
     """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
-    return {k: REC_GROUPS[name][k] for k in RECORDING_FIELDS}
+    return keys(f"recordings.groups.{name}", RECORDING_FIELDS)
+
+
+def recording_body(name):
+    """A recording group's body: ``{"body": <a body model's name or {mass_kg, height_m}>}``."""
+    return keys(f"recordings.groups.{name}", "body")
 
 
 def recording_body_spec(name):
     """The body_models entry of a group whose body is a body model name (else None)."""
     body = REC_GROUPS[name]["body"]
-    return dict(config["body_models"][body]) if isinstance(body, str) else None
+    return keys(f"body_models.{body}") if isinstance(body, str) else None
 
 
 def recording_outputs(kind):

@@ -28,7 +28,7 @@ if DELAY_STUDY:
             analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
             comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
             closed_form=keys("closed_form", "f_grid"),
-            bodies={b: dict(config["body_models"][b]) for b in (DELAY_CFG["body_models"] if DELAY_CFG else [])},
+            bodies={b: keys(f"body_models.{b}") for b in DELAY_CFG["body_models"]},
             code=code("delay_closed_form.py"),
         script:
             "../scripts/delay_closed_form.py"

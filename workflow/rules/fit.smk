@@ -16,7 +16,7 @@ rule fit_grid:
         figures=keys("figures", "best_fit.beta best_fit.sigma_r"),
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
-        body_spec=fit_params,
+        body_spec=fit_body,
         code=code("fit_grid.py"),
     script:
         "../scripts/fit_grid.py"
@@ -36,7 +36,7 @@ rule sensitivity:
         figures=keys("figures", "best_fit.beta best_fit.sigma_r"),
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
-        body_spec=fit_params,
+        body_spec=fit_body,
         code=code("sensitivity.py"),
     script:
         "../scripts/sensitivity.py"

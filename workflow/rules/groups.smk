@@ -27,10 +27,11 @@ rule group_fit:
         simulation=keys("simulation", "fs"),
         analysis=keys(
             "analysis",
-            "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+            "f_min f_max f_step bandwidth filter_order window"
+            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
         ),
         group=lambda w: group_spec(w.group),
-        body_spec=lambda w: dict(config["body_models"][HUMAN_GROUPS[w.group]["body_model"]]),
+        body_spec=lambda w: group_body(w.group),
         code=code("group_fit.py"),
     script:
         "../scripts/group_fit.py"
@@ -77,15 +78,13 @@ if SUBJECT_GROUPS:
             simulation=keys("simulation", "fs"),
             analysis=keys(
                 "analysis",
-                "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+                "f_min f_max f_step bandwidth filter_order window"
+                " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
             ),
             figures=keys("figures", "style"),
             names=SUBJECT_GROUPS,
             groups={g: group_spec(g) for g in SUBJECT_GROUPS},
-            body_specs={
-                HUMAN_GROUPS[g]["body_model"]: dict(config["body_models"][HUMAN_GROUPS[g]["body_model"]])
-                for g in SUBJECT_GROUPS
-            },
+            body_specs={HUMAN_GROUPS[g]["body_model"]: group_body(g) for g in SUBJECT_GROUPS},
             code=code("subject_fits.py"),
         script:
             "../scripts/subject_fits.py"
@@ -106,10 +105,13 @@ rule estimator_bias:
         "logs/estimator_bias.log",
     # the filter estimator runs `threads` bands at a time (same result)
     threads: 2
+    resources:
+        mem_mb=3000,  # reads the trials of the best-fit sets
     params:
         analysis=keys(
             "analysis",
-            "f_min f_max f_step bandwidth filter_order window spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max com_height",
+            "f_min f_max f_step bandwidth filter_order window"
+            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max com_height",
         ),
         figures=keys("figures", "style"),
         code=code("estimator_bias.py"),

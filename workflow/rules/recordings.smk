@@ -33,7 +33,7 @@ if RECORDINGS:
             group=r"[A-Za-z0-9_\-]+",
         params:
             recordings=keys("recordings", "fit estimator.com_height_factor"),
-            body=lambda w: REC_GROUPS[w.group]["body"],
+            body=lambda w: recording_body(w.group),
             body_spec=lambda w: recording_body_spec(w.group),
             code=code("recording_fit.py"),
         script:
@@ -54,7 +54,7 @@ if RECORDINGS:
             group=r"[A-Za-z0-9_\-]+",
         params:
             recordings=keys("recordings", "estimator"),
-            body=lambda w: REC_GROUPS[w.group]["body"],
+            body=lambda w: recording_body(w.group),
             body_spec=lambda w: recording_body_spec(w.group),
             code=code("recording_sim.py"),
         script:
@@ -114,7 +114,7 @@ if RECORDINGS:
             "logs/recordings/report.log",
         params:
             recordings=keys("recordings", "comparison.confidence"),
-            sources={g: REC_GROUPS[g]["source"] for g in REC_NAMES},
+            sources=keys("recordings.groups", [f"{g}.source" for g in REC_NAMES]),
             code=code("poststroke_report.py"),
         script:
             "../scripts/poststroke_report.py"

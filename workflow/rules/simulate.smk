@@ -37,7 +37,7 @@ rule gains_fitted:
         runtime=5,
     params:
         fitted=fitted_params,
-        body=lambda w: dict(FITTED[w.pset]["body_spec"]),
+        body=fitted_body,
         controller=keys("controller", "Q"),
         simulation=keys("simulation", "fs"),
         code=code("gains_fitted.py"),

@@ -1,4 +1,4 @@
-"""Checkpoint group_fit: closed-form fit of (beta, sigma_r) to one human group's curve."""
+"""Rule group_fit: closed-form fit of (beta, sigma_r) to one human group's curve."""
 
 from dipbalance_workflow.script import job_log
 

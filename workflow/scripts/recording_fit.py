@@ -8,5 +8,5 @@ from dipbalance.pipeline.recordings import FitSettings, run_recording_fit
 p, o = snakemake.params, snakemake.output
 with job_log(snakemake):
     rec = p.recordings
-    settings = FitSettings.from_config(rec["fit"], rec["estimator"]["com_height_factor"], p.body, p.body_spec)
+    settings = FitSettings.from_config(rec["fit"], rec["estimator"]["com_height_factor"], p.body["body"], p.body_spec)
     run_recording_fit(snakemake.input.ip, settings, o.fit, o.subjects, o.curve)

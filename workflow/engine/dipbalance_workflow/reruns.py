@@ -1,0 +1,199 @@
+"""What an edit of a config key or of a library module reruns, read from the workflow itself.
+
+Nothing here is listed by hand. Every rule names the config keys it passes (its params are
+:class:`~dipbalance_workflow.keys.ConfigKeys`, also those an input function returns per job), and every
+rule's script names the library modules it imports (its ``code`` digest, :mod:`.digest`). This module loads a
+study's rules through Snakemake's API, lists the study's jobs with a dry run of all of it (``--forceall``),
+evaluates each job's per-job params, and so knows, for every config leaf, the jobs whose params hold it; the
+rule graph (``--rulegraph``) gives what depends on them. ``python -m dipbalance_workflow reruns`` prints it;
+``tests/test_reruns.py`` checks it against what Snakemake itself reruns after each edit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from .digest import module_closure, script_imports
+from .keys import ConfigKeys
+
+__all__ = ["Study", "load_study", "leaf_paths", "key_holds", "parse_jobs", "parse_rulegraph", "describe"]
+
+
+def leaf_paths(config: Mapping, prefix: str = "") -> list[str]:
+    """Every leaf of ``config`` as a dotted path (a list is one leaf)."""
+    out = []
+    for k, v in config.items():
+        p = f"{prefix}{k}"
+        out += leaf_paths(v, p + ".") if isinstance(v, Mapping) and v else [p]
+    return out
+
+
+def key_holds(path: str, leaf: str) -> bool:
+    """Whether the config path ``path`` (a mapping's path holds every key below it) holds ``leaf``."""
+    return leaf == path or leaf.startswith(path + ".")
+
+
+def paths_of(value) -> set[str]:
+    """The config paths of every :class:`ConfigKeys` in a param value (nested in mappings and lists too)."""
+    if isinstance(value, ConfigKeys):
+        return set(value.paths)
+    if isinstance(value, Mapping):
+        return set().union(*(paths_of(v) for v in value.values())) if value else set()
+    if isinstance(value, (list, tuple)):
+        return set().union(*(paths_of(v) for v in value)) if value else set()
+    return set()
+
+
+_JOB = re.compile(r"^(?:local)?(?:rule|checkpoint) (\w+):$")
+
+
+def parse_jobs(text: str) -> list[tuple[str, dict[str, str]]]:
+    """``(rule, wildcards)`` of every job a dry run lists."""
+    out: list[tuple[str, dict[str, str]]] = []
+    for line in text.splitlines():
+        s = line.strip()
+        m = _JOB.match(s)
+        if m:
+            out.append((m.group(1), {}))
+        elif s.startswith("wildcards: ") and out:
+            out[-1][1].update(kv.split("=", 1) for kv in s[len("wildcards: ") :].split(", "))
+    return [(r, w) for r, w in out if r != "all"]
+
+
+def parse_rulegraph(dot: str) -> dict[str, set[str]]:
+    """Rule -> the rules that consume its outputs, from ``snakemake --rulegraph`` (graphviz dot)."""
+    names = dict(re.findall(r'^\s*(\d+)\[label = "(\w+)"', dot, flags=re.M))
+    out: dict[str, set[str]] = {n: set() for n in names.values()}
+    for a, b in re.findall(r"^\s*(\d+) -> (\d+)", dot, flags=re.M):
+        out[names[a]].add(names[b])
+    return out
+
+
+@dataclass
+class Study:
+    """A study's rules and jobs: for each rule, the config paths its jobs' params hold and the library modules
+    its script can load, and which rules consume each rule's outputs."""
+
+    config: dict
+    paths: dict[str, dict[tuple, set[str]]]  # rule -> {job wildcards (sorted items): paths}
+    modules: dict[str, set[str]]
+    consumers: dict[str, set[str]]
+
+    def reruns(self, leaf: str) -> dict[str, int]:
+        """Rule -> how many of its jobs hold ``leaf`` in their params (rules holding it in none left out)."""
+        out = {}
+        for rule, jobs in self.paths.items():
+            n = sum(any(key_holds(p, leaf) for p in ps) for ps in jobs.values())
+            if n:
+                out[rule] = n
+        return out
+
+    def downstream(self, rules: Iterable[str]) -> list[str]:
+        """Every rule that depends on the outputs of ``rules`` (not themselves), in rule order."""
+        seen, todo = set(rules), list(rules)
+        while todo:
+            for c in self.consumers.get(todo.pop(), ()):
+                if c not in seen:
+                    seen.add(c)
+                    todo.append(c)
+        return [r for r in self.paths if r in seen - set(rules)]
+
+    def module_reruns(self, module: str) -> list[str]:
+        """The rules whose ``code`` digest holds ``module``."""
+        return [r for r, mods in self.modules.items() if module in mods]
+
+    def to_json(self) -> str:
+        """The study as JSON (:meth:`from_json` reads it back)."""
+        return json.dumps(
+            {
+                "config": self.config,
+                "paths": {
+                    r: [[list(map(list, k)), sorted(v)] for k, v in jobs.items()] for r, jobs in self.paths.items()
+                },
+                "modules": {r: sorted(v) for r, v in self.modules.items()},
+                "consumers": {r: sorted(v) for r, v in self.consumers.items()},
+            }
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> Study:
+        d = json.loads(text)
+        paths = {r: {tuple(map(tuple, k)): set(v) for k, v in jobs} for r, jobs in d["paths"].items()}
+        modules = {r: set(v) for r, v in d["modules"].items()}
+        return cls(d["config"], paths, modules, {r: set(v) for r, v in d["consumers"].items()})
+
+
+def _snakemake(workdir: Path, configfile: Path, *args: str) -> str:
+    cmd = [sys.executable, "-m", "snakemake", "--configfile", str(configfile), "--cores", "1", "--nolock", *args]
+    r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, check=False)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{r.stderr[-3000:]}")
+    return r.stdout + r.stderr
+
+
+def _load_rules(workdir: Path, configfile: Path):
+    """The parsed workflow (its validated config and rules), through Snakemake's API."""
+    from snakemake.api import SnakemakeApi
+    from snakemake.settings.enums import Quietness
+    from snakemake.settings.types import ConfigSettings, OutputSettings, ResourceSettings
+
+    cwd = os.getcwd()  # the API changes into the workdir
+    try:
+        with SnakemakeApi(OutputSettings(quiet={Quietness.ALL})) as api:
+            wapi = api.workflow(
+                resource_settings=ResourceSettings(cores=1),
+                config_settings=ConfigSettings(configfiles=[configfile]),
+                snakefile=workdir / "Snakefile",
+                workdir=workdir,
+            )
+            wf = wapi._workflow  # the parsed workflow (the API's own loader)
+            return dict(wf.config), list(wf.rules)
+    finally:
+        os.chdir(cwd)
+
+
+def _job_paths(rule, wildcards: dict) -> set[str]:
+    from snakemake.iocontainers import Wildcards
+
+    w = Wildcards(fromdict=wildcards)
+    out: set[str] = set()
+    for value in rule.params:
+        out |= paths_of(value(w) if callable(value) else value)
+    return out
+
+
+def load_study(workdir, configfile) -> Study:
+    """The :class:`Study` of ``configfile`` run by the workflow in ``workdir`` (its Snakefile)."""
+    workdir, configfile = Path(workdir).resolve(), Path(configfile).resolve()
+    config, rules = _load_rules(workdir, configfile)
+    by_name = {r.name: r for r in rules if r.name != "all"}
+    jobs = parse_jobs(_snakemake(workdir, configfile, "-n", "-F"))
+    paths: dict[str, dict[tuple, set[str]]] = {name: {} for name in by_name}
+    for rule, wc in jobs:
+        paths[rule][tuple(sorted(wc.items()))] = _job_paths(by_name[rule], wc)
+    modules = {}
+    for name, r in by_name.items():
+        script = getattr(r, "script", None)
+        if isinstance(script, str) and script.endswith(".py"):
+            modules[name] = module_closure(script_imports(Path(r.basedir.get_path_or_uri(secret_free=True)) / script))
+        else:
+            modules[name] = set()
+    consumers = parse_rulegraph(_snakemake(workdir, configfile, "--rulegraph", "-F"))
+    return Study(config=config, paths=paths, modules=modules, consumers=consumers)
+
+
+def describe(study: Study, leaf: str) -> str:
+    """``editing KEY reruns: rule (n jobs), ...; then: downstream rules`` in words."""
+    direct = study.reruns(leaf)
+    if not direct:
+        return f"editing {leaf} reruns no job through its params (it may add or remove jobs: a dry run shows which)"
+    first = ", ".join(f"{r} ({n} {'job' if n == 1 else 'jobs'})" for r, n in direct.items())
+    after = study.downstream(direct)
+    return f"editing {leaf} reruns: {first}" + (f"; then what depends on them: {', '.join(after)}" if after else "")
