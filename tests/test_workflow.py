@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import os
 import re
 import shutil
 import subprocess
@@ -199,16 +200,19 @@ def test_analysis_change_reruns_no_simulation(study):
 
 
 def test_editing_a_rule_script_reruns_only_its_rule(study):
-    """An edit of a rule's script reruns the rule (Snakemake's own trigger: the script's time; and the rule's
-    code=code(...) param: its script's text with the library modules it imports), and only what follows."""
+    """An edit of a rule's script reruns the rule, and only what follows, also when the file's time does not
+    tell (the rule's code=code(...) param: its script's text with the library modules it imports); Snakemake
+    reruns on a newer script time by itself. The file's time is put back after each change."""
     wd, _, cfgfile = study
     script = wd / "workflow/scripts/fig5.py"
-    original = script.read_text()
+    original, stat = script.read_text(), script.stat()
     try:
         script.write_text(original + "# an edit\n")
+        os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
         counts, _ = dry_run_jobs(wd, cfgfile)
     finally:
         script.write_text(original)
+        os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     assert counts == {"fig5": 1, "all": 1}
     assert dry_run_jobs(wd, cfgfile)[0] == {}
 

@@ -34,8 +34,8 @@ use_import_cache(".snakemake/dipbalance/imports.json")
 
 
 def code(script):
-    """The ``code`` param of a rule whose script is ``workflow/scripts/<script>``: a digest of the script and of
-    every library module it can import, since Snakemake does not track imported modules
+    """A digest of the script ``workflow/scripts/<script>`` and of every library module it can import (the
+    ``code`` param of the rules that run it), since Snakemake does not track imported modules
     (dipbalance_workflow/digest.py)."""
     return script_code(Path(workflow.basedir) / "workflow/scripts" / script)
 
@@ -236,6 +236,6 @@ def recording_outputs(kind):
 
 
 def final_targets():
-    """What ``rule all`` makes: every output that the HTML report shows (flagged ``report()``), and with it
+    """The default target's inputs: every output that the HTML report shows (flagged ``report()``), and with it
     everything they are made from (the rules' inputs). Called after every rule is defined."""
     return [str(f) for r in workflow.rules for f in r.output if is_flagged(f, "report") and not r.wildcard_names]

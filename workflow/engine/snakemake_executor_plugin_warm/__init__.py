@@ -13,12 +13,14 @@ Differences from ``script:`` under the local executor: a worker has one BLAS thr
 exported as ``TMPDIR``.
 
 What the forkserver imports is derived, not listed: every module the workflow's Python scripts import at their
-top level, and ``--warm-preload`` modules besides.
+top level, and ``--warm-preload`` modules besides. ``--warm-trace DIR`` records every job it runs (script,
+``snakemake`` object, inputs, outputs), so that the same jobs can be run again without Snakemake.
 """
 
 from __future__ import annotations
 
 import ast
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +49,14 @@ class ExecutorSettings(ExecutorSettingsBase):
         metadata={
             "help": "Modules the workers import before their first job, besides the scripts' imports.",
             "nargs": "+",
+            "type": str,
+        },
+    )
+    trace: str | None = field(
+        default=None,
+        metadata={
+            "help": "A directory to record each job in (its script, snakemake object, inputs and outputs, pickled)"
+            " so that it can be run again without Snakemake (make bench's floor of the whole study).",
             "type": str,
         },
     )
@@ -99,6 +109,7 @@ class Executor(RealExecutor):
         preload += list(getattr(settings, "preload", None) or [])
         self._pool = Pool(self.cores, list(dict.fromkeys(preload)))
         self._caching = getattr(getattr(self.workflow, "workflow_settings", None), "cache", None) is not None
+        self._trace = Path(settings.trace) if getattr(settings, "trace", None) else None
 
     @property
     def cores(self):
@@ -131,8 +142,17 @@ class Executor(RealExecutor):
             str(path.parent),
         )
         info = SubmittedJobInfo(job=job)
+        if self._trace is not None:
+            self._record(job, path, smk)
         self._pool.submit(str(path), smk, lambda outcome: self._done(info, outcome))
         self.report_job_submission(info)
+
+    def _record(self, job, path: Path, smk) -> None:
+        self._trace.mkdir(parents=True, exist_ok=True)
+        record = {"rule": job.rule.name, "script": str(path), "snakemake": smk}
+        record.update(input=[str(f) for f in job.input], output=[str(f) for f in job.output])
+        with open(self._trace / f"job_{job.jobid:06d}.pkl", "wb") as f:
+            pickle.dump(record, f)
 
     def _done(self, info: SubmittedJobInfo, outcome: Outcome) -> None:
         if outcome.status == "ok":

@@ -74,9 +74,14 @@ def _run(path: str, smk) -> Outcome:
         if e.code not in (None, 0):
             return Outcome("error", f"the script exited with status {e.code}")
     except BaseException as e:  # noqa: BLE001 - reported to Snakemake, which fails the job
-        first = str(e).splitlines()[0] if str(e) else ""
-        return Outcome("error", f"{type(e).__name__}: {first}".rstrip(": "), traceback.format_exc())
+        return _error(e)
     return Outcome("ok", cpu_s=time.process_time() - t0)
+
+
+def _error(e: BaseException) -> Outcome:
+    """The ``error`` outcome of exception ``e`` (being handled): its type and first line, and its traceback."""
+    first = str(e).splitlines()[0] if str(e) else ""
+    return Outcome("error", f"{type(e).__name__}: {first}".rstrip(": "), traceback.format_exc())
 
 
 def _serve(conn, parent: int) -> None:
@@ -137,10 +142,17 @@ class Pool:
         self._wake_w.send(None)
 
     def _start_worker(self) -> _Worker:
-        # the forkserver starts with the first worker and inherits this process's environment then
-        if self._preload and PRELOAD_ENV not in os.environ:
+        # the forkserver starts with the first worker and inherits this process's environment then. The variable
+        # is set for that start only: left set, every process started later from this one (a shell job's nested
+        # Snakemake, another test's run) would inherit it, and its own pool would preload this list, not its own
+        ours = bool(self._preload) and PRELOAD_ENV not in os.environ
+        if ours:
             os.environ[PRELOAD_ENV] = self._preload
-        return _Worker(self._ctx, os.getpid())
+        try:
+            return _Worker(self._ctx, os.getpid())
+        finally:
+            if ours:
+                del os.environ[PRELOAD_ENV]
 
     def _assign(self) -> None:
         while True:
@@ -150,13 +162,22 @@ class Pool:
                 task, done = self._queue.popleft()
             while self._idle and not self._idle[-1].process.is_alive():  # ended while idle
                 self._idle.pop().conn.close()
-            worker = self._idle.pop() if self._idle else self._start_worker()
+            # An error here fails this job only: raised, it would end the pool's thread, and every job of the
+            # workflow would wait for ever (a forkserver that died at its preload, a failed fork; a job whose
+            # ``snakemake`` object cannot be pickled, which Snakemake's own executor fails too).
+            try:
+                worker = self._idle.pop() if self._idle else self._start_worker()
+            except Exception as e:  # noqa: BLE001 - no worker could start
+                done(_error(e))
+                continue
             worker.task = done
             self._busy.append(worker)
             try:
                 worker.conn.send(task)
             except (BrokenPipeError, OSError):
                 self._finish(worker, None)
+            except Exception as e:  # noqa: BLE001 - not picklable: nothing was sent, the worker stays usable
+                self._finish(worker, _error(e))
 
     def _finish(self, worker: _Worker, outcome: Outcome | None) -> None:
         self._busy.remove(worker)

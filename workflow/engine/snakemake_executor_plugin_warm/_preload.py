@@ -19,7 +19,8 @@ os.environ.update(ENV)
 for _name in filter(None, os.environ.get("SNAKEMAKE_WARM_PRELOAD", "").split(",")):
     try:
         importlib.import_module(_name)
-    except Exception as _e:  # noqa: BLE001 - reported, and raised again by the job that needs it
+    # SystemExit too (a module that exits at import): uncaught, it would end the forkserver and so fail every job
+    except (Exception, SystemExit) as _e:  # noqa: BLE001 - reported, and raised again by the job that needs it
         print(
             f"warm executor: could not preload {_name} ({type(_e).__name__}: {_e}); a job that imports it fails"
             " with the full error",
