@@ -166,7 +166,7 @@ delay_study:
     beta: {min: 0.1, max: 2.0, n: 21, include: [0.3, 1.0]}
     sigma_r: {min: 0.3, max: 3.0, n: 41, include: [0.9]}
 
-# Beyond the paper (issue 22): force-plate recordings in, the post-stroke study of Shiozawa, Sugimoto-Dimitrova,
+# Beyond the paper: force-plate recordings in, the post-stroke study of Shiozawa, Sugimoto-Dimitrova,
 # Gruben & Hogan (under review; code rikasd/zIP_poststroke). Each group's records -> per-leg IP ratio per band
 # (results/recordings/{group}/ip_trials.parquet), the three-parameter (beta, sigma_r, omega) fit of the group's and
 # each subject's curve, and the comparisons (results/tables/poststroke_*.csv, results/figures/fig_poststroke.*,

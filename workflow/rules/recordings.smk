@@ -1,4 +1,4 @@
-# Beyond the paper (issue 22): force-plate recordings in (config recordings). Per group: each leg-record's IP ratio
+# Beyond the paper: force-plate recordings in (config recordings). Per group: each leg-record's IP ratio
 # per band, then the three-parameter (beta, sigma_r, omega) fit of the group's and each subject's curve; then the
 # study tables with the comparisons between groups, the figure and the report section (the post-stroke study).
 # No science here (dipbalance.pipeline.recordings, dipbalance.pipeline.poststroke).

@@ -436,7 +436,7 @@ properties:
           sigma_r: {$ref: "#/$defs/fitgrid"}
   recordings:
     description: >-
-      Optional (issue 22). Force-plate recordings in: named groups of records, each leg-record's IP ratio per band
+      Optional. Force-plate recordings in: named groups of records, each leg-record's IP ratio per band
       (recordings.estimator), the three-parameter (beta, sigma_r, omega) fit of each group's and each subject's curve
       (recordings.fit) and the comparisons between groups (recordings.comparison). Omitted: no such study.
     type: object

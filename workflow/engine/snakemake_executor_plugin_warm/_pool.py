@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import atexit
 import collections
+import contextlib
 import multiprocessing
 import multiprocessing.connection
 import os
 import runpy
 import select
+import signal
 import sys
 import threading
 import time
@@ -143,8 +145,8 @@ class Pool:
 
     def _start_worker(self) -> _Worker:
         # the forkserver starts with the first worker and inherits this process's environment then. The variable
-        # is set for that start only: left set, every process started later from this one (a shell job's nested
-        # Snakemake, another test's run) would inherit it, and its own pool would preload this list, not its own
+        # is set for that start only: left set, every process started later from this one (a nested Snakemake of
+        # a shell job) would inherit it, and its own pool would preload this list instead of its own
         ours = bool(self._preload) and PRELOAD_ENV not in os.environ
         if ours:
             os.environ[PRELOAD_ENV] = self._preload
@@ -182,10 +184,16 @@ class Pool:
     def _finish(self, worker: _Worker, outcome: Outcome | None) -> None:
         self._busy.remove(worker)
         done, worker.task = worker.task, None
-        if outcome is None:  # the worker has ended
+        if outcome is None:  # the worker has ended, or its forkserver has (which reports that end)
             worker.process.join(1.0)
             code = worker.process.exitcode
             how = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+            if code == 255:
+                # also what multiprocessing reports when the forkserver has died: the worker may still run its
+                # script, which must not write outputs after its job has failed; stopped here
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(worker.process.pid, signal.SIGKILL)
+                how += ", or its forkserver ended"
             outcome = Outcome("lost", f"its worker process {worker.process.pid} ended ({how})")
             worker.conn.close()
         else:
