@@ -499,14 +499,16 @@ def _io_calls(tree, where: str) -> list[str]:
 
 
 def _bad_imports(tree, where: str) -> list[str]:
-    """Imports other than dipbalance.core, sibling plots modules and third-party libraries; any pyplot."""
+    """Imports other than dipbalance.core, dipbalance.formatting, sibling plots modules and third-party
+    libraries; any pyplot."""
     out = []
+    below = ("dipbalance.core", "dipbalance.formatting")
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             mod = "." * node.level + (node.module or "")
             ok = (
                 node.level == 1
-                or mod.startswith(("..core", "dipbalance.core"))
+                or mod.startswith(("..core", "..formatting", *below))
                 or (node.level == 0 and not mod.startswith("dipbalance"))
             )
             if not ok or "pyplot" in mod or any(a.name == "pyplot" for a in node.names):
@@ -515,14 +517,14 @@ def _bad_imports(tree, where: str) -> list[str]:
             out += [
                 f"{where}:{node.lineno} import {a.name}"
                 for a in node.names
-                if "pyplot" in a.name or (a.name.startswith("dipbalance") and not a.name.startswith("dipbalance.core"))
+                if "pyplot" in a.name or (a.name.startswith("dipbalance") and not a.name.startswith(below))
             ]
     return out
 
 
 def test_plots_modules_do_no_file_io_and_import_only_core():
-    """No file is read in plots/ and only ``style.save_figure`` writes; imports: dipbalance.core, the
-    sibling plots modules and third-party libraries, never pyplot."""
+    """No file is read in plots/ and only ``style.save_figure`` writes; imports: dipbalance.core,
+    dipbalance.formatting, the sibling plots modules and third-party libraries, never pyplot."""
     bad = []
     for path in _plots_modules():
         tree = ast.parse(path.read_text())

@@ -5,6 +5,8 @@ J NeuroEngineering Rehabil 18:75.
 Layers, each importing only from the layers below it (checked by the
 import-linter contract in ``pyproject.toml``, run by the test suite):
 
+0. :mod:`dipbalance.formatting` -- the one number formatter of report text and
+   figure labels;
 1. :mod:`dipbalance.core` -- the science: model, LQR, noise, simulation, IP
    estimator, closed form, statistics (numpy/scipy; no files);
 2. :mod:`dipbalance.fit`, :mod:`dipbalance.claims`, :mod:`dipbalance.plots` --

@@ -2,8 +2,8 @@
 
 No module here reads a file; :func:`~dipbalance.plots.style.save_figure` is the
 one writer, called by :mod:`dipbalance.pipeline.figures`. Imports only
-:mod:`dipbalance.core` and third-party libraries (numpy, scipy, matplotlib
-without pyplot). Modules are imported on demand
+:mod:`dipbalance.core`, :mod:`dipbalance.formatting` (the labels' numbers) and
+third-party libraries (numpy, scipy, matplotlib without pyplot). Modules are imported on demand
 (``from dipbalance.plots.paper import plot_fig4``):
 
 :mod:`~dipbalance.plots.paper` -- the paper's figures (Shiozawa et al. 2021)

@@ -26,6 +26,7 @@ from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from ..formatting import format_number
 from .style import FREQ_LABEL, IP_LABEL, fixed_ticks, light_grid, new_figure, rc_params
 
 __all__ = ["heat_map", "tornado", "MARKERS", "PAPER_BEST_FIT"]
@@ -49,12 +50,9 @@ _LETTERS = "abcdefghijkl"
 _CB_TICKS = (0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0)
 
 
-def _g(v) -> str:
-    return f"{v:g}"
-
-
-def _fmt(v) -> str:
-    return f"{float(v):.3g}"
+def _pair(beta, sigma_r) -> str:
+    """``beta, sigma_r`` of a legend entry, 3 significant digits each."""
+    return f"{format_number(beta, '.3g')}, {format_number(sigma_r, '.3g')}"
 
 
 def _edges(v) -> np.ndarray:
@@ -83,7 +81,7 @@ def _log_ticks(axis, values) -> None:
     nice = np.array([0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0])
     t = nice[(nice >= v.min() * 0.999) & (nice <= v.max() * 1.001)]
     if t.size >= 2:
-        fixed_ticks(axis, t, _g, minor=True)
+        fixed_ticks(axis, t, format_number, minor=True)
 
 
 # ============================================================================ heat map
@@ -210,7 +208,7 @@ def _optimum_markers(ax, o: Mapping, paper_best_fit) -> list:
                 mfc=c,
                 mec=edge if c == "none" else "0.2",
                 mew=1.0,
-                label=f"{lab}: {_fmt(xb)}, {_fmt(ys)}{txt}",
+                label=f"{lab}: {_pair(xb, ys)}{txt}",
             )
         )
     return handles
@@ -221,7 +219,7 @@ def _colorbar(fig, axs, mesh, norm) -> None:
     cb.set_label("rmse, bands ≥ 1.1 Hz (IP/CoM)")
     ticks = [t for t in _CB_TICKS if norm.vmin <= t <= norm.vmax]
     if len(ticks) >= 2:
-        fixed_ticks(cb.ax.yaxis, ticks, _g)
+        fixed_ticks(cb.ax.yaxis, ticks, format_number)
 
 
 def _curve_panel(ax, o: Mapping, human, comp: Mapping, body: str, letter: str) -> None:
@@ -238,6 +236,7 @@ def _curve_panel(ax, o: Mapping, human, comp: Mapping, body: str, letter: str) -
     for key in ("paper_procedure", "paper_procedure_iterated", "rmse", "paper_best_fit"):
         if key in cv and key in o:
             _mk, c, lab = MARKERS[key]
+            b, s = (format_number(o[key][p], ".3g") for p in ("beta", "sigma_r"))
             ax.plot(
                 f,
                 cv[key],
@@ -245,7 +244,7 @@ def _curve_panel(ax, o: Mapping, human, comp: Mapping, body: str, letter: str) -
                 ls="-",
                 lw=1.1,
                 zorder=3,
-                label=f"{lab.split(' (')[0]}: β {_fmt(o[key]['beta'])}, σr {_fmt(o[key]['sigma_r'])}",
+                label=f"{lab.split(' (')[0]}: β {b}, σr {s}",
             )
     ax.set_xlabel(FREQ_LABEL)
     ax.set_ylabel(IP_LABEL)
@@ -369,7 +368,7 @@ def _refit_panel(ax, d, pre: str, body: str, letter: str) -> None:
             mfc=color,
             mec="black",
             mew=0.6,
-            label=f"{lab}: {_fmt(d[f'base_{bcol}'].iloc[0])}, {_fmt(d[f'base_{scol}'].iloc[0])}",
+            label=f"{lab}: {_pair(d[f'base_{bcol}'].iloc[0], d[f'base_{scol}'].iloc[0])}",
         )
         # name the perturbations that move the optimum most (in log space)
         dist = np.hypot(np.log(d[bcol] / d[f"base_{bcol}"]), np.log(d[scol] / d[f"base_{scol}"]))
@@ -391,7 +390,7 @@ def _refit_panel(ax, d, pre: str, body: str, letter: str) -> None:
         ms=8,
         mfc="black",
         mec="white",
-        label=f"evaluated set: {_fmt(d['beta'].iloc[0])}, {_fmt(d['sigma_r'].iloc[0])}",
+        label=f"evaluated set: {_pair(d['beta'].iloc[0], d['sigma_r'].iloc[0])}",
     )
     ax.set_xlabel(r"$\beta$")
     ax.set_ylabel(r"$\sigma_r$")

@@ -29,6 +29,7 @@ from matplotlib.lines import Line2D
 from scipy.stats import norm
 
 from ..core.model import SingleParams
+from ..formatting import PARAMETER, format_number
 from .style import FREQ_LABEL, IP_LABEL, fixed_ticks, light_grid, new_figure, rc_params, style
 
 __all__ = ["plot_fig4", "plot_fig5", "plot_fig6", "plot_figA1"]
@@ -36,6 +37,7 @@ __all__ = ["plot_fig4", "plot_fig5", "plot_fig6", "plot_figA1"]
 # Roles and kinds of results/closed_form/ip_curves.parquet (dipbalance.pipeline.closed_form).
 _ROLE_SET, _ROLE_B0, _ROLE_BINF = "set", "bound_sigma_r_0", "bound_sigma_r_inf"
 _SYM = {"alpha": r"$\alpha$", "beta": r"$\beta$", "sigma_r": r"$\sigma_r$"}
+_ALPHA_BETA = {"alpha": "α", "beta": "β"}
 
 
 # ============================================================================ helpers
@@ -112,25 +114,18 @@ def _body_order(body_models, figures: Mapping) -> list[str]:
     return bodies
 
 
-def _fmt(v: float) -> str:
-    """Parameter value for labels: powers of ten >= 1e3 or <= 1e-3 as 10^k, else %g."""
-    v = float(v)
-    if math.isinf(v):
-        return r"$\infty$"
-    if v > 0:
-        k = math.log10(v)
-        if abs(k - round(k)) < 1e-9 and abs(k) >= 3:
-            return rf"$10^{{{int(round(k))}}}$"
-    return f"{v:g}"
-
-
 def _value_label(var: str, v: float, bf: Mapping) -> str:
     """``<symbol> = <value>``, marked ``(best fit)`` at the best-fit value."""
-    return f"{_SYM[var]} = {_fmt(v)}" + (" (best fit)" if _same([v], bf[var])[0] else "")
+    return f"{_SYM[var]} = {format_number(v, style=PARAMETER)}" + (" (best fit)" if _same([v], bf[var])[0] else "")
 
 
 def _fixed_text(fixed: Mapping) -> str:
-    return ", ".join(f"{_SYM[k]} = {_fmt(v)}" for k, v in fixed.items())
+    return _values_text(fixed, {k: _SYM[k] for k in fixed})
+
+
+def _values_text(values: Mapping, symbols: Mapping) -> str:
+    """``<symbol> = <value>, ...`` of the ``symbols``' keys of ``values``, in the order of ``symbols``."""
+    return ", ".join(f"{sym} = {format_number(values[k], style=PARAMETER)}" for k, sym in symbols.items())
 
 
 def _window_text(win) -> str:
@@ -213,7 +208,7 @@ def _log_ticks(ax, xs) -> None:
     pad = 10 ** max(0.08, 0.06 * span)
     ax.set_xlim(xs.min() / pad, xs.max() * pad)
     if xs.size <= 12:
-        fixed_ticks(ax.xaxis, xs, _fmt)
+        fixed_ticks(ax.xaxis, xs, lambda v: format_number(v, style=PARAMETER))
 
 
 def _failed_note(fig, failed: Sequence[str], st: dict) -> None:
@@ -448,7 +443,7 @@ def _fig4_simulations(ax_b, ax_c, ok: list, comparison, hum: _Human, ctx: _Ctx) 
 
     Returns the frequencies and curve values drawn (human included), for the axis limits."""
     st, bf, hw = ctx.st, ctx.bf, ctx.comp.get("high_window")
-    params = f"α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}, $σ_r$ = {_fmt(bf['sigma_r'])}"
+    params = _values_text(bf, {"alpha": "α", "beta": "β", "sigma_r": "$σ_r$"})
     ax_b.set_title(f"b  simulation ({params})")
     ax_c.set_title("c  simulation overlaid on human")
     hum.draw(ax_c, ctx, None, zorder=5)
@@ -545,12 +540,12 @@ def plot_fig5(summary, comparison, curves, figures: Mapping, comparison_cfg: Map
         for key in "abc":
             _freq_limits(axd[key], freqs)
             _ylim_from(axd[key], yvals)
-        for key, var, col, fixed, win in (
-            ("d", "beta", "diff_low", {"sigma_r": bf["sigma_r"]}, "low_window"),
-            ("e", "sigma_r", "diff_high", {"beta": bf["beta"]}, "high_window"),
+        for panel in (
+            _DiffPanel("d", "beta", "diff_low", {"sigma_r": bf["sigma_r"]}, "low_window"),
+            _DiffPanel("e", "sigma_r", "diff_high", {"beta": bf["beta"]}, "high_window"),
         ):
-            rows = _select(sims, **fixed) if sims is not None and len(sims) else sims
-            _difference_panel(axd[key], key, var, col, rows, fixed, ctx.comp.get(win), alpha_colors, ctx)
+            rows = _select(sims, **panel.fixed) if sims is not None and len(sims) else sims
+            _difference_panel(axd[panel.key], panel, rows, alpha_colors, ctx)
         _failed_note(fig, ctx.failed, ctx.st)
     return fig
 
@@ -576,11 +571,23 @@ def _sweep_panel(
     return freqs, yvals
 
 
-def _difference_panel(
-    ax, key: str, var: str, col: str, rows, fixed: Mapping, win, alpha_colors: Mapping, ctx: _Ctx
-) -> None:
-    """Fig. 5d/e: mean difference from the human curve over ``win`` (column ``col``) vs. ``var``, one line per alpha."""
+class _DiffPanel(NamedTuple):
+    """Fig. 5d or 5e: its letter, the swept parameter ``var``, the difference column ``col`` of the comparison
+    table, the parameters held ``fixed`` and the ``comparison`` key of its window."""
+
+    key: str
+    var: str
+    col: str
+    fixed: Mapping
+    window: str
+
+
+def _difference_panel(ax, panel: _DiffPanel, rows, alpha_colors: Mapping, ctx: _Ctx) -> None:
+    """Fig. 5d/e: mean difference from the human curve over the panel's window (its column ``col``) vs. its
+    ``var``, one line per alpha."""
     st, bf = ctx.st, ctx.bf
+    key, var, col, fixed = panel.key, panel.var, panel.col, panel.fixed
+    win = ctx.comp.get(panel.window)
     ax.axhline(0.0, color="0.3", ls="--", lw=0.9, zorder=1)
     ax.axvline(bf[var], color="0.6", ls=":", lw=0.9, zorder=1, label=f"best fit {_SYM[var]}")
     n_ok = 0
@@ -605,7 +612,7 @@ def _difference_panel(
                 lw=st["sim_linewidth"],
                 capsize=st["capsize"] + 1,
                 elinewidth=st["errorbar_linewidth"],
-                label=f"α = {_fmt(a)}",
+                label=f"α = {format_number(a, style=PARAMETER)}",
                 zorder=3,
             )
             n_ok += 1
@@ -656,7 +663,7 @@ def plot_fig6(curves, figures: Mapping, summary=None) -> Figure:
         fig = _figure(st, n, 1.1)
         axs = np.atleast_1d(fig.subplots(1, n, sharey=True, squeeze=False)[0])
         if not bodies:
-            _empty_note(axs[0], f"no closed-form curves for α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
+            _empty_note(axs[0], f"no closed-form curves for {_values_text(bf, _ALPHA_BETA)}")
         # first analysis band centre: the band-weighted rows are at the band centres
         bw = curves[curves["kind"].astype(str) == "band_weighted"]["f_hz"] if len(curves) else []
         f_from = float(np.min(bw)) if len(bw) else float(np.quantile(pw["f_hz"], 0.05)) if len(pw) else 0.0
@@ -699,7 +706,7 @@ def _bounds_panel(ax, k: int, body: str, r, colors: Mapping, status: Mapping, f_
             ax.plot(rb["f_hz"], rb["ip_ratio"], color="black", lw=st["sim_linewidth"] * 1.3, ls=ls, label=lab, zorder=4)
             tops.append(_visible_top(rb, f_from))
     _freq_limits(ax, [r["f_hz"].to_numpy(float)])
-    ax.set_title(f"{'abcdefgh'[k % 8]}  {body}: α = {_fmt(bf['alpha'])}, β = {_fmt(bf['beta'])}")
+    ax.set_title(f"{'abcdefgh'[k % 8]}  {body}: {_values_text(bf, _ALPHA_BETA)}")
     ax.legend(loc="upper right", frameon=False)
     return tops
 
@@ -764,7 +771,7 @@ def plot_figA1(table, meta: Mapping, figures: Mapping, confidence: float = 0.95)
                 lw=st["sim_linewidth"] * 0.7,
                 capsize=st["capsize"],
                 elinewidth=st["errorbar_linewidth"],
-                label=f"simulated, α = {_fmt(a)}",
+                label=f"simulated, α = {format_number(a, style=PARAMETER)}",
                 zorder=3,
             )
         if len(cf):

@@ -10,12 +10,14 @@ beta, sigma_r and omega of each group, with the group fit marked. Data in, :clas
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 from matplotlib import rc_context
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
+from ..formatting import format_number
 from .style import FREQ_LABEL, IP_LABEL, light_grid, new_figure, rc_params, style
 
 __all__ = ["plot_poststroke", "PARAM_LABELS"]
@@ -24,15 +26,23 @@ __all__ = ["plot_poststroke", "PARAM_LABELS"]
 PARAM_LABELS = {"beta": "β", "sigma_r": "$σ_r$", "omega": "ω"}
 
 
-def _points(ax, f, mean, err, col, marker: str, size: float, label: str, st: Mapping) -> None:
+class _Marker(NamedTuple):
+    """Colour, marker and size of a group's points."""
+
+    color: str
+    marker: str
+    size: float
+
+
+def _points(ax, f, mean, err, mark: _Marker, label: str, st: Mapping) -> None:
     ax.errorbar(
         f,
         mean,
         yerr=err,
-        color=col,
+        color=mark.color,
         ls="none",
-        marker=marker,
-        ms=size,
+        marker=mark.marker,
+        ms=mark.size,
         capsize=st["capsize"],
         elinewidth=st["errorbar_linewidth"],
         label=label,
@@ -46,7 +56,9 @@ def _curves_panel(
         g, col = str(fit["group"]), st["body_colors"][i % len(st["body_colors"])]
         c = curves[curves["group"].astype(str) == g].sort_values("f_hz")
         dx = 0.03 * (i - 1)
-        _points(ax, c["f_hz"] + dx, c["mean"], c["sd"], col, "o", st["marker_size"] + 0.5, f"{g}: mean ± SD", st)
+        _points(
+            ax, c["f_hz"] + dx, c["mean"], c["sd"], _Marker(col, "o", st["marker_size"] + 0.5), f"{g}: mean ± SD", st
+        )
         m = models[(models["group"].astype(str) == g) & ~models["at_data"].astype(bool)].sort_values("f_hz")
         label = f"fit β {fit['beta']:.2g}, $σ_r$ {fit['sigma_r']:.2g}, ω {fit['omega']:.2g}"
         ax.plot(m["f_hz"], m["ip_ratio"], color=col, lw=st["sim_linewidth"], label=label)
@@ -55,7 +67,7 @@ def _curves_panel(
             err = [s["mean"] - s["lo"], s["hi"] - s["mean"]]
             lo, hi = int(s["n"].min()), int(s["n"].max())  # trials the 3-SD rule keeps per band
             label = f"{g}: simulated, mean ± 95 % CI ({lo if lo == hi else f'{lo}–{hi}'} trials kept)"
-            _points(ax, s["f_hz"] + dx + 0.09, s["mean"], err, col, "x", st["marker_size"] + 1, label, st)
+            _points(ax, s["f_hz"] + dx + 0.09, s["mean"], err, _Marker(col, "x", st["marker_size"] + 1), label, st)
     ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
     ax.set_xlabel(FREQ_LABEL)
     ax.set_ylabel(IP_LABEL)
@@ -78,7 +90,7 @@ def _param_panel(ax, param: str, subjects: pd.DataFrame, fits: pd.DataFrame, st:
     ax.set_xticks(range(len(names)), names)
     if param in ("beta", "sigma_r"):
         ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: format_number(v)))
         ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_ylabel(PARAM_LABELS[param])
     ax.set_title(f"{letter}  per subject {PARAM_LABELS[param]}")
