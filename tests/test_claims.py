@@ -32,7 +32,6 @@ from dipbalance.claims import (
     evaluate,
     judge,
     load_paper,
-    render_markdown,
 )
 from dipbalance.claims.claims import first_crossing, linear_slope, window_mean
 from dipbalance.claims.evidence import (
@@ -44,6 +43,7 @@ from dipbalance.claims.evidence import (
 )
 from dipbalance.core.stats import band_stats, compare_curve, crossing_frequency
 from dipbalance.core.study import pset_id
+from dipbalance.report.reproduction import render_markdown
 
 LOW = (CENTERS > 1.2 + 1e-9) & (CENTERS < 2.6 - 1e-9)
 HIGH = (CENTERS > 3.0 + 1e-9) & (CENTERS < 8.0 - 1e-9)
@@ -709,7 +709,7 @@ def write_artifacts(tmp_path, st: Study):
 
 
 def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
-    from dipbalance.pipeline.report import reproduction_report
+    from dipbalance.pipeline.report import ReportInputs, ReportOutputs, reproduction_report
 
     st = make_study(models=("table1",))
     paths, bands = write_artifacts(tmp_path, st)
@@ -718,16 +718,16 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
     rep_paths, rep_bands = write_artifacts(rep_dir, rep_study)
     out_md, out_csv, out_rep = tmp_path / "report" / "reproduction.md", tmp_path / "claims.csv", tmp_path / "rep.csv"
     rs = reproduction_report(
-        **paths,
-        bands=bands,
+        ReportInputs(
+            **paths,
+            bands=bands,
+            replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
+        ),
+        ReportOutputs(out_md, out_csv, out_rep),
         analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
         comparison_cfg=COMPARISON,
         best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
-        out_md=out_md,
-        out_claims=out_csv,
         report_cfg=report_section(bootstrap=200, bootstrap_seed=4),
-        replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
-        out_replicates=out_rep,
     )
     csv = pd.read_csv(out_csv)
     assert list(csv.columns) == list(CSV_COLUMNS)

@@ -1,28 +1,28 @@
 """Rule reproduction: the claim-by-claim reproduction report and claims.csv."""
 
 from dipbalance.io import rule_log
-from dipbalance.pipeline.report import reproduction_report
+from dipbalance.pipeline.report import ReportInputs, ReportOutputs, reproduction_report
 
-i, p = snakemake.input, snakemake.params
+i, p, o = snakemake.input, snakemake.params, snakemake.output
 with rule_log(snakemake.log[0]):
     reproduction_report(
-        comparison=i.comparison,
-        summary=i.summary,
-        curves=i.curves,
-        appendix1=i.appendix1,
-        human=i.human,
-        bands=list(i.bands),
-        optima=list(i.optima),
-        sensitivity=list(i.sensitivity),
-        confirm=list(i.confirm),
+        ReportInputs(
+            comparison=i.comparison,
+            summary=i.summary,
+            curves=i.curves,
+            appendix1=i.appendix1,
+            human=i.human,
+            bands=list(i.bands),
+            optima=list(i.optima),
+            sensitivity=list(i.sensitivity),
+            confirm=list(i.confirm),
+            replicates=p.replicate_map,
+            sections=list(i.extra_md),
+        ),
+        ReportOutputs(md=o.report, claims=o.claims, replicates=o.replicates),
         analysis=p.analysis,
         comparison_cfg=p.comparison,
         best_fit=p.figures["best_fit"],
         confirm_keys=p.fit["confirm"],
         report_cfg=p.report,
-        replicates=p.replicate_map,
-        extra_md=list(i.extra_md),
-        out_md=snakemake.output.report,
-        out_claims=snakemake.output.claims,
-        out_replicates=snakemake.output.replicates,
     )

@@ -6,15 +6,14 @@
 - :mod:`~dipbalance.claims.claims` -- one function per claim, registered in :data:`CLAIMS`
 - :mod:`~dipbalance.claims.outcome` -- the three-outcome rule (equivalence, Holm, categories)
 - :mod:`~dipbalance.claims.verdict` -- rows of claims.csv: outcome, previous verdict, agreement, replicate check
-- :mod:`~dipbalance.claims.render` -- the Markdown report
 
-Imports only :mod:`dipbalance.core` and third-party libraries.
+Imports only :mod:`dipbalance.core` and third-party libraries. The report's text is
+:mod:`dipbalance.report.reproduction`.
 """
 
 from .claims import CLAIMS, Claim, Context, Measure
 from .evidence import Bounds, SinglePendulum, Study, TrialSet
 from .paper import load_paper
-from .render import render_markdown
 from .verdict import (
     CSV_COLUMNS,
     REPLICATE_COLUMNS,
@@ -37,7 +36,6 @@ __all__ = [
     "Study",
     "TrialSet",
     "load_paper",
-    "render_markdown",
     "CSV_COLUMNS",
     "REPLICATE_COLUMNS",
     "ReplicateRow",

@@ -55,7 +55,6 @@ __all__ = [
     "ReplicateRow",
     "judge",
     "evaluate",
-    "explain",
     "compare_replicates",
     "with_seed_agreement",
     "CSV_COLUMNS",
@@ -290,32 +289,6 @@ def judge(m: Measure, settings: Settings, n_trials: int | None = None, paper_tri
     return Verdict(
         ours, se, float(lo), float(hi), paper_se, z, p, verdict, stability, dep, _decides(m, boot, z) if dep else ""
     )
-
-
-def explain(r: Row) -> str:
-    """Why a quantity is not reproduced: is the closed form (infinite trials) with ours or with the paper?"""
-    nd = r.decimals
-    ref = r.paper_reading if math.isfinite(r.paper_reading) else r.paper
-    if r.quantity_kind == "category":
-        cf = f"; the closed form gives {r.closed_form:g}" if math.isfinite(r.closed_form) else ""
-        return f"the paper: {r.statement}; ours: {r.finding}{cf}"
-    head = f"ours {r.ours:.{nd}f}, paper {ref:.{nd}f}" if math.isfinite(ref) else f"ours {r.ours:.{nd}f}"
-    den = math.hypot(r.mc_se, r.paper_se)
-    if not (math.isfinite(r.closed_form) and math.isfinite(den) and math.isfinite(ref)) or den == 0:
-        return head
-    z_cf = (r.closed_form - ref) / den
-    z_ours = (r.ours - r.closed_form) / (r.mc_se or math.inf)
-    if abs(r.closed_form - ref) > r.margin and abs(z_cf) > _st.norm.isf(0.025):
-        why = (
-            f"the closed form {r.closed_form:.{nd}f} is outside the margin and {z_cf:+.1f} SE from the paper too: "
-            "the model differs, not noise"
-        )
-    else:
-        why = (
-            f"the closed form {r.closed_form:.{nd}f} is {z_cf:+.1f} SE from the paper; ours is "
-            f"{z_ours:+.1f} SE from it: finite-trial noise or estimator bias"
-        )
-    return f"{head}; {why}"
 
 
 @dataclass(frozen=True)

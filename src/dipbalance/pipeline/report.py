@@ -2,12 +2,15 @@
 
 Writes ``results/report/reproduction.md`` and ``results/tables/claims.csv``
 (one row per claim, quantity and body model); with replicate runs, also their
-comparison with the bootstrap (a report section and, if asked, a table).
+comparison with the bootstrap (a report section and, if asked, a table). The
+claims are evaluated by :mod:`dipbalance.claims`, the text is written by
+:mod:`dipbalance.report`; this module reads and writes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,17 +27,18 @@ from ..claims import (
     TrialSet,
     compare_replicates,
     evaluate,
-    render_markdown,
     with_seed_agreement,
 )
 from ..claims.evidence import trial_curves
-from ..claims.render import fit_section, sensitivity_section
 from ..core.bands import band_centers
 from ..core.errors import ArtifactError
 from ..core.stats import compare_curve
 from ..io import atomic_path, read_human_curve, read_json, read_metadata, read_table, write_table
+from ..report.fit import fit_section, sensitivity_section
+from ..report.reproduction import render_markdown
+from ..report.sections import section_from_markdown
 
-__all__ = ["reproduction_report", "read_trial_set", "load_study"]
+__all__ = ["ReportInputs", "ReportOutputs", "reproduction_report", "read_trial_set", "load_study"]
 
 BODY_ORDER = ("table1", "authors_code")  # the body models of the paper's claims (Table 1, the authors' code)
 
@@ -183,76 +187,111 @@ def _confirm_rows(optima, confirm, confirm_keys, comparison_table, human, center
     return fits, rows
 
 
+@dataclass(frozen=True)
+class ReportInputs:
+    """The artifacts rule ``reproduction`` reads (paths).
+
+    ``comparison`` (``human_comparison.csv``), ``summary`` (``ip_summary.parquet``), ``curves``
+    (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), ``bands`` (every set's
+    ``ip/{set}/bands.parquet``), ``optima`` / ``sensitivity`` (the fit's ``optimum.json`` and
+    ``sensitivity.parquet`` per body model), ``confirm`` (summaries of the simulated fit optima),
+    ``replicates`` (optional ``{base_seed: {set id: bands.parquet path}}`` of true replicate runs) and
+    ``sections`` (the sections other stages wrote, ``results/report/<name>.md``, :mod:`dipbalance.report.sections`).
+    """
+
+    comparison: object
+    summary: object
+    curves: object
+    appendix1: object
+    human: object
+    bands: Sequence = ()
+    optima: Sequence = ()
+    sensitivity: Sequence = ()
+    confirm: Sequence = ()
+    replicates: Mapping | None = None
+    sections: Sequence = ()
+
+
+@dataclass(frozen=True)
+class ReportOutputs:
+    """What rule ``reproduction`` writes: the report ``md``, ``claims`` (``claims.csv``) and, if given, the
+    ``replicates`` table (written with no rows when there are no replicate runs)."""
+
+    md: object
+    claims: object
+    replicates: object = None
+
+
+def _replicate_runs(inputs: ReportInputs, study: Study) -> dict | None:
+    """``{run: trial sets}`` of the main run and each replicate base seed, or None without replicates."""
+    if not inputs.replicates:
+        return None
+    runs = {"main": study.sets}
+    for seed, paths in inputs.replicates.items():
+        runs[f"base_seed {seed}"] = [s for s in (read_trial_set(p, study.centers) for p in paths.values()) if s]
+    return runs
+
+
+def _beyond_sections(inputs: ReportInputs, study: Study, ctx: Context, confirm_keys, comparison_cfg) -> list:
+    """The report's sections beyond the paper: the fit, the sensitivity, and those other stages wrote."""
+    out = []
+    fits, confirm_rows = _confirm_rows(
+        inputs.optima,
+        inputs.confirm,
+        confirm_keys,
+        read_table(inputs.comparison),
+        study.human,
+        study.centers,
+        comparison_cfg,
+    )
+    if fits:
+        out.append(fit_section(fits, confirm_rows, ctx))
+    sens = {}
+    for p in inputs.sensitivity:
+        df = read_table(p)
+        sens[df["body_model"].iloc[0] if len(df) else str(p)] = df
+    if sens:
+        out.append(sensitivity_section(sens, ctx.best_fit))
+    return out + [section_from_markdown(Path(p).stem, Path(p).read_text(encoding="utf-8")) for p in inputs.sections]
+
+
 def reproduction_report(
+    inputs: ReportInputs,
+    outputs: ReportOutputs,
     *,
-    comparison,
-    summary,
-    curves,
-    appendix1,
-    human,
-    bands: Sequence,
     analysis: Mapping,
     comparison_cfg: Mapping,
     best_fit: Mapping,
-    out_md,
-    out_claims,
-    optima: Sequence = (),
-    sensitivity: Sequence = (),
-    confirm: Sequence = (),
     confirm_keys: Sequence[str] = ("paper_procedure", "rmse"),
     report_cfg: Mapping | None = None,
-    replicates: Mapping | None = None,
-    out_replicates=None,
-    extra_md: Sequence = (),
     models: Sequence[str] | None = None,
 ) -> list:
-    """Evaluate every claim and write the report (``out_md``) and ``claims.csv`` (``out_claims``).
+    """Evaluate every claim (:func:`dipbalance.claims.evaluate`) and write the report
+    (:func:`dipbalance.report.reproduction.render_markdown`) and ``claims.csv``.
 
-    Paths: ``comparison`` (``human_comparison.csv``), ``summary`` (``ip_summary.parquet``), ``curves``
-    (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), ``bands`` (every
-    set's ``ip/{set}/bands.parquet``), ``optima`` / ``sensitivity`` (the fit's ``optimum.json`` and
-    ``sensitivity.parquet`` per body model), ``confirm`` (summaries of the simulated fit optima).
     Mappings: the config's ``analysis``, ``comparison``, ``figures.best_fit``, ``report`` (the normalised
-    section: every key of :class:`~dipbalance.claims.Settings`, defaults filled by the config schema).
-    ``replicates``: optional ``{base_seed: {set id: bands.parquet path}}`` of true replicate runs; they add
-    a report section and, with ``out_replicates``, a table (written with no rows when there are none).
-    ``extra_md``: markdown files of other stages (first line ``# Title``), appended as sections.
-    ``models``: body models to report (default: ``table1`` and ``authors_code``, those that were run).
-    Returns the claim rows.
+    section: every key of :class:`~dipbalance.claims.Settings`, defaults filled by the config schema);
+    ``confirm_keys``: ``fit.confirm``. True replicate runs (``inputs.replicates``) add a report section and the
+    replicates table. ``models``: body models to report (default: ``table1`` and ``authors_code``, those that
+    were run). Returns the claim rows.
     """
     settings = Settings.from_mapping(report_cfg)
-    study, summ = load_study(summary, curves, appendix1, human, bands, analysis)
+    study, _ = load_study(inputs.summary, inputs.curves, inputs.appendix1, inputs.human, inputs.bands, analysis)
     present = list(dict.fromkeys(s.body_model for s in study.sets))
     if models is None:  # the paper's body models; any other only when neither was run
         models = [m for m in BODY_ORDER if m in present] or present
     ctx = Context.from_config(comparison_cfg, best_fit)
     rows = evaluate(study, ctx, settings, models)
     reps = None
-    if replicates:
-        runs = {"main": study.sets}
-        for seed, paths in replicates.items():
-            runs[f"base_seed {seed}"] = [s for s in (read_trial_set(p, study.centers) for p in paths.values()) if s]
+    runs = _replicate_runs(inputs, study)
+    if runs is not None:
         reps = compare_replicates(study, runs, rows, ctx, settings, models)
         rows = with_seed_agreement(rows, reps, settings.stability)
-    if out_replicates is not None:  # written (empty) also without replicates, so the rule's output exists
-        write_table(pd.DataFrame([r.csv() for r in reps or ()], columns=list(REPLICATE_COLUMNS)), out_replicates)
-    extra = []
-    fits, confirm_rows = _confirm_rows(
-        optima, confirm, confirm_keys, read_table(comparison), study.human, study.centers, comparison_cfg
-    )
-    if fits:
-        extra.append(("Beyond the paper: a systematic fit", fit_section(fits, confirm_rows, ctx.best_fit)))
-    sens = {}
-    for p in sensitivity:
-        df = read_table(p)
-        sens[df["body_model"].iloc[0] if len(df) else str(p)] = df
-    if sens:
-        extra.append(("Body-parameter sensitivity", sensitivity_section(sens, ctx.best_fit)))
-    for path in extra_md:  # sections written by other stages (groups, delay): "# Title" then the body
-        title, _, body = Path(path).read_text(encoding="utf-8").partition("\n")
-        extra.append((title.lstrip("# ").strip(), body.strip()))
-    text = render_markdown(rows, ctx, settings, models, extra_sections=extra, replicates=reps)
-    write_table(pd.DataFrame([r.csv() for r in rows], columns=list(CSV_COLUMNS)), out_claims)
-    with atomic_path(out_md) as tmp:
+    if outputs.replicates is not None:  # written (empty) also without replicates, so the rule's output exists
+        write_table(pd.DataFrame([r.csv() for r in reps or ()], columns=list(REPLICATE_COLUMNS)), outputs.replicates)
+    beyond = _beyond_sections(inputs, study, ctx, confirm_keys, comparison_cfg)
+    text = render_markdown(rows, ctx, settings, models, extra_sections=beyond, replicates=reps)
+    write_table(pd.DataFrame([r.csv() for r in rows], columns=list(CSV_COLUMNS)), outputs.claims)
+    with atomic_path(outputs.md) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
     return rows
