@@ -104,3 +104,10 @@ def test_hand_written_cases():
     assert format_number(20211201, ",.0f") == "20,211,201"  # a float: an int spec such as "d" does not apply
     assert format_number(None, style=NumberStyle(missing="?", infinite="∞")) == "?"
     assert format_number(-math.inf, style=NumberStyle(missing="?", infinite="∞", minus="−")) == "∞"
+
+
+@pytest.mark.parametrize("v", VALUES, ids=repr)
+def test_a_style_called_is_the_formatter_in_that_style(v):
+    for style in (PLAIN, NOT_AVAILABLE, TYPESET, PARAMETER, EXPONENT):
+        for spec in ("g", ".3f", "+.2f", ".3g"):
+            assert style(v, spec) == format_number(v, spec, style)

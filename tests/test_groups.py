@@ -38,8 +38,16 @@ from dipbalance.fit.groups import (
     two_sample_test,
 )
 from dipbalance.io import read_json, read_table
-from dipbalance.pipeline.groups import groups_markdown, run_group_fit, run_group_fits, run_subject_fits, set_bias
+from dipbalance.pipeline.groups import (
+    AMBIGUOUS_REL,
+    BIAS_WINDOW,
+    run_group_fit,
+    run_group_fits,
+    run_subject_fits,
+    set_bias,
+)
 from dipbalance.plots.groups import plot_estimator_bias, plot_group_fits, plot_subject_fits
+from dipbalance.report.groups import groups_markdown
 
 FS = 1000.0
 BINS = SpectralSettings().bins()
@@ -382,7 +390,8 @@ def test_group_and_subject_stages(tmp_path):
     for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals"):
         assert subj[f"beta_{v}"].notna().all() and subj[f"censored_{v}"].dtype == bool, v
     assert (subj["beta_boot_low"] <= subj["beta_boot_high"]).all() and subj["share_boot_above"].between(0, 1).all()
-    text = groups_markdown(fits, subj, tests, None, {"beta": [0.1, 3.0], "sigma_r": [0.1, 3.0]})
+    grid = {"beta": [0.1, 3.0], "sigma_r": [0.1, 3.0]}
+    text = groups_markdown(fits, subj, tests, None, grid, near=AMBIGUOUS_REL, bias_window=BIAS_WINDOW)
     assert "| group | all bins | from fit.rmse_f_min | 1/SE² | log residuals |" in text
     assert "Sensitivity to the scoring" in text and "Hodges–Lehmann ratio" in text
     assert text.startswith("# Younger and older adults\n") and "### Per subject" in text

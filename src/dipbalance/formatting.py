@@ -1,6 +1,7 @@
 """The number formatter of every report text and figure label: :func:`format_number`.
 
-One function, styled by a small frozen :class:`NumberStyle`: what a missing (None or NaN) or
+One function, styled by a small frozen :class:`NumberStyle` (a style called with a value and a
+spec is that function in the style: ``NOT_AVAILABLE(v, ".3g")``): what a missing (None or NaN) or
 infinite value reads as, which character a minus sign is, and whether exact powers of ten are
 written as such. The styles the package uses are named here, so that a table of the report and
 a figure label that show the same value show it the same way. Imports nothing of the package
@@ -43,6 +44,10 @@ class NumberStyle:
     infinite: str | None = None
     minus: str = "-"
     powers: str | None = None
+
+    def __call__(self, value, spec: str = "g") -> str:
+        """:func:`format_number` of ``value`` in this style: ``TYPESET(v, ".3f")``."""
+        return format_number(value, spec, self)
 
 
 #: Python's own formatting (``f"{float(v):spec}"``).

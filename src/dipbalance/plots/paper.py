@@ -208,7 +208,7 @@ def _log_ticks(ax, xs) -> None:
     pad = 10 ** max(0.08, 0.06 * span)
     ax.set_xlim(xs.min() / pad, xs.max() * pad)
     if xs.size <= 12:
-        fixed_ticks(ax.xaxis, xs, lambda v: format_number(v, style=PARAMETER))
+        fixed_ticks(ax.xaxis, xs, PARAMETER)
 
 
 def _failed_note(fig, failed: Sequence[str], st: dict) -> None:

@@ -9,7 +9,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..claims.claims import Context
-from ..formatting import EXPONENT, TYPESET, format_number
+from ..formatting import EXPONENT, TYPESET
 from .markdown import Section
 from .templates import fill
 
@@ -34,7 +34,7 @@ def _fit_lines(fits: Mapping[str, Mapping], confirm: Mapping[str, Mapping], ctx:
     """One table line per body model and criterion: the closed-form optimum and its simulation."""
 
     def pm(r, k):
-        return " ± ".join(format_number(r[f"{k}_{s}"], ".3f", TYPESET) for s in ("mean", "ci95"))
+        return " ± ".join(TYPESET(r[f"{k}_{s}"], ".3f") for s in ("mean", "ci95"))
 
     out = []
     for m, fit in fits.items():
@@ -45,8 +45,8 @@ def _fit_lines(fits: Mapping[str, Mapping], confirm: Mapping[str, Mapping], ctx:
             r = confirm.get(m, {}).get(crit)
             sim = ["–"] * 3
             if r is not None:
-                sim = [pm(r, "diff_low"), pm(r, "diff_high"), format_number(r["crossing_hz"], ".1f", TYPESET)]
-            cf = [format_number(o.get(k), ".3f", TYPESET) for k in ("diff_low_mean", "diff_high_mean", "rmse")]
+                sim = [pm(r, "diff_low"), pm(r, "diff_high"), TYPESET(r["crossing_hz"], ".1f")]
+            cf = [TYPESET(o.get(k), ".3f") for k in ("diff_low_mean", "diff_high_mean", "rmse")]
             out.append(f"| {m} | {label} | {o['beta']:g} | {o['sigma_r']:g} | " + " | ".join(cf + sim) + " |")
     return out
 
@@ -62,7 +62,7 @@ def fit_section(fits: Mapping[str, Mapping], confirm: Mapping[str, Mapping], ctx
     first = next(iter(fits.values()))
     lo, hi = ("{:g}–{:g}".format(*w) for w in (ctx.low_window, ctx.high_window))
     out = [
-        fill("reproduction", "fit_intro", alpha=format_number(first["alpha"], style=EXPONENT)),
+        fill("reproduction", "fit_intro", alpha=EXPONENT(first["alpha"])),
         "",
         f"| body model | criterion | β | σr | diff {lo} (closed form) | diff {hi} (closed form) | RMSE ≥ "
         f"{first['rmse_f_min']:g} Hz | simulated diff {lo} | simulated diff {hi} | simulated crossing (Hz) |",

@@ -19,7 +19,7 @@ from ..claims.claims import CLAIMS, HIGH_FREQUENCY_HZ, MISPRINT_ALPHA, Claim, Co
 from ..claims.paper import points
 from ..claims.verdict import DIFFERS, INCONCLUSIVE, NA, REPRODUCED, ReplicateRow, Row, Settings
 from ..core.inference import band_reading
-from ..formatting import EXPONENT, TYPESET, format_number
+from ..formatting import EXPONENT, PLAIN, TYPESET
 from .markdown import Section, cell, compose, table_line
 from .templates import fill
 
@@ -49,7 +49,6 @@ def _window(w) -> str:
 def paper_values(paper: Mapping) -> dict[str, str]:
     """The paper's numbers that the report's prose quotes (``paper.json``), formatted as the text prints them."""
     d, c = paper["design"], paper["claims"]
-    num = lambda v: format_number(v, "g", TYPESET)  # noqa: E731
     best = d["best_fit"]
     crossing = dict(points(c["6"]["crossing_hz"], "alpha"))
     (alpha_printed,) = (a for a in crossing if a in MISPRINT_ALPHA)
@@ -60,30 +59,30 @@ def paper_values(paper: Mapping) -> dict[str, str]:
     change = dict(points(c["9"]["asymptote_change"], "sigma_r"))
     width = d["band_width_hz"]["value"]
     return {
-        "paper_trials": format_number(d["trials_per_set"]["value"]),
-        "half_unit": num(0.5 * 10.0 ** -c["2"]["human_asymptote"]["decimals"]),
-        "band_width": num(width),
-        "crossing_best_fit": num(crossing[best["alpha"]]),
-        "crossing_read": num(band_reading(crossing[best["alpha"]], width)[0]),
+        "paper_trials": PLAIN(d["trials_per_set"]["value"]),
+        "half_unit": TYPESET(0.5 * 10.0 ** -c["2"]["human_asymptote"]["decimals"]),
+        "band_width": TYPESET(width),
+        "crossing_best_fit": TYPESET(crossing[best["alpha"]]),
+        "crossing_read": TYPESET(band_reading(crossing[best["alpha"]], width)[0]),
         "low_window": _window(d["low_window_hz"]["value"]),
         "high_window": _window(d["high_window_hz"]["value"]),
-        "confidence": num(100 * d["confidence"]["value"]),
-        "diff_high_printed": num(c["4"]["diff_high"]["printed"]),
-        "human_asymptote": num(c["2"]["human_asymptote"]["value"]),
-        "sim_asymptote": num(c["3"]["sim_asymptote"]["value"]),
-        "sigma_r_more_ankle": num(ankle[0]),
-        "diff_more_ankle": num(ankle[1]),
-        "change_more_ankle": num(100 * change[ankle[0]]),
-        "sigma_r_more_hip": num(hip[0]),
-        "diff_more_hip": num(hip[1]),
-        "diff_best_fit": num(at_best),
-        "alpha_printed": format_number(alpha_printed, style=EXPONENT),
-        "alpha_read": format_number(MISPRINT_ALPHA[alpha_printed], style=EXPONENT),
-        "alpha_best_fit": format_number(best["alpha"], style=EXPONENT),
-        "crossing_printed": num(crossing[alpha_printed]),
-        "com_height": num(c["1"]["com_height_m"]["value"]),
-        "reference_beta_high": num(c["8"]["worsen_high"]["reference_beta"]),
-        "reference_beta_low": num(c["8"]["worsen_low"]["reference_beta"]),
+        "confidence": TYPESET(100 * d["confidence"]["value"]),
+        "diff_high_printed": TYPESET(c["4"]["diff_high"]["printed"]),
+        "human_asymptote": TYPESET(c["2"]["human_asymptote"]["value"]),
+        "sim_asymptote": TYPESET(c["3"]["sim_asymptote"]["value"]),
+        "sigma_r_more_ankle": TYPESET(ankle[0]),
+        "diff_more_ankle": TYPESET(ankle[1]),
+        "change_more_ankle": TYPESET(100 * change[ankle[0]]),
+        "sigma_r_more_hip": TYPESET(hip[0]),
+        "diff_more_hip": TYPESET(hip[1]),
+        "diff_best_fit": TYPESET(at_best),
+        "alpha_printed": EXPONENT(alpha_printed),
+        "alpha_read": EXPONENT(MISPRINT_ALPHA[alpha_printed]),
+        "alpha_best_fit": EXPONENT(best["alpha"]),
+        "crossing_printed": TYPESET(crossing[alpha_printed]),
+        "com_height": TYPESET(c["1"]["com_height_m"]["value"]),
+        "reference_beta_high": TYPESET(c["8"]["worsen_high"]["reference_beta"]),
+        "reference_beta_low": TYPESET(c["8"]["worsen_low"]["reference_beta"]),
     }
 
 
@@ -122,12 +121,12 @@ def verdict_rules(settings: Settings, paper: Mapping) -> str:
     return fill(
         "reproduction",
         "rules",
-        level=format_number(settings.level),
+        level=PLAIN(settings.level),
         bootstrap=f"{settings.bootstrap:,}",
         bootstrap_seed=settings.bootstrap_seed,
-        margin_ip_ratio=format_number(settings.margin_ip_ratio),
-        margin_crossing_hz=format_number(settings.margin_crossing_hz),
-        stability=format_number(100 * settings.stability),
+        margin_ip_ratio=PLAIN(settings.margin_ip_ratio),
+        margin_crossing_hz=PLAIN(settings.margin_crossing_hz),
+        stability=PLAIN(100 * settings.stability),
         **paper_values(paper),
     )
 
@@ -138,9 +137,9 @@ def _paper_cell(r: Row) -> str:
     if math.isnan(r.paper):
         return "–"
     spec = f".{r.decimals}f"
-    s = format_number(r.paper, spec, TYPESET)
+    s = TYPESET(r.paper, spec)
     if math.isfinite(r.paper_reading) and abs(r.paper_reading - r.paper) > 1e-12:
-        reading, se = (format_number(v, spec, TYPESET) for v in (r.paper_reading, r.paper_se))
+        reading, se = (TYPESET(v, spec) for v in (r.paper_reading, r.paper_se))
         s += f" (read as {reading} ± {se})"
     return s
 
@@ -150,12 +149,12 @@ def _ours_cell(r: Row) -> str:
         return "–"
     spec = f".{r.decimals}f"
     if r.quantity_kind == "category":
-        return r.finding or format_number(r.ours, spec, TYPESET)
-    s = format_number(r.ours, spec, TYPESET)
+        return r.finding or TYPESET(r.ours, spec)
+    s = TYPESET(r.ours, spec)
     if r.n_boot == 0 and (r.mc_se == 0 or math.isnan(r.mc_se)):
         return s + " (no Monte Carlo)" if r.mc_se == 0 else s + " (not resampled)"
-    se = format_number(r.mc_se, f".{r.decimals + 1}f", TYPESET)
-    lo, hi = (format_number(v, spec, TYPESET) for v in (r.ci_low, r.ci_high))
+    se = TYPESET(r.mc_se, f".{r.decimals + 1}f")
+    lo, hi = (TYPESET(v, spec) for v in (r.ci_low, r.ci_high))
     return s + f" ± {se} [{lo}, {hi}]"
 
 
@@ -195,7 +194,7 @@ def results_table(rows: Sequence[Row], ctx: Context) -> list[str]:
             f"{plain_name(r.quantity, r.claim, ctx)} (`{r.quantity}`" + (f", {r.unit})" if r.unit else ")"),
             _paper_cell(r),
             _ours_cell(r),
-            format_number(r.closed_form, f".{r.decimals}f", TYPESET),
+            TYPESET(r.closed_form, f".{r.decimals}f"),
             "category" if r.quantity_kind == "category" else f"±{r.margin:.3g}" + (f" {r.unit}" if r.unit else ""),
             _test_cell(r),
             _outcome_cell(r),
@@ -279,7 +278,7 @@ def printed_pm_section(rows: Sequence[Row], paper: Mapping) -> list[str]:
     ]
     for r in sel:
         paper, paper_pm, ours, ours_pm = (
-            format_number(v, f".{r.decimals}f", TYPESET) for v in (r.paper, r.paper_pm, r.ours, r.ours_pm)
+            TYPESET(v, f".{r.decimals}f") for v in (r.paper, r.paper_pm, r.ours, r.ours_pm)
         )
         out.append(table_line(_key(r) + [f"{paper} ± {paper_pm}", f"{ours} ± {ours_pm}"]))
     return out
@@ -334,9 +333,9 @@ def distribution_section(rows: Sequence[Row]) -> list[str]:
         spec = f".{r.decimals}f"
         cells = [
             *_key(r),
-            format_number(r.paper_reading, spec, TYPESET),
-            format_number(r.ours, spec, TYPESET),
-            *(format_number(x, f".{r.decimals + 1}f", TYPESET) for x in pct),
+            TYPESET(r.paper_reading, spec),
+            TYPESET(r.ours, spec),
+            *(TYPESET(x, f".{r.decimals + 1}f") for x in pct),
             _margin_shares(r, fin),
         ]
         out.append(table_line(cells))
@@ -362,8 +361,8 @@ def replicate_section(reps: Sequence[ReplicateRow]) -> list[str]:
             " ".join(f"{v:.4g}" for v in r.values),
             f"{r.replicate_sd:.3g}",
             f"{r.bootstrap_se:.3g}",
-            format_number(r.sd_over_se, ".2f", TYPESET),
-            "–".join(format_number(v, ".2f", TYPESET) for v in (r.expected_low, r.expected_high)),
+            TYPESET(r.sd_over_se, ".2f"),
+            "–".join(TYPESET(v, ".2f") for v in (r.expected_low, r.expected_high)),
             r.consistent,
             "–" if math.isnan(r.same_verdict) else f"{100 * r.same_verdict:.0f} %",
         ]
