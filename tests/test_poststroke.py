@@ -22,7 +22,8 @@ from dipbalance.fit.recordings import PARAMS, SOURCE_GRID, effect_vs_reference, 
 from dipbalance.io import read_table
 from dipbalance.pipeline import recordings as stage
 from dipbalance.pipeline.config import check_config
-from dipbalance.pipeline.poststroke import comparisons, group_mean_sd, poststroke_markdown
+from dipbalance.pipeline.poststroke import comparisons, group_mean_sd
+from dipbalance.report.poststroke import poststroke_markdown
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 TINY = yaml.safe_load((ROOT / "config/test/tiny.yaml").read_text())
