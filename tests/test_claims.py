@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from human_reference import CENTERS, HUMAN
+from report_helpers import file_access
 
 from dipbalance.claims import (
     CLAIMS,
@@ -567,6 +568,13 @@ def test_markdown_has_every_claim_and_body_model(rows, ctx):
     # the human curve's own uncertainty: none in the source, said where the ± are explained
     assert "comes without a per-band spread" in md.split("## The paper's printed ± (across bands)", 1)[1]
     assert set(rows[0].csv()) == set(CSV_COLUMNS)
+
+
+def test_markdown_opens_no_file(rows, ctx):
+    expected = render_markdown(rows, ctx, FAST, MODELS)
+    with file_access() as seen:
+        md = render_markdown(rows, ctx, FAST, MODELS)
+    assert not seen and md == expected
 
 
 def test_forty_sets_two_thousand_replicates_in_well_under_a_minute(ctx):

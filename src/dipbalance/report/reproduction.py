@@ -58,9 +58,10 @@ def paper_values(paper: Mapping) -> dict[str, str]:
     at_best = next(v for s, v in diffs if math.isclose(s, best["sigma_r"]))
     change = dict(points(c["9"]["asymptote_change"], "sigma_r"))
     width = d["band_width_hz"]["value"]
+    decimals = int(c["2"]["human_asymptote"]["decimals"])  # the paper's last digit of an IP/CoM value
     return {
         "paper_trials": PLAIN(d["trials_per_set"]["value"]),
-        "half_unit": TYPESET(0.5 * 10.0 ** -c["2"]["human_asymptote"]["decimals"]),
+        "half_unit": TYPESET(0.5 * 10.0**-decimals, f".{decimals + 1}f"),
         "band_width": TYPESET(width),
         "crossing_best_fit": TYPESET(crossing[best["alpha"]]),
         "crossing_read": TYPESET(band_reading(crossing[best["alpha"]], width)[0]),
