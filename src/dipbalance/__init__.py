@@ -12,6 +12,8 @@ import-linter contract in ``pyproject.toml``, run by the test suite):
 2. :mod:`dipbalance.fit`, :mod:`dipbalance.claims`, :mod:`dipbalance.plots` --
    the fit of the model to human curves, the paper's claims, the figures
    (data in, results out; no files);
+2b. :mod:`dipbalance.report` -- every text of the reports (data in, Markdown
+    out; no files);
 3. :mod:`dipbalance.io` -- atomic writes, JSON, Parquet, human data;
 4. :mod:`dipbalance.pipeline` -- one module per workflow stage, the only layer
    that reads and writes artifacts;

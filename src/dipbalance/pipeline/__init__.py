@@ -2,8 +2,9 @@
 
 One module per stage of the workflow (``workflow/rules/<stage>.smk``); each
 public function reads its inputs, calls the science in :mod:`dipbalance.core`,
-:mod:`dipbalance.fit`, :mod:`dipbalance.claims` or :mod:`dipbalance.plots`, and
-writes its outputs through :mod:`dipbalance.io`. Rule scripts and ``run:``
+:mod:`dipbalance.fit`, :mod:`dipbalance.claims` or :mod:`dipbalance.plots`, or
+the text of :mod:`dipbalance.report`, and writes its outputs through
+:mod:`dipbalance.io`; it writes no text of its own. Rule scripts and ``run:``
 blocks are thin adapters to these functions.
 
 - :mod:`~dipbalance.pipeline.config` -- config validation (before any job runs)
