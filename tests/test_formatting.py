@@ -8,7 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from dipbalance.formatting import EXPONENT, NOT_AVAILABLE, PARAMETER, PLAIN, TYPESET, NumberStyle, format_number
+from dipbalance.formatting import (
+    EXPONENT,
+    NOT_AVAILABLE,
+    PARAMETER,
+    PLAIN,
+    TYPESET,
+    NumberStyle,
+    format_number,
+    format_window,
+)
 
 VALUES = [
     None,
@@ -111,3 +120,11 @@ def test_a_style_called_is_the_formatter_in_that_style(v):
     for style in (PLAIN, NOT_AVAILABLE, TYPESET, PARAMETER, EXPONENT):
         for spec in ("g", ".3f", "+.2f", ".3g"):
             assert style(v, spec) == format_number(v, spec, style)
+
+
+def test_format_window():
+    assert format_window((1.2, 2.6)) == "1.2–2.6 Hz" and format_window([3.0, 8]) == "3–8 Hz"
+    assert format_window((0.5, 1.0), unit="") == "0.5–1" and format_window((1e-4, 1e6), "", EXPONENT) == "1e-4–1e6"
+    # the labels it replaced: f"{lo:g}–{hi:g} Hz" (claims.Context.labels, plots/paper)
+    for lo, hi in ((1.2, 2.6), (3.0, 8.0), (0.45, 7.95), (1, 2)):
+        assert format_window((lo, hi)) == f"{lo:g}–{hi:g} Hz"

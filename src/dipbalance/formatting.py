@@ -1,4 +1,5 @@
-"""The number formatter of every report text and figure label: :func:`format_number`.
+"""The number formatter of every report text and figure label: :func:`format_number` (and
+:func:`format_window`, a frequency window's two ends with it).
 
 One function, styled by a small frozen :class:`NumberStyle` (a style called with a value and a
 spec is that function in the style: ``NOT_AVAILABLE(v, ".3g")``): what a missing (None or NaN) or
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 __all__ = [
     "NumberStyle",
     "format_number",
+    "format_window",
     "PLAIN",
     "NOT_AVAILABLE",
     "TYPESET",
@@ -95,3 +97,10 @@ def format_number(value, spec: str = "g", style: NumberStyle = PLAIN) -> str:
     if text is None:
         text = format(v, spec)
     return text.replace("-", style.minus) if style.minus != "-" else text
+
+
+def format_window(window, unit: str = "Hz", style: NumberStyle = PLAIN) -> str:
+    """``lo–hi unit`` of a window ``(lo, hi)`` (en dash, :func:`format_number` ``g`` of each end):
+    ``format_window((1.2, 2.6))`` is ``"1.2–2.6 Hz"``; ``unit=""`` leaves the unit out."""
+    lo, hi = window
+    return f"{style(lo)}–{style(hi)}" + (f" {unit}" if unit else "")

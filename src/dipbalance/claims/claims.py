@@ -25,6 +25,7 @@ from scipy import stats as _st
 from ..core.bands import window_mask
 from ..core.inference import band_reading, interpolated_crossing
 from ..core.stats import mean_ci
+from ..formatting import format_window
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
 
@@ -93,13 +94,12 @@ class Context:
 
     def labels(self) -> dict:
         """Placeholders of the claim texts."""
-        f = "{:g}–{:g} Hz".format
         return {
             "alpha": f"{self.best_fit['alpha']:g}",
             "beta": f"{self.best_fit['beta']:g}",
             "sigma_r": f"{self.best_fit['sigma_r']:g}",
-            "low": f(*self.low_window),
-            "high": f(*self.high_window),
+            "low": format_window(self.low_window),
+            "high": format_window(self.high_window),
         }
 
 

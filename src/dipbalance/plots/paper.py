@@ -29,7 +29,7 @@ from matplotlib.lines import Line2D
 from scipy.stats import norm
 
 from ..core.model import SingleParams
-from ..formatting import PARAMETER, format_number
+from ..formatting import PARAMETER, format_number, format_window
 from .style import FREQ_LABEL, IP_LABEL, fixed_ticks, light_grid, new_figure, rc_params, style
 
 __all__ = ["plot_fig4", "plot_fig5", "plot_fig6", "plot_figA1"]
@@ -129,7 +129,7 @@ def _values_text(values: Mapping, symbols: Mapping) -> str:
 
 
 def _window_text(win) -> str:
-    return f"{win[0]:g}–{win[1]:g} Hz" if win else ""
+    return format_window(win) if win else ""
 
 
 def _colors(values: Sequence[float], st: dict) -> dict:
@@ -159,7 +159,7 @@ def _low_window(ax, comp: Mapping | None, st: dict, label: bool = True) -> None:
             color=st["window_color"],
             zorder=0,
             lw=0,
-            label=f"{lo:g}–{hi:g} Hz (human IP ≈ CoM)" if label else None,
+            label=f"{format_window((lo, hi))} (human IP ≈ CoM)" if label else None,
         )
 
 
@@ -344,7 +344,7 @@ class _Human(NamedTuple):
         hf = human.sort_values("f_center_hz")
         row = _row(comparison, "human")
         asym = (row["asymptote_mean"], row["asymptote_ci95"]) if row is not None else (np.nan, np.nan)
-        header = f"{hw[0]:g}–{hw[1]:g} Hz asymptote:" if hw else "asymptote:"
+        header = f"{format_window(hw)} asymptote:" if hw else "asymptote:"
         sd = hf["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in hf else np.full(len(hf), np.nan)
         return cls(hf["f_center_hz"].to_numpy(float), hf["ip_ratio"].to_numpy(float), sd, asym, header)
 

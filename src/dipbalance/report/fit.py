@@ -9,7 +9,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..claims.claims import Context
-from ..formatting import EXPONENT, TYPESET
+from ..formatting import EXPONENT, TYPESET, format_window
 from .markdown import Section
 from .templates import fill
 
@@ -22,7 +22,7 @@ _REACH = (0.025, 0.05)
 
 
 def _criteria(fit: Mapping, ctx: Context) -> dict[str, str]:
-    lo, hi = ("{:g}–{:g} Hz".format(*w) for w in (ctx.low_window, ctx.high_window))
+    lo, hi = (format_window(w) for w in (ctx.low_window, ctx.high_window))
     return {
         "paper_procedure": f"paper's procedure (σr on {hi} at β = {fit['beta_ref']:g}, then β on {lo})",
         "rmse": "overall RMSE",
@@ -60,7 +60,7 @@ def fit_section(fits: Mapping[str, Mapping], confirm: Mapping[str, Mapping], ctx
     comparison row (dict) of the simulated set, or None; ``ctx`` gives the windows and the best-fit set.
     """
     first = next(iter(fits.values()))
-    lo, hi = ("{:g}–{:g}".format(*w) for w in (ctx.low_window, ctx.high_window))
+    lo, hi = (format_window(w, unit="") for w in (ctx.low_window, ctx.high_window))
     out = [
         fill("reproduction", "fit_intro", alpha=EXPONENT(first["alpha"])),
         "",

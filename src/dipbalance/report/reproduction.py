@@ -19,7 +19,7 @@ from ..claims.claims import CLAIMS, HIGH_FREQUENCY_HZ, MISPRINT_ALPHA, Claim, Co
 from ..claims.paper import points
 from ..claims.verdict import DIFFERS, INCONCLUSIVE, NA, REPRODUCED, ReplicateRow, Row, Settings
 from ..core.inference import band_reading
-from ..formatting import EXPONENT, PLAIN, TYPESET
+from ..formatting import EXPONENT, PLAIN, TYPESET, format_window
 from .markdown import Section, cell, compose, table_line
 from .templates import fill
 
@@ -42,10 +42,6 @@ TITLE = "Reproduction report: Shiozawa et al. (2021)"
 _SYMBOL = {"alpha": "α", "beta": "β", "sigma_r": "σr"}
 
 
-def _window(w) -> str:
-    return "{:g}–{:g} Hz".format(*w)
-
-
 def paper_values(paper: Mapping) -> dict[str, str]:
     """The paper's numbers that the report's prose quotes (``paper.json``), formatted as the text prints them."""
     d, c = paper["design"], paper["claims"]
@@ -65,8 +61,8 @@ def paper_values(paper: Mapping) -> dict[str, str]:
         "band_width": TYPESET(width),
         "crossing_best_fit": TYPESET(crossing[best["alpha"]]),
         "crossing_read": TYPESET(band_reading(crossing[best["alpha"]], width)[0]),
-        "low_window": _window(d["low_window_hz"]["value"]),
-        "high_window": _window(d["high_window_hz"]["value"]),
+        "low_window": format_window(d["low_window_hz"]["value"]),
+        "high_window": format_window(d["high_window_hz"]["value"]),
         "confidence": TYPESET(100 * d["confidence"]["value"]),
         "diff_high_printed": TYPESET(c["4"]["diff_high"]["printed"]),
         "human_asymptote": TYPESET(c["2"]["human_asymptote"]["value"]),
