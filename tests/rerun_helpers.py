@@ -204,9 +204,10 @@ def config_param_changes(workdir: Path, cfg: dict, name: str) -> set[str]:
 
 
 def module_param_changes(workdir: Path, module_file: Path, cfgfile: Path) -> set[str]:
-    """Append a comment to ``module_file`` (a file of the copy's library), list the param changes, restore it."""
+    """Append a statement (a comment to C) to ``module_file`` (a file of the copy's library), list the param
+    changes, restore it."""
     original = module_file.read_bytes()
-    comment = b"\n/* an edit */\n" if module_file.suffix == ".c" else b"\n# an edit\n"
+    comment = b"\n/* an edit */\n" if module_file.suffix == ".c" else b"\n_AN_EDIT = 1\n"
     try:
         module_file.write_bytes(original + comment)
         return param_changes(workdir, cfgfile)

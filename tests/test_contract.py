@@ -204,7 +204,10 @@ def test_import_cache_gives_the_closures_of_a_full_parse(tmp_path, monkeypatch):
         digest.save_import_cache()
         written = json.loads(cache.read_text())
         modules = {m for p in parsed for m in parsed[p][0] if source_file(m).suffix == ".py"}
-        assert len(written) == len(modules) + len({p.read_text() for p in scripts})  # one entry per file parsed
+        texts = {source_file(m).read_text() for m in modules} | {p.read_text() for p in scripts}
+        imports = [k for k, v in written.items() if isinstance(v, list)]
+        assert len(imports) == len(modules) + len({p.read_text() for p in scripts})  # one per file parsed
+        assert len(written) - len(imports) == len(texts)  # and one code digest per text
 
         digest.use_import_cache(cache)  # a new start
         with monkeypatch.context() as m:
@@ -227,7 +230,7 @@ def test_editing_a_module_changes_the_digest_of_the_scripts_that_import_it(tmp_p
     """Through the real files: a copy of the package with core/bands.py edited."""
     lib = tmp_path / "dipbalance"
     shutil.copytree(SRC, lib, ignore=shutil.ignore_patterns("__pycache__"))
-    (lib / "core/bands.py").write_text((lib / "core/bands.py").read_text() + "\n# an edit\n")
+    (lib / "core/bands.py").write_text((lib / "core/bands.py").read_text() + "\n_AN_EDIT = 1\n")
     code = (
         "import sys; from pathlib import Path; from dipbalance_workflow.digest import script_code\n"
         "print(*(script_code(Path(sys.argv[1]) / s) for s in ('ip.py', 'gains.py')))"
@@ -238,6 +241,36 @@ def test_editing_a_module_changes_the_digest_of_the_scripts_that_import_it(tmp_p
     ip, gains = r.stdout.split()
     assert ip != script_code(SCRIPTS / "ip.py")  # ip imports core/bands.py (through core/ip.py)
     assert gains == script_code(SCRIPTS / "gains.py")  # gains does not
+
+
+def test_comments_docstrings_and_layout_change_no_digest_but_code_and_data_do(tmp_path):
+    """The digest is of what the code does: a comment, a docstring or a reflowed line changes nothing; a
+    statement, or a data file of a package (a report template), changes it."""
+    lib = tmp_path / "dipbalance"
+    shutil.copytree(SRC, lib, ignore=shutil.ignore_patterns("__pycache__"))
+    code = (
+        "import sys; from pathlib import Path; from dipbalance_workflow.digest import script_code\n"
+        "print(*(script_code(Path(sys.argv[1]) / s) for s in ('ip.py', 'reproduction.py')))"
+    )
+    e = {**env(), "PYTHONPATH": str(tmp_path)}
+
+    def digests():
+        r = subprocess.run(
+            [sys.executable, "-c", code, str(SCRIPTS)], capture_output=True, text=True, check=True, env=e
+        )
+        return tuple(r.stdout.split())
+
+    base = digests()
+    ip = lib / "core/ip.py"  # in the closure of ip.py, not of reproduction.py
+    text = ip.read_text()
+    ip.write_text(text.replace('"""', '"""An edited docstring. ', 1).replace("\n\n\n", "\n\n\n# a comment\n", 1))
+    assert digests() == base
+    ip.write_text(text + "\n_AN_EDIT = 1\n")
+    assert digests()[0] != base[0] and digests()[1] == base[1]
+    ip.write_text(text)
+    template = next((lib / "report/templates").glob("*.md"))
+    template.write_text(template.read_text() + "\nedited\n")
+    assert digests()[0] == base[0] and digests()[1] != base[1]
 
 
 # ============================================================================ what an edit reruns

@@ -2,20 +2,23 @@
 
 Snakemake reruns a ``script:`` rule when its script changes, not when a module the script imports
 changes. A rule therefore passes ``code=code("<script>")`` (``workflow/rules/common.smk``), whose value
-changes whenever the script or a module of the ``dipbalance`` library it can load changes. The modules are
-found, not listed: :func:`module_closure` walks the ``import`` statements (``ast``) of the script and of
-every ``dipbalance`` module it reaches, transitively, with the packages' ``__init__.py`` (executed on
+changes whenever the code of the script or of a module of the ``dipbalance`` library it can load changes,
+or a data file of such a package (its text templates, the paper's numbers); an edit of a comment, a
+docstring or the layout changes nothing (the digest is of the syntax tree). The modules are found, not
+listed: :func:`module_closure` walks the ``import`` statements (``ast``) of the script and of every
+``dipbalance`` module it reaches, transitively, with the packages' ``__init__.py`` (executed on
 import). A compiled module has no Python source; its C source of the same name (``core/_kernel.c``)
 stands for it.
 
 The walk is conservative: an import inside a function counts as much as one at the top, so the
-closure holds every module the script can load (``tests/test_workflow_contract.py`` checks that it
+closure holds every module the script can load (``tests/test_contract.py`` checks that it
 holds every module an import of the script's modules actually loads). Sources are read once per process
 (a Snakemake run parses the workflow once).
 
-:func:`use_import_cache` keeps what each file's import statements name in a JSON file (the workflow's:
-``.snakemake/dipbalance/imports.json``), keyed by the SHA-256 of the file's text and the module's name, so a
-start parses only the files that changed; which of the named modules exist is looked up again at each start.
+:func:`use_import_cache` keeps what each file's import statements name, and the digest of its syntax tree, in
+a JSON file (the workflow's: ``.snakemake/dipbalance/imports.json``), keyed by the SHA-256 of the file's text
+(and the module's name), so a start parses only the files that changed; which of the named modules exist is
+looked up again at each start.
 """
 
 from __future__ import annotations
@@ -109,8 +112,9 @@ def _named(tree: ast.Module, module: str | None, is_package: bool = False) -> se
 
 
 class _ImportCache:
-    """What :func:`_named` gave for a file's text and module name: loaded from ``path``, and the
-    entries used since, which :meth:`save` writes back (so the file never holds a stale entry)."""
+    """What :func:`_named` gave for a file's text and module name, and :func:`_code_of` for a text: loaded
+    from ``path``, and the entries used since, which :meth:`save` writes back (so the file never holds a
+    stale entry)."""
 
     def __init__(self, path: Path | None):
         self.path, self.used, self.loaded = path, {}, {}
@@ -129,6 +133,15 @@ class _ImportCache:
                 hit = sorted(_named(ast.parse(text, filename), module, is_package))
             self.used[key] = hit
         return set(self.used[key])
+
+    def code(self, text: str, filename: str) -> bytes:
+        key = "code:" + hashlib.sha256(text.encode()).hexdigest()
+        if key not in self.used:
+            hit = self.loaded.get(key)
+            if not isinstance(hit, str):
+                hit = hashlib.sha256(_code_of(text, filename)).hexdigest()
+            self.used[key] = hit
+        return bytes.fromhex(self.used[key])
 
     def save(self) -> None:
         if self.path is None or self.used == self.loaded:
@@ -151,6 +164,7 @@ def use_import_cache(path) -> None:
     global _CACHE
     _CACHE = _ImportCache(None if path is None else Path(path))
     _direct.cache_clear()
+    _file_digest.cache_clear()
     atexit.register(save_import_cache)
 
 
@@ -199,14 +213,52 @@ def script_imports(path) -> set[str]:
     return _imported(p.read_text(), str(p), None)
 
 
+def _code_of(text: str, filename: str) -> bytes:
+    """What a Python source does: its syntax tree without comments, docstrings and layout (an edit of those
+    reruns nothing)."""
+    tree = ast.parse(text, filename)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body:
+            first = body[0]
+            if (
+                isinstance(first, ast.Expr)
+                and isinstance(first.value, ast.Constant)
+                and isinstance(first.value.value, str)
+            ):
+                node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False).encode()
+
+
+def _data_files(package_dir: Path) -> list[Path]:
+    """The data files a package reads (``templates/*.md``, ``paper.json``): every file below its directory that
+    is not Python, compiled or C source, nor in a subpackage (a module of its own)."""
+    out = []
+    for p in sorted(package_dir.rglob("*")):
+        rel = p.relative_to(package_dir)
+        if not p.is_file() or p.suffix in (".py", ".pyc", ".so", ".c") or "__pycache__" in rel.parts:
+            continue
+        if any((package_dir / Path(*rel.parts[: i + 1]) / "__init__.py").exists() for i in range(len(rel.parts) - 1)):
+            continue
+        out.append(p)
+    return out
+
+
 @cache
 def _file_digest(module: str) -> bytes:
+    """A module's digest: its code (:func:`_code_of`; a C source as it is) and, for a package, its data files."""
     path = source_file(module)
-    return hashlib.sha256(path.read_bytes() if path else b"").digest()
+    if path is None:
+        return hashlib.sha256(b"").digest()
+    h = hashlib.sha256(_CACHE.code(path.read_text(), str(path)) if path.suffix == ".py" else path.read_bytes())
+    if path.name == "__init__.py":
+        for f in _data_files(path.parent):
+            h.update(b"\0" + str(f.relative_to(path.parent)).encode() + b"\0" + f.read_bytes())
+    return h.digest()
 
 
 def code_digest(modules: Iterable[str]) -> str:
-    """16 hex digits of the sources of ``modules`` (their names and contents, in name order)."""
+    """16 hex digits of the code of ``modules`` (their names and :func:`_file_digest`, in name order)."""
     h = hashlib.sha256()
     for m in sorted(set(modules)):
         h.update(m.encode() + b"\0" + _file_digest(m))
@@ -215,7 +267,7 @@ def code_digest(modules: Iterable[str]) -> str:
 
 def script_code(path) -> str:
     """The ``code`` param of a rule with the script ``path``: 16 hex digits of the digest of every library
-    module the script can load (:func:`module_closure` of its imports) and of the script's own text."""
+    module the script can load (:func:`module_closure` of its imports) and of the script's own code."""
     p = Path(path)
     digest = code_digest(module_closure(script_imports(p)))
-    return hashlib.sha256(digest.encode() + b"\0" + p.read_bytes()).hexdigest()[:16]
+    return hashlib.sha256(digest.encode() + b"\0" + _CACHE.code(p.read_text(), str(p))).hexdigest()[:16]
