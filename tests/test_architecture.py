@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from collections import defaultdict
@@ -99,3 +100,20 @@ def test_no_block_repeated_across_modules():
             where[block].add(str(p.relative_to(SRC)))
     shared = {b: f for b, f in where.items() if len(f) > 1}
     assert not shared, [(sorted(f), b[0]) for b, f in list(shared.items())[:5]]
+
+
+PACKAGES = sorted(p.parent for p in SRC.rglob("__init__.py") if "__pycache__" not in p.parts)
+
+
+@pytest.mark.parametrize("pkg", PACKAGES, ids=lambda p: ".".join(p.relative_to(SRC.parent).parts))
+def test_each_package_lists_exactly_its_modules(pkg):
+    """A package's docstring (its catalogue) names every module and subpackage it holds, and none it does not:
+    ``dipbalance.core.ip`` for core/ip.py (private modules such as core/_kernel.c aside)."""
+    name = ".".join(pkg.relative_to(SRC.parent).parts)
+    doc = ast.get_docstring(ast.parse((pkg / "__init__.py").read_text())) or ""
+    children = {p.stem for p in pkg.glob("*.py") if not p.stem.startswith("_")}
+    children |= {p.parent.name for p in pkg.glob("*/__init__.py")}
+    named = set(re.findall(rf"{re.escape(name)}\.(\w+)", doc))
+    assert not children - named, f"{name}: {sorted(children - named)} missing from its docstring"
+    extra = {n for n in named if not n.startswith("_")} - children
+    assert not extra, f"{name}: its docstring names {sorted(extra)}, which it does not hold"

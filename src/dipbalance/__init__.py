@@ -15,9 +15,15 @@ import-linter contract in ``pyproject.toml``, run by the test suite):
 2b. :mod:`dipbalance.report` -- every text of the reports (data in, Markdown
     out; no files);
 3. :mod:`dipbalance.io` -- atomic writes, JSON, Parquet, human data;
+3b. :mod:`dipbalance.recordings_io` -- force-plate recordings in (text, Parquet,
+    C3D), manifests and heights;
 4. :mod:`dipbalance.pipeline` -- one module per workflow stage, the only layer
    that reads and writes artifacts;
-5. :mod:`dipbalance.cli` -- ``python -m dipbalance``.
+5. :mod:`dipbalance.cli` -- ``python -m dipbalance`` (run by ``__main__``).
+
+The workflow's own machinery (the warm executor, the rules' helpers) lives beside
+the workflow in ``workflow/engine``; this package imports nothing of it, nor of
+Snakemake.
 
 Submodules are imported on demand.
 """

@@ -10,6 +10,12 @@ Modules are imported on demand (``from dipbalance.core.ip import estimate_ip``):
 - :mod:`~dipbalance.core.ip` -- band-wise intersection-point estimator (eqs. 9-10)
 - :mod:`~dipbalance.core.closed_form` -- frequency-domain IP (App. 1 and 4)
 - :mod:`~dipbalance.core.stats` -- band statistics and comparison with human data
+- :mod:`~dipbalance.core.spectral` -- co-spectral intersection-point estimator
+- :mod:`~dipbalance.core.recordings` -- intersection point of force-plate recordings (the post-stroke estimator)
+- :mod:`~dipbalance.core.anthropometry` -- lumped bodies from a person's mass and height (de Leva 1996)
+- :mod:`~dipbalance.core.delay` -- feedback delay and sensory noise (beyond the paper)
+- :mod:`~dipbalance.core.stability` -- stability of the delayed feedback loop
+- :mod:`~dipbalance.core.inference` -- equivalence, multiplicity, effect sizes and power
 - :mod:`~dipbalance.core.study` -- parameter sets and their ids
 - :mod:`~dipbalance.core.errors` -- the exceptions
 

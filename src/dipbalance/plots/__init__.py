@@ -20,6 +20,12 @@ third-party libraries (numpy, scipy, matplotlib without pyplot). Modules are imp
     - ``tornado(sens_df, *, show_refit=True)`` -- sensitivity of crossing frequency and asymptote
     - ``MARKERS``, ``PAPER_BEST_FIT``
 
+:mod:`~dipbalance.plots.groups` -- the per-group and per-subject fits and the estimators' bias (beyond the paper)
+
+:mod:`~dipbalance.plots.delay` -- the delay and sensory-noise study (beyond the paper)
+
+:mod:`~dipbalance.plots.recordings` -- the post-stroke study (beyond the paper): ``plot_poststroke``
+
 :mod:`~dipbalance.plots.style` -- shared presentation and output
     - ``save_figure(fig, paths)`` -- atomic write, format from the suffix
     - ``figure_texts(fig)`` -- every text string of a figure (for tests and checks)
