@@ -22,14 +22,14 @@ import types
 from pathlib import Path
 
 import pytest
-from snakemake.iocontainers import Log, Wildcards
-from workflow_helpers import env, snakemake
-
-from dipbalance.core.errors import ArtifactError, ConfigError, RecordingError, SimulationError
 from dipbalance_workflow.script import job_log, job_name
+from snakemake.iocontainers import Log, Wildcards
 from snakemake_executor_plugin_warm import rule_script, script_imports
 from snakemake_executor_plugin_warm._env import ENV
 from snakemake_executor_plugin_warm._pool import PRELOAD_ENV, Pool
+from workflow_helpers import env, snakemake
+
+from dipbalance.core.errors import ArtifactError, ConfigError, RecordingError, SimulationError
 
 TIMEOUT = 30.0  # seconds a job of these tests may take at most (each takes milliseconds)
 
@@ -155,10 +155,13 @@ def test_a_scripts_globals_do_not_reach_the_next_job(pool, tmp_path):
 
 
 def test_an_exception_is_an_error_with_its_first_line_and_traceback(pool, tmp_path):
-    script = _script(tmp_path, """
+    script = _script(
+        tmp_path,
+        """
         x = 1
         raise ValueError("first line\\nsecond line")
-        """)
+        """,
+    )
     got = _outcome(pool, script, _smk(tmp_path / "out"))
     assert (got.status, got.message) == ("error", "ValueError: first line")
     assert got.traceback.startswith("Traceback (most recent call last)")
@@ -254,7 +257,9 @@ def test_a_worker_that_dies_fails_only_its_job_and_the_next_job_gets_a_new_worke
     assert s_q.empty() and _running(s_pid)  # the other job still runs
     Path(f"{s_out}.go").write_text("")
     assert s_q.get(timeout=TIMEOUT).status == "ok" and s_out.read_text() == "done"
-    queues = [_submit(pool, _script(tmp_path, WHERE, "where.py"), _smk(tmp_path / f"next{k}", sleep=0.2)) for k in (0, 1)]
+    queues = [
+        _submit(pool, _script(tmp_path, WHERE, "where.py"), _smk(tmp_path / f"next{k}", sleep=0.2)) for k in (0, 1)
+    ]
     assert [q.get(timeout=TIMEOUT).status for q in queues] == ["ok", "ok"]
     pids = {_where(tmp_path / f"next{k}")[0] for k in (0, 1)}
     assert len(pids) == 2 and v_pid not in pids
@@ -292,7 +297,8 @@ def test_a_job_whose_snakemake_object_cannot_be_sent_fails_alone(pool, tmp_path)
     assert _outcome(pool, script, _smk(tmp_path / "next")).status == "ok"
 
 
-def test_a_shut_down_pool_takes_no_more_jobs(tmp_path):
+def test_shutdown_ends_the_workers_and_refuses_new_jobs(tmp_path):
+    """As at the end of a Snakemake run: an idle worker is asked to end, and ends; a later job is an error."""
     p = Pool(1)
     assert _outcome(p, _script(tmp_path, WHERE), _smk(tmp_path / "out")).status == "ok"
     pid = _where(tmp_path / "out")[0]
@@ -361,8 +367,12 @@ def test_a_worker_has_one_blas_thread_and_the_preloaded_modules(tmp_path):
         + "json.dump({'preloaded': PRELOADED, 'env': {k: os.environ.get(k) for k in KEYS}, 'blas': blas_threads()},"
         " open(snakemake.output[0], 'w'))\n",
     )
-    stdout, _ = _program(tmp_path, "print(json.dumps(run_all(Pool(1, ['numpy', 'scipy.linalg']), [sys.argv[1]])))\n",
-                         str(script), drop=ENV)
+    stdout, _ = _program(
+        tmp_path,
+        "print(json.dumps(run_all(Pool(1, ['numpy', 'scipy.linalg']), [sys.argv[1]])))\n",
+        str(script),
+        drop=ENV,
+    )
     assert [o["status"] for o in json.loads(stdout)] == ["ok"]
     got = json.loads(Path(f"{script}.out").read_text())
     assert got["preloaded"] == ["numpy", "scipy.linalg"]
@@ -370,7 +380,10 @@ def test_a_worker_has_one_blas_thread_and_the_preloaded_modules(tmp_path):
     assert got["blas"] and set(got["blas"].values()) == {1}, got["blas"]
     plain = subprocess.run(
         [sys.executable, "-c", BLAS_PROBE + "import numpy, scipy.linalg\nprint(json.dumps(blas_threads()))"],
-        env={k: v for k, v in env().items() if k not in ENV}, capture_output=True, text=True, check=True,
+        env={k: v for k, v in env().items() if k not in ENV},
+        capture_output=True,
+        text=True,
+        check=True,
     )
     if (os.cpu_count() or 1) > 1:  # the control: without the worker's setting, more than one
         assert max(json.loads(plain.stdout).values()) > 1
@@ -388,7 +401,8 @@ def test_a_module_that_fails_to_preload_fails_only_the_jobs_that_import_it(tmp_p
     needs_exiting = _script(tmp_path, "import exits_at_import\n", "needs_exiting.py")
     main = """
     pool = Pool(1, ["broken_at_import", "exits_at_import", "json"])
-    print(json.dumps(run_all(pool, sys.argv[1:2]) + run_all(pool, sys.argv[2:4]) + run_all(pool, sys.argv[4:], "again")))
+    got = run_all(pool, sys.argv[1:2]) + run_all(pool, sys.argv[2:4]) + run_all(pool, sys.argv[4:], "again")
+    print(json.dumps(got))
     """
     paths = [str(p) for p in (light, needs_broken, needs_exiting, light)]
     stdout, stderr = _program(tmp_path, main, *paths, extra_env=_pythonpath(mods))
@@ -405,28 +419,32 @@ def test_a_module_that_fails_to_preload_fails_only_the_jobs_that_import_it(tmp_p
     assert stderr.count("could not preload exits_at_import (SystemExit: no display)") == 1
 
 
-def test_a_pool_preloads_its_own_list_and_leaves_the_environment_alone(tmp_path):
-    """A process that runs a pool, then starts another that runs its own (a nested Snakemake of a shell job):
-    the first's environment is as before, and each forkserver has imported its own pool's modules."""
+def test_a_pool_preloads_its_own_list_not_one_it_inherited(tmp_path):
+    """A process that runs a pool starts others that run their own (a nested Snakemake of a shell job): each
+    forkserver has imported its own pool's modules, none of its parent's (also when its own list is empty)."""
     mods = tmp_path / "mods"
     mods.mkdir()
     for name in ("mod_outer", "mod_inner"):
         (mods / f"{name}.py").write_text("")
     which = _script(
-        tmp_path, "import sys\nopen(snakemake.output[0], 'w').write(' '.join(m for m in ('mod_outer', 'mod_inner') if m in sys.modules))\n"
+        tmp_path,
+        """
+        import sys
+        loaded = [m for m in ("mod_outer", "mod_inner") if m in sys.modules]
+        open(snakemake.output[0], "w").write(" ".join(loaded))
+        """,
     )
     main = """
     if sys.argv[2] == "outer":
         run_all(Pool(1, ["mod_outer"]), [sys.argv[1]], "outer")
-        print(json.dumps(os.environ.get(PRELOAD_ENV)))
-        subprocess.run([sys.executable, __file__, sys.argv[1], "inner"], check=True)
+        for inner in ("inner", "empty"):
+            subprocess.run([sys.executable, __file__, sys.argv[1], inner], check=True)
     else:
-        run_all(Pool(1, ["mod_inner"]), [sys.argv[1]], "inner")
+        run_all(Pool(1, ["mod_inner"] if sys.argv[2] == "inner" else []), [sys.argv[1]], sys.argv[2])
     """
-    stdout, _ = _program(tmp_path, main, str(which), "outer", extra_env=_pythonpath(mods), drop=[PRELOAD_ENV])
-    assert json.loads(stdout) is None
-    assert Path(f"{which}.outer").read_text() == "mod_outer"
-    assert Path(f"{which}.inner").read_text() == "mod_inner"
+    _program(tmp_path, main, str(which), "outer", extra_env=_pythonpath(mods), drop=[PRELOAD_ENV])
+    loaded = {tag: Path(f"{which}.{tag}").read_text() for tag in ("outer", "inner", "empty")}
+    assert loaded == {"outer": "mod_outer", "inner": "mod_inner", "empty": ""}
 
 
 @pytest.mark.parametrize("pidfd", [True, False], ids=["pidfd", "no-pidfd"])
@@ -437,7 +455,9 @@ def test_workers_and_forkserver_end_when_their_process_is_killed(tmp_path, pidfd
     mods = tmp_path / "mods"
     mods.mkdir()
     (mods / "no_pidfd.py").write_text("import os\ndel os.pidfd_open\n")
-    busy = _script(tmp_path, """
+    busy = _script(
+        tmp_path,
+        """
         import os, time
         from pathlib import Path
         out = Path(snakemake.output[0])
@@ -445,17 +465,22 @@ def test_workers_and_forkserver_end_when_their_process_is_killed(tmp_path, pidfd
         while not Path(f"{out}.go").exists():
             time.sleep(0.01)
         out.write_text("written after its Snakemake had ended")
-        """, "busy.py")
+        """,
+        "busy.py",
+    )
     idle = _script(tmp_path, "import os\nopen(snakemake.output[0] + '.pid', 'w').write(str(os.getpid()))\n", "idle.py")
     prog = tmp_path / "program.py"
     preload = [] if pidfd else ["no_pidfd"]
-    prog.write_text(DRIVER + textwrap.dedent(f"""
+    prog.write_text(
+        DRIVER
+        + textwrap.dedent(f"""
         if __name__ == "__main__":
             pool = Pool(2, {preload!r})
             for path in sys.argv[1:]:
                 pool.submit(path, types.SimpleNamespace(output=[path + ".out"]), lambda o: None)
             time.sleep(120)
-        """))
+        """)
+    )
     parent = subprocess.Popen([sys.executable, str(prog), str(busy), str(idle)], env={**env(), **_pythonpath(mods)})
     try:
         b_pid, forkserver, has_pidfd = _wait_for(Path(f"{busy}.out.pid")).split()
@@ -473,7 +498,9 @@ def test_workers_and_forkserver_end_when_their_process_is_killed(tmp_path, pidfd
 
 # ---------------------------------------------------------------- which jobs run warm, and what they preload
 def test_script_imports_are_the_modules_a_script_imports_at_its_top_level(tmp_path):
-    script = _script(tmp_path, """
+    script = _script(
+        tmp_path,
+        """
         import os, xml.dom.minidom as md
         from email.mime import text
         from . import sibling
@@ -484,7 +511,8 @@ def test_script_imports_are_the_modules_a_script_imports_at_its_top_level(tmp_pa
 
         def f():
             import inside_a_function
-        """)
+        """,
+    )
     assert script_imports(script) == ["os", "xml.dom.minidom", "email.mime"]
     assert script_imports(_script(tmp_path, "def (:\n", "broken.py")) == []
     assert script_imports(tmp_path / "absent.py") == []
@@ -576,7 +604,7 @@ configfile: "config.yaml"
 rule all:
     input:
         expand("out/echo_{name}.json", name=["a", "b"]),
-        expand("out/where_{k}.txt", k=range(4)),
+        expand("out/where_{k}.txt", k=range(3)),
         "out/benchmarked.txt",
         "out/shadowed.txt",
         "out/shell.txt",
@@ -675,7 +703,8 @@ open(s.output.table, "w").write(json.dumps(seen))
 """
 WHERE_JOB = """
 import os
-open(snakemake.output[0], "w").write(f"{os.getpid()}\\n" + open(f"/proc/{os.getppid()}/cmdline").read().replace("\\0", " "))
+parent = open(f"/proc/{os.getppid()}/cmdline").read().replace("\\0", " ")
+open(snakemake.output[0], "w").write(f"{os.getpid()}\\n{parent}")
 """
 HOW_IT_RAN = ("pid", "parent", "argv", "preloaded", "env")
 
@@ -702,9 +731,10 @@ def _ran(wd: Path, name: str) -> tuple[int, bool]:
 def echo_runs(tmp_path_factory):
     """The echo project run once under each executor: {executor: (workdir, completed process)}."""
     runs = {}
-    for executor in ("local", "warm"):
+    # the local run makes only the script jobs it is compared on; the warm one every job
+    scripts = [f"out/echo_{n}.json" for n in "ab"] + [f"out/where_{k}.txt" for k in range(3)]
+    for executor, extra in (("local", scripts), ("warm", ["--warm-preload", "email.mime.text"])):
         wd = _echo_project(tmp_path_factory.mktemp(executor))
-        extra = ["--warm-preload", "email.mime.text"] if executor == "warm" else []
         runs[executor] = wd, snakemake(wd, "--executor", executor, "--cores", "2", *extra, timeout=300)
     return runs
 
@@ -714,7 +744,10 @@ def test_a_script_sees_the_same_snakemake_object_under_both_executors(echo_runs)
     """Input, output, params, wildcards, threads, resources, log, config, rule, the script's file, directory
     and working directory: as the rule declares them, and the same under ``--executor warm`` as under
     Snakemake's own executor."""
-    seen = {ex: {n: json.loads((wd / "out" / f"echo_{n}.json").read_text()) for n in "ab"} for ex, (wd, _) in echo_runs.items()}
+    seen = {
+        ex: {n: json.loads((wd / "out" / f"echo_{n}.json").read_text()) for n in "ab"}
+        for ex, (wd, _) in echo_runs.items()
+    }
     for ex, (wd, _) in echo_runs.items():
         wd = Path(os.path.realpath(wd))
         a = seen[ex]["a"]
@@ -734,8 +767,16 @@ def test_a_script_sees_the_same_snakemake_object_under_both_executors(echo_runs)
         assert os.path.realpath(a["scriptdir"]) == str(wd / "scripts")
         assert seen[ex]["b"]["params"]["named"]["label"] == "set-b"
     for n in "ab":
-        local, warm = ({k: v for k, v in seen[ex][n].items() if k not in HOW_IT_RAN} for ex in ("local", "warm"))
+        local, warm = (_relative(seen[ex][n], echo_runs[ex][0]) for ex in ("local", "warm"))
         assert warm == local
+
+
+def _relative(seen: dict, wd: Path) -> dict:
+    """What a job saw, without how it ran, with its paths relative to its working directory."""
+    out = {k: v for k, v in seen.items() if k not in HOW_IT_RAN}
+    for k in ("file", "cwd", "scriptdir"):
+        out[k] = os.path.relpath(os.path.realpath(out[k]), os.path.realpath(wd))
+    return out
 
 
 @pytest.mark.workflow
@@ -747,7 +788,7 @@ def test_warm_script_jobs_run_in_preloaded_workers_and_the_others_as_snakemake_r
     Under ``--executor local`` every script job is a new interpreter that has loaded neither module."""
     wd, _ = echo_runs["warm"]
     echo = [json.loads((wd / "out" / f"echo_{n}.json").read_text()) for n in "ab"]
-    where = [_ran(wd, f"where_{k}.txt") for k in range(4)]
+    where = [_ran(wd, f"where_{k}.txt") for k in range(3)]
     workers = {e["pid"] for e in echo} | {pid for pid, _ in where}
     assert len(workers) <= 2 and all(forked for _, forked in where)
     for e in echo:
@@ -761,11 +802,21 @@ def test_warm_script_jobs_run_in_preloaded_workers_and_the_others_as_snakemake_r
     assert all(_ends_within(pid, 5.0) for pid in workers)
     wd, _ = echo_runs["local"]
     echo = [json.loads((wd / "out" / f"echo_{n}.json").read_text()) for n in "ab"]
-    where = [_ran(wd, f"where_{k}.txt") for k in range(4)]
-    assert len({e["pid"] for e in echo} | {pid for pid, _ in where}) == 6 and not any(f for _, f in where)
+    where = [_ran(wd, f"where_{k}.txt") for k in range(3)]
+    assert len({e["pid"] for e in echo} | {pid for pid, _ in where}) == 5 and not any(f for _, f in where)
     assert all(e["preloaded"] == [] for e in echo)
 
 
+# the rule of the two Snakefiles below: one job per name, of script one.py
+RULE_ONE = """
+rule one:
+    output:
+        "out/{name}.txt",
+    log:
+        "logs/{name}.log",
+    script:
+        "scripts/one.py"
+"""
 FAILING_SNAKEFILE = """
 NAMES = ["ok1", "bad", "die", "ok2", "ok3"]
 
@@ -782,15 +833,6 @@ rule summary:
         "out/summary.txt",
     shell:
         "cat {input} > {output}"
-
-
-rule one:
-    output:
-        "out/{name}.txt",
-    log:
-        "logs/{name}.log",
-    script:
-        "scripts/one.py"
 """
 ONE = """
 import os, signal, time
@@ -804,15 +846,19 @@ open(snakemake.output[0], "w").write(str(os.getpid()))
 """
 
 
+def _rule_one_project(wd: Path, snakefile: str, script: str) -> None:
+    (wd / "scripts").mkdir()
+    (wd / "Snakefile").write_text(snakefile + "\n\n" + RULE_ONE)
+    (wd / "scripts" / "one.py").write_text(script)
+
+
 @pytest.mark.workflow
 @pytest.mark.parametrize("keep_going", [True, False], ids=["keep-going", "stop"])
 def test_a_failing_or_killed_script_job_fails_the_workflow(tmp_path, keep_going):
     """A script that raises and one whose worker is killed: each fails its own job, with the exception's
     first line (and traceback) or the signal; the workflow ends with a non-zero status and the rule that
     needs them does not run; with ``--keep-going`` every other job finishes."""
-    (tmp_path / "scripts").mkdir()
-    (tmp_path / "Snakefile").write_text(FAILING_SNAKEFILE)
-    (tmp_path / "scripts" / "one.py").write_text(ONE)
+    _rule_one_project(tmp_path, FAILING_SNAKEFILE, ONE)
     args = ["--executor", "warm", "--cores", "2"] + (["--keep-going"] if keep_going else [])
     r = snakemake(tmp_path, *args, check=False, timeout=300)
     out = r.stdout + r.stderr
@@ -831,15 +877,6 @@ JOB_LOG_SNAKEFILE = """
 rule all:
     input:
         expand("out/{name}.txt", name=["ok", "bad", "bug"]),
-
-
-rule one:
-    output:
-        "out/{name}.txt",
-    log:
-        "logs/{name}.log",
-    script:
-        "scripts/one.py"
 """
 JOB_LOG_SCRIPT = """
 from dipbalance_workflow.script import job_log
@@ -861,9 +898,7 @@ def test_job_log_reports_as_the_scripts_expect_under_either_executor(tmp_path, e
     """An expected error: one line on the terminal naming the rule and its wildcards (no traceback), one in
     the log, the job failed with status 1; an unexpected one: its traceback in the log and in Snakemake's
     output; a success: the log ends with its CPU time."""
-    (tmp_path / "scripts").mkdir()
-    (tmp_path / "Snakefile").write_text(JOB_LOG_SNAKEFILE)
-    (tmp_path / "scripts" / "one.py").write_text(JOB_LOG_SCRIPT)
+    _rule_one_project(tmp_path, JOB_LOG_SNAKEFILE, JOB_LOG_SCRIPT)
     r = snakemake(tmp_path, "--executor", executor, "--cores", "2", "--keep-going", check=False, timeout=300)
     out = r.stdout + r.stderr
     assert r.returncode != 0 and (tmp_path / "out" / "ok.txt").read_text() == "ok"

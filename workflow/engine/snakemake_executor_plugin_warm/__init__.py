@@ -50,6 +50,10 @@ class ExecutorSettings(ExecutorSettingsBase):
             "help": "Modules the workers import before their first job, besides the scripts' imports.",
             "nargs": "+",
             "type": str,
+            # without parse_func, the plugin interface applies "type" to the whole list (its repr: one character
+            # a module name); parse_func gets the list itself
+            "parse_func": list,
+            "unparse_func": " ".join,
         },
     )
     trace: str | None = field(

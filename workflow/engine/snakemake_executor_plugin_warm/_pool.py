@@ -144,17 +144,11 @@ class Pool:
         self._wake_w.send(None)
 
     def _start_worker(self) -> _Worker:
-        # the forkserver starts with the first worker and inherits this process's environment then. The variable
-        # is set for that start only: left set, every process started later from this one (a nested Snakemake of
-        # a shell job) would inherit it, and its own pool would preload this list instead of its own
-        ours = bool(self._preload) and PRELOAD_ENV not in os.environ
-        if ours:
-            os.environ[PRELOAD_ENV] = self._preload
-        try:
-            return _Worker(self._ctx, os.getpid())
-        finally:
-            if ours:
-                del os.environ[PRELOAD_ENV]
+        # the forkserver starts with the first worker and inherits this process's environment then: this pool's
+        # list, also in place of one this process inherited from a process that ran a pool of its own (a shell
+        # job's nested Snakemake would otherwise preload its parent's modules instead of its own)
+        os.environ[PRELOAD_ENV] = self._preload
+        return _Worker(self._ctx, os.getpid())
 
     def _assign(self) -> None:
         while True:
