@@ -66,14 +66,14 @@ test-reruns: $(STAMP)
 test-slurm: $(SLURM_STAMP)
 	PATH="$(SLURM_BIN):$$PATH" bash tests/slurm/run.sh
 
-# make bench [ARGS=--quick | ARGS=--floors-only | ARGS=--scale]; bench-scale: the 250-set scale sweep alone (~8 min on 2 cores),
-# compared with the default study already in results/bench.json (see bench/run.py).
+# make bench [ARGS=--quick | ARGS=--floors-only | ARGS="--study tiny" | ARGS="--speedup N"] (see bench/run.py);
+# bench-scale: the 250-set scale sweep as the study, with its no-op and the three floors (no side by side).
 bench: $(STAMP)
 	PATH="$(BIN):$$PATH" python bench/run.py $(ARGS)
 
 .PHONY: bench-scale
 bench-scale: $(STAMP)
-	PATH="$(BIN):$$PATH" python bench/run.py --scale-only $(ARGS)
+	PATH="$(BIN):$$PATH" python bench/run.py --study scale --floors-only $(ARGS)
 
 # ruff (lint + format) and snakefmt as configured in pyproject.toml; CI runs this.
 LINT_PY := src tests bench workflow/scripts

@@ -23,6 +23,7 @@ from pathlib import Path
 __all__ = [
     "Run",
     "SnakemakeLog",
+    "children_cpu_s",
     "copy_project",
     "count_trials",
     "cpu_times",
@@ -39,7 +40,7 @@ __all__ = [
 #: machinery are the installed ones).
 PROJECT_FILES = ("Snakefile", "config", "workflow", "profiles")
 POLL_S = 0.25
-#: No-op reruns per measure; their median is reported (one varies by a second and more on a shared machine).
+#: No-op reruns per measure; their median is reported (one alone is too noisy on a shared machine).
 NOOP_RUNS = 3
 LOG_END = re.compile(r"^Finished jobid: \d+(?: \(Rule: (\w+)\))?")
 PR_SET_CHILD_SUBREAPER = 36  # prctl(2), Linux
@@ -147,7 +148,8 @@ def steal_share(before: tuple[float, float], after: tuple[float, float]) -> floa
     return ratio(after[0] - before[0], after[1] - before[1])
 
 
-def _children_cpu_s() -> float:
+def children_cpu_s() -> float:
+    """User + system CPU (s) of this process's children that have been waited for, and of theirs."""
     r = resource.getrusage(resource.RUSAGE_CHILDREN)
     return r.ru_utime + r.ru_stime
 
@@ -165,7 +167,7 @@ def run_measured(cmd: list[str], cwd: Path, env_extra: dict | None = None, cpus:
     env.setdefault("MPLBACKEND", "Agg")
     env.update(env_extra or {})
     _adopt_orphans()
-    cpu0, used0, t0 = _children_cpu_s(), cpu_times(cpus), time.perf_counter()
+    cpu0, used0, t0 = children_cpu_s(), cpu_times(cpus), time.perf_counter()
     pin = (lambda: os.sched_setaffinity(0, cpus)) if cpus else None
     with open(cwd / "bench.out", "w") as out:
         p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin)
@@ -177,7 +179,7 @@ def run_measured(cmd: list[str], cwd: Path, env_extra: dict | None = None, cpus:
     if p.returncode:
         tail = "\n".join((cwd / "bench.out").read_text().splitlines()[-25:])
         raise RuntimeError(f"{' '.join(cmd)} failed in {cwd} (exit {p.returncode}):\n{tail}")
-    return Run(wall, _children_cpu_s() - cpu0, own, stolen, hwm / 1024)
+    return Run(wall, children_cpu_s() - cpu0, own, stolen, hwm / 1024)
 
 
 def run_snakemake(wd: Path, *args: str, env_extra: dict | None = None, cpus: set | None = None) -> Run:

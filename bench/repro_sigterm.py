@@ -6,8 +6,8 @@ or records jobs under it), the process waits on itself for ever. The reproducer 
 ``run:`` jobs that each sleep 10 ms, under ``--cores 2 --force-use-threads --scheduler greedy``: every
 attempt starts it, sends SIGTERM after a random 1-4 s, and counts a hang when the process has not exited
 20 s later (it is then killed). Attempts alternate between Snakemake as it ships and the same Snakefile
-with ``dipbalance.pipeline.scheduler.graceful_sigterm`` installed in ``onstart`` (the handler on a thread
-of its own). Prints the hangs of each, and the exit statuses.
+with ``dipbalance_workflow.workarounds.graceful_sigterm`` installed in ``onstart`` (the handler on a thread
+of its own; the workflow's workaround ``sigterm``). Prints the hangs of each, and the exit statuses.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ rule job:
 FIX = """
 
 onstart:
-    from dipbalance.pipeline.scheduler import graceful_sigterm
+    from dipbalance_workflow.workarounds import graceful_sigterm
 
     graceful_sigterm(workflow.scheduler)
 """
