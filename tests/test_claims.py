@@ -34,7 +34,7 @@ from dipbalance.claims import (
     load_paper,
     render_markdown,
 )
-from dipbalance.claims.claims import first_crossing, linear_slope, window_mean
+from dipbalance.claims.claims import linear_slope, window_mean
 from dipbalance.claims.evidence import (
     _resampled_curves,
     bootstrap_evidence,
@@ -256,10 +256,10 @@ def test_vectorised_curve_quantities_match_core_stats():
     curves = 1.6 - 0.3 * CENTERS + rng.normal(0, 0.05, size=(20, 38))
     for y in curves:
         row_ = compare_curve(y, HUMAN, CENTERS, COMPARISON)
-        assert first_crossing(y[None], CENTERS)[0] == pytest.approx(crossing_frequency(y, CENTERS)[0])
+        assert crossing_frequency(y[None], CENTERS)[0][0] == pytest.approx(crossing_frequency(y, CENTERS)[0])
         assert window_mean(y[None], CENTERS, (3.0, 8.0))[0] == pytest.approx(row_["asymptote_mean"], rel=1e-13)
         assert linear_slope(y[None], CENTERS)[0] == pytest.approx(np.polyfit(CENTERS, y, 1)[0], rel=1e-10)
-    assert math.isnan(first_crossing((CENTERS * 0 + 2.0)[None], CENTERS)[0])
+    assert math.isnan(crossing_frequency((CENTERS * 0 + 2.0)[None], CENTERS)[0][0])
 
 
 # --------------------------------------------------------------------------- each claim, known by construction

@@ -17,7 +17,6 @@ from dipbalance.core.inference import (
     fisher_power,
     hodges_lehmann,
     holm,
-    interpolated_crossing,
     mann_whitney_auc,
     mann_whitney_power,
     newcombe_difference,
@@ -27,7 +26,6 @@ from dipbalance.core.inference import (
     tost_p,
     wilson_interval,
 )
-from dipbalance.core.stats import crossing_frequency
 
 
 def _se(p: float, n: int) -> float:
@@ -35,23 +33,6 @@ def _se(p: float, n: int) -> float:
 
 
 # --------------------------------------------------------------------------- crossing
-
-
-def test_interpolated_crossing_of_a_line_is_exact():
-    """A straight line 1 + s (f0 - f) crosses 1 at f0 exactly, whatever the band it falls in."""
-    f0 = np.linspace(0.61, 7.7, 40)
-    curves = 1.0 + 0.3 * (f0[:, None] - CENTERS[None, :])
-    np.testing.assert_allclose(interpolated_crossing(curves, CENTERS), f0, rtol=0, atol=1e-12)
-
-
-def test_interpolated_crossing_agrees_with_core_stats_and_has_nan_cases():
-    rng = np.random.default_rng(1)
-    curves = np.vstack([HUMAN + rng.normal(0, 0.05, HUMAN.size) for _ in range(30)])
-    got = interpolated_crossing(curves, CENTERS)
-    want = [crossing_frequency(c, CENTERS)[1] for c in curves]
-    np.testing.assert_allclose(got, want, rtol=1e-13)
-    assert np.isnan(interpolated_crossing(np.full(38, 1.2), CENTERS))  # never below
-    assert np.isnan(interpolated_crossing(np.full(38, 0.8), CENTERS))  # starts below
 
 
 def test_band_reading_is_the_uniform_distribution_of_a_crossing_inside_the_band():

@@ -169,6 +169,29 @@ def test_crossing_frequency_edge_cases():
     assert 1.2 < fi < f < 2.6
 
 
+def test_crossing_frequency_of_a_stack_of_lines_is_exact():
+    """A straight line 1 + s (f0 - f) crosses 1 at f0 exactly, whatever the band it falls in; each row of a
+    stack gets its own crossing."""
+    f0 = np.linspace(0.61, 7.7, 40)
+    curves = 1.0 + 0.3 * (f0[:, None] - CENTERS[None, :])
+    first, interp = crossing_frequency(curves, CENTERS)
+    np.testing.assert_allclose(interp, f0, rtol=0, atol=1e-12)
+    # the first band below: the smallest centre above f0
+    np.testing.assert_array_equal(first, [CENTERS[CENTERS > x][0] for x in f0])
+
+
+def test_crossing_frequency_of_a_stack_is_that_of_each_row_and_has_nan_cases():
+    rng = np.random.default_rng(1)
+    curves = np.vstack([HUMAN + rng.normal(0, 0.05, HUMAN.size) for _ in range(30)])
+    first, interp = crossing_frequency(curves, CENTERS)
+    rows = [crossing_frequency(c, CENTERS) for c in curves]
+    np.testing.assert_array_equal(first, [r[0] for r in rows])
+    np.testing.assert_array_equal(interp, [r[1] for r in rows])
+    first, interp = crossing_frequency(np.stack([np.full(38, 1.2), np.full(38, 0.8)]), CENTERS)
+    assert np.isnan(first[0]) and np.isnan(interp[0])  # never below
+    assert first[1] == CENTERS[0] and np.isnan(interp[1])  # starts below: no band above to interpolate from
+
+
 COMP = {
     "low_window": [1.2, 2.6],
     "high_window": [3.0, 8.0],

@@ -23,8 +23,8 @@ import numpy as np
 from scipy import stats as _st
 
 from ..core.bands import window_mask
-from ..core.inference import band_reading, interpolated_crossing
-from ..core.stats import mean_ci
+from ..core.inference import band_reading
+from ..core.stats import crossing_frequency, mean_ci
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
 
@@ -39,7 +39,6 @@ __all__ = [
     "TREND_BANDS",
     "window_mean",
     "difference",
-    "first_crossing",
     "linear_slope",
 ]
 
@@ -184,13 +183,6 @@ def _banded(mean: np.ndarray, human, sign: str) -> np.ndarray:
 def difference(mean: np.ndarray, human, centers, window, sign: str) -> np.ndarray:
     """Average band-wise difference from the human curve over ``window`` (``sign`` as the config)."""
     return window_mean(_banded(mean, human, sign), centers, window)
-
-
-def first_crossing(mean: np.ndarray, centers, level: float = 1.0) -> np.ndarray:
-    """Centre of the first band below ``level`` of each row (NaN if it never falls below)."""
-    below = np.asarray(mean) < level
-    i = np.argmax(below, axis=-1)
-    return np.where(below.any(axis=-1), np.asarray(centers, dtype=float)[i], NAN)
 
 
 def linear_slope(y: np.ndarray, x) -> np.ndarray:
@@ -418,11 +410,11 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
             )
             continue
         s, c = hit
-        band = first_crossing(c.mean, ev.centers)
+        band, interpolated = crossing_frequency(c.mean, ev.centers)
         out.append(
             Measure(
                 q,
-                interpolated_crossing(c.mean, ev.centers),
+                interpolated,
                 paper=pv,
                 rule=rule,
                 sets=(s.pset,),

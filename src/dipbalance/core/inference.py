@@ -1,9 +1,8 @@
 """Inference primitives for verdicts and group comparisons: equivalence, multiplicity, effect sizes, power.
 
-- :func:`interpolated_crossing` -- where a curve first falls below a level, linearly interpolated
-  between the two bands around it (each row of a stack of curves), and :func:`band_reading` -- the
-  continuous value and uncertainty of a crossing printed as a band centre (resolution ``w``:
-  uniform over the band below the centre, SD ``w / sqrt(12)``);
+- :func:`band_reading` -- the continuous value and uncertainty of a crossing printed as a band
+  centre (resolution ``w``: uniform over the band below the centre, SD ``w / sqrt(12)``; the
+  crossing itself is :func:`dipbalance.core.stats.crossing_frequency`);
 - :func:`tost` -- two one-sided tests of equivalence within ``+/- margin`` (Schuirmann 1987);
 - :func:`holm` -- Holm's (1979) step-down adjusted p-values;
 - :func:`wilson_interval`, :func:`newcombe_difference` -- score interval of a proportion and
@@ -28,7 +27,6 @@ import numpy as np
 from scipy import stats as _st
 
 __all__ = [
-    "interpolated_crossing",
     "band_reading",
     "Tost",
     "tost",
@@ -45,27 +43,6 @@ __all__ = [
     "signed_rank_power_at",
     "fisher_power",
 ]
-
-
-def interpolated_crossing(curves, centers, level: float = 1.0) -> np.ndarray:
-    """Frequency where each row of ``curves`` (..., n_bands) first falls below ``level``, linearly
-    interpolated between that band and the one before it.
-
-    NaN where the curve never falls below ``level`` or already starts below it (no band above to
-    interpolate from). For a single curve this is the second value of
-    :func:`dipbalance.core.stats.crossing_frequency`.
-    """
-    c = np.asarray(curves, dtype=float)
-    f = np.asarray(centers, dtype=float)
-    below = c < level
-    i = np.argmax(below, axis=-1)
-    ok = below.any(axis=-1) & (i > 0)
-    j = np.where(ok, i, 1)
-    c1 = np.take_along_axis(c, j[..., None], axis=-1)[..., 0]
-    c0 = np.take_along_axis(c, (j - 1)[..., None], axis=-1)[..., 0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        x = f[j - 1] + (c0 - level) * (f[j] - f[j - 1]) / (c0 - c1)
-    return np.where(ok, x, np.nan)
 
 
 def band_reading(center: float, width: float) -> tuple[float, float]:

@@ -132,24 +132,31 @@ def asymptote(
     return mean_ci(c[window_mask(centers, lo, hi)], ci_method, confidence)
 
 
-def crossing_frequency(curve, centers, level: float = 1.0) -> tuple[float, float]:
-    """Frequency where the curve first falls below ``level`` (the CoM height).
+def crossing_frequency(curves, centers, level: float = 1.0):
+    """Frequency where a curve first falls below ``level`` (the CoM height), for one curve or each row
+    of a stack (last axis: bands).
 
-    Returns ``(first_band_below, interpolated)``: the centre of the first band
-    below ``level`` (as the paper reports crossings), and the linear
-    interpolation between that band and the one before it. NaN if the curve
-    never falls below (or starts below, for the interpolation).
+    Returns ``(first_band_below, interpolated)``: the centre of the first band below ``level`` (as the
+    paper reports crossings), and the linear interpolation between that band and the one before it,
+    ``f[i-1] + (c[i-1] - level) (f[i] - f[i-1]) / (c[i-1] - c[i])``. NaN if the curve never falls
+    below (or, for the interpolation, starts below: no band above to interpolate from). Floats for one
+    curve, arrays of the stack's leading shape otherwise.
     """
-    c = np.asarray(curve, dtype=float)
+    c = np.asarray(curves, dtype=float)
     f = np.asarray(centers, dtype=float)
-    below = np.flatnonzero(c < level)
-    if below.size == 0:
-        return float("nan"), float("nan")
-    i = int(below[0])
-    if i == 0:
-        return float(f[0]), float("nan")
-    f_interp = f[i - 1] + (c[i - 1] - level) * (f[i] - f[i - 1]) / (c[i - 1] - c[i])
-    return float(f[i]), float(f_interp)
+    below = c < level
+    i = np.argmax(below, axis=-1)
+    found = below.any(axis=-1)
+    ok = found & (i > 0)
+    j = np.where(ok, i, 1)
+    c1 = np.take_along_axis(c, j[..., None], axis=-1)[..., 0]
+    c0 = np.take_along_axis(c, (j - 1)[..., None], axis=-1)[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        interp = np.where(ok, f[j - 1] + (c0 - level) * (f[j] - f[j - 1]) / (c0 - c1), np.nan)
+    first = np.where(found, f[i], np.nan)
+    if c.ndim == 1:
+        return float(first), float(interp)
+    return first, interp
 
 
 def rmse(ratio, human, centers, f_min: float = 1.1):

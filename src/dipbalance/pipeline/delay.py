@@ -34,7 +34,7 @@ from ..core.delay import Feedback, delay_samples
 from ..core.ip import IPSettings
 from ..core.model import BodyParams, body_from_config
 from ..core.stability import delay_stability, discrete_delay_margin, discrete_loop, discrete_radius
-from ..core.stats import compare_curve
+from ..core.stats import compare_curve, crossing_frequency
 from ..core.stats import rmse as rmse_of
 from ..core.study import DelayStudy, PSet
 from ..fit.delay import DelayEvaluator, LoopCache, refit
@@ -245,7 +245,7 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
             _metrics(bw, ctx.human, centers, ctx.comparison),
             rmse=float(rmse_of(bw, ctx.human, centers, ctx.rmse_f_min)),
         )
-        row["crossing_pointwise_hz"] = _first_below(pw, ctx.f)
+        row["crossing_pointwise_hz"] = crossing_frequency(pw, ctx.f)[1]
         bd = _discrete_curve(ctx, body, K, ps.sigma_r, d, fb) / h
         row["asymptote_discrete"] = _metrics(bd, ctx.human, centers, ctx.comparison)["asymptote"]
         frames += [
@@ -275,15 +275,6 @@ def _discrete_curve(ctx: _Ctx, body: BodyParams, K, sigma_r: float, d: int, fb: 
     if fb.has_sensory or discrete_radius(*discrete_loop(body, 1.0 / ctx.fs), K, d) >= 1.0:
         return np.full(n, _NAN)
     return ip_band_weighted_discrete(body, K, sigma_r, ctx.fs, ctx.weights, d)
-
-
-def _first_below(curve, f) -> float:
-    """Interpolated frequency where ``curve`` first falls below 1 (NaN if it never does)."""
-    below = np.flatnonzero(np.asarray(curve) < 1.0)
-    if below.size == 0 or below[0] == 0:
-        return _NAN
-    i = int(below[0])
-    return float(f[i - 1] + (curve[i - 1] - 1.0) * (f[i] - f[i - 1]) / (curve[i - 1] - curve[i]))
 
 
 def _margins(ctx: _Ctx, name: str, loops: LoopCache) -> list[dict]:
