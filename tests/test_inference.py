@@ -8,7 +8,7 @@ from itertools import product
 
 import numpy as np
 import pytest
-from human_reference import CENTERS, HUMAN
+from human_reference import CENTERS
 from scipy import stats as sps
 
 from dipbalance.core.inference import (
