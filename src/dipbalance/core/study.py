@@ -28,6 +28,7 @@ from .errors import ConfigError
 
 __all__ = [
     "ConfigError",
+    "PSET_COLUMNS",
     "R_MIN_EIGENVALUE",
     "r_definiteness",
     "PSet",
@@ -42,6 +43,8 @@ __all__ = [
 ]
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+#: The columns that name a parameter set in every table of sets (its id and the values of eq. 7 and eq. 3).
+PSET_COLUMNS = ("pset", "body_model", "alpha", "beta", "sigma_r")
 #: A cross-weighted ``R`` is accepted when the smallest eigenvalue of ``R / alpha`` exceeds this.
 R_MIN_EIGENVALUE = 1e-4
 

@@ -41,7 +41,7 @@ from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.stats import average_difference, compare_curve
 from ..core.stats import rmse as _rmse_fn
-from ..core.study import pset_id
+from ..core.study import PSET_COLUMNS, pset_id
 
 __all__ = [
     "grid_values",
@@ -73,11 +73,7 @@ OPTIMUM_KEYS = (
 )
 #: Columns of :func:`fit_grid`, in order.
 GRID_COLUMNS = [
-    "pset",
-    "body_model",
-    "alpha",
-    "beta",
-    "sigma_r",
+    *PSET_COLUMNS,
     "diff_low_mean",
     "diff_low_ci95",
     "diff_high_mean",

@@ -14,10 +14,10 @@ from ..core.errors import ArtifactError
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams
 from ..core.stats import band_stats, compare_curve
+from ..core.study import PSET_COLUMNS
 from ..io import read_human_curve, read_json, read_metadata, read_table, read_trial_columns, write_table
 
 __all__ = [
-    "PSET_COLUMNS",
     "BAND_COLUMNS",
     "SUMMARY_STATS",
     "RATIO_STATS",
@@ -27,11 +27,8 @@ __all__ = [
     "build_tables",
 ]
 
-PSET_COLUMNS = ["pset", "body_model", "alpha", "beta", "sigma_r"]
-
-
 #: Columns of ``bands.parquet`` (one row per trial and band).
-BAND_COLUMNS = PSET_COLUMNS + ["trial", "f_center_hz", "ip_m", "ip_ratio", "com_height_m"]
+BAND_COLUMNS = [*PSET_COLUMNS, "trial", "f_center_hz", "ip_m", "ip_ratio", "com_height_m"]
 #: Statistics columns of ``summary.parquet`` (one row per band).
 #: The per-band statistics of the IP ratio (:func:`ratio_stats`), shared with the co-spectral summary.
 RATIO_STATS = ["ip_ratio_mean", "ip_ratio_sd", "ip_ratio_ci95_low", "ip_ratio_ci95_high", "t_stat", "p_value"]
@@ -170,7 +167,7 @@ def build_tables(
     centers = band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
     human = read_human_curve(human_path, centers)
     summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
-    cols = PSET_COLUMNS + ["f_center_hz", *SUMMARY_STATS[: SUMMARY_STATS.index("p_value") + 1], "status"]
+    cols = [*PSET_COLUMNS, "f_center_hz", *SUMMARY_STATS[: SUMMARY_STATS.index("p_value") + 1], "status"]
     write_table(summ[cols], out_summary_csv)
     write_table(summ, out_summary_parquet)
     rows = [
@@ -186,7 +183,7 @@ def build_tables(
     ]
     for _, df in summ.groupby("pset", sort=False):
         df = df.sort_values("f_center_hz")
-        base = df.iloc[0][PSET_COLUMNS].to_dict()
+        base = df.iloc[0][list(PSET_COLUMNS)].to_dict()
         status = df["status"].iloc[0]
         if status != "ok":
             rows.append(
@@ -195,7 +192,8 @@ def build_tables(
             continue
         rows.append({**base, **compare_curve(df["ip_ratio_mean"].to_numpy(), human, centers, comp), "status": "ok"})
     out = pd.DataFrame(rows)
-    order = PSET_COLUMNS + [
+    order = [
+        *PSET_COLUMNS,
         "diff_low_mean",
         "diff_low_ci95",
         "diff_high_mean",

@@ -12,6 +12,7 @@ from ..core.closed_form import band_weights, feedback_components, ip_closed_form
 from ..core.delay import Feedback
 from ..core.ip import IPSettings
 from ..core.model import BodyParams
+from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_table
 
 __all__ = ["closed_form_curves", "frequency_grid", "set_feedback"]
@@ -83,5 +84,5 @@ def closed_form_curves(
                 frames.append(
                     pd.DataFrame({**base, "kind": "band_weighted", "f_hz": centers, "ip_m": vb, "ip_ratio": vb / h})
                 )
-    cols = ["pset", "body_model", "alpha", "beta", "sigma_r", "role", "kind", "f_hz", "ip_m", "ip_ratio"]
+    cols = [*PSET_COLUMNS, "role", "kind", "f_hz", "ip_m", "ip_ratio"]
     write_table(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols), out)

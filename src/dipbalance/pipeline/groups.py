@@ -28,7 +28,7 @@ from ..core.closed_form import band_weights, ip_from_components, noise_component
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams, body_from_config
 from ..core.spectral import cross_spectra, ip_from_cross_spectra
-from ..core.study import pset_id
+from ..core.study import PSET_COLUMNS, pset_id
 from ..fit.grid import grid_values
 from ..fit.groups import (
     SUBJECT_COLUMNS,
@@ -475,7 +475,7 @@ def run_subject_fits(
 
 # ============================================================================ estimator bias
 def _bias_frame(g: Mapping, estimator: str, kind: str, f, cmp: Mapping, height: float) -> pd.DataFrame:
-    base = {k: g[k] for k in ("pset", "body_model", "alpha", "beta", "sigma_r")}
+    base = {k: g[k] for k in PSET_COLUMNS}
     return pd.DataFrame(
         {
             **base,

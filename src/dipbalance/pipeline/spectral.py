@@ -12,8 +12,9 @@ from ..core.bands import SpectralSettings
 from ..core.model import BodyParams
 from ..core.spectral import spectral_ip
 from ..core.stats import band_stats
+from ..core.study import PSET_COLUMNS
 from ..io import read_json, read_metadata, read_table, read_trial_columns, write_table
-from .analysis import PSET_COLUMNS, RATIO_STATS, _common_rate, _failed_tables, _heights, ratio_stats
+from .analysis import RATIO_STATS, _common_rate, _failed_tables, _heights, ratio_stats
 
 __all__ = ["SPECTRAL_STATS", "analyse_set_spectral", "build_spectral_table"]
 

@@ -22,6 +22,7 @@ from ..core.errors import SimulationError
 from ..core.model import BodyParams
 from ..core.noise import MOTOR, RNG_DESCRIPTION, SENSORY, motor_noise, set_key, trial_rng
 from ..core.simulate import COLUMNS, KERNEL, simulate_trial
+from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_trial
 
 __all__ = ["simulate_to_file", "trial_metadata"]
@@ -30,7 +31,7 @@ __all__ = ["simulate_to_file", "trial_metadata"]
 def trial_metadata(g: Mapping, trial: int, sim: Mapping) -> dict:
     """What a trial file records about how it was made (set, seed, protocol, gain, code)."""
     n = int(round(sim["fs"] * sim["duration"]))
-    meta = {k: g[k] for k in ("pset", "body_model", "alpha", "beta", "sigma_r")}
+    meta = {k: g[k] for k in PSET_COLUMNS}
     meta.update(
         trial=int(trial),
         base_seed=int(sim["base_seed"]),
