@@ -32,11 +32,11 @@ from dipbalance.fit.groups import (
     mc_vs_closed_form,
     pointwise_ip,
     pointwise_weights,
-    rmse_grid,
     rounded,
     subject_curves,
     two_sample_test,
 )
+from dipbalance.fit.scoring import Scoring, rmse
 from dipbalance.io import read_json, read_table
 from dipbalance.pipeline.groups import groups_markdown, run_group_fit, run_group_fits, run_subject_fits, set_bias
 from dipbalance.plots.groups import plot_estimator_bias, plot_group_fits, plot_subject_fits
@@ -111,7 +111,7 @@ def test_rmse_grid_is_the_loop_and_skips_nan(pointwise):
     rng = np.random.default_rng(1)
     Y = R[1, 2] + 0.05 * rng.standard_normal((5, len(BINS)))
     Y[2, [0, 5, 9]] = np.nan
-    E = rmse_grid(R, Y)
+    E = rmse(R, Y)
     assert E.shape == (5, 3, 4)
     for i in range(5):
         ok = np.isfinite(Y[i])
@@ -130,7 +130,7 @@ def test_fit_recovers_an_off_grid_set(pointwise):
         assert r["beta_grid"] in BETAS and r["sigma_r_grid"] in SIGMAS
     grid_only, _ = fit_curves(pointwise, BETAS, SIGMAS, Y, refine=False)
     assert (grid_only["beta"] == grid_only["beta_grid"]).all()
-    opt = rounded(fits.iloc[0], pointwise, Y[0])
+    opt = rounded(fits.iloc[0], pointwise, Scoring("all_bins"), Y[0])
     assert opt["pset"] == f"table1/alpha=1e+06_beta={opt['beta']:g}_sigma_r={opt['sigma_r']:g}"
 
 

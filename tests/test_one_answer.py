@@ -11,7 +11,7 @@ import pytest
 import yaml
 from workflow_helpers import ROOT
 
-from dipbalance.fit.scoring import objective, objective_floor, scored_curves
+from dipbalance.fit.scoring import objective, objective_floor
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.fit import run_fit_grid
 from dipbalance.pipeline.groups import run_group_fit
@@ -74,7 +74,8 @@ def test_objective_names_and_masks():
     assert objective("from_f_min", 1.1).f_min == 1.1 and objective("all_bins", 1.1).f_min is None
     assert objective_floor("all_bins", 1.1) == 0.0 and objective_floor("from_f_min", 0.9) == 0.9
     f = np.array([0.5, 0.9, 1.1, 1.3])
-    got = scored_curves(np.ones((2, 4)), f, objective("from_f_min", 1.1))
-    assert np.isnan(got[:, :2]).all() and (got[:, 2:] == 1).all()
+    got = objective("from_f_min", 1.1).bin_weights(f, np.ones((2, 4)))
+    assert (got[:, :2] == 0).all() and (got[:, 2:] == 1).all()
+    assert (objective("all_bins", 1.1).bin_weights(f, np.ones((2, 4))) == 1).all()
     with pytest.raises(ValueError, match="fit.scoring: 'log' is not one of"):
         objective("log", 1.1)

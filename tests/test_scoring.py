@@ -11,7 +11,6 @@ import pandas as pd
 import pytest
 
 from dipbalance.core.inference import fisher_exact
-from dipbalance.fit.groups import rmse_grid
 from dipbalance.fit.scoring import (
     Scoring,
     bootstrap_over_trials,
@@ -19,7 +18,7 @@ from dipbalance.fit.scoring import (
     fit_scored,
     group_effects,
     mode_summary,
-    score_grid,
+    rmse,
     scorings,
     subject_trials,
 )
@@ -45,11 +44,48 @@ MODEL = ToyModel()
 G = MODEL.grid(BETAS, SIGMAS)
 
 
-def test_equal_weights_over_all_bins_is_the_rmse():
+CENTERS = np.round(np.arange(0.5, 7.95, 0.2), 9)
+
+
+def test_rmse_by_hand():
+    d = 0.01 * np.arange(38) - 0.1
+    human = np.linspace(2.0, 0.4, 38)
+    sel = CENTERS >= 1.1 - 1e-9  # 1.1 ... 7.9 Hz: 35 bands
+    assert sel.sum() == 35
+    from_f_min = Scoring("from", f_min=1.1)
+    assert from_f_min.score(human + d, human, CENTERS) == pytest.approx(math.sqrt(np.mean(d[sel] ** 2)), rel=1e-12)
+    assert Scoring("all").score(human + d, human, CENTERS) == pytest.approx(math.sqrt(np.mean(d**2)), rel=1e-12)
+    # a band exactly at f_min counts: f_min = 7.9 leaves one band
+    assert Scoring("top", f_min=7.9).score(human + d, human, CENTERS) == pytest.approx(abs(d[-1]), rel=1e-12)
+    # stacks of model curves: one value per curve
+    stack = np.array([human + d, human - 2 * d, human])
+    np.testing.assert_allclose(
+        from_f_min.score(stack, human, CENTERS),
+        [math.sqrt(np.mean(d[sel] ** 2)), 2 * math.sqrt(np.mean(d[sel] ** 2)), 0.0],
+        rtol=1e-12,
+    )
+
+
+def test_rmse_of_one_curve_is_the_plain_mean_and_a_stack_is_the_loop():
+    """One data curve: the mean of the squared residuals over its finite bins, bit for bit (unit weights leave
+    every sum unchanged). A stack of data curves (the expansion): the same per curve, to the rounding of the
+    expansion, eps (sum m^2 + sum y^2) / n relative to the mean square; NaN bins of a curve left out."""
     rng = np.random.default_rng(0)
     Y = G[2, 1] + rng.normal(0, 0.05, (5, F.size))
     Y[1, 3] = np.nan
-    np.testing.assert_allclose(score_grid(G, Y, F, Scoring("all")), rmse_grid(G, Y), rtol=1e-10)
+    E = rmse(G, Y)
+    assert E.shape == (5,) + G.shape[:-1]
+    for i, y in enumerate(Y):
+        ok = np.isfinite(y)
+        direct = np.sqrt(np.mean((G[..., ok] - y[ok]) ** 2, axis=-1))
+        np.testing.assert_array_equal(rmse(G, y), direct)
+        ms = direct**2
+        tol = 8 * np.finfo(float).eps * (np.mean(G[..., ok] ** 2, axis=-1) + np.mean(y[ok] ** 2)) / ms
+        assert np.all(np.abs(E[i] ** 2 / ms - 1) <= tol), i
+    np.testing.assert_allclose(Scoring("all").score(G, Y, F), E, rtol=0, atol=0)
+    bad = G.copy()
+    bad[1, 2, 4] = np.nan  # an invalid design
+    assert np.isnan(rmse(bad, Y)[:, 1, 2]).all() and np.isfinite(rmse(bad, Y)[:, 1, 1]).all()
 
 
 def test_range_weights_and_log_by_hand():
@@ -64,9 +100,10 @@ def test_range_weights_and_log_by_hand():
         Scoring("log", residual="log"): math.sqrt(np.mean((np.log(m) - np.log(y)) ** 2)),
     }
     for sc, want in by_hand.items():
-        assert score_grid(G, y[None], F, sc, se[None])[0, 1, 0] == pytest.approx(want, rel=1e-10), sc.name
+        assert sc.score(G, y[None], F, se[None])[0, 1, 0] == pytest.approx(want, rel=1e-10), sc.name
+        assert sc.score(G, y, F, se)[1, 0] == pytest.approx(want, rel=1e-12), sc.name  # one curve: direct
     with pytest.raises(ValueError, match="SE"):
-        score_grid(G, y[None], F, Scoring("w", weights="inverse_variance"))
+        Scoring("w", weights="inverse_variance").score(G, y[None], F)
     with pytest.raises(ValueError, match="residual"):
         Scoring("bad", residual="square")
 

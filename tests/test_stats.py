@@ -19,7 +19,6 @@ from dipbalance.core.stats import (
     crossing_frequency,
     drop_outliers,
     mean_ci,
-    rmse,
     window_mask,
 )
 
@@ -251,21 +250,3 @@ def test_compare_curve_human_row():
     row = compare_curve(HUMAN, None, CENTERS, COMP)
     assert round(row["asymptote_mean"], 3) == 0.479
     assert 1.2 < row["crossing_interp_hz"] < row["crossing_hz"] < 2.6
-
-
-def test_rmse_by_hand():
-    d = 0.01 * np.arange(38) - 0.1
-    human = np.linspace(2.0, 0.4, 38)
-    sel = CENTERS >= 1.1 - 1e-9  # 1.1 ... 7.9 Hz: 35 bands
-    assert sel.sum() == 35
-    assert rmse(human + d, human, CENTERS) == pytest.approx(math.sqrt(np.mean(d[sel] ** 2)), rel=1e-12)
-    assert rmse(human + d, human, CENTERS, f_min=0.5) == pytest.approx(math.sqrt(np.mean(d**2)), rel=1e-12)
-    # a band exactly at f_min counts: f_min = 7.9 leaves one band
-    assert rmse(human + d, human, CENTERS, f_min=7.9) == pytest.approx(abs(d[-1]), rel=1e-12)
-    # stacks of curves: one value per curve
-    stack = np.array([human + d, human - 2 * d, human])
-    np.testing.assert_allclose(
-        rmse(stack, human, CENTERS),
-        [math.sqrt(np.mean(d[sel] ** 2)), 2 * math.sqrt(np.mean(d[sel] ** 2)), 0.0],
-        rtol=1e-12,
-    )

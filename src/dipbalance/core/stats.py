@@ -31,7 +31,6 @@ __all__ = [
     "asymptote",
     "crossing_frequency",
     "compare_curve",
-    "rmse",
 ]
 
 
@@ -157,14 +156,6 @@ def crossing_frequency(curves, centers, level: float = 1.0):
     if c.ndim == 1:
         return float(first), float(interp)
     return first, interp
-
-
-def rmse(ratio, human, centers, f_min: float = 1.1):
-    """Root-mean-square of ``ratio - human`` over the bands with centre >= ``f_min`` Hz
-    (last axis: bands; works on stacks of curves)."""
-    sel = np.asarray(centers, dtype=float) >= f_min - 1e-9
-    d = np.asarray(ratio, dtype=float)[..., sel] - np.asarray(human, dtype=float)[sel]
-    return np.sqrt(np.mean(d**2, axis=-1))
 
 
 def compare_curve(curve, human, centers, comparison: Mapping) -> dict:

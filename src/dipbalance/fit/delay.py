@@ -22,8 +22,8 @@ from ..core.delay import Feedback
 from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.stability import DelayMargin, delay_margin, delay_stability
-from ..core.stats import rmse as rmse_of
 from .grid import Evaluator
+from .scoring import Scoring
 
 __all__ = ["DelayEvaluator", "LoopCache", "delayed_components", "refit", "REFIT_KEYS"]
 
@@ -167,7 +167,7 @@ def refit(ev: Evaluator, betas, sigma_rs, beta_ref: float = 1.0) -> dict:
     betas = np.atleast_1d(np.asarray(betas, dtype=float))
     sig = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
     R = np.stack([ev.ratio(b, sig) for b in betas])  # (n_beta, n_sigma, n_bands)
-    rm = rmse_of(R, ev.human, ev.w.centers, ev.rmse_f_min)
+    rm = Scoring("rmse", f_min=ev.rmse_f_min).score(R, ev.human, ev.w.centers)
     nan = float("nan")
     out = dict.fromkeys(REFIT_KEYS, nan)
     out["n_stable"] = int(np.isfinite(R).all(axis=(1, 2)).sum())

@@ -40,8 +40,8 @@ from ..core.closed_form import BandWeights, band_weights, ip_from_components, no
 from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.stats import average_difference, compare_curve
-from ..core.stats import rmse as _rmse_fn
 from ..core.study import PSET_COLUMNS, pset_id
+from .scoring import Scoring
 
 __all__ = [
     "grid_values",
@@ -210,7 +210,7 @@ def curve_metrics(ratio, human, centers, comparison: Mapping, rmse_f_min: float 
         "diff_low_ci95": row["diff_low_ci95"],
         "diff_high_mean": row["diff_high_mean"],
         "diff_high_ci95": row["diff_high_ci95"],
-        "rmse": float(_rmse_fn(ratio, human, centers, rmse_f_min)),
+        "rmse": float(Scoring("rmse", f_min=rmse_f_min).score(ratio, human, centers)),
         "asymptote": row["asymptote_mean"],
         "asymptote_ci95": row["asymptote_ci95"],
         "crossing_hz": row["crossing_hz"],
@@ -407,7 +407,7 @@ class Evaluator:
         )[0]
 
     def rmse(self, beta, sigma_rs):
-        return _rmse_fn(self.ratio(beta, sigma_rs), self.human, self.w.centers, self.rmse_f_min)
+        return Scoring("rmse", f_min=self.rmse_f_min).score(self.ratio(beta, sigma_rs), self.human, self.w.centers)
 
     def metrics(self, beta, sigma_r) -> dict:
         return curve_metrics(

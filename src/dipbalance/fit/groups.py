@@ -19,7 +19,7 @@ model's upright CoM height). The goodness of fit is the RMSE over the frequencie
 (from ``fit.rmse_f_min`` by default, as the body-model fit; or all of them).
 
 :class:`CurveModel` holds one body model's closed form; :func:`fit_curves` fits any number of curves
-on one (beta, sigma_r) grid with one ratio grid (:func:`rmse_grid` is vectorised over curves and
+on one (beta, sigma_r) grid with one ratio grid (:func:`dipbalance.fit.scoring.rmse` is vectorised over curves and
 grid points) and optionally refines each optimum off the grid (:func:`refine_curve`).
 :func:`two_sample_test` compares the per-subject parameters of two groups; :func:`mc_vs_closed_form`
 and :func:`jackknife_pooled` measure an estimator's Monte Carlo mean against its closed form.
@@ -40,7 +40,7 @@ from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.spectral import ip_from_cross_spectra
 from ..core.study import pset_id
-from .scoring import Scoring, at_bound, effect_wording, group_effects, scored_curves
+from .scoring import Scoring, at_bound, effect_wording, group_effects
 
 __all__ = [
     "ESTIMATORS",
@@ -49,7 +49,6 @@ __all__ = [
     "curve_model",
     "ip_from_noise_components",
     "pointwise_ip",
-    "rmse_grid",
     "fit_curves",
     "refine_curve",
     "near_optimal",
@@ -251,45 +250,14 @@ def curve_model(
 
 
 # ============================================================================ fits
-def rmse_grid(ratio_grid: np.ndarray, curves) -> np.ndarray:
-    """RMSE of every grid curve against every data curve, over the frequencies a data curve has (NaN
-    elsewhere is left out).
-
-    Parameters
-    ----------
-    ratio_grid : ndarray, shape (..., n_f)
-        Model curves (e.g. :meth:`CurveModel.grid`, ``(n_beta, n_sigma, n_f)``).
-    curves : array_like, shape (n_curves, n_f)
-
-    Returns
-    -------
-    ndarray, shape (n_curves, ...)
-    """
-    R = np.asarray(ratio_grid, dtype=float)
-    Y = np.atleast_2d(np.asarray(curves, dtype=float))
-    M = np.isfinite(Y).astype(float)
-    Y0 = np.where(M > 0, Y, 0.0)
-    flat = R.reshape(-1, R.shape[-1])
-    ss = M @ (flat**2).T - 2.0 * Y0 @ flat.T + (Y0**2).sum(axis=1)[:, None]
-    n = M.sum(axis=1)[:, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.sqrt(np.maximum(ss, 0.0) / n)
-    return out.reshape((len(Y),) + R.shape[:-1])
-
-
-def _rmse1(model_rows: np.ndarray, curve: np.ndarray) -> np.ndarray:
-    ok = np.isfinite(curve)
-    return np.sqrt(np.mean((model_rows[..., ok] - curve[ok]) ** 2, axis=-1))
-
-
-def _profile_sigma(model: CurveModel, curve, beta: float, log_sigma: np.ndarray) -> tuple[float, float]:
+def _profile_sigma(model: CurveModel, scoring: Scoring, curve, beta: float, log_sigma) -> tuple[float, float]:
     """The best sigma_r (scan of ``log_sigma``, then a bounded minimisation between the scan's
     neighbours of its minimum) and its RMSE at ``beta``."""
-    r = _rmse1(model.ratio(beta, np.exp(log_sigma)), curve)
+    r = scoring.score(model.ratio(beta, np.exp(log_sigma)), curve, model.f)
     k = int(np.nanargmin(r))
     lo, hi = log_sigma[max(k - 1, 0)], log_sigma[min(k + 1, len(log_sigma) - 1)]
     res = minimize_scalar(
-        lambda x: float(_rmse1(model.ratio(beta, [math.exp(x)]), curve)[0]),
+        lambda x: float(scoring.score(model.ratio(beta, [math.exp(x)]), curve, model.f)[0]),
         bounds=(lo, hi),
         method="bounded",
         options={"xatol": 1e-5},
@@ -299,7 +267,7 @@ def _profile_sigma(model: CurveModel, curve, beta: float, log_sigma: np.ndarray)
     return float(math.exp(log_sigma[k])), float(r[k])
 
 
-def refine_curve(model: CurveModel, curve, betas, sigma_rs, start: Mapping) -> dict:
+def refine_curve(model: CurveModel, scoring: Scoring, curve, betas, sigma_rs, start: Mapping) -> dict:
     """Minimum of the RMSE off the grid, from the grid optimum ``start`` (``beta``, ``sigma_r``, ``rmse``).
 
     The profile ``min_sigma rmse(beta, sigma)`` (sigma_r within the grid's range) is minimised in
@@ -315,13 +283,13 @@ def refine_curve(model: CurveModel, curve, betas, sigma_rs, start: Mapping) -> d
         beta = float(bs[k])
     else:
         res = minimize_scalar(
-            lambda x: _profile_sigma(model, curve, math.exp(x), ls)[1],
+            lambda x: _profile_sigma(model, scoring, curve, math.exp(x), ls)[1],
             bounds=(lo, hi),
             method="bounded",
             options={"xatol": 1e-4},
         )
         beta = math.exp(res.x)
-    s, r = _profile_sigma(model, curve, beta, ls)
+    s, r = _profile_sigma(model, scoring, curve, beta, ls)
     if not r < float(start["rmse"]):
         return {"beta": float(start["beta"]), "sigma_r": float(start["sigma_r"]), "rmse": float(start["rmse"])}
     return {"beta": float(beta), "sigma_r": float(s), "rmse": float(r)}
@@ -346,7 +314,7 @@ def fit_curves(
     beta_split: float = 1.0,
     scoring: Scoring | None = None,
 ) -> tuple[pd.DataFrame, np.ndarray]:
-    """Fit (beta, sigma_r) to each curve: the grid optimum of :func:`rmse_grid`, then optionally
+    """Fit (beta, sigma_r) to each curve: the grid optimum of :meth:`Scoring.score`, then optionally
     :func:`refine_curve`, scoring the bins of ``scoring`` (an equal-weight linear
     :class:`~dipbalance.fit.scoring.Scoring`, config ``fit.scoring``; None: every bin).
 
@@ -375,19 +343,18 @@ def fit_curves(
     betas = np.asarray(betas, dtype=float)
     sigma_rs = np.asarray(sigma_rs, dtype=float)
     Y = np.atleast_2d(np.asarray(curves, dtype=float))
-    if scoring is not None:
-        Y = scored_curves(Y, model.f, scoring)
-    E = rmse_grid(model.grid(betas, sigma_rs), Y)
+    scoring = scoring or Scoring("all_bins")
+    E = scoring.score(model.grid(betas, sigma_rs), Y, model.f)
     rows = []
     for i in range(len(Y)):
         ib, js = np.unravel_index(int(np.nanargmin(E[i])), E[i].shape)
         start = {"beta": float(betas[ib]), "sigma_r": float(sigma_rs[js]), "rmse": float(E[i, ib, js])}
-        best = refine_curve(model, Y[i], betas, sigma_rs, start) if refine else start
+        best = refine_curve(model, scoring, Y[i], betas, sigma_rs, start) if refine else start
         alt = _other_side(E[i], betas, sigma_rs, best["beta"], beta_split)
         rows.append(
             {
                 **best,
-                "n_bins": int(np.isfinite(Y[i]).sum()),
+                "n_bins": int((scoring.bin_weights(model.f, Y[i]) > 0).sum()),
                 "beta_grid": start["beta"],
                 "sigma_r_grid": start["sigma_r"],
                 "rmse_grid": start["rmse"],
@@ -408,11 +375,11 @@ def near_optimal(E: np.ndarray, betas, sigma_rs, rel: float = 0.05) -> dict:
     return {"rel": float(rel), "beta": [float(b.min()), float(b.max())], "sigma_r": [float(s.min()), float(s.max())]}
 
 
-def rounded(opt: Mapping, model: CurveModel, curve, digits: int = 3) -> dict:
+def rounded(opt: Mapping, model: CurveModel, scoring: Scoring, curve, digits: int = 3) -> dict:
     """The optimum with beta and sigma_r rounded to ``digits`` significant digits (short set ids,
     as the grid's), its RMSE recomputed there, and its set id for the model's body."""
     b, s = (float(f"{float(opt[k]):.{digits}g}") for k in ("beta", "sigma_r"))
-    r = float(_rmse1(model.ratio(b, [s]), np.asarray(curve, dtype=float))[0])
+    r = float(scoring.score(model.ratio(b, [s]), np.asarray(curve, dtype=float), model.f)[0])
     return {"beta": b, "sigma_r": s, "rmse": r, "pset": pset_id(model.body.name, model.alpha, b, s)}
 
 

@@ -42,6 +42,7 @@ from ..core.model import BodyParams, linearize
 from ..core.recordings import group_curve
 from ..core.study import R_MIN_EIGENVALUE, r_definiteness
 from .groups import ip_from_noise_components, pointwise_weights
+from .scoring import rmse
 
 __all__ = [
     "FitGrid",
@@ -140,26 +141,12 @@ def grid_curves(body: BodyParams, f_hz, com_height: float, grid: FitGrid = SOURC
 
 
 def grid_rmse(curves: GridCurves, targets) -> np.ndarray:
-    """RMSE of every cell against each target curve, shape ``(n_targets,) + grid.shape`` (or
-    ``grid.shape`` for one target); NaN where invalid. Bins where a target is NaN are left out.
-
-    ``mean((r - t)^2) = mean(r^2) - 2 mean(r t) + mean(t^2)``: one matrix product for all targets
-    (a bootstrap's 200 curves on the 24,192 cells), rather than a (targets x cells x bins) array.
-    """
+    """RMSE of every cell against each target curve, shape ``(n_targets,) + grid.shape`` (or ``grid.shape``
+    for one target; :func:`~dipbalance.fit.scoring.rmse` of a stack); NaN where invalid. Bins where a target
+    is NaN are left out."""
     t = np.asarray(targets, dtype=float)
-    one = t.ndim == 1
-    t = np.atleast_2d(t)
-    r = curves.ratio.reshape(-1, curves.ratio.shape[-1])
-    bad = np.isnan(r).any(axis=1)
-    r = np.where(bad[:, None], 0.0, r)
-    m = np.isfinite(t).astype(float)
-    t0 = np.where(m > 0, t, 0.0)
-    n = m.sum(axis=1)
-    ms = ((r**2) @ m.T - 2.0 * (r @ t0.T) + (t0**2).sum(axis=1)) / n
-    out = np.sqrt(np.maximum(ms, 0.0)).T
-    out[:, bad] = np.nan
-    out = out.reshape((len(t),) + curves.ratio.shape[:-1])
-    return out[0] if one else out
+    out = rmse(curves.ratio, np.atleast_2d(t))
+    return out[0] if t.ndim == 1 else out
 
 
 def model_ratio(body, f, com_height, alpha, beta, sigma_r, omega, Q=None) -> np.ndarray:
@@ -176,7 +163,6 @@ def refine(body: BodyParams, f, com_height: float, target, start: dict, grid: Fi
     """Nelder-Mead from a grid cell in (log beta, log sigma_r, omega), bounded by the grid's box;
     an invalid ``R`` costs infinity. Returns the refined ``beta, sigma_r, omega, rmse``."""
     t = np.asarray(target, dtype=float)
-    keep = np.isfinite(t)
 
     def cost(x):
         beta, sigma_r, omega = np.exp(x[0]), np.exp(x[1]), x[2]
@@ -186,7 +172,7 @@ def refine(body: BodyParams, f, com_height: float, target, start: dict, grid: Fi
             r = model_ratio(body, f, com_height, grid.alpha, beta, sigma_r, omega)
         except (ValueError, np.linalg.LinAlgError):
             return np.inf
-        return float(np.sqrt(np.mean((r[keep] - t[keep]) ** 2)))
+        return float(rmse(r, t))
 
     x0 = [np.log(start["beta"]), np.log(start["sigma_r"]), start["omega"]]
     bounds = [

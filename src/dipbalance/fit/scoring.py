@@ -3,7 +3,7 @@
 - :class:`Scoring`: the objective's frequency range and weights as explicit settings: every bin or
   the bins from ``f_min`` Hz; equal weights or ``1 / SE^2`` per bin; residuals of IP/CoM or of its
   logarithm. :func:`scorings` gives the four variants the report shows (all bins; from
-  ``fit.rmse_f_min``; 1/SE^2; log residuals); :func:`score_grid` evaluates one on a model grid,
+  ``fit.rmse_f_min``; 1/SE^2; log residuals); :meth:`Scoring.score` evaluates one (:func:`rmse`) on a model grid,
   vectorised over curves, and :func:`fit_scored` takes each curve's grid optimum.
 - :func:`subject_trials` and :func:`bootstrap_over_trials`: a subject's uncertainty from its own
   trials (the exact bootstrap distribution: every multiset of its trials, with its multinomial
@@ -41,8 +41,7 @@ __all__ = [
     "OBJECTIVES",
     "objective",
     "objective_floor",
-    "scored_curves",
-    "score_grid",
+    "rmse",
     "fit_scored",
     "subject_trials",
     "bootstrap_over_trials",
@@ -69,13 +68,53 @@ def at_bound(beta: float, sigma_r: float, betas, sigma_rs, rtol: float = 1e-3) -
 LOG_FLOOR = 1e-6
 
 
+def rmse(model, data, weights=None) -> np.ndarray:
+    """Weighted root-mean-square of ``model - data`` over the bins of the last axis, ``sqrt(sum_k w_k r_k^2 /
+    sum_k w_k)``, over the bins where the data are finite and ``w_k > 0`` (``weights`` None: 1 at every
+    finite bin).
+
+    Parameters
+    ----------
+    model : array_like, shape (..., n_f)
+        Model curves, e.g. a grid of closed-form curves ``(n_beta, n_sigma, n_f)``.
+    data : array_like, shape (n_f,) or (n_curves, n_f)
+        One data curve or a stack (NaN: no value).
+    weights : array_like, optional
+        Per-bin weights, the shape of ``data``.
+
+    Returns
+    -------
+    ndarray
+        ``model.shape[:-1]`` for one curve; ``(n_curves,) + model.shape[:-1]`` for a stack.
+
+    One curve is summed directly over its scored bins. A stack is summed by the expansion
+    ``sum w (m - y)^2 = sum w m^2 - 2 sum w m y + sum w y^2``: one matrix product for every model curve and
+    data curve (a grid of thousands of cells against hundreds of bootstrap curves), rather than a (curves x
+    cells x bins) array; it differs from the direct sum only by rounding. A model curve with a NaN bin (an
+    invalid design) is NaN.
+    """
+    R = np.asarray(model, dtype=float)
+    Y = np.asarray(data, dtype=float)
+    W = np.isfinite(Y).astype(float) if weights is None else np.where(np.isfinite(Y), weights, 0.0)
+    if Y.ndim == 1:
+        keep = W > 0
+        d = R[..., keep] - Y[keep]
+        return np.sqrt(np.sum(W[keep] * d**2, axis=-1) / np.sum(W[keep]))
+    Y0 = np.where(W > 0, Y, 0.0)
+    flat = R.reshape(-1, R.shape[-1])
+    ss = W @ (flat**2).T - 2.0 * (W * Y0) @ flat.T + (W * Y0**2).sum(axis=1)[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.sqrt(np.maximum(ss, 0.0) / W.sum(axis=1)[:, None])
+    return out.reshape((len(Y),) + R.shape[:-1])
+
+
 @dataclass(frozen=True)
 class Scoring:
-    """An objective of the fit: weighted root-mean-square of the residuals over the chosen bins.
+    """An objective of the fit: the weighted root-mean-square residual (:func:`rmse`) over the chosen bins.
 
     ``f_min``: bins with frequency >= f_min Hz (None: every bin); ``weights``: ``"equal"`` or
-    ``"inverse_variance"`` (1 / SE^2 per bin, ``se`` given to :func:`score_grid`); ``residual``:
-    ``"linear"`` (model - data) or ``"log"`` (log model - log data).
+    ``"inverse_variance"`` (1 / SE^2 per bin, the curves' ``se``); ``residual``: ``"linear"`` (model - data)
+    or ``"log"`` (log model - log data).
     """
 
     name: str
@@ -88,6 +127,36 @@ class Scoring:
             raise ValueError(f"scoring {self.name}: weights {self.weights!r} is not 'equal' or 'inverse_variance'")
         if self.residual not in ("linear", "log"):
             raise ValueError(f"scoring {self.name}: residual {self.residual!r} is not 'linear' or 'log'")
+
+    @property
+    def floor(self) -> float:
+        """The lowest frequency (Hz) scored: ``f_min``, or 0 for every bin."""
+        return self.f_min or 0.0
+
+    def bin_weights(self, freqs, curves, se=None) -> np.ndarray:
+        """Each bin's weight in the objective, the shape of ``curves`` (``(n_f,)`` or ``(n_curves, n_f)``): 0
+        where a curve has no value or the bin lies below ``f_min``; else 1, or 1/SE^2 (0 without a positive SE)."""
+        Y = np.asarray(curves, dtype=float)
+        f = np.asarray(freqs, dtype=float)
+        W = (np.isfinite(Y) & ((f >= self.f_min - 1e-9) if self.f_min is not None else True)).astype(float)
+        if self.weights == "inverse_variance":
+            if se is None:
+                raise ValueError(f"scoring {self.name}: 1/SE^2 weights need the curves' SE")
+            s = np.asarray(se, dtype=float)
+            W = np.where((W > 0) & np.isfinite(s) & (s > 0), W / np.where(s > 0, s, 1.0) ** 2, 0.0)
+        return W
+
+    def score(self, model, curves, freqs, se=None) -> np.ndarray:
+        """The objective of the model curves ``model`` (..., n_f) against one data curve ``(n_f,)`` or a stack
+        ``(n_curves, n_f)`` at the frequencies ``freqs`` (``se``: the curves' SE for ``inverse_variance``):
+        :func:`rmse` of the (log) residuals with :meth:`bin_weights`."""
+        R, Y = np.asarray(model, dtype=float), np.asarray(curves, dtype=float)
+        W = self.bin_weights(freqs, Y, se)
+        if self.residual == "log":
+            R = np.log(np.maximum(R, LOG_FLOOR))
+            Y = np.log(np.where(Y > 0, Y, np.nan))
+            W = np.where(np.isfinite(Y), W, 0.0)
+        return rmse(R, Y, W)
 
 
 def scorings(rmse_f_min: float) -> tuple[Scoring, ...]:
@@ -116,47 +185,7 @@ def objective(name: str, rmse_f_min: float) -> Scoring:
 
 def objective_floor(name: str, rmse_f_min: float) -> float:
     """The lowest frequency (Hz) the objective ``name`` (:func:`objective`) scores: ``rmse_f_min`` or 0."""
-    return objective(name, rmse_f_min).f_min or 0.0
-
-
-def scored_curves(curves, freqs, scoring: Scoring) -> np.ndarray:
-    """``curves`` (..., n_f) with NaN at the bins ``scoring`` leaves out (below its ``f_min``): what an
-    equal-weight RMSE over the finite values (:func:`dipbalance.fit.groups.rmse_grid`) scores as ``scoring``."""
-    if scoring.weights != "equal" or scoring.residual != "linear":
-        raise ValueError(f"scoring {scoring.name}: only equal-weight linear scorings mask bins")
-    Y = np.array(curves, dtype=float)
-    if scoring.f_min is None:
-        return Y
-    return np.where(np.asarray(freqs, dtype=float) >= scoring.f_min - 1e-9, Y, np.nan)
-
-
-def score_grid(ratio_grid: np.ndarray, curves, freqs, scoring: Scoring, se=None) -> np.ndarray:
-    """The weighted RMS residual of every grid curve against every data curve.
-
-    ``ratio_grid`` (..., n_f), ``curves`` (n_curves, n_f) with NaN where a curve has no value,
-    ``freqs`` (n_f,), ``se`` (n_curves, n_f) for ``inverse_variance``. Returns (n_curves, ...):
-    ``sqrt(sum_k w_k r_k^2 / sum_k w_k)`` over the selected finite bins (w = 1 or 1/SE^2).
-    """
-    R = np.asarray(ratio_grid, dtype=float)
-    Y = np.atleast_2d(np.asarray(curves, dtype=float))
-    f = np.asarray(freqs, dtype=float)
-    W = np.isfinite(Y) & ((f >= scoring.f_min - 1e-9) if scoring.f_min is not None else True)
-    W = W.astype(float)
-    if scoring.weights == "inverse_variance":
-        if se is None:
-            raise ValueError(f"scoring {scoring.name}: 1/SE^2 weights need the curves' SE")
-        s = np.atleast_2d(np.asarray(se, dtype=float))
-        W = np.where((W > 0) & np.isfinite(s) & (s > 0), W / np.where(s > 0, s, 1.0) ** 2, 0.0)
-    if scoring.residual == "log":
-        R = np.log(np.maximum(R, LOG_FLOOR))
-        Y = np.log(np.where(Y > 0, Y, np.nan))
-        W = np.where(np.isfinite(Y), W, 0.0)
-    Y0 = np.where(W > 0, Y, 0.0)
-    flat = R.reshape(-1, R.shape[-1])
-    ss = W @ (flat**2).T - 2.0 * (W * Y0) @ flat.T + (W * Y0**2).sum(axis=1)[:, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.sqrt(np.maximum(ss, 0.0) / W.sum(axis=1)[:, None])
-    return out.reshape((len(Y),) + R.shape[:-1])
+    return objective(name, rmse_f_min).floor
 
 
 def fit_scored(
@@ -166,7 +195,7 @@ def fit_scored(
     limits it lies on), ``censored`` (on a limit: the true optimum may lie beyond), ``above_split``."""
     betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
     G = model.grid(betas, sigma_rs) if grid is None else grid
-    E = score_grid(G, curves, model.f, scoring, se)
+    E = scoring.score(G, np.atleast_2d(np.asarray(curves, dtype=float)), model.f, se)
     rows = []
     for e in E:
         ib, js = np.unravel_index(int(np.nanargmin(e)), e.shape)

@@ -35,11 +35,10 @@ from ..core.ip import IPSettings
 from ..core.model import BodyParams, body_from_config
 from ..core.stability import delay_stability, discrete_delay_margin, discrete_loop, discrete_radius
 from ..core.stats import compare_curve, crossing_frequency
-from ..core.stats import rmse as rmse_of
 from ..core.study import DelayStudy, PSet
 from ..fit.delay import DelayEvaluator, LoopCache, refit
 from ..fit.grid import grid_values
-from ..fit.scoring import objective_floor
+from ..fit.scoring import Scoring, objective_floor
 from ..io import atomic_path, read_human_curve, read_table, write_table
 from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
@@ -243,7 +242,7 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
         pw = ip_closed_form(body, K, ctx.f, ps.sigma_r, fb) / h
         row.update(
             _metrics(bw, ctx.human, centers, ctx.comparison),
-            rmse=float(rmse_of(bw, ctx.human, centers, ctx.rmse_f_min)),
+            rmse=float(Scoring("rmse", f_min=ctx.rmse_f_min).score(bw, ctx.human, centers)),
         )
         row["crossing_pointwise_hz"] = crossing_frequency(pw, ctx.f)[1]
         bd = _discrete_curve(ctx, body, K, ps.sigma_r, d, fb) / h

@@ -50,7 +50,6 @@ from ..fit.scoring import (
     fit_scored,
     mode_summary,
     objective,
-    scored_curves,
     scorings,
     subject_sensitivity,
     subject_trials,
@@ -270,7 +269,7 @@ def run_group_fit(
     table = read_table(human_path)
     sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
     best = fits.iloc[0]
-    opt = rounded(best, model, scored_curves(human, model.f, main))
+    opt = rounded(best, model, main, human)
     out = {
         "group": name,
         "body_model": group["body_model"],
