@@ -21,7 +21,7 @@ from dipbalance.core.model import BodyParams, linearize, output_matrices
 from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
 from dipbalance.core.study import PSet, parse_pset_id, r_definiteness
-from dipbalance.fit.groups import pointwise_ip
+from dipbalance.fit.model import pointwise_ip
 from dipbalance.pipeline.gains import gains_for_set
 
 BODY = BodyParams()

@@ -46,8 +46,11 @@ from dipbalance.core.noise import MOTOR, SENSORY, motor_noise, set_key, trial_rn
 from dipbalance.core.simulate import COLUMNS, simulate_trial, step_loop
 from dipbalance.core.stability import delay_margin, delay_stability
 from dipbalance.core.study import DelayStudy, PSet, parse_pset_id, pset_id
-from dipbalance.fit.delay import DelayEvaluator, refit
-from dipbalance.fit.grid import Evaluator, grid_table, optimum_paper_procedure, optimum_rmse
+from dipbalance.fit.controller import LoopCache
+from dipbalance.fit.delay import delay_problem, refit
+from dipbalance.fit.grid import GridFitSettings, body_problem, fit_grid, optimum_paper_procedure, optimum_rmse
+from dipbalance.fit.model import FitGrid, Layout, ModelSettings
+from dipbalance.fit.scoring import Scoring
 from dipbalance.io import read_human_curve, read_metadata, read_trial_columns
 from dipbalance.pipeline.closed_form import closed_form_curves, frequency_grid
 from dipbalance.pipeline.config import check_config
@@ -491,8 +494,16 @@ def test_refit_at_zero_delay_is_the_grid_fit(K):
     human = read_human_curve(ROOT / "config/human/boehm2019_young.csv", ips.centers())
     betas, sig = np.array([0.15, 0.2, 0.3, 0.5, 1.0]), np.array([0.5, 0.7, 0.9, 1.2])
     body = BodyParams()
-    g = grid_table(Evaluator(body, 1e6, FS, ips, human, cfg["comparison"], None, 1.1, w), betas, sig)
-    r = refit(DelayEvaluator(body, 1e6, FS, ips, human, cfg["comparison"], None, 1.1, w, Feedback()), betas, sig)
+    settings = GridFitSettings(1e6, FitGrid(betas, sig), Scoring("from_f_min", f_min=1.1), 1.0, False)
+    g = fit_grid(
+        body_problem(body, ModelSettings(FS, ips, None, None), settings, human, Layout(w, "tls")), cfg["comparison"]
+    )
+    loops = LoopCache(body, 1e6, None, w, FS)
+
+    def delayed(fb):
+        return refit(delay_problem(loops, fb, human, settings.grid, settings.scoring), cfg["comparison"], 1.0)
+
+    r = delayed(Feedback())
     rm, pp = optimum_rmse(g), optimum_paper_procedure(g, 1.0)
     assert (r["beta_fit"], r["sigma_r_fit"], r["beta_fit_paper"], r["sigma_r_fit_paper"]) == (
         rm["beta"],
@@ -502,7 +513,7 @@ def test_refit_at_zero_delay_is_the_grid_fit(K):
     )
     assert r["rmse_fit"] == pytest.approx(rm["rmse"], rel=1e-12) and r["n_stable"] == 5
     # with 100 ms no grid beta is stable: no optimum, and nothing raises
-    r = refit(DelayEvaluator(body, 1e6, FS, ips, human, cfg["comparison"], None, 1.1, w, Feedback(0.1)), betas, sig)
+    r = delayed(Feedback(0.1))
     assert r["n_stable"] == 0 and math.isnan(r["beta_fit"]) and math.isnan(r["beta_fit_paper"])
 
 

@@ -24,6 +24,11 @@ from dipbalance.core.lqr import design
 from dipbalance.core.model import body_from_config
 from dipbalance.fit import grid as fit
 from dipbalance.fit import sensitivity as sens_mod
+from dipbalance.fit.controller import LQR
+from dipbalance.fit.grid import GridFitSettings
+from dipbalance.fit.model import CurveModel, FitGrid, Layout, ModelSettings
+from dipbalance.fit.scoring import Scoring
+from dipbalance.fit.sensitivity import SensitivitySettings
 from dipbalance.io import read_human_curve
 from dipbalance.pipeline.figures import render_heat_map, render_tornado
 from dipbalance.plots import fit as fitplots
@@ -40,6 +45,22 @@ COMP = {
 }
 SETTINGS = IPSettings()
 HUMAN_CSV = ROOT / "config" / "human" / "boehm2019_young.csv"
+MODEL = ModelSettings(FS, SETTINGS, None, None)
+SCORING = Scoring("from_f_min", f_min=1.1)
+
+
+def _settings(betas, sigmas, refine=False) -> GridFitSettings:
+    return GridFitSettings(1e6, FitGrid(betas, sigmas), SCORING, 1.0, refine)
+
+
+def _problem(body, betas, sigmas, human, weights):
+    return fit.body_problem(body, MODEL, _settings(betas, sigmas), human, Layout(weights, "tls"))
+
+
+def _sensitivity(body, human, sigma_r, rel, refit_grid=None):
+    grid = refit_grid or ([0.3], [0.9])
+    settings = SensitivitySettings(rel, 0.3, sigma_r, _settings(*grid), refit_grid is not None)
+    return sens_mod.sensitivity(body, MODEL, human, COMP, settings)
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +94,10 @@ def test_grid_equals_ip_band_weighted(which, request, weights):
     co-spectrum with diag(sigma_r^2, 1) on each band's own grid) to 1e-9 relative."""
     body = request.getfixturevalue(which)
     betas, sigmas = [0.2, 1.0], [0.0, 0.9, math.inf]
-    G = fit.band_weighted_grid(body, 1e6, betas, sigmas, FS, SETTINGS, weights=weights)
+    G = (
+        CurveModel(body, LQR(1e6), Layout(weights, "tls")).curves(FitGrid(betas, sigmas)).ratio
+        * body.com_height_upright
+    )
     assert G.shape == (2, 3, len(SETTINGS.centers()))
     for i, j in [(0, 1), (1, 0), (1, 2)]:
         ref = ip_band_weighted(body, design(body, 1e6, betas[i]).K, sigmas[j], FS, SETTINGS)
@@ -85,9 +109,9 @@ def test_grid_equals_ip_band_weighted_unaligned_grid(table1):
     st = IPSettings(f_min=1.0, f_max=3.0, f_step=0.5, bandwidth=0.3)
     w = band_weights(FS, st, df=0.003, f_span=1.0)
     assert w.f.size == sum(np.arange(max(0.003, fc - 1.0), fc + 1.0, 0.003).size for fc in st.centers())
-    G = fit.band_weighted_grid(table1, 1e4, [0.5], [1.3], FS, st, Q=[2.0, 1.0, 1.0, 1.0], weights=w)
+    m = CurveModel(table1, LQR(1e4, (2.0, 1.0, 1.0, 1.0)), Layout(w, "tls"))
     ref = ip_band_weighted(table1, design(table1, 1e4, 0.5, [2.0, 1.0, 1.0, 1.0]).K, 1.3, FS, st, df=0.003, f_span=1.0)
-    np.testing.assert_allclose(G[0, 0], ref, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(m.ratio(0.5, [1.3])[0] * table1.com_height_upright, ref, rtol=1e-9, atol=0)
 
 
 def test_grid_values():
@@ -139,24 +163,25 @@ def test_paper_procedure_finds_planted_optimum():
 
 
 def test_refined_procedure_solves_both_steps(authors, human, weights):
-    rp = fit.refine_paper_procedure(
-        authors, 1e6, FS, SETTINGS, human, COMP, (0.1, 2.0), (0.3, 3.0), weights=weights, n_scan=8
-    )
+    """Off the grid: step 2 scans the 8 grid betas 0.1-2 and step 1 the grid's sigma_r range 0.3-3."""
+    scan = _problem(authors, np.geomspace(0.1, 2.0, 8), [0.3, 3.0], human, weights)
+    rp = fit.refine_paper_procedure(scan, COMP)
     assert rp["step1_root"] and rp["step2_root"]
-    r1 = fit.band_weighted_ratio(authors, 1e6, 1.0, rp["sigma_r"], FS, SETTINGS, weights=weights)
-    assert abs(fit.curve_metrics(r1, human, weights.centers, COMP)["diff_high_mean"]) < 1e-5
+    r1 = scan.model.ratio(1.0, [rp["sigma_r"]])[0]
+    assert abs(fit.curve_metrics(r1, scan, COMP)["diff_high_mean"]) < 1e-5
     assert abs(rp["diff_low_mean"]) < 1e-3
-    g = fit.fit_grid(authors, 1e6, [0.2, 0.25, 0.3], [0.7, 0.8, 0.9], FS, SETTINGS, human, COMP, weights=weights)
+    g = fit.fit_grid(_problem(authors, [0.2, 0.25, 0.3], [0.7, 0.8, 0.9], human, weights), COMP)
     orm = fit.optimum_rmse(g)
-    rr = fit.refine_rmse(authors, 1e6, FS, SETTINGS, human, COMP, orm, [0.2, 0.25, 0.3], (0.3, 3.0), weights=weights)
+    rr = fit.refine_rmse(_problem(authors, [0.2, 0.25, 0.3], [0.3, 3.0], human, weights), COMP, orm)
     assert rr["rmse"] <= orm["rmse"] + 1e-12
 
 
 def test_fit_grid_columns_and_metrics(table1, human, weights):
-    g = fit.fit_grid(table1, 1e6, [0.3], [0.9, 1.2], FS, SETTINGS, human, COMP, weights=weights)
+    problem = _problem(table1, [0.3], [0.9, 1.2], human, weights)
+    g = fit.fit_grid(problem, COMP)
     assert list(g.columns) == fit.GRID_COLUMNS and len(g) == 2
     assert g["pset"].iloc[0] == "table1/alpha=1e+06_beta=0.3_sigma_r=0.9"
-    r = fit.band_weighted_ratio(table1, 1e6, 0.3, 0.9, FS, SETTINGS, weights=weights)
+    r = problem.model.ratio(0.3, [0.9])[0]
     c = weights.centers
     d = r - human
     assert g["diff_low_mean"].iloc[0] == pytest.approx(d[(c > 1.2 + 1e-9) & (c < 2.6 - 1e-9)].mean(), rel=1e-12)
@@ -169,26 +194,13 @@ def test_fit_grid_columns_and_metrics(table1, human, weights):
 
 # ---------------------------------------------------------------------------- sensitivity
 def test_sensitivity_zero_perturbation(table1, authors, human):
-    s = sens_mod.sensitivity(
-        table1,
-        1e6,
-        0.3,
-        0.9,
-        FS,
-        SETTINGS,
-        human,
-        COMP,
-        rel=0.0,
-        refit_betas=[0.3, 1.0],
-        refit_sigma_rs=[0.9, 1.2],
-        refine=False,
-    )
+    s = _sensitivity(table1, human, 0.9, 0.0, ([0.3, 1.0], [0.9, 1.2]))
     assert len(s) == 16 and set(s["parameter"]) == set(sens_mod.TABLE1_PARAMETERS) and set(s["sign"]) == {1, -1}
     assert (s["d_crossing"] == 0).all() and (s["d_asymptote"] == 0).all()
     assert (s["value"] == s["base_value"]).all()
     for k in ("refit_paper_beta", "refit_paper_sigma_r", "refit_rmse_beta", "refit_rmse_sigma_r"):
         assert (s[k] == s[f"base_{k}"]).all()
-    s2 = sens_mod.sensitivity(authors, 1e6, 0.3, 0.9, FS, SETTINGS, human, COMP, rel=0.0)
+    s2 = _sensitivity(authors, human, 0.9, 0.0)
     assert len(s2) == 22 and set(sens_mod.THETA_PARAMETERS) <= set(s2["parameter"])
     assert (s2["d_crossing"] == 0).all() and (s2["d_asymptote"] == 0).all()
 
@@ -222,13 +234,13 @@ def test_sensitivity_sign_of_inertial_limit(table1, authors, human):
     th_up = (th[0] + 0.02 * P["j1"], th[1], th[2])
     assert _inertial_limit_ip(P, th_up) > _inertial_limit_ip(P, th)
 
-    s = sens_mod.sensitivity(table1, 1e6, 0.3, math.inf, FS, SETTINGS, human, COMP, rel=0.02)
+    s = _sensitivity(table1, human, math.inf, 0.02)
     r = s.set_index(["parameter", "sign"])
     assert r.loc[("j1", 1), "d_asymptote"] > 0 > r.loc[("j1", -1), "d_asymptote"]
     assert r.loc[("l2", 1), "d_asymptote"] == 0 and r.loc[("l2", -1), "d_crossing"] == 0
     assert abs(r.loc[("j1", 1), "base_asymptote"] / lim - 1) < 0.05  # 3-8 Hz is close to the inertial limit
 
-    s2 = sens_mod.sensitivity(authors, 1e6, 0.3, math.inf, FS, SETTINGS, human, COMP, rel=0.02)
+    s2 = _sensitivity(authors, human, math.inf, 0.02)
     r2 = s2.set_index(["parameter", "sign"])
     assert r2.loc[("theta1", 1), "d_asymptote"] > 0 > r2.loc[("theta1", -1), "d_asymptote"]
     for p in ("j1", "j2", "l2"):

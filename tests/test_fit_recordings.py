@@ -14,7 +14,7 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.lqr import design, lqr_gains_batch, r_matrix
 from dipbalance.core.model import linearize
-from dipbalance.fit.groups import pointwise_ip
+from dipbalance.fit.model import pointwise_ip
 from dipbalance.fit.recordings import (
     SOURCE_GRID,
     FitGrid,

@@ -27,15 +27,13 @@ from dipbalance.fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
-    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
-    pointwise_ip,
-    pointwise_weights,
     rounded,
     subject_curves,
     two_sample_test,
 )
+from dipbalance.fit.model import ip_from_noise_components, pointwise_ip, pointwise_weights
 from dipbalance.fit.scoring import Scoring, rmse
 from dipbalance.io import read_json, read_table
 from dipbalance.pipeline.groups import groups_markdown, run_group_fit, run_group_fits, run_subject_fits, set_bias

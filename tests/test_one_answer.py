@@ -11,6 +11,9 @@ import pytest
 import yaml
 from workflow_helpers import ROOT
 
+from dipbalance.core.model import body_from_config
+from dipbalance.fit.grid import GridFitSettings
+from dipbalance.fit.model import ModelSettings
 from dipbalance.fit.scoring import objective, objective_floor
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.fit import run_fit_grid
@@ -51,9 +54,10 @@ def user_curve(tmp_path_factory):
 def _both(path, tmp, **fit):
     c = _config(path, **fit)
     body, fs, fc = c["body_models"]["table1"], c["simulation"]["fs"], c["fit"]
+    model = ModelSettings.from_config(c["simulation"], c["analysis"], c["controller"])
     grid = run_fit_grid(
-        body, "table1", fc, c["analysis"], c["comparison"], fs, path, tmp / "grid.parquet", tmp / "opt.json",
-        paper_best_fit=c["figures"]["best_fit"],
+        body_from_config("table1", body), model, GridFitSettings.from_config(fc), c["comparison"],
+        c["figures"]["best_fit"], path, tmp / "grid.parquet", tmp / "opt.json",
     )  # fmt: skip
     group = c["human_data"]["my_curve"]
     gfit = run_group_fit("my_curve", group, body, fc, c["analysis"], fs, path, tmp / "g.parquet", tmp / "g.json")

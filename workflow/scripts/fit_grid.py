@@ -1,20 +1,20 @@
 """Rule fit_grid: band-weighted closed-form fit of (beta, sigma_r) to the human curve for one body model."""
 
+from dipbalance.core.model import body_from_config
+from dipbalance.fit.grid import GridFitSettings
+from dipbalance.fit.model import ModelSettings
 from dipbalance.io import rule_log
 from dipbalance.pipeline.fit import run_fit_grid
 
 p = snakemake.params
 with rule_log(snakemake.log[0]):
     run_fit_grid(
-        p.body_spec,
-        snakemake.wildcards.body,
-        p.fit,
-        p.analysis,
+        body_from_config(snakemake.wildcards.body, p.body_spec),
+        ModelSettings.from_config(p.simulation, p.analysis, p.controller),
+        GridFitSettings.from_config(p.fit),
         p.comparison,
-        p.simulation["fs"],
+        p.figures["best_fit"],
         snakemake.input.human,
         snakemake.output.grid,
         snakemake.output.optimum,
-        Q=p.controller["Q"],
-        paper_best_fit=p.figures["best_fit"],
     )

@@ -1,19 +1,18 @@
 """Rule sensitivity: crossing frequency and asymptote under +/- rel changes of the body parameters."""
 
+from dipbalance.core.model import body_from_config
+from dipbalance.fit.model import ModelSettings
+from dipbalance.fit.sensitivity import SensitivitySettings
 from dipbalance.io import rule_log
 from dipbalance.pipeline.fit import run_sensitivity
 
 p = snakemake.params
 with rule_log(snakemake.log[0]):
     run_sensitivity(
-        p.body_spec,
-        snakemake.wildcards.body,
-        p.fit,
-        p.analysis,
+        body_from_config(snakemake.wildcards.body, p.body_spec),
+        ModelSettings.from_config(p.simulation, p.analysis, p.controller),
+        SensitivitySettings.from_config(p.fit, p.figures["best_fit"]),
         p.comparison,
-        p.simulation["fs"],
         snakemake.input.human,
         snakemake.output[0],
-        Q=p.controller["Q"],
-        paper_best_fit=p.figures["best_fit"],
     )

@@ -24,7 +24,7 @@ from scipy import stats as _st
 
 from ..core.bands import window_mask
 from ..core.inference import band_reading
-from ..core.stats import crossing_frequency, mean_ci
+from ..core.stats import crossing_frequency, mean_ci, window_difference
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
 
@@ -38,7 +38,6 @@ __all__ = [
     "HIGH_FREQUENCY_HZ",
     "TREND_BANDS",
     "window_mean",
-    "difference",
     "linear_slope",
 ]
 
@@ -178,11 +177,6 @@ def window_mean(mean: np.ndarray, centers, window) -> np.ndarray:
 def _banded(mean: np.ndarray, human, sign: str) -> np.ndarray:
     d = np.asarray(mean) - np.asarray(human)
     return d if sign == "sim_minus_human" else -d
-
-
-def difference(mean: np.ndarray, human, centers, window, sign: str) -> np.ndarray:
-    """Average band-wise difference from the human curve over ``window`` (``sign`` as the config)."""
-    return window_mean(_banded(mean, human, sign), centers, window)
 
 
 def linear_slope(y: np.ndarray, x) -> np.ndarray:
@@ -342,7 +336,7 @@ def best_fit_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]
         out.append(
             Measure(
                 key,
-                difference(c.mean, ev.human, ev.centers, window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,
@@ -499,7 +493,7 @@ def beta_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         hit = next(((s, c) for s, c in sweep if np.isclose(s.beta, b, rtol=1e-6, atol=0)), None)
         if hit is None:
             return None, None
-        return hit[0].pset, np.abs(difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
+        return hit[0].pset, np.abs(window_difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
 
     out = [_best_beta(sweep, absdiff, E["best_beta_low"], ctx)]
     e = E["abs_diff_low_best_beta"]
@@ -581,7 +575,7 @@ def sigma_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         out.append(
             Measure(
                 q,
-                difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,

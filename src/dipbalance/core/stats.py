@@ -28,6 +28,7 @@ __all__ = [
     "window_mask",
     "mean_ci",
     "average_difference",
+    "window_difference",
     "asymptote",
     "crossing_frequency",
     "compare_curve",
@@ -121,6 +122,15 @@ def average_difference(
     sim, human = np.asarray(sim, dtype=float), np.asarray(human, dtype=float)
     d = sim - human if sign == "sim_minus_human" else human - sim
     return mean_ci(d[window_mask(centers, lo, hi)], ci_method, confidence)
+
+
+def window_difference(curves, human, centers, window, sign: str = "sim_minus_human") -> np.ndarray:
+    """Average band-wise difference between each curve (last axis: bands) and the human curve over the bands
+    strictly inside ``window`` (``sign`` as :func:`average_difference`), without its CI: vectorised over a
+    stack of curves (a fit's grid, bootstrap replicates)."""
+    m = window_mask(centers, *window)
+    d = (np.asarray(curves, dtype=float)[..., m] - np.asarray(human, dtype=float)[m]).mean(axis=-1)
+    return d if sign == "sim_minus_human" else -d
 
 
 def asymptote(

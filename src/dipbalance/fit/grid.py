@@ -1,4 +1,4 @@
-"""Systematic fit of (beta, sigma_r) to the human intersection-point curve.
+"""Systematic fit of (beta, sigma_r) to the human intersection-point curve: the body-model fit.
 
 The paper tuned the model by hand ("Discussion", paragraph on how the
 parameters were chosen): alpha was fixed large (minimal control, alpha > 1e4),
@@ -10,18 +10,17 @@ Experimental Results" (N = 7 and N = 25 bands). This module does the same
 systematically on the band-weighted closed form of Appendix 4
 (:func:`dipbalance.core.closed_form.ip_band_weighted`), which is what the
 time-domain estimator measures on average, instead of 40 simulated trials per
-set:
+set, with the engine of :mod:`dipbalance.fit.engine`:
 
-- :func:`band_weighted_grid` -- IP per band over a (beta, sigma_r) grid. The
-  two noise inputs are uncorrelated, so the band-integrated co-spectrum is
-  ``S(sigma_r) = sigma_r^2 A + B`` with ``A`` (``B``) the ``|H_bp|^4``-weighted
-  band integral of ``Re[h_1 h_1^*]`` (``Re[h_2 h_2^*]``), ``h_j`` the j-th
-  column of ``H(i Omega)`` of eq. (12). One LQR design and one frequency
-  response per beta; every sigma_r is then free.
-- :func:`fit_grid` -- tidy table of the comparison metrics per grid point.
-- :func:`optimum_paper_procedure`, :func:`optimum_rmse` -- the two optima on
-  the grid; :func:`refine_paper_procedure`, :func:`refine_rmse` the same off
-  the grid (root finding / bounded minimisation).
+- :func:`body_problem` -- the fit problem of one body model: the LQR of eqs. (5)-(7) at fixed alpha, the
+  filter estimator's band-weighted layout, the human curve, the objective of config ``fit.scoring``;
+- :func:`fit_grid` -- tidy table of the comparison metrics per grid point (:func:`curve_metrics`);
+- :func:`paper_steps` -- the paper's two steps on a grid of window differences (the body-model fit's
+  table, :func:`optimum_paper_procedure`; the delay refit's grid, :func:`dipbalance.fit.delay.refit`);
+  :func:`optimum_rmse` the grid point of least rmse;
+- :func:`refine_paper_procedure`, :func:`refine_rmse` -- the same off the grid (root finding; the
+  engine's :class:`~dipbalance.fit.engine.Profile` refinement);
+- :func:`body_fit` -- all of them for one body (rules fit_grid and, per perturbed body, sensitivity).
 
 Body-parameter sensitivity is in :mod:`dipbalance.fit.sensitivity`; the
 workflow stages that read and write artifacts are in :mod:`dipbalance.pipeline.fit`.
@@ -31,38 +30,42 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import brentq, minimize_scalar
 
-from ..core.closed_form import BandWeights, band_weights, ip_from_components, noise_components
-from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.stats import average_difference, compare_curve
 from ..core.study import PSET_COLUMNS, pset_id
-from .scoring import Scoring
+from .controller import LQR
+from .engine import FitProblem, Profile, refine
+from .model import CurveModel, FitGrid, Layout, ModelSettings
+from .scoring import Scoring, objective
 
 __all__ = [
     "grid_values",
-    "band_weighted_grid",
-    "band_weighted_ratio",
+    "GridFitSettings",
+    "body_problem",
     "curve_metrics",
     "fit_grid",
+    "paper_steps",
     "optimum_paper_procedure",
     "optimum_rmse",
     "refine_paper_procedure",
     "refine_rmse",
-    "Evaluator",
-    "grid_table",
+    "body_fit",
+    "fit_body_model",
     "PAPER_BEST_FIT",
     "GRID_COLUMNS",
     "OPTIMUM_KEYS",
+    "REFINEMENT",
 ]
 
 #: The paper's best-fit set ("Best-Fit Model Parameter Set", Fig. 4).
 PAPER_BEST_FIT = {"alpha": 1.0e6, "beta": 0.3, "sigma_r": 0.9}
-#: Keys of the optimum JSON of :func:`run_fit_grid` that hold one parameter set each.
+#: Keys of the optimum JSON of rule fit_grid that hold one parameter set each.
 OPTIMUM_KEYS = (
     "paper_procedure",
     "paper_procedure_iterated",
@@ -84,10 +87,13 @@ GRID_COLUMNS = [
     "crossing_hz",
     "crossing_interp_hz",
 ]
-_EPS = 1e-9
+#: The rmse optimum off the grid: sigma_r profiled on a 97-point log scan of the grid's range (then to 1e-6
+#: in log sigma_r), log beta to 1e-4 between the grid neighbours of the grid optimum (+/- a factor 1.5 on a
+#: grid of one beta).
+REFINEMENT = Profile(n_sigma=97, sigma_xatol=1e-6, beta_xatol=1e-4, guarded=False, single_beta_span=1.5)
 
 
-# ============================================================================ grid values
+# ============================================================================ settings and problem
 def grid_values(spec, digits: int = 3) -> np.ndarray:
     """Sorted, unique grid values from a config entry, rounded to ``digits`` significant digits.
 
@@ -116,80 +122,43 @@ def grid_values(spec, digits: int = 3) -> np.ndarray:
     return out
 
 
-def _components(body, alpha, beta, Q, weights):
-    g = design(body, alpha, beta, Q)
-    if not np.all(np.isfinite(g.K)) or np.any(g.poles_closed.real >= 0):
-        raise ValueError(f"LQR closed loop not stable for {body.name}, alpha={alpha:g}, beta={beta:g}")
-    return noise_components(body, g.K, weights)
+@dataclass(frozen=True)
+class GridFitSettings:
+    """A (beta, sigma_r) fit of config ``fit``: ``alpha``, the grid, the objective (``scoring`` and
+    ``rmse_f_min``, :func:`~dipbalance.fit.scoring.objective`), the paper procedure's step-1 ``beta_ref``
+    and whether to ``refine`` off the grid."""
+
+    alpha: float
+    grid: FitGrid
+    scoring: Scoring
+    beta_ref: float
+    refine: bool
+
+    @classmethod
+    def from_config(cls, fit: Mapping, grid_keys=("beta", "sigma_r")) -> GridFitSettings:
+        """From config ``fit``, the grid from its keys ``grid_keys`` (``refit_beta``, ``refit_sigma_r`` for the
+        sensitivity's refit; each a list or ``{min, max, n, include}``, :func:`grid_values`)."""
+        return cls(
+            float(fit["alpha"]),
+            FitGrid(*(grid_values(fit[k]) for k in grid_keys)),
+            objective(fit["scoring"], float(fit["rmse_f_min"])),
+            float(fit["beta_ref"]),
+            bool(fit["refine"]),
+        )
 
 
-def band_weighted_grid(
-    body: BodyParams,
-    alpha: float,
-    betas,
-    sigma_rs,
-    fs: float,
-    settings,
-    Q=None,
-    df: float = 0.002,
-    f_span: float = 3.0,
-    weights: BandWeights | None = None,
-) -> np.ndarray:
-    """Band-weighted closed-form IP (App. 4) over a (beta, sigma_r) grid at fixed alpha.
-
-    Equal to :func:`dipbalance.core.closed_form.ip_band_weighted` at every grid
-    point (same weights, grid and eigenvector), but with one LQR design
-    (eqs. 5-7) and one frequency response per beta: see :func:`noise_components`.
-
-    Parameters
-    ----------
-    body : BodyParams
-    alpha : float
-        Overall control cost of eq. (7).
-    betas, sigma_rs : sequence of float
-        Ankle/hip cost ratio of eq. (7) and noise ratio ``sigma_1 / sigma_2``.
-    fs : float
-        Sampling rate of the analysed signals (Hz), which sets the band-pass.
-    settings : dipbalance.ip.IPSettings
-    Q : optional
-        LQR state weight (default ``I4``).
-    df, f_span : float
-        Integration grid, as ``ip_band_weighted``.
-    weights : BandWeights, optional
-        Precomputed :func:`band_weights` (must match ``fs``, ``settings``, ``df``, ``f_span``).
-
-    Returns
-    -------
-    ndarray, shape (n_beta, n_sigma, n_bands)
-        IP height in metres.
-    """
-    w = weights if weights is not None else band_weights(fs, settings, df, f_span)
-    betas = np.atleast_1d(np.asarray(betas, dtype=float))
-    out = np.empty((len(betas), len(np.atleast_1d(sigma_rs)), len(w.centers)))
-    for i, b in enumerate(betas):
-        out[i] = ip_from_components(*_components(body, alpha, b, Q, w), sigma_rs)
-    return out
-
-
-def band_weighted_ratio(
-    body: BodyParams,
-    alpha: float,
-    beta: float,
-    sigma_r: float,
-    fs: float,
-    settings,
-    Q=None,
-    weights: BandWeights | None = None,
-) -> np.ndarray:
-    """IP / CoM height (``body.com_height_upright``) per band for one set (App. 4)."""
-    return (
-        band_weighted_grid(body, alpha, [beta], [sigma_r], fs, settings, Q, weights=weights)[0, 0]
-        / body.com_height_upright
-    )
+def body_problem(body: BodyParams, model: ModelSettings, settings: GridFitSettings, human, layout=None) -> FitProblem:
+    """The fit of one body model: LQR at ``settings.alpha`` with ``model.Q``, the band-weighted closed form of
+    the analysis bands for records at ``model.fs`` (``layout``: precomputed, shared between bodies), IP /
+    ``body.com_height_upright`` ("Comparison of Simulation and Human Experimental Results": constant CoM
+    height), against the ``human`` curve at the band centres."""
+    layout = layout if layout is not None else Layout.filter(model.fs, model.bands)
+    cm = CurveModel(body, LQR(settings.alpha, model.Q), layout)
+    return FitProblem(cm, settings.grid, human, settings.scoring)
 
 
 # ============================================================================ metrics
-def curve_metrics(ratio, human, centers, comparison: Mapping, rmse_f_min: float = 1.1) -> dict:
+def curve_metrics(ratio, problem: FitProblem, comparison: Mapping) -> dict:
     """Comparison metrics of one IP/CoM curve with the human curve.
 
     "Comparison of Simulation and Human Experimental Results":
@@ -200,89 +169,55 @@ def curve_metrics(ratio, human, centers, comparison: Mapping, rmse_f_min: float 
     (:func:`dipbalance.core.stats.average_difference`); ``asymptote`` the mean over
     the high window; ``crossing_hz`` / ``crossing_interp_hz`` where the curve
     first falls below the CoM height (:func:`dipbalance.core.stats.crossing_frequency`).
-    ``rmse`` is the root-mean-square of simulation - human over bands with
-    centre >= ``rmse_f_min`` (1.1 Hz: below it the per-trial time-domain
-    estimator is biased relative to the closed form).
+    ``rmse`` is the problem's objective: the root-mean-square of simulation - human over the bands of
+    config ``fit.scoring`` (from ``fit.rmse_f_min``, 1.1 Hz: below it the per-trial time-domain
+    estimator is biased relative to the closed form; or every band).
     """
-    row = compare_curve(ratio, human, centers, comparison)
-    out = {
+    row = compare_curve(ratio, problem.curves, problem.f, comparison)
+    return {
         "diff_low_mean": row["diff_low_mean"],
         "diff_low_ci95": row["diff_low_ci95"],
         "diff_high_mean": row["diff_high_mean"],
         "diff_high_ci95": row["diff_high_ci95"],
-        "rmse": float(Scoring("rmse", f_min=rmse_f_min).score(ratio, human, centers)),
+        "rmse": float(problem.score(ratio)),
         "asymptote": row["asymptote_mean"],
         "asymptote_ci95": row["asymptote_ci95"],
         "crossing_hz": row["crossing_hz"],
         "crossing_interp_hz": row["crossing_interp_hz"],
     }
-    return out
 
 
-def fit_grid(
-    body: BodyParams,
-    alpha: float,
-    betas,
-    sigma_rs,
-    fs: float,
-    settings,
-    human,
-    comparison: Mapping,
-    Q=None,
-    rmse_f_min: float = 1.1,
-    weights: BandWeights | None = None,
-):
-    """Comparison metrics of the band-weighted closed form over a (beta, sigma_r) grid.
+def _metrics_at(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float) -> dict:
+    return curve_metrics(problem.model.ratio(beta, [sigma_r])[0], problem, comparison)
 
-    Parameters
-    ----------
-    body : BodyParams
-    alpha : float
-    betas, sigma_rs : sequence of float
-        Grid values (see :func:`grid_values`).
-    fs : float
-    settings : dipbalance.ip.IPSettings
-    human : array_like, shape (n_bands,)
-        Human IP / CoM height at the band centres (:func:`dipbalance.stages.load_human`).
-    comparison : mapping
-        The config's ``comparison`` (windows, sign, CI method).
-    Q : optional
-        LQR state weight.
-    rmse_f_min : float
-        Lowest band centre (Hz) in ``rmse``.
+
+def fit_grid(problem: FitProblem, comparison: Mapping) -> pd.DataFrame:
+    """Comparison metrics of the closed form over the problem's (beta, sigma_r) grid.
 
     Returns
     -------
     pandas.DataFrame
-        One row per (beta, sigma_r), columns :data:`GRID_COLUMNS`; IP ratio
-        is IP / ``body.com_height_upright`` ("Comparison of Simulation and
-        Human Experimental Results": constant CoM height).
+        One row per (beta, sigma_r), beta-major, columns :data:`GRID_COLUMNS`.
     """
-    ev = Evaluator(body, alpha, fs, settings, human, comparison, Q, rmse_f_min, weights)
-    return grid_table(ev, betas, sigma_rs)
-
-
-def grid_table(ev: Evaluator, betas, sigma_rs):
-    betas = np.atleast_1d(np.asarray(betas, dtype=float))
-    sigma_rs = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
+    g, m = problem.grid, problem.model
+    ratio = problem.grid_curves().ratio
     rows = []
-    for b in betas:
-        ratio = ev.ratio(b, sigma_rs)
-        for j, s in enumerate(sigma_rs):
+    for i, b in enumerate(g.beta):
+        for j, s in enumerate(g.sigma_r):
             rows.append(
                 {
-                    "pset": pset_id(ev.body.name, ev.alpha, b, s),
-                    "body_model": ev.body.name,
-                    "alpha": ev.alpha,
+                    "pset": pset_id(m.body.name, m.alpha, b, s),
+                    "body_model": m.body.name,
+                    "alpha": m.alpha,
                     "beta": float(b),
                     "sigma_r": float(s),
-                    **curve_metrics(ratio[j], ev.human, ev.w.centers, ev.comparison, ev.rmse_f_min),
+                    **curve_metrics(ratio[i, j], problem, comparison),
                 }
             )
     return pd.DataFrame(rows, columns=GRID_COLUMNS)
 
 
-# ============================================================================ optima
+# ============================================================================ optima on the grid
 def _plain(row) -> dict:
     out = {}
     for k, v in dict(row).items():
@@ -295,35 +230,53 @@ def _plain(row) -> dict:
     return out
 
 
-def _argmin_abs(df, col):
-    v = np.abs(df[col].to_numpy(float))
-    if not np.any(np.isfinite(v)):
-        raise ValueError(f"no finite {col} in the grid")
-    return df.iloc[int(np.nanargmin(v))]
+def _argmin_abs(v) -> int | None:
+    v = np.abs(np.asarray(v, dtype=float))
+    return int(np.nanargmin(v)) if np.any(np.isfinite(v)) else None
 
 
-def _at(df, col, value):
-    return df[np.isclose(df[col].to_numpy(float), value, rtol=1e-12, atol=0.0)]
+def paper_steps(diff_high, diff_low, betas, beta_ref: float = 1.0, iterate: bool = False, max_iter: int = 50):
+    """The paper's two-step fit on a grid (Discussion, how the parameters were tuned), by index.
+
+    1. At the grid beta nearest ``beta_ref`` on a log scale (1 in the paper) choose the sigma_r of least
+       ``|diff_high|`` (3-8 Hz).
+    2. At that sigma_r choose the beta of least ``|diff_low|`` (1.2-2.6 Hz).
+
+    ``diff_high``, ``diff_low``: the window differences over the grid, ``(n_beta, n_sigma)``; ties go to the
+    first in grid order. The paper adds that "the asymptotic behavior and the fit at high frequencies were
+    maintained" while beta was varied: with ``iterate``, steps 1 and 2 alternate (step 1 at the current beta)
+    until a grid point repeats, i.e. both differences are as small as the grid allows.
+
+    Returns
+    -------
+    dict or None
+        ``index`` (beta, sigma_r indices), ``step1`` (the beta index of the last step 1), ``iterations`` and
+        ``converged`` (False if the alternation cycles); None if a step finds no finite difference.
+    """
+    b = np.asarray(betas, dtype=float)
+    i = int(np.argmin(np.abs(np.log(b) - math.log(beta_ref))))
+    seen, n, converged = [], 0, True
+    while True:
+        n += 1
+        step1 = i
+        j = _argmin_abs(np.asarray(diff_high)[i])
+        i = None if j is None else _argmin_abs(np.asarray(diff_low)[:, j])
+        if i is None:
+            return None
+        if not iterate:
+            break
+        if (i, j) in seen:
+            converged = seen[-1] == (i, j)
+            break
+        seen.append((i, j))
+        if n >= max_iter:
+            converged = False
+            break
+    return {"index": (i, j), "step1": step1, "iterations": n, "converged": bool(converged)}
 
 
 def optimum_paper_procedure(grid_df, beta_ref: float = 1.0, iterate: bool = False, max_iter: int = 50) -> dict:
-    """The paper's two-step fit on a grid (Discussion, how the parameters were tuned).
-
-    1. At ``beta = beta_ref`` (1 in the paper; the grid beta nearest to it on a
-       log scale) choose the sigma_r minimising ``|diff_high_mean|`` (3-8 Hz).
-    2. At that sigma_r choose the beta minimising ``|diff_low_mean|`` (1.2-2.6 Hz).
-
-    Parameters
-    ----------
-    grid_df : pandas.DataFrame
-        Output of :func:`fit_grid` (one body model and alpha).
-    beta_ref : float
-    iterate : bool
-        The paper adds that "the asymptotic behavior and the fit at high
-        frequencies were maintained" while beta was varied. With ``iterate``,
-        steps 1 and 2 alternate (step 1 at the current beta) until a grid
-        point repeats, i.e. both differences are as small as the grid allows.
-    max_iter : int
+    """:func:`paper_steps` on a grid table (:func:`fit_grid`, one body model and alpha, beta-major).
 
     Returns
     -------
@@ -333,88 +286,36 @@ def optimum_paper_procedure(grid_df, beta_ref: float = 1.0, iterate: bool = Fals
         ``step1_beta`` (the beta of the last step 1), ``iterations`` and
         ``converged`` (False if the alternation cycles between points).
     """
-    b = np.unique(grid_df["beta"].to_numpy(float))
-    beta = float(b[np.argmin(np.abs(np.log(b) - math.log(beta_ref)))])
-    seen, n, converged = [], 0, True
-    while True:
-        n += 1
-        step1_beta = beta
-        s = float(_argmin_abs(_at(grid_df, "beta", beta), "diff_high_mean")["sigma_r"])
-        row = _argmin_abs(_at(grid_df, "sigma_r", s), "diff_low_mean")
-        beta = float(row["beta"])
-        if not iterate:
-            break
-        key = (beta, s)
-        if key in seen:
-            converged = seen[-1] == key
-            break
-        seen.append(key)
-        if n >= max_iter:
-            converged = False
-            break
+    b, s = (np.unique(grid_df[k].to_numpy(float)) for k in ("beta", "sigma_r"))
+    dh, dl = (grid_df[k].to_numpy(float).reshape(len(b), len(s)) for k in ("diff_high_mean", "diff_low_mean"))
+    steps = paper_steps(dh, dl, b, beta_ref, iterate, max_iter)
+    if steps is None:
+        raise ValueError("no finite diff_high_mean or diff_low_mean in the grid")
+    i, j = steps["index"]
     return {
-        **_plain(row),
+        **_plain(grid_df.iloc[i * len(s) + j]),
         "procedure": "paper_iterated" if iterate else "paper",
-        "step1_beta": step1_beta,
-        "iterations": n,
-        "converged": bool(converged),
+        "step1_beta": float(b[steps["step1"]]),
+        "iterations": steps["iterations"],
+        "converged": steps["converged"],
     }
 
 
 def optimum_rmse(grid_df) -> dict:
-    """The grid point with the smallest ``rmse`` (all bands from ``rmse_f_min`` on).
+    """The grid point with the smallest ``rmse`` (the objective of config ``fit.scoring``).
 
     Returns
     -------
     dict
         The chosen grid row as plain Python values plus ``procedure = "rmse"``.
     """
-    v = grid_df["rmse"].to_numpy(float)
-    if not np.any(np.isfinite(v)):
+    k = _argmin_abs(grid_df["rmse"])
+    if k is None:
         raise ValueError("no finite rmse in the grid")
-    return {**_plain(grid_df.iloc[int(np.nanargmin(v))]), "procedure": "rmse"}
+    return {**_plain(grid_df.iloc[k]), "procedure": "rmse"}
 
 
-# ---------------------------------------------------------------------------- off-grid refinement
-class Evaluator:
-    """Closed-form metrics for one body and alpha; caches ``(A, B)`` per beta, so sigma_r costs nothing."""
-
-    def __init__(self, body, alpha, fs, settings, human, comparison, Q, rmse_f_min, weights):
-        self.body, self.alpha, self.Q = body, float(alpha), Q
-        self.human, self.comparison, self.rmse_f_min = np.asarray(human, dtype=float), comparison, rmse_f_min
-        self.w = weights if weights is not None else band_weights(fs, settings)
-        self.h = body.com_height_upright
-        self._cache: dict = {}
-
-    def comps(self, beta):
-        key = float(beta)
-        if key not in self._cache:
-            self._cache[key] = _components(self.body, self.alpha, key, self.Q, self.w)
-        return self._cache[key]
-
-    def ratio(self, beta, sigma_rs):
-        return ip_from_components(*self.comps(beta), sigma_rs) / self.h
-
-    def diff(self, beta, sigma_r, which):
-        lo, hi = self.comparison[f"{which}_window"]
-        return average_difference(
-            self.ratio(beta, [sigma_r])[0],
-            self.human,
-            self.w.centers,
-            lo,
-            hi,
-            sign=self.comparison["sign"],
-        )[0]
-
-    def rmse(self, beta, sigma_rs):
-        return Scoring("rmse", f_min=self.rmse_f_min).score(self.ratio(beta, sigma_rs), self.human, self.w.centers)
-
-    def metrics(self, beta, sigma_r) -> dict:
-        return curve_metrics(
-            self.ratio(beta, [sigma_r])[0], self.human, self.w.centers, self.comparison, self.rmse_f_min
-        )
-
-
+# ============================================================================ off the grid
 def _root_or_min(fun, xs, xtol=1e-4):
     """``x`` (> 0, searched in log x) where ``fun`` changes sign between scan
     points ``xs``, the sign change nearest the scan's ``|fun|`` minimum, found
@@ -436,31 +337,20 @@ def _root_or_min(fun, xs, xtol=1e-4):
     return math.exp(r.x), False
 
 
-def refine_paper_procedure(
-    body: BodyParams,
-    alpha: float,
-    fs: float,
-    settings,
-    human,
-    comparison: Mapping,
-    beta_bounds=(0.05, 4.0),
-    sigma_bounds=(0.1, 10.0),
-    beta_ref: float = 1.0,
-    Q=None,
-    rmse_f_min: float = 1.1,
-    weights: BandWeights | None = None,
-    scan_betas=None,
-    n_scan: int = 16,
-    _ev: Evaluator | None = None,
-) -> dict:
+def _window_mean(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float, which: str) -> float:
+    lo, hi = comparison[f"{which}_window"]
+    ratio = problem.model.ratio(beta, [sigma_r])[0]
+    return average_difference(ratio, problem.curves, problem.f, lo, hi, sign=comparison["sign"])[0]
+
+
+def refine_paper_procedure(problem: FitProblem, comparison: Mapping, beta_ref: float = 1.0) -> dict:
     """The paper's two-step procedure off the grid (Discussion).
 
     Step 1 solves ``diff_high_mean(beta_ref, sigma_r) = 0`` for sigma_r (one
-    LQR design; sigma_r is scanned on 64 log-spaced points in ``sigma_bounds``,
-    then Brent's method). Step 2 solves ``diff_low_mean(beta, sigma_r*) = 0``
-    for beta, bracketed by a scan over ``scan_betas`` (default ``n_scan``
-    log-spaced values in ``beta_bounds``). If a difference does not change
-    sign within the scan, its ``|.|`` is minimised instead (``step*_root`` is
+    LQR design; sigma_r is scanned on 64 log-spaced points in the grid's sigma_r
+    range, then Brent's method). Step 2 solves ``diff_low_mean(beta, sigma_r*) = 0``
+    for beta, bracketed by a scan over the grid's betas. If a difference does not
+    change sign within the scan, its ``|.|`` is minimised instead (``step*_root`` is
     then False).
 
     Returns
@@ -470,16 +360,19 @@ def refine_paper_procedure(
         (:func:`curve_metrics`), ``procedure = "paper_refined"``,
         ``step1_beta``, ``step1_root``, ``step2_root``.
     """
-    ev = _ev or Evaluator(body, alpha, fs, settings, human, comparison, Q, rmse_f_min, weights)
-    s1, r1 = _root_or_min(lambda s: ev.diff(beta_ref, s, "high"), np.geomspace(*sigma_bounds, 64), xtol=1e-6)
-    sb = np.geomspace(*beta_bounds, n_scan) if scan_betas is None else scan_betas
-    b2, r2 = _root_or_min(lambda b: ev.diff(b, s1, "low"), sb, xtol=1e-4)
+    s = problem.grid.values("sigma_r")
+    s1, r1 = _root_or_min(
+        lambda v: _window_mean(problem, comparison, beta_ref, v, "high"),
+        np.geomspace(float(s.min()), float(s.max()), 64),
+        xtol=1e-6,
+    )
+    b2, r2 = _root_or_min(lambda v: _window_mean(problem, comparison, v, s1, "low"), problem.grid.values("beta"))
     return {
-        "body_model": ev.body.name,
-        "alpha": ev.alpha,
+        "body_model": problem.model.body.name,
+        "alpha": problem.model.alpha,
         "beta": float(b2),
         "sigma_r": float(s1),
-        **ev.metrics(b2, s1),
+        **_metrics_at(problem, comparison, b2, s1),
         "procedure": "paper_refined",
         "step1_beta": float(beta_ref),
         "step1_root": bool(r1),
@@ -487,65 +380,75 @@ def refine_paper_procedure(
     }
 
 
-def refine_rmse(
-    body: BodyParams,
-    alpha: float,
-    fs: float,
-    settings,
-    human,
-    comparison: Mapping,
-    start: Mapping,
-    betas=None,
-    sigma_bounds=(0.1, 10.0),
-    Q=None,
-    rmse_f_min: float = 1.1,
-    weights: BandWeights | None = None,
-    _ev: Evaluator | None = None,
-) -> dict:
-    """Minimum of ``rmse`` off the grid, starting from a grid optimum.
-
-    The profile ``min_sigma rmse(beta, sigma)`` (sigma_r is free for a given
-    beta: a 97-point log scan of ``sigma_bounds``, then bounded minimisation)
-    is minimised in log beta between the grid neighbours of ``start["beta"]``
-    in ``betas`` (``start["beta"] / 1.5 ... * 1.5`` without a grid).
+def refine_rmse(problem: FitProblem, comparison: Mapping, start: Mapping) -> dict:
+    """Minimum of ``rmse`` off the grid, from the grid optimum ``start`` (:data:`REFINEMENT`).
 
     Returns
     -------
     dict
         ``body_model``, ``alpha``, ``beta``, ``sigma_r``, metrics, ``procedure = "rmse_refined"``.
     """
-    ev = _ev or Evaluator(body, alpha, fs, settings, human, comparison, Q, rmse_f_min, weights)
-    su = np.linspace(math.log(sigma_bounds[0]), math.log(sigma_bounds[1]), 97)
-
-    def best_sigma(beta):
-        r = ev.rmse(beta, np.exp(su))
-        k = int(np.nanargmin(r))
-        a, b = su[max(k - 1, 0)], su[min(k + 1, len(su) - 1)]
-        res = minimize_scalar(
-            lambda x: float(ev.rmse(beta, [math.exp(x)])[0]), bounds=(a, b), method="bounded", options={"xatol": 1e-6}
-        )
-        return math.exp(res.x), float(res.fun)
-
-    b0 = float(start["beta"])
-    if betas is not None and len(betas) > 1:
-        bs = np.unique(np.asarray(betas, dtype=float))
-        k = int(np.argmin(np.abs(bs - b0)))
-        lo, hi = bs[max(k - 1, 0)], bs[min(k + 1, len(bs) - 1)]
-    else:
-        lo, hi = b0 / 1.5, b0 * 1.5
-    res = minimize_scalar(
-        lambda x: best_sigma(math.exp(x))[1],
-        bounds=(math.log(lo), math.log(hi)),
-        method="bounded",
-        options={"xatol": 1e-4},
-    )
-    beta = math.exp(res.x)
-    s, _ = best_sigma(beta)
+    best = refine(problem, problem.curves, start, REFINEMENT)
     return {
-        "body_model": ev.body.name,
-        "alpha": ev.alpha,
-        "beta": float(beta),
-        "sigma_r": float(s),
-        **ev.metrics(beta, s),
+        "body_model": problem.model.body.name,
+        "alpha": problem.model.alpha,
+        "beta": best["beta"],
+        "sigma_r": best["sigma_r"],
+        **_metrics_at(problem, comparison, best["beta"], best["sigma_r"]),
         "procedure": "rmse_refined",
     }
+
+
+def body_fit(problem: FitProblem, comparison: Mapping, beta_ref: float, refine_off_grid: bool):
+    """The grid table (:func:`fit_grid`) and the optima of one body: ``paper_procedure``,
+    ``paper_procedure_iterated``, ``rmse`` on the grid and, with ``refine_off_grid``,
+    ``paper_procedure_refined`` and ``rmse_refined`` off it."""
+    table = fit_grid(problem, comparison)
+    out = {
+        "paper_procedure": optimum_paper_procedure(table, beta_ref),
+        "paper_procedure_iterated": optimum_paper_procedure(table, beta_ref, iterate=True),
+        "rmse": optimum_rmse(table),
+    }
+    if refine_off_grid:
+        out["paper_procedure_refined"] = refine_paper_procedure(problem, comparison, beta_ref)
+        out["rmse_refined"] = refine_rmse(problem, comparison, out["rmse"])
+    return table, out
+
+
+def _optimum_curves(problem: FitProblem, optima: Mapping) -> dict:
+    """The band centres, the human curve and the IP/CoM curve of each optimum in ``optima``, as plain floats."""
+    curves = {"f_center_hz": [float(v) for v in problem.f], "human": [float(v) for v in problem.curves]}
+    for key in OPTIMUM_KEYS:
+        if key in optima:
+            curves[key] = [float(v) for v in problem.model.ratio(optima[key]["beta"], [optima[key]["sigma_r"]])[0]]
+    return curves
+
+
+def fit_body_model(problem: FitProblem, comparison: Mapping, settings: GridFitSettings, paper_best_fit: Mapping):
+    """Rule fit_grid's fit of one body model: the grid table (:func:`fit_grid`) and a dict of plain values
+    with ``body_model``, ``alpha``, ``rmse_f_min`` (the lowest band scored), ``scoring``, ``beta_ref``,
+    ``grid``, the optima of :func:`body_fit`, ``paper_best_fit`` (the metrics at the paper's set, config
+    ``figures.best_fit``: ``beta``, ``sigma_r``) and ``curves`` (band centres, the human curve and the IP/CoM
+    curve of each optimum)."""
+    m, g = problem.model, problem.grid
+    out = {
+        "body_model": m.body.name,
+        "alpha": m.alpha,
+        "rmse_f_min": settings.scoring.floor,
+        "scoring": settings.scoring.name,
+        "beta_ref": settings.beta_ref,
+        "grid": {"beta": [float(v) for v in g.beta], "sigma_r": [float(v) for v in g.sigma_r]},
+    }
+    table, optima = body_fit(problem, comparison, settings.beta_ref, settings.refine)
+    out.update(optima)
+    pb, ps = float(paper_best_fit["beta"]), float(paper_best_fit["sigma_r"])
+    out["paper_best_fit"] = {
+        "body_model": m.body.name,
+        "alpha": m.alpha,
+        "beta": pb,
+        "sigma_r": ps,
+        **_metrics_at(problem, comparison, pb, ps),
+        "procedure": "paper_best_fit",
+    }
+    out["curves"] = _optimum_curves(problem, out)
+    return table, out

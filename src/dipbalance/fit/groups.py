@@ -35,20 +35,18 @@ import pandas as pd
 from scipy import stats
 from scipy.optimize import minimize_scalar
 
-from ..core.closed_form import BandWeights, band_weights, ip_from_components, noise_components, welch_weights
+from ..core.closed_form import BandWeights, band_weights, noise_components, welch_weights
 from ..core.lqr import design
 from ..core.model import BodyParams
 from ..core.spectral import ip_from_cross_spectra
 from ..core.study import pset_id
+from .model import ip_from_noise_components
 from .scoring import Scoring, at_bound, effect_wording, group_effects
 
 __all__ = [
     "ESTIMATORS",
     "CurveModel",
-    "pointwise_weights",
     "curve_model",
-    "ip_from_noise_components",
-    "pointwise_ip",
     "fit_curves",
     "refine_curve",
     "near_optimal",
@@ -138,41 +136,6 @@ TEST_COLUMNS = [
 
 
 # ============================================================================ the closed form of a group
-def pointwise_weights(f) -> BandWeights:
-    """Weights that make :func:`~dipbalance.core.closed_form.noise_components` evaluate the co-spectrum
-    at the frequencies ``f`` themselves (no band integration): the closed form of the co-spectral
-    estimator at its bins."""
-    f = np.asarray(f, dtype=float)
-    return BandWeights(centers=f, f=f, W=np.eye(len(f)))
-
-
-def ip_from_noise_components(A: np.ndarray, B: np.ndarray, sigma_rs, method: str = "tls") -> np.ndarray:
-    """IP height (m) per sigma_r and frequency from ``S = sigma_r^2 A + B``.
-
-    ``"tls"``: principal axis (:func:`~dipbalance.core.closed_form.ip_from_components`, the filter
-    estimator and the co-spectral one by default); ``"regression"``: ``S_theta,CoP / S_theta,theta``,
-    the co-spectral estimator's alternative (:func:`dipbalance.core.spectral.ip_from_cross_spectra`).
-
-    Returns
-    -------
-    ndarray, shape (n_sigma, n_f)
-    """
-    if method == "tls":
-        return ip_from_components(A, B, sigma_rs)
-    if method != "regression":
-        raise ValueError(f"closed form of method {method!r}: only 'tls' and 'regression' are defined")
-    s = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
-    inf = np.isinf(s)
-    a = np.where(inf, 1.0, np.where(inf, 0.0, s) ** 2)[:, None]
-    b = np.where(inf, 0.0, 1.0)[:, None]
-    return (a * A[None, :, 0, 1] + b * B[None, :, 0, 1]) / (a * A[None, :, 0, 0] + b * B[None, :, 0, 0])
-
-
-def pointwise_ip(body: BodyParams, K, f, sigma_r: float, method: str = "tls") -> np.ndarray:
-    """Closed-form IP height (m) at the frequencies ``f`` (the co-spectral estimator's expectation)."""
-    return ip_from_noise_components(*noise_components(body, K, pointwise_weights(f)), [sigma_r], method)[0]
-
-
 class CurveModel:
     """Closed-form IP / CoM height of one body model at fixed alpha on one frequency layout.
 

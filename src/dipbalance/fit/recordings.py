@@ -41,7 +41,7 @@ from ..core.lqr import lqr_gains_batch, state_weight
 from ..core.model import BodyParams, linearize
 from ..core.recordings import group_curve
 from ..core.study import R_MIN_EIGENVALUE, r_definiteness
-from .groups import ip_from_noise_components, pointwise_weights
+from .model import ip_from_noise_components, pointwise_weights
 from .scoring import rmse
 
 __all__ = [

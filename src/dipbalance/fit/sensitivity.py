@@ -2,23 +2,29 @@
 
 Each parameter is scaled by ``1 +/- rel`` and the band-weighted closed form
 (Appendix 4) of one set is evaluated for the perturbed body, optionally with
-the fit of :mod:`dipbalance.fit.grid` redone.
+the fit of :mod:`dipbalance.fit.grid` redone (:func:`~dipbalance.fit.grid.body_fit`).
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
-import numpy as np
 import pandas as pd
 
-from ..core.closed_form import band_weights
 from ..core.model import BodyParams
-from .grid import Evaluator, grid_table, optimum_paper_procedure, optimum_rmse, refine_paper_procedure, refine_rmse
+from .engine import FitProblem
+from .grid import GridFitSettings, body_fit, body_problem, curve_metrics
+from .model import Layout, ModelSettings
 
-__all__ = ["TABLE1_PARAMETERS", "THETA_PARAMETERS", "SENSITIVITY_COLUMNS", "perturbations", "sensitivity"]
+__all__ = [
+    "TABLE1_PARAMETERS",
+    "THETA_PARAMETERS",
+    "SENSITIVITY_COLUMNS",
+    "SensitivitySettings",
+    "perturbations",
+    "sensitivity",
+]
 
 #: Table 1 parameters perturbed by :func:`sensitivity` (``g`` is not a body parameter).
 TABLE1_PARAMETERS = ("m1", "m2", "l1", "l2", "c1", "c2", "j1", "j2")
@@ -48,21 +54,37 @@ SENSITIVITY_COLUMNS = [
 ]
 
 
-def _evaluate(
-    b: BodyParams, alpha, beta, sigma_r, fs, settings, human, comparison, Q, rmse_f_min, w, refit_grid, refine, beta_ref
-) -> dict:
-    """Metrics of one body at the set, and the refit on ``refit_grid = (betas, sigma_rs)`` if given."""
-    ev = Evaluator(b, alpha, fs, settings, human, comparison, Q, rmse_f_min, w)
-    m = ev.metrics(beta, sigma_r)
-    out = {
-        k: m[k] for k in ("crossing_hz", "crossing_interp_hz", "asymptote", "diff_low_mean", "diff_high_mean", "rmse")
-    }
-    if refit_grid is None:
+@dataclass(frozen=True)
+class SensitivitySettings:
+    """Rule sensitivity's settings: the relative perturbation ``rel`` (config ``fit.sensitivity_rel``), the
+    set ``beta``, ``sigma_r`` (config ``figures.best_fit``; alpha is ``fit.alpha``) and the refit
+    (``fit``: alpha, the coarse grid ``fit.refit_beta`` x ``fit.refit_sigma_r``, the objective, ``beta_ref``,
+    ``refine``); ``refit`` False: the metrics at the set only."""
+
+    rel: float
+    beta: float
+    sigma_r: float
+    fit: GridFitSettings
+    refit: bool
+
+    @classmethod
+    def from_config(cls, fit: Mapping, best_fit: Mapping) -> SensitivitySettings:
+        """From config ``fit`` and ``figures.best_fit``; the config always has the refit grid."""
+        refit = GridFitSettings.from_config(fit, ("refit_beta", "refit_sigma_r"))
+        return cls(float(fit["sensitivity_rel"]), float(best_fit["beta"]), float(best_fit["sigma_r"]), refit, True)
+
+
+_METRICS = ("crossing_hz", "crossing_interp_hz", "asymptote", "diff_low_mean", "diff_high_mean", "rmse")
+
+
+def _evaluate(problem: FitProblem, comparison: Mapping, settings: SensitivitySettings) -> dict:
+    """Metrics of one body at the set, and the refit on the settings' grid if asked for."""
+    m = curve_metrics(problem.model.ratio(settings.beta, [settings.sigma_r])[0], problem, comparison)
+    out = {k: m[k] for k in _METRICS}
+    if not settings.refit:
         return out
-    rb, rs = refit_grid
-    bb, sb = (rb.min(), rb.max()), (rs.min(), rs.max())
-    g = grid_table(ev, rb, rs)
-    op, orm = optimum_paper_procedure(g, beta_ref), optimum_rmse(g)
+    _, opt = body_fit(problem, comparison, settings.fit.beta_ref, settings.fit.refine)
+    op, orm = opt["paper_procedure"], opt["rmse"]
     out.update(
         refit_paper_beta=op["beta"],
         refit_paper_sigma_r=op["sigma_r"],
@@ -70,11 +92,8 @@ def _evaluate(
         refit_rmse_sigma_r=orm["sigma_r"],
         refit_rmse=orm["rmse"],
     )
-    if refine:
-        rp = refine_paper_procedure(
-            b, alpha, fs, settings, human, comparison, bb, sb, beta_ref, Q, rmse_f_min, scan_betas=rb, _ev=ev
-        )
-        rr = refine_rmse(b, alpha, fs, settings, human, comparison, orm, rb, sb, Q, rmse_f_min, _ev=ev)
+    if settings.fit.refine:
+        rp, rr = opt["paper_procedure_refined"], opt["rmse_refined"]
         out.update(
             refined_paper_beta=rp["beta"],
             refined_paper_sigma_r=rp["sigma_r"],
@@ -115,99 +134,37 @@ def perturbations(body: BodyParams, rel: float) -> list[tuple[str, int, float, f
     return out
 
 
-def sensitivity(
-    body: BodyParams,
-    alpha: float,
-    beta: float,
-    sigma_r: float,
-    fs: float,
-    settings,
-    human,
-    comparison: Mapping,
-    rel: float = 0.02,
-    Q=None,
-    refit_betas=None,
-    refit_sigma_rs=None,
-    refine: bool = True,
-    beta_ref: float = 1.0,
-    rmse_f_min: float = 1.1,
-):
+def sensitivity(body: BodyParams, model: ModelSettings, human, comparison: Mapping, settings: SensitivitySettings):
     """Sensitivity of the crossing frequency and asymptote to the body parameters (Table 1).
 
     For each parameter of :func:`perturbations` and sign, the band-weighted
-    closed form (App. 4) of the set ``(alpha, beta, sigma_r)`` for the
+    closed form (App. 4) of the set ``(fit.alpha, beta, sigma_r)`` for the
     perturbed body, its IP / CoM height (the perturbed body's upright CoM
     height, as the study normalises) and the comparison metrics of
-    :func:`curve_metrics`.
-
-    Parameters
-    ----------
-    body : BodyParams
-    alpha, beta, sigma_r : float
-        The parameter set (e.g. the paper's best fit 1e6, 0.3, 0.9).
-    fs : float
-    settings : dipbalance.ip.IPSettings
-    human : array_like
-        Human IP / CoM per band.
-    comparison : mapping
-    rel : float
-        Relative perturbation (0.02: +/- 2 %).
-    Q : optional
-    refit_betas, refit_sigma_rs : sequence of float, optional
-        If both are given, the fit is redone for every perturbed body on this
-        (coarse) grid: columns ``refit_paper_beta``, ``refit_paper_sigma_r``,
-        ``refit_rmse_beta``, ``refit_rmse_sigma_r``, ``refit_rmse`` (grid
-        optima, :func:`optimum_paper_procedure` and :func:`optimum_rmse`) and,
-        if ``refine``, ``refined_paper_*`` / ``refined_rmse_*``
-        (:func:`refine_paper_procedure` and :func:`refine_rmse` within the
-        grid's range), each also as ``base_*`` for the unperturbed body.
-    refine : bool
-    beta_ref : float
-        Step-1 beta of the paper procedure.
-    rmse_f_min : float
+    :func:`~dipbalance.fit.grid.curve_metrics` against ``human`` (IP / CoM per band).
+    With ``settings.refit`` the fit is redone for every perturbed body on the coarse
+    grid: columns ``refit_paper_beta``, ``refit_paper_sigma_r``, ``refit_rmse_beta``,
+    ``refit_rmse_sigma_r``, ``refit_rmse`` (grid optima) and, with ``fit.refine``,
+    ``refined_paper_*`` / ``refined_rmse_*`` (off the grid, within the grid's range),
+    each also as ``base_*`` for the unperturbed body.
 
     Returns
     -------
     pandas.DataFrame
         One row per (parameter, sign): :data:`SENSITIVITY_COLUMNS` (``d_* =
         perturbed - unperturbed``) and the refit columns.
-        ``attrs["seconds"]`` / ``attrs["cpu_seconds"]`` are the wall and CPU time.
     """
-    t0, c0 = time.perf_counter(), time.process_time()
-    w = band_weights(fs, settings)
-    human = np.asarray(human, dtype=float)
-    refit = refit_betas is not None and refit_sigma_rs is not None
-    rb = np.unique(np.asarray(refit_betas, dtype=float)) if refit else None
-    rs = np.unique(np.asarray(refit_sigma_rs, dtype=float)) if refit else None
-
-    def evaluate(b: BodyParams) -> dict:
-        return _evaluate(
-            b,
-            alpha,
-            beta,
-            sigma_r,
-            fs,
-            settings,
-            human,
-            comparison,
-            Q,
-            rmse_f_min,
-            w,
-            (rb, rs) if refit else None,
-            refine,
-            beta_ref,
-        )
-
-    base = evaluate(body)
+    layout = Layout.filter(model.fs, model.bands)
+    base = _evaluate(body_problem(body, model, settings.fit, human, layout), comparison, settings)
     rows = []
-    for name, sign, v0, v, b in perturbations(body, rel):
-        r = evaluate(b)
+    for name, sign, v0, v, b in perturbations(body, settings.rel):
+        r = _evaluate(body_problem(b, model, settings.fit, human, layout), comparison, settings)
         row = {
             "body_model": body.name,
-            "alpha": float(alpha),
-            "beta": float(beta),
-            "sigma_r": float(sigma_r),
-            "rel": float(rel),
+            "alpha": settings.fit.alpha,
+            "beta": settings.beta,
+            "sigma_r": settings.sigma_r,
+            "rel": settings.rel,
             "parameter": name,
             "sign": int(sign),
             "base_value": v0,
@@ -223,7 +180,4 @@ def sensitivity(
                 row[f"base_{k}"] = base[k]
         rows.append(row)
     extra = [k for k in rows[0] if k not in SENSITIVITY_COLUMNS]
-    df = pd.DataFrame(rows, columns=SENSITIVITY_COLUMNS + extra)
-    df.attrs["seconds"] = time.perf_counter() - t0
-    df.attrs["cpu_seconds"] = time.process_time() - c0
-    return df
+    return pd.DataFrame(rows, columns=SENSITIVITY_COLUMNS + extra)

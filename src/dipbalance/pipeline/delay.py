@@ -36,9 +36,11 @@ from ..core.model import BodyParams, body_from_config
 from ..core.stability import delay_stability, discrete_delay_margin, discrete_loop, discrete_radius
 from ..core.stats import compare_curve, crossing_frequency
 from ..core.study import DelayStudy, PSet
-from ..fit.delay import DelayEvaluator, LoopCache, refit
+from ..fit.controller import LoopCache
+from ..fit.delay import delay_problem, refit
 from ..fit.grid import grid_values
-from ..fit.scoring import Scoring, objective_floor
+from ..fit.model import FitGrid
+from ..fit.scoring import Scoring, objective
 from ..io import atomic_path, read_human_curve, read_table, write_table
 from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
@@ -117,7 +119,7 @@ class _Ctx:
     betas: np.ndarray
     sigmas: np.ndarray
     comparison: Mapping
-    rmse_f_min: float
+    scoring: Scoring
     beta_ref: float
     Q: object
 
@@ -145,7 +147,7 @@ def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_gr
         grid_values(refit_cfg["beta"]),
         grid_values(refit_cfg["sigma_r"]),
         comparison,
-        objective_floor(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"])),
+        objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"])),
         float(fit_cfg["beta_ref"]),
         Q,
     )
@@ -242,7 +244,7 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
         pw = ip_closed_form(body, K, ctx.f, ps.sigma_r, fb) / h
         row.update(
             _metrics(bw, ctx.human, centers, ctx.comparison),
-            rmse=float(Scoring("rmse", f_min=ctx.rmse_f_min).score(bw, ctx.human, centers)),
+            rmse=float(ctx.scoring.score(bw, ctx.human, centers)),
         )
         row["crossing_pointwise_hz"] = crossing_frequency(pw, ctx.f)[1]
         bd = _discrete_curve(ctx, body, K, ps.sigma_r, d, fb) / h
@@ -255,10 +257,8 @@ def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int
     else:
         bw = np.full(len(centers), np.nan)
         row.update({k: _NAN for k in _CLOSED_FORM_METRICS})
-    ev = DelayEvaluator(
-        body, ps.alpha, ctx.fs, ctx.ips, ctx.human, ctx.comparison, ctx.Q, ctx.rmse_f_min, ctx.weights, fb, loops
-    )
-    fit = refit(ev, ctx.betas, ctx.sigmas, ctx.beta_ref)
+    grid = FitGrid(ctx.betas, ctx.sigmas)
+    fit = refit(delay_problem(loops, fb, ctx.human, grid, ctx.scoring), ctx.comparison, ctx.beta_ref)
     row.update(
         {k: fit[k] for k in ("beta_fit", "sigma_r_fit", "rmse_fit", "beta_fit_paper", "sigma_r_fit_paper")},
         n_stable_betas=fit["n_stable"],

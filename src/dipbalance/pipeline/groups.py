@@ -37,15 +37,14 @@ from ..fit.groups import (
     curve_model,
     estimate_vs_closed_form,
     fit_curves,
-    ip_from_noise_components,
     jackknife_pooled,
     mc_vs_closed_form,
     near_optimal,
-    pointwise_ip,
     rounded,
     subject_curves,
     window_summary,
 )
+from ..fit.model import ip_from_noise_components, pointwise_ip
 from ..fit.scoring import (
     fit_scored,
     mode_summary,
