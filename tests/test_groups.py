@@ -21,22 +21,23 @@ from dipbalance.core.model import BodyParams
 from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
 from dipbalance.core.spectral import cross_spectra, ip_from_cross_spectra
+from dipbalance.fit.bias import estimate_vs_closed_form, jackknife_pooled, mc_vs_closed_form, set_bias
+from dipbalance.fit.controller import LQR
+from dipbalance.fit.engine import FitProblem
 from dipbalance.fit.groups import (
-    CurveModel,
+    GroupFitSettings,
+    HumanGroup,
     compare_groups,
     curve_model,
-    estimate_vs_closed_form,
     fit_curves,
-    jackknife_pooled,
-    mc_vs_closed_form,
     rounded,
     subject_curves,
     two_sample_test,
 )
-from dipbalance.fit.model import ip_from_noise_components, pointwise_ip, pointwise_weights
+from dipbalance.fit.model import CurveModel, FitGrid, Layout, ModelSettings, ip_from_noise_components, pointwise_ip
 from dipbalance.fit.scoring import Scoring, rmse
 from dipbalance.io import read_json, read_table
-from dipbalance.pipeline.groups import groups_markdown, run_group_fit, run_group_fits, run_subject_fits, set_bias
+from dipbalance.pipeline.groups import groups_markdown, run_group_fit, run_group_fits, run_subject_fits
 from dipbalance.plots.groups import plot_estimator_bias, plot_group_fits, plot_subject_fits
 
 FS = 1000.0
@@ -53,7 +54,16 @@ def body():
 
 @pytest.fixture(scope="module")
 def pointwise(body):
-    return CurveModel(body, 1e6, pointwise_weights(BINS))
+    return CurveModel(body, LQR(1e6), Layout.pointwise(BINS, "tls"))
+
+
+def _fit(model, curves, refine=True, scoring=None):
+    problem = FitProblem(model, FitGrid(BETAS, SIGMAS), np.atleast_2d(curves), scoring or Scoring("all_bins"))
+    return problem, *fit_curves(problem, refine)
+
+
+def _group(body, estimator, height=None):
+    return HumanGroup("g", body, estimator, height)
 
 
 # ----------------------------------------------------------------------------- closed forms
@@ -69,13 +79,14 @@ def test_pointwise_model_is_the_closed_form_at_the_bins(body, pointwise, sigma_r
 
 def test_curve_model_divides_by_the_group_height(body):
     ips, ss = IPSettings(), SpectralSettings()
-    a = curve_model(body, 1e6, "spectral", FS, ips, ss)
-    b = curve_model(body, 1e6, "spectral", FS, ips, ss, height=0.9)
+    model = ModelSettings(FS, ips, ss, None)
+    a = curve_model(_group(body, "spectral"), 1e6, model)
+    b = curve_model(_group(body, "spectral", 0.9), 1e6, model)
     np.testing.assert_allclose(b.ratio(0.3, [0.9]) * 0.9, a.ratio(0.3, [0.9]) * body.com_height_upright, rtol=1e-12)
-    f = curve_model(body, 1e6, "filter", FS, ips, ss)
+    f = curve_model(_group(body, "filter"), 1e6, model)
     assert np.allclose(f.f, ips.centers()) and np.allclose(a.f, BINS)
     with pytest.raises(ValueError, match="estimator"):
-        curve_model(body, 1e6, "wavelet", FS, ips, ss)
+        curve_model(_group(body, "wavelet"), 1e6, model)
 
 
 def test_spectral_curve_model_is_the_welch_expectation(body):
@@ -83,7 +94,7 @@ def test_spectral_curve_model_is_the_welch_expectation(body):
     integrated against the squared DTFT of the Hann segment window (|W(f - nu)|^2 + |W(f + nu)|^2 on nu > 0),
     here a direct DFT sum on a finer grid than the library's; its IP is the principal axis (eqs. 9-10)."""
     ss = SpectralSettings()
-    m = curve_model(body, 1e6, "spectral", FS, IPSettings(), ss)
+    m = curve_model(_group(body, "spectral"), 1e6, ModelSettings(FS, IPSettings(), ss, None))
     K = design(body, 1e6, 0.3).K
     nper = ss.segment()[0]
     w = np.hanning(nper + 1)[:-1]  # periodic Hann, scipy.signal.welch's
@@ -120,21 +131,21 @@ def test_rmse_grid_is_the_loop_and_skips_nan(pointwise):
 def test_fit_recovers_an_off_grid_set(pointwise):
     truth = [(0.27, 1.1), (0.6, 0.45)]
     Y = np.stack([pointwise.ratio(b, [s])[0] for b, s in truth])
-    fits, E = fit_curves(pointwise, BETAS, SIGMAS, Y, refine=True)
+    problem, fits, E = _fit(pointwise, Y)
     assert E.shape == (2, len(BETAS), len(SIGMAS))
     for (b, s), r in zip(truth, fits.to_dict("records")):
         assert r["beta"] == pytest.approx(b, rel=2e-3) and r["sigma_r"] == pytest.approx(s, rel=2e-3)
         assert r["rmse"] < 1e-3 < r["rmse_grid"] and r["n_bins"] == len(BINS) and r["at_bound"] == ""
         assert r["beta_grid"] in BETAS and r["sigma_r_grid"] in SIGMAS
-    grid_only, _ = fit_curves(pointwise, BETAS, SIGMAS, Y, refine=False)
+    _, grid_only, _ = _fit(pointwise, Y, refine=False)
     assert (grid_only["beta"] == grid_only["beta_grid"]).all()
-    opt = rounded(fits.iloc[0], pointwise, Scoring("all_bins"), Y[0])
+    opt = rounded(fits.iloc[0], problem, Y[0])
     assert opt["pset"] == f"table1/alpha=1e+06_beta={opt['beta']:g}_sigma_r={opt['sigma_r']:g}"
 
 
 def test_fit_flags_an_optimum_on_the_grid_limit(pointwise):
     Y = pointwise.ratio(0.3, [0.05])  # sigma_r below the grid
-    fits, _ = fit_curves(pointwise, BETAS, SIGMAS, Y)
+    _, fits, _ = _fit(pointwise, Y)
     assert fits["at_bound"].iloc[0] == "sigma_r_min"
     assert fits["sigma_r"].iloc[0] == pytest.approx(SIGMAS.min(), rel=1e-3)
 
@@ -308,13 +319,16 @@ ANALYSIS = {
     "com_height": "upright",
     "spectral": SPECTRAL_DEFAULTS,
 }
+MODEL = ModelSettings.from_config({"fs": FS}, ANALYSIS, {"Q": None})
+SETTINGS = GroupFitSettings.from_config(FIT)
 
 
 def test_group_and_subject_stages(tmp_path):
     opts = []
     for name, g in GROUPS.items():
+        group = HumanGroup.from_config(name, g, {})
         out = run_group_fit(
-            name, g, {}, FIT, ANALYSIS, FS, ROOT / g["file"], tmp_path / f"{name}.parquet", tmp_path / f"{name}.json"
+            group, MODEL, SETTINGS, ROOT / g["file"], tmp_path / f"{name}.parquet", tmp_path / f"{name}.json"
         )
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
         # the scored bins: the 38 bands (77 bins) from fit.rmse_f_min = 1.1 Hz on: 35 (0.5-0.9 Hz left out) and 70
@@ -362,18 +376,17 @@ def test_group_and_subject_stages(tmp_path):
     np.testing.assert_allclose(fits["sim_rmse"], fits["rmse"], rtol=1e-9)
     names = [n for n, g in GROUPS.items() if "subjects" in g]
     subj, tests = run_subject_fits(
-        names,
-        GROUPS,
-        {"table1": {}},
+        [HumanGroup.from_config(n, GROUPS[n], {}) for n in names],
+        MODEL,
+        SETTINGS,
         [ROOT / GROUPS[n]["subjects"] for n in names],
         [tmp_path / f"{n}.json" for n in names],
-        FIT,
-        ANALYSIS,
-        FS,
         {},
-        tmp_path / "subject_fits.csv",
-        tmp_path / "subject_tests.csv",
-        [tmp_path / "fig_subjects.png"],
+        {
+            "fits": tmp_path / "subject_fits.csv",
+            "tests": tmp_path / "subject_tests.csv",
+            "figures": [tmp_path / "fig_subjects.png"],
+        },
     )
     assert list(subj.groupby("group", sort=False).size()) == [65, 38]
     assert len(tests) == 2 and set(tests["test"]) == {"mann_whitney_u"}

@@ -13,8 +13,9 @@ from workflow_helpers import ROOT
 
 from dipbalance.core.model import body_from_config
 from dipbalance.fit.grid import GridFitSettings
+from dipbalance.fit.groups import GroupFitSettings, HumanGroup
 from dipbalance.fit.model import ModelSettings
-from dipbalance.fit.scoring import objective, objective_floor
+from dipbalance.fit.scoring import objective
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.fit import run_fit_grid
 from dipbalance.pipeline.groups import run_group_fit
@@ -53,14 +54,17 @@ def user_curve(tmp_path_factory):
 
 def _both(path, tmp, **fit):
     c = _config(path, **fit)
-    body, fs, fc = c["body_models"]["table1"], c["simulation"]["fs"], c["fit"]
+    body, fc = c["body_models"]["table1"], c["fit"]
     model = ModelSettings.from_config(c["simulation"], c["analysis"], c["controller"])
     grid = run_fit_grid(
         body_from_config("table1", body), model, GridFitSettings.from_config(fc), c["comparison"],
         c["figures"]["best_fit"], path, tmp / "grid.parquet", tmp / "opt.json",
     )  # fmt: skip
     group = c["human_data"]["my_curve"]
-    gfit = run_group_fit("my_curve", group, body, fc, c["analysis"], fs, path, tmp / "g.parquet", tmp / "g.json")
+    gfit = run_group_fit(
+        HumanGroup.from_config("my_curve", group, body), model, GroupFitSettings.from_config(fc), path,
+        tmp / "g.parquet", tmp / "g.json",
+    )  # fmt: skip
     return grid["rmse_refined"], gfit["refined"], fc["scoring"]
 
 
@@ -76,7 +80,7 @@ def test_a_user_curve_gets_one_optimum_from_both_rules(user_curve, tmp_path):
 
 def test_objective_names_and_masks():
     assert objective("from_f_min", 1.1).f_min == 1.1 and objective("all_bins", 1.1).f_min is None
-    assert objective_floor("all_bins", 1.1) == 0.0 and objective_floor("from_f_min", 0.9) == 0.9
+    assert objective("all_bins", 1.1).floor == 0.0 and objective("from_f_min", 0.9).floor == 0.9
     f = np.array([0.5, 0.9, 1.1, 1.3])
     got = objective("from_f_min", 1.1).bin_weights(f, np.ones((2, 4)))
     assert (got[:, :2] == 0).all() and (got[:, 2:] == 1).all()

@@ -1,5 +1,6 @@
-"""Tests of dipbalance.fit.scoring on synthetic curves with known optima (a model whose grid is an
-explicit function, so that the answer of each scoring is known by construction)."""
+"""Tests of dipbalance.fit.scoring (the one RMSE and the scorings) and of the subject sensitivity of
+dipbalance.fit.groups on synthetic curves with known optima (a model whose grid is an explicit function, so
+that the answer of each scoring is known by construction)."""
 
 from __future__ import annotations
 
@@ -11,17 +12,10 @@ import pandas as pd
 import pytest
 
 from dipbalance.core.inference import fisher_exact
-from dipbalance.fit.scoring import (
-    Scoring,
-    bootstrap_over_trials,
-    effect_wording,
-    fit_scored,
-    group_effects,
-    mode_summary,
-    rmse,
-    scorings,
-    subject_trials,
-)
+from dipbalance.fit.engine import FitProblem
+from dipbalance.fit.groups import bootstrap_over_trials, fit_scored, subject_trials
+from dipbalance.fit.model import FitGrid, GridCurves
+from dipbalance.fit.scoring import Scoring, effect_wording, group_effects, mode_summary, rmse, scorings
 
 F = np.round(np.arange(0.5, 8.0, 0.2), 9)
 BETAS = np.array([0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 4.0])
@@ -39,9 +33,16 @@ class ToyModel:
     def grid(self, betas, sigma_rs):
         return np.stack([self.ratio(b, sigma_rs) for b in betas])
 
+    def curves(self, grid):
+        return GridCurves(grid, F, self.grid(grid.beta, grid.sigma_r), np.full(len(grid.beta), ""))
+
 
 MODEL = ToyModel()
 G = MODEL.grid(BETAS, SIGMAS)
+
+
+def _problem(curves, scoring, se=None) -> FitProblem:
+    return FitProblem(MODEL, FitGrid(BETAS, SIGMAS), np.atleast_2d(curves), scoring, se)
 
 
 CENTERS = np.round(np.arange(0.5, 7.95, 0.2), 9)
@@ -112,7 +113,7 @@ def test_every_scoring_recovers_an_exact_curve_and_flags_a_grid_limit():
     se = np.full((2, F.size), 0.02)
     curves = np.vstack([G[2, 1], G[6, 0]])  # beta 0.3, sigma 0.5 (inside); beta 4, sigma 0.1 (two limits)
     for sc in scorings(1.1):
-        fit = fit_scored(MODEL, BETAS, SIGMAS, curves, sc, se)
+        fit = fit_scored(_problem(curves, sc, se))
         assert fit[["beta", "sigma_r"]].to_numpy().tolist() == [[0.3, 0.5], [4.0, 0.1]], sc.name
         assert fit["censored"].tolist() == [False, True] and fit["at_bound"][1] == "beta_max,sigma_r_min"
         assert fit["score"][0] == pytest.approx(0.0, abs=1e-7) and fit["above_split"].tolist() == [False, True]
@@ -122,8 +123,8 @@ def test_the_bins_below_f_min_can_decide_the_fit():
     """Data that follow beta 2 below 1.1 Hz and beta 0.3 above: from 1.1 Hz the fit is beta 0.3 exactly; over
     every bin it is pulled away by the low bins."""
     y = np.where(F < 1.1, G[5, 1], G[2, 1])
-    from_fmin = fit_scored(MODEL, BETAS, SIGMAS, y[None], Scoring("from", f_min=1.1))
-    everything = fit_scored(MODEL, BETAS, SIGMAS, y[None], Scoring("all"))
+    from_fmin = fit_scored(_problem(y, Scoring("from", f_min=1.1)))
+    everything = fit_scored(_problem(y, Scoring("all")))
     assert (from_fmin["beta"][0], from_fmin["sigma_r"][0]) == (0.3, 0.5) and from_fmin["score"][0] < 1e-9
     assert (everything["beta"][0], everything["sigma_r"][0]) != (0.3, 0.5)
 
@@ -131,14 +132,14 @@ def test_the_bins_below_f_min_can_decide_the_fit():
 def test_exact_bootstrap_over_three_trials_matches_brute_force():
     rng = np.random.default_rng(2)
     trials = np.vstack([G[1, 1], G[4, 1], G[5, 2]]) + rng.normal(0, 0.01, (3, F.size))
-    got = bootstrap_over_trials(MODEL, BETAS, SIGMAS, trials, Scoring("all"))
+    got = bootstrap_over_trials(_problem(trials, Scoring("all")), trials)
     # brute force: all 27 ordered resamples, each with probability 1/27
     curves = np.array([trials[list(i)].mean(axis=0) for i in product(range(3), repeat=3)])
-    b = fit_scored(MODEL, BETAS, SIGMAS, curves, Scoring("all"))["beta"].to_numpy()
+    b = fit_scored(_problem(curves, Scoring("all")))["beta"].to_numpy()
     assert got["share_boot_above"] == pytest.approx(np.mean(b > 1.0), abs=1e-12)
     bs = np.sort(b)
     assert got["beta_boot_low"] == bs[0] and got["beta_boot_high"] == bs[-1]  # 1/27 > 2.5 % at both ends
-    same = bootstrap_over_trials(MODEL, BETAS, SIGMAS, np.vstack([G[2, 1]] * 3), Scoring("all"))
+    same = bootstrap_over_trials(_problem(G[2, 1], Scoring("all")), np.vstack([G[2, 1]] * 3))
     assert same == {"beta_boot_low": 0.3, "beta_boot_high": 0.3, "share_boot_above": 0.0}
 
 

@@ -1,19 +1,17 @@
 """Checkpoint group_fit: closed-form fit of (beta, sigma_r) to one human group's curve."""
 
+from dipbalance.fit.groups import GroupFitSettings, HumanGroup
+from dipbalance.fit.model import ModelSettings
 from dipbalance.io import rule_log
 from dipbalance.pipeline.groups import run_group_fit
 
 p = snakemake.params
 with rule_log(snakemake.log[0]):
     run_group_fit(
-        snakemake.wildcards.group,
-        p.group,
-        p.body_spec,
-        p.fit,
-        p.analysis,
-        p.simulation["fs"],
+        HumanGroup.from_config(snakemake.wildcards.group, p.group, p.body_spec),
+        ModelSettings.from_config(p.simulation, p.analysis, p.controller),
+        GroupFitSettings.from_config(p.fit),
         snakemake.input.human,
         snakemake.output.grid,
         snakemake.output.optimum,
-        Q=p.controller["Q"],
     )

@@ -1,22 +1,18 @@
 """Rule subject_fits: the group fit for each subject's mean curve, the two-sample tests and the figure."""
 
+from dipbalance.fit.groups import GroupFitSettings, HumanGroup
+from dipbalance.fit.model import ModelSettings
 from dipbalance.io import rule_log
 from dipbalance.pipeline.groups import run_subject_fits
 
 p, o = snakemake.params, snakemake.output
 with rule_log(snakemake.log[0]):
     run_subject_fits(
-        p.names,
-        p.groups,
-        p.body_specs,
+        [HumanGroup.from_config(n, p.groups[n], p.body_specs[p.groups[n]["body_model"]]) for n in p.names],
+        ModelSettings.from_config(p.simulation, p.analysis, p.controller),
+        GroupFitSettings.from_config(p.fit),
         list(snakemake.input.subjects),
         list(snakemake.input.optimum),
-        p.fit,
-        p.analysis,
-        p.simulation["fs"],
         p.figures,
-        o.fits,
-        o.tests,
-        list(o.figures),
-        Q=p.controller["Q"],
+        {"fits": o.fits, "tests": o.tests, "figures": list(o.figures)},
     )

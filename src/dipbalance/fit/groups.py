@@ -1,6 +1,6 @@
-"""Closed-form fit of (beta, sigma_r) to each human group's curve and to each subject's curve, the
-two-sample test of the fitted parameters between groups, and the bias of the IP estimators against
-their closed forms.
+"""Closed-form fit of (beta, sigma_r) to each human group's curve and to each subject's curve, how much a
+subject's fit hinges on its scoring and its trials, and the two-sample test of the fitted parameters between
+groups.
 
 A group's curve is compared with the estimator that made it (config ``human_data.<group>.estimator``):
 
@@ -9,55 +9,60 @@ A group's curve is compared with the estimator that made it (config ``human_data
 - ``spectral`` (co-spectral method, dos Santos 2017 as processed by Shiozawa et al. 2024): the
   closed form at the spectral bins weighted by the Hann window's spectral kernel at the Welch settings
   (:func:`dipbalance.core.closed_form.welch_weights`: the expectation of a Welch estimate, with the
-  window's leakage; :func:`pointwise_weights` is the co-spectrum at the bins themselves), principal axis
-  (``tls``) or regression (``regression``) as ``analysis.spectral.method``.
+  window's leakage; :func:`dipbalance.fit.model.pointwise_weights` is the co-spectrum at the bins themselves),
+  principal axis (``tls``) or regression (``regression``) as ``analysis.spectral.method``.
 
-Both are ``S(sigma_r) = sigma_r^2 A + B`` with the noise components ``(A, B)`` of
-:func:`dipbalance.core.closed_form.noise_components` (one LQR design per beta; every sigma_r is then
-free), divided by the group's CoM height (the height the source divided by; default the body
-model's upright CoM height). The goodness of fit is the RMSE over the frequencies of config ``fit.scoring``
-(from ``fit.rmse_f_min`` by default, as the body-model fit; or all of them).
-
-:class:`CurveModel` holds one body model's closed form; :func:`fit_curves` fits any number of curves
-on one (beta, sigma_r) grid with one ratio grid (:func:`dipbalance.fit.scoring.rmse` is vectorised over curves and
-grid points) and optionally refines each optimum off the grid (:func:`refine_curve`).
-:func:`two_sample_test` compares the per-subject parameters of two groups; :func:`mc_vs_closed_form`
-and :func:`jackknife_pooled` measure an estimator's Monte Carlo mean against its closed form.
+:func:`curve_model` is that closed form (:class:`~dipbalance.fit.model.CurveModel`) for the group's body
+model, divided by the group's CoM height (the height the source divided by; default the body model's
+upright CoM height). The goodness of fit is the RMSE over the frequencies of config ``fit.scoring`` (from
+``fit.rmse_f_min`` by default, as the body-model fit; or all of them). :func:`fit_curves` fits any number of
+curves on one (beta, sigma_r) grid with the engine (:mod:`dipbalance.fit.engine`: one grid search for all
+curves, then each optimum refined off the grid); :func:`group_fit` and :func:`subject_fits` are rules
+group_fit's and subject_fits' fits; :func:`subject_sensitivity` the grid optimum of each subject under each
+scoring (:func:`dipbalance.fit.scoring.scorings`) and the exact bootstrap over its trials;
+:func:`two_sample_test` compares the per-subject parameters of two groups.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from itertools import combinations_with_replacement
 
 import numpy as np
 import pandas as pd
 from scipy import stats
-from scipy.optimize import minimize_scalar
 
-from ..core.closed_form import BandWeights, band_weights, noise_components, welch_weights
-from ..core.lqr import design
-from ..core.model import BodyParams
-from ..core.spectral import ip_from_cross_spectra
+from ..core.model import BodyParams, body_from_config
 from ..core.study import pset_id
-from .model import ip_from_noise_components
-from .scoring import Scoring, at_bound, effect_wording, group_effects
+from .controller import LQR
+from .engine import FitProblem, Interval, Profile, grid_limits, grid_search, profile_interval, refine, refit_replicates
+from .grid import grid_values
+from .model import CurveModel, FitGrid, Layout, ModelSettings
+from .scoring import Scoring, effect_wording, group_effects, objective, rmse, scorings
 
 __all__ = [
     "ESTIMATORS",
-    "CurveModel",
+    "AMBIGUOUS_REL",
+    "REFINEMENT",
+    "HumanGroup",
+    "GroupFitSettings",
     "curve_model",
     "fit_curves",
-    "refine_curve",
     "near_optimal",
-    "subject_curves",
     "rounded",
+    "group_fit",
+    "scoring_variants",
+    "fit_scored",
+    "subject_trials",
+    "bootstrap_over_trials",
+    "subject_sensitivity",
+    "subject_fits",
+    "subject_curves",
+    "confirmation",
     "two_sample_test",
     "compare_groups",
-    "estimate_vs_closed_form",
-    "mc_vs_closed_form",
-    "jackknife_pooled",
-    "window_summary",
     "SUBJECT_COLUMNS",
     "TEST_COLUMNS",
 ]
@@ -135,127 +140,66 @@ TEST_COLUMNS = [
 ]
 
 
-# ============================================================================ the closed form of a group
-class CurveModel:
-    """Closed-form IP / CoM height of one body model at fixed alpha on one frequency layout.
-
-    Parameters
-    ----------
-    body : BodyParams
-    alpha : float
-        Overall control cost of eq. (7).
-    weights : BandWeights
-        Band weighting (filter estimator) or :func:`pointwise_weights` (co-spectral estimator).
-    height : float, optional
-        CoM height the IP is divided by (default ``body.com_height_upright``).
-    method : {"tls", "regression"}
-    Q : optional
-        LQR state weight (default ``I4``).
-
-    ``(A, B)`` are cached per beta, so a sigma_r costs nothing once its beta was designed.
-    """
-
-    def __init__(
-        self,
-        body: BodyParams,
-        alpha: float,
-        weights: BandWeights,
-        height: float | None = None,
-        method: str = "tls",
-        Q=None,
-    ):
-        self.body, self.alpha, self.w, self.method, self.Q = body, float(alpha), weights, method, Q
-        self.height = float(body.com_height_upright if height is None else height)
-        self._cache: dict = {}
-
-    @property
-    def f(self) -> np.ndarray:
-        return self.w.centers
-
-    def comps(self, beta: float):
-        key = float(beta)
-        if key not in self._cache:
-            g = design(self.body, self.alpha, key, self.Q)
-            if not np.all(np.isfinite(g.K)) or np.any(g.poles_closed.real >= 0):
-                raise ValueError(f"{self.body.name}: LQR closed loop unstable at alpha={self.alpha:g}, beta={key:g}")
-            self._cache[key] = noise_components(self.body, g.K, self.w)
-        return self._cache[key]
-
-    def ratio(self, beta: float, sigma_rs) -> np.ndarray:
-        """IP / CoM height, shape ``(n_sigma, n_f)``."""
-        return ip_from_noise_components(*self.comps(beta), sigma_rs, self.method) / self.height
-
-    def grid(self, betas, sigma_rs) -> np.ndarray:
-        """IP / CoM height over the grid, shape ``(n_beta, n_sigma, n_f)``."""
-        return np.stack([self.ratio(b, sigma_rs) for b in np.atleast_1d(betas)])
+#: Near-optimal: an RMSE within this fraction of the minimum (the ranges ``*_near_*`` of the group fits and
+#: ``beta_profile_*`` of the subject fits; a subject whose best fit on the other side of beta = 1 is this close
+#: is counted as undecided).
+AMBIGUOUS_REL = 0.05
+#: The group and subject optima off the grid: sigma_r profiled on a 49-point log scan of the grid's range
+#: (then to 1e-5 in log sigma_r, kept only where lower), log beta to 1e-4 between the grid neighbours of the
+#: grid optimum; the grid optimum kept where the refined one is not lower.
+REFINEMENT = Profile(n_sigma=49, sigma_xatol=1e-5, beta_xatol=1e-4, guarded=True)
 
 
-def curve_model(
-    body: BodyParams,
-    alpha: float,
-    estimator: str,
-    fs: float,
-    ip_settings,
-    spectral_settings,
-    height: float | None = None,
-    Q=None,
-) -> CurveModel:
-    """The :class:`CurveModel` of a group made with ``estimator`` (``"filter"``: band-weighted at the
-    band centres of ``ip_settings`` for records at ``fs`` Hz; ``"spectral"``: at the bins of
-    ``spectral_settings``, weighted by its Welch window's kernel (:func:`welch_weights`), with its method)."""
-    if estimator == "filter":
-        return CurveModel(body, alpha, band_weights(fs, ip_settings), height, "tls", Q)
-    if estimator == "spectral":
-        ss = spectral_settings
-        w = welch_weights(ss.bins(), ss.fs, ss.segment()[0])
-        return CurveModel(body, alpha, w, height, ss.method, Q)
-    raise ValueError(f"estimator {estimator!r} is not one of {list(ESTIMATORS)}")
+# ============================================================================ the fit of a group
+@dataclass(frozen=True)
+class HumanGroup:
+    """A human group of config ``human_data``: its name, body model, estimator and the CoM height its source
+    divided by (None: the body model's upright CoM height)."""
+
+    name: str
+    body: BodyParams
+    estimator: str
+    com_height: float | None
+
+    @classmethod
+    def from_config(cls, name: str, spec: Mapping, body_spec: Mapping) -> HumanGroup:
+        """From ``human_data.<name>`` (``body_model``, ``estimator``, optional ``com_height``) and the body
+        model's entry ``body_spec``."""
+        return cls(name, body_from_config(spec["body_model"], body_spec), spec["estimator"], spec.get("com_height"))
 
 
-# ============================================================================ fits
-def _profile_sigma(model: CurveModel, scoring: Scoring, curve, beta: float, log_sigma) -> tuple[float, float]:
-    """The best sigma_r (scan of ``log_sigma``, then a bounded minimisation between the scan's
-    neighbours of its minimum) and its RMSE at ``beta``."""
-    r = scoring.score(model.ratio(beta, np.exp(log_sigma)), curve, model.f)
-    k = int(np.nanargmin(r))
-    lo, hi = log_sigma[max(k - 1, 0)], log_sigma[min(k + 1, len(log_sigma) - 1)]
-    res = minimize_scalar(
-        lambda x: float(scoring.score(model.ratio(beta, [math.exp(x)]), curve, model.f)[0]),
-        bounds=(lo, hi),
-        method="bounded",
-        options={"xatol": 1e-5},
-    )
-    if res.fun <= r[k]:
-        return math.exp(res.x), float(res.fun)
-    return float(math.exp(log_sigma[k])), float(r[k])
+@dataclass(frozen=True)
+class GroupFitSettings:
+    """The group and subject fits of config ``fit``: ``alpha``, the grid ``fit.groups`` (:func:`grid_values`;
+    the validated config has it, from ``fit.beta`` / ``fit.sigma_r`` if not given), ``refine``, the objective
+    (``scoring``, :func:`~dipbalance.fit.scoring.objective`) and ``rmse_f_min`` (of the other scorings)."""
+
+    alpha: float
+    grid: FitGrid
+    refine: bool
+    scoring: Scoring
+    rmse_f_min: float
+
+    @classmethod
+    def from_config(cls, fit: Mapping) -> GroupFitSettings:
+        g = fit["groups"]
+        grid = FitGrid(grid_values(g["beta"]), grid_values(g["sigma_r"]))
+        f_min = float(fit["rmse_f_min"])
+        return cls(float(fit["alpha"]), grid, bool(fit["refine"]), objective(fit["scoring"], f_min), f_min)
 
 
-def refine_curve(model: CurveModel, scoring: Scoring, curve, betas, sigma_rs, start: Mapping) -> dict:
-    """Minimum of the RMSE off the grid, from the grid optimum ``start`` (``beta``, ``sigma_r``, ``rmse``).
-
-    The profile ``min_sigma rmse(beta, sigma)`` (sigma_r within the grid's range) is minimised in
-    log beta between the grid neighbours of ``start["beta"]``; both stay within the grid's range.
-    Returns ``start`` if the refinement is not better.
-    """
-    curve = np.asarray(curve, dtype=float)
-    bs = np.unique(np.asarray(betas, dtype=float))
-    ls = np.linspace(math.log(min(sigma_rs)), math.log(max(sigma_rs)), 49)
-    k = int(np.argmin(np.abs(bs - float(start["beta"]))))
-    lo, hi = math.log(bs[max(k - 1, 0)]), math.log(bs[min(k + 1, len(bs) - 1)])
-    if lo == hi:
-        beta = float(bs[k])
+def curve_model(group: HumanGroup, alpha: float, model: ModelSettings) -> CurveModel:
+    """The :class:`~dipbalance.fit.model.CurveModel` of a group made with its estimator (``"filter"``:
+    band-weighted at the band centres of ``model.bands`` for records at ``model.fs`` Hz; ``"spectral"``: at
+    the bins of ``model.spectral``, weighted by its Welch window's kernel, with its method): LQR at ``alpha``
+    with ``model.Q``, divided by the group's CoM height."""
+    if group.estimator == "filter":
+        layout = Layout.filter(model.fs, model.bands)
+    elif group.estimator == "spectral":
+        layout = Layout.spectral(model.spectral)
     else:
-        res = minimize_scalar(
-            lambda x: _profile_sigma(model, scoring, curve, math.exp(x), ls)[1],
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-4},
-        )
-        beta = math.exp(res.x)
-    s, r = _profile_sigma(model, scoring, curve, beta, ls)
-    if not r < float(start["rmse"]):
-        return {"beta": float(start["beta"]), "sigma_r": float(start["sigma_r"]), "rmse": float(start["rmse"])}
-    return {"beta": float(beta), "sigma_r": float(s), "rmse": float(r)}
+        raise ValueError(f"estimator {group.estimator!r} is not one of {list(ESTIMATORS)}")
+    return CurveModel(group.body, LQR(alpha, model.Q), layout, group.com_height)
 
 
 def _other_side(E_i: np.ndarray, betas, sigma_rs, beta: float, split: float) -> tuple[float, float, float]:
@@ -268,82 +212,284 @@ def _other_side(E_i: np.ndarray, betas, sigma_rs, beta: float, split: float) -> 
     return float(betas[ib]), float(sigma_rs[js]), float(E_i[ib, js])
 
 
-def fit_curves(
-    model: CurveModel,
-    betas,
-    sigma_rs,
-    curves,
-    refine: bool = True,
-    beta_split: float = 1.0,
-    scoring: Scoring | None = None,
-) -> tuple[pd.DataFrame, np.ndarray]:
-    """Fit (beta, sigma_r) to each curve: the grid optimum of :meth:`Scoring.score`, then optionally
-    :func:`refine_curve`, scoring the bins of ``scoring`` (an equal-weight linear
-    :class:`~dipbalance.fit.scoring.Scoring`, config ``fit.scoring``; None: every bin).
-
-    Parameters
-    ----------
-    model : CurveModel
-    betas, sigma_rs : sequence of float
-        The grid (:func:`dipbalance.fit.grid.grid_values`).
-    curves : array_like, shape (n_curves, n_f)
-        IP / CoM height at ``model.f`` (NaN: no value).
-    refine : bool
-    beta_split : float
-    scoring : Scoring, optional
+def fit_curves(problem: FitProblem, refine_off_grid: bool = True, beta_split: float = 1.0):
+    """Fit (beta, sigma_r) to each of the problem's curves (``(n_curves, n_f)``): the grid optimum of
+    :func:`~dipbalance.fit.engine.grid_search`, then optionally refined off the grid (:data:`REFINEMENT`).
 
     Returns
     -------
     fits : pandas.DataFrame
         One row per curve, :data:`SUBJECT_COLUMNS` (``*_grid``: the grid optimum; ``beta``,
-        ``sigma_r``, ``rmse``: the refined one, or the grid one without ``refine``; ``at_bound``:
-        which grid limits the optimum lies on, e.g. ``"beta_max"``, empty if none; ``*_other_side``: the
-        best grid point with beta on the other side of ``beta_split``, 1 by default: ankle torque cheaper
-        than hip torque in eq. 7 for beta < 1, dearer for beta > 1; the RMSE can have a minimum on each side).
+        ``sigma_r``, ``rmse``: the refined one, or the grid one without ``refine_off_grid``; ``n_bins``: the
+        bins scored; ``at_bound``: which grid limits the optimum lies on, e.g. ``"beta_max"``, empty if none;
+        ``*_other_side``: the best grid point with beta on the other side of ``beta_split``, 1 by default:
+        ankle torque cheaper than hip torque in eq. 7 for beta < 1, dearer for beta > 1; the RMSE can have a
+        minimum on each side).
     rmse : ndarray, shape (n_curves, n_beta, n_sigma)
         The RMSE grid.
     """
-    betas = np.asarray(betas, dtype=float)
-    sigma_rs = np.asarray(sigma_rs, dtype=float)
-    Y = np.atleast_2d(np.asarray(curves, dtype=float))
-    scoring = scoring or Scoring("all_bins")
-    E = scoring.score(model.grid(betas, sigma_rs), Y, model.f)
+    g = problem.grid
+    betas, sigma_rs = g.values("beta"), g.values("sigma_r")
+    search = grid_search(problem)
     rows = []
-    for i in range(len(Y)):
-        ib, js = np.unravel_index(int(np.nanargmin(E[i])), E[i].shape)
-        start = {"beta": float(betas[ib]), "sigma_r": float(sigma_rs[js]), "rmse": float(E[i, ib, js])}
-        best = refine_curve(model, scoring, Y[i], betas, sigma_rs, start) if refine else start
-        alt = _other_side(E[i], betas, sigma_rs, best["beta"], beta_split)
+    for i, y in enumerate(problem.curves):
+        start = search.best(i)
+        best = refine(problem, y, start, REFINEMENT) if refine_off_grid else start
+        alt = _other_side(search.rmse[i], betas, sigma_rs, best["beta"], beta_split)
         rows.append(
             {
                 **best,
-                "n_bins": int((scoring.bin_weights(model.f, Y[i]) > 0).sum()),
+                "n_bins": int((problem.scoring.bin_weights(problem.f, y) > 0).sum()),
                 "beta_grid": start["beta"],
                 "sigma_r_grid": start["sigma_r"],
                 "rmse_grid": start["rmse"],
-                "at_bound": at_bound(best["beta"], best["sigma_r"], betas, sigma_rs),
+                "at_bound": grid_limits(best, g),
                 "beta_other_side": alt[0],
                 "sigma_r_other_side": alt[1],
                 "rmse_other_side": alt[2],
             }
         )
-    return pd.DataFrame(rows, columns=SUBJECT_COLUMNS), E
+    return pd.DataFrame(rows, columns=SUBJECT_COLUMNS), search.rmse
 
 
-def near_optimal(E: np.ndarray, betas, sigma_rs, rel: float = 0.05) -> dict:
+def near_optimal(E: np.ndarray, grid: FitGrid, rel: float = AMBIGUOUS_REL) -> dict:
     """Range of the grid's beta and sigma_r values whose RMSE (one curve's grid ``E``, ``(n_beta, n_sigma)``)
-    is within ``rel`` of its minimum: how well the curve determines each parameter."""
-    ib, js = np.nonzero(E <= (1 + rel) * np.nanmin(E))
-    b, s = np.asarray(betas, dtype=float)[ib], np.asarray(sigma_rs, dtype=float)[js]
-    return {"rel": float(rel), "beta": [float(b.min()), float(b.max())], "sigma_r": [float(s.min()), float(s.max())]}
+    is within ``rel`` of its minimum (:func:`~dipbalance.fit.engine.profile_interval`): how well the curve
+    determines each parameter."""
+    out = {"rel": float(rel)}
+    for name in ("beta", "sigma_r"):
+        p = profile_interval(E, grid, name, Interval("relative", rel=rel))
+        out[name] = [p["lo"], p["hi"]]
+    return out
 
 
-def rounded(opt: Mapping, model: CurveModel, scoring: Scoring, curve, digits: int = 3) -> dict:
+def rounded(opt: Mapping, problem: FitProblem, curve, digits: int = 3) -> dict:
     """The optimum with beta and sigma_r rounded to ``digits`` significant digits (short set ids,
-    as the grid's), its RMSE recomputed there, and its set id for the model's body."""
+    as the grid's), its RMSE against ``curve`` recomputed there, and its set id for the model's body."""
     b, s = (float(f"{float(opt[k]):.{digits}g}") for k in ("beta", "sigma_r"))
-    r = float(scoring.score(model.ratio(b, [s]), np.asarray(curve, dtype=float), model.f)[0])
-    return {"beta": b, "sigma_r": s, "rmse": r, "pset": pset_id(model.body.name, model.alpha, b, s)}
+    r = float(problem.score(problem.model.ratio(b, [s]), np.asarray(curve, dtype=float))[0])
+    return {"beta": b, "sigma_r": s, "rmse": r, "pset": pset_id(problem.model.body.name, problem.model.alpha, b, s)}
+
+
+def _floats(v) -> list[float]:
+    return [float(x) for x in np.ravel(v)]
+
+
+def _grid_table(name: str, problem: FitProblem, E) -> pd.DataFrame:
+    g, m = problem.grid, problem.model
+    bb, ss = np.repeat(g.values("beta"), len(g.sigma_r)), np.tile(g.values("sigma_r"), len(g.beta))
+    body = m.body.name
+    return pd.DataFrame(
+        {
+            "group": name,
+            "body_model": body,
+            "alpha": m.alpha,
+            "beta": bb,
+            "sigma_r": ss,
+            "rmse": np.ravel(E),
+            "pset": [pset_id(body, m.alpha, b, s) for b, s in zip(bb, ss)],
+        }
+    )
+
+
+def group_fit(group: HumanGroup, problem: FitProblem, settings: GroupFitSettings, sd=None):
+    """Rule group_fit's fit of one group's curve (the problem's one curve, ``(1, n_f)``): the grid table (one
+    row per (beta, sigma_r): ``rmse``, ``pset``) and a dict with ``grid_optimum``, ``refined`` (off the grid if
+    ``settings.refine``), ``optimum`` (the refined one rounded to 3 significant digits, with its ``pset`` id:
+    the set the workflow simulates), ``at_bound``, ``near_optimal``, ``scorings`` (:func:`scoring_variants`;
+    ``sd``: the curve's SD across subjects, if known) and ``curves`` (frequencies, human, model at
+    ``optimum``)."""
+    m, human = problem.model, problem.curves[0]
+    fits, E = fit_curves(problem, settings.refine)
+    best = fits.iloc[0]
+    opt = rounded(best, problem, human)
+    out = {
+        "group": group.name,
+        "body_model": m.body.name,
+        "estimator": group.estimator,
+        "com_height_m": m.height,
+        "body_com_height_m": m.body.com_height_upright,
+        "alpha": m.alpha,
+        "scoring": problem.scoring.name,
+        "scoring_f_min_hz": problem.scoring.floor,
+        "n_bins": int(best["n_bins"]),
+        "grid": {
+            "beta": _floats(problem.grid.beta),
+            "sigma_r": _floats(problem.grid.sigma_r),
+            "refine": settings.refine,
+        },
+        "grid_optimum": {k: float(best[f"{k}_grid"]) for k in ("beta", "sigma_r", "rmse")},
+        "refined": {k: float(best[k]) for k in ("beta", "sigma_r", "rmse")},
+        "optimum": opt,
+        "at_bound": str(best["at_bound"]),
+        "near_optimal": near_optimal(E[0], problem.grid, AMBIGUOUS_REL),
+        "scorings": scoring_variants(problem, sd, settings.rmse_f_min),
+        "curves": {
+            "f_hz": _floats(m.f),
+            "human": _floats(human),
+            "model": _floats(m.ratio(opt["beta"], [opt["sigma_r"]])[0]),
+        },
+    }
+    return _grid_table(group.name, problem, E[0]), out
+
+
+def scoring_variants(problem: FitProblem, sd, rmse_f_min: float) -> dict:
+    """The group curve's grid optimum under each scoring (1/SE^2: ``sd``, the curve's SD across subjects,
+    proportional to the SE; none without it)."""
+    out = {}
+    for sc in scorings(rmse_f_min):
+        if sc.weights == "inverse_variance" and sd is None:
+            out[sc.name] = {"beta": None, "sigma_r": None, "score": None, "censored": None, "at_bound": "no SE"}
+            continue
+        p = replace(problem, scoring=sc, se=None if sd is None else np.asarray(sd, dtype=float)[None])
+        r = fit_scored(p).iloc[0]
+        out[sc.name] = {k: (bool(r[k]) if k == "censored" else r[k]) for k in ("beta", "sigma_r", "score", "censored")}
+        out[sc.name]["at_bound"] = str(r["at_bound"])
+    return out
+
+
+def confirmation(summary: pd.DataFrame, opt: Mapping, com_height: str) -> dict:
+    """The simulated optimum of a group fit (``opt``: its ``optimum.json``) from the set's ``summary.parquet``
+    (filter) or ``spectral.parquet`` (co-spectral: the mean of the per-trial values, as the human curves): its
+    IP / (the group's CoM height) per frequency (``f``, ``mean``, ``lo``, ``hi``), ``status``, ``n_trials``
+    and ``rmse`` against the human curve over the bins the fit scored. ``com_height``: config
+    ``analysis.com_height``, what the filter summary's IP/CoM was divided by (``upright`` or ``trial_mean``)."""
+    col = "f_center_hz" if "f_center_hz" in summary.columns else "f_hz"
+    df = summary.sort_values(col)
+    status = str(df["status"].iloc[0])
+    if opt["estimator"] == "spectral":
+        height = float(df["com_height_m"].mean())
+    else:
+        height = float(df["com_z_mean"].iloc[0]) if com_height == "trial_mean" else float(opt["body_com_height_m"])
+    scale = height / float(opt["com_height_m"])
+    mean, lo, hi = (df[c].to_numpy(float) * scale for c in ("ip_ratio_mean", "ip_ratio_ci95_low", "ip_ratio_ci95_high"))
+    f = np.asarray(opt["curves"]["f_hz"], dtype=float)
+    human = np.where(f >= opt["scoring_f_min_hz"] - 1e-9, np.asarray(opt["curves"]["human"], dtype=float), np.nan)
+    ok = status == "ok" and len(mean) == len(human)
+    return {
+        "f": df[col].to_numpy(float),
+        "mean": mean,
+        "lo": lo,
+        "hi": hi,
+        "status": status,
+        "n_trials": int(df["n_trials"].min()) if status == "ok" else 0,
+        "rmse": float(rmse(mean, human, np.isfinite(mean).astype(float))) if ok else float("nan"),
+    }
+
+
+# ============================================================================ subjects
+def fit_scored(problem: FitProblem, split: float = 1.0) -> pd.DataFrame:
+    """Each of the problem's curves' grid optimum under its scoring: ``beta``, ``sigma_r``, ``score``,
+    ``at_bound`` (the grid limits it lies on), ``censored`` (on a limit: the true optimum may lie beyond),
+    ``above_split``."""
+    search = grid_search(problem)
+    rows = []
+    for i in range(len(search.rmse)):
+        best = search.best(i)
+        bound = grid_limits(best, problem.grid)
+        rows.append(
+            {
+                "scoring": problem.scoring.name,
+                "beta": best["beta"],
+                "sigma_r": best["sigma_r"],
+                "score": best["rmse"],
+                "at_bound": bound,
+                "censored": bool(bound),
+                "above_split": best["beta"] > split,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def subject_trials(trials: pd.DataFrame, freqs) -> dict[int, np.ndarray]:
+    """Subject -> its single-trial curves, shape (n_trials, n_f) (NaN where a trial has no value)."""
+    freqs = np.asarray(freqs, dtype=float)
+    df = trials.assign(k=np.searchsorted(freqs, trials["f_hz"].to_numpy(float) - 1e-9))
+    out = {}
+    for subj, g in df.groupby("subject", sort=True):
+        wide = g.pivot_table(index="trial", columns="k", values="ip_ratio", aggfunc="mean")
+        out[int(subj)] = wide.reindex(columns=range(len(freqs))).to_numpy(float)
+    return out
+
+
+def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every multiset of ``n`` draws from ``n`` trials as counts (m, n), and its bootstrap probability."""
+    combos = list(combinations_with_replacement(range(n), n))
+    counts = np.zeros((len(combos), n))
+    for i, c in enumerate(combos):
+        np.add.at(counts[i], list(c), 1)
+    logp = math.lgamma(n + 1) - np.sum([[math.lgamma(k + 1) for k in row] for row in counts], axis=1) - n * math.log(n)
+    p = np.exp(logp)
+    return counts, p / p.sum()
+
+
+def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every multiset of ``n`` draws from ``n`` trials as counts (m, n), and its bootstrap probability."""
+    combos = list(combinations_with_replacement(range(n), n))
+    counts = np.zeros((len(combos), n))
+    for i, c in enumerate(combos):
+        np.add.at(counts[i], list(c), 1)
+    logp = math.lgamma(n + 1) - np.sum([[math.lgamma(k + 1) for k in row] for row in counts], axis=1) - n * math.log(n)
+    p = np.exp(logp)
+    return counts, p / p.sum()
+
+
+def bootstrap_over_trials(problem: FitProblem, trials: np.ndarray, split: float = 1.0) -> dict:
+    """The exact bootstrap of one subject's fit over its trials (every multiset of its ``n`` trials,
+    weighted by its multinomial probability; n <= 7), each resampled curve refitted on the problem's grid
+    under its scoring (:func:`~dipbalance.fit.engine.refit_replicates`): the 2.5 and 97.5 % points of beta
+    and the probability that the refitted beta lies above ``split``."""
+    x = np.asarray(trials, dtype=float)
+    n = x.shape[0]
+    if n < 2 or n > 7:
+        return {"beta_boot_low": math.nan, "beta_boot_high": math.nan, "share_boot_above": math.nan}
+    counts, prob = _multisets(n)
+    ok = np.isfinite(x)
+    num = counts @ np.where(ok, x, 0.0)
+    den = counts @ ok.astype(float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        curves = np.where(den > 0, num / den, np.nan)
+    b = refit_replicates(problem, curves)[:, 0]
+    order = np.argsort(b)
+    cdf = np.cumsum(prob[order])
+    q = lambda p: float(b[order][min(int(np.searchsorted(cdf, p)), len(b) - 1)])  # noqa: E731
+    return {
+        "beta_boot_low": q(0.025),
+        "beta_boot_high": q(0.975),
+        "share_boot_above": min(1.0, float(prob[b > split].sum())),
+    }
+
+
+def subject_sensitivity(problem: FitProblem, trials: list, rmse_f_min: float, split: float = 1.0) -> pd.DataFrame:
+    """Per subject (``trials``: its single-trial curves, (n_trials, n_f), in the order of the fits): the grid
+    optimum under each of :func:`~dipbalance.fit.scoring.scorings` (``beta_<scoring>``, ``sigma_r_<scoring>``,
+    ``censored_<scoring>``), the per-bin SE for 1/SE^2 being the SD across the subject's trials / sqrt(n);
+    and the exact bootstrap over its trials of the fit under the problem's scoring (the fits' objective,
+    config ``fit.scoring``; :func:`bootstrap_over_trials`)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        curves = np.vstack([np.nanmean(t, axis=0) for t in trials])
+        n = np.vstack([np.isfinite(t).sum(axis=0) for t in trials])
+        se = np.vstack([np.nanstd(t, axis=0, ddof=1) for t in trials]) / np.sqrt(n)
+    out = pd.DataFrame(index=range(len(trials)))
+    for sc in scorings(rmse_f_min):
+        f = fit_scored(replace(problem, curves=curves, scoring=sc, se=se), split)
+        out[f"beta_{sc.name}"] = f["beta"].to_numpy()
+        out[f"sigma_r_{sc.name}"] = f["sigma_r"].to_numpy()
+        out[f"censored_{sc.name}"] = f["censored"].to_numpy()
+    boot = [bootstrap_over_trials(problem, t, split) for t in trials]
+    return pd.concat([out, pd.DataFrame(boot, index=out.index)], axis=1)
+
+
+def subject_fits(problem: FitProblem, trials: list, settings: GroupFitSettings) -> pd.DataFrame:
+    """Rule subject_fits' fits of one group's subjects (the problem's curves: each subject's mean curve;
+    ``trials``: each subject's single-trial curves): :func:`fit_curves`, :func:`subject_sensitivity` and the
+    profile range of beta with the RMSE within :data:`AMBIGUOUS_REL` of its minimum (``beta_profile_low``,
+    ``beta_profile_high``)."""
+    fits, E = fit_curves(problem, settings.refine)
+    sens = subject_sensitivity(problem, trials, settings.rmse_f_min)
+    prof = [near_optimal(e, problem.grid, AMBIGUOUS_REL)["beta"] for e in E]
+    sens = sens.assign(beta_profile_low=[p[0] for p in prof], beta_profile_high=[p[1] for p in prof])
+    return pd.concat([fits, sens], axis=1)
 
 
 def subject_curves(trials: pd.DataFrame, freqs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -475,60 +621,3 @@ def _effects(x, y, cens_a, cens_b, level: float) -> dict:
         "median_uncensored_b": float(np.median(y[~cb])) if (~cb).any() else math.nan,
         "wording": f"locations {words}; shares above 1 {share}",
     }
-
-
-# ============================================================================ estimator bias
-def estimate_vs_closed_form(mean, se, n_trials, closed_form) -> dict:
-    """An estimate (``mean`` with standard error ``se`` per frequency) against the closed-form expectation.
-
-    Returns ``n_trials``, ``mc_mean``, ``mc_se``, ``closed_form``, ``bias`` (mean - closed form),
-    ``rel_bias`` (bias / closed form), ``rel_se`` and ``z`` (bias / SE), as arrays.
-    """
-    mean, se, cf = (np.asarray(v, dtype=float) for v in (mean, se, closed_form))
-    return {
-        "n_trials": np.broadcast_to(n_trials, mean.shape),
-        "mc_mean": mean,
-        "mc_se": se,
-        "closed_form": cf,
-        "bias": mean - cf,
-        "rel_bias": (mean - cf) / cf,
-        "rel_se": se / np.abs(cf),
-        "z": (mean - cf) / se,
-    }
-
-
-def mc_vs_closed_form(ip_trials, closed_form) -> dict:
-    """Monte Carlo mean of per-trial IP estimates (``(n_trials, n_f)``) against the closed form, per
-    frequency, with SE = SD / sqrt(n) (:func:`estimate_vs_closed_form`)."""
-    ip = np.atleast_2d(np.asarray(ip_trials, dtype=float))
-    n = np.sum(np.isfinite(ip), axis=0)
-    return estimate_vs_closed_form(np.nanmean(ip, axis=0), np.nanstd(ip, axis=0, ddof=1) / np.sqrt(n), n, closed_form)
-
-
-def jackknife_pooled(G: np.ndarray, method: str = "tls") -> tuple[np.ndarray, np.ndarray]:
-    """IP of the trial-averaged cross-spectra ``G`` (``(n_trials, n_f, 2, 2)``) and its jackknife SE
-    (leave one trial out)."""
-    n = G.shape[0]
-    pooled = ip_from_cross_spectra(G.mean(axis=0), method)
-    loo = ip_from_cross_spectra((G.sum(axis=0)[None] - G) / (n - 1), method)
-    se = np.sqrt((n - 1) / n * np.sum((loo - loo.mean(axis=0)) ** 2, axis=0))
-    return pooled, se
-
-
-def window_summary(bias: pd.DataFrame, lo: float, hi: float, keys=("pset", "estimator")) -> pd.DataFrame:
-    """Per set and estimator: the bias over the frequencies in ``[lo, hi]`` Hz (``n_freqs``; mean
-    ``bias_m`` and ``rel_bias``; mean ``|rel_bias|``; the largest ``|z|``)."""
-    sel = bias[(bias["f_hz"] >= lo - 1e-9) & (bias["f_hz"] <= hi + 1e-9)]
-    g = sel.groupby(list(keys), sort=False)
-    out = pd.DataFrame(
-        {
-            "n_freqs": g["f_hz"].size(),
-            "f_min_hz": g["f_hz"].min(),
-            "f_max_hz": g["f_hz"].max(),
-            "mean_bias_m": g["bias_m"].mean(),
-            "mean_rel_bias": g["rel_bias"].mean(),
-            "mean_abs_rel_bias": g["rel_bias"].apply(lambda v: float(np.mean(np.abs(v)))),
-            "max_abs_z": g["z"].apply(lambda v: float(np.max(np.abs(v)))),
-        }
-    )
-    return out.reset_index()

@@ -77,7 +77,7 @@ def ip_from_noise_components(A: np.ndarray, B: np.ndarray, sigma_rs, method: str
 
 def pointwise_ip(body: BodyParams, K, f, sigma_r: float, method: str = "tls") -> np.ndarray:
     """Closed-form IP height (m) at the frequencies ``f`` (the co-spectral estimator's expectation)."""
-    return ip_from_noise_components(*noise_components(body, K, pointwise_weights(f)), [sigma_r], method)[0]
+    return Layout.pointwise(f, method).ip(body, K, sigma_r)
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +91,10 @@ class Layout:
     @property
     def f(self) -> np.ndarray:
         return self.weights.centers
+
+    def ip(self, body: BodyParams, K, sigma_r: float) -> np.ndarray:
+        """IP height (m) at the layout's frequencies of the loop ``u = -K x`` with noise ratio ``sigma_r``."""
+        return ip_from_noise_components(*noise_components(body, K, self.weights), [sigma_r], self.method)[0]
 
     @classmethod
     def filter(cls, fs: float, bands: IPSettings) -> Layout:

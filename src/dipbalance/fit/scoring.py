@@ -1,13 +1,12 @@
-"""How much a fit of (beta, sigma_r) hinges on its scoring, and group comparisons that follow the evidence.
+"""The objective of every fit, and group comparisons that follow the evidence.
 
+- :func:`rmse`: the one weighted, masked root-mean-square residual, vectorised over model curves (a grid)
+  and data curves (subjects, bootstrap replicates).
 - :class:`Scoring`: the objective's frequency range and weights as explicit settings: every bin or
   the bins from ``f_min`` Hz; equal weights or ``1 / SE^2`` per bin; residuals of IP/CoM or of its
-  logarithm. :func:`scorings` gives the four variants the report shows (all bins; from
-  ``fit.rmse_f_min``; 1/SE^2; log residuals); :meth:`Scoring.score` evaluates one (:func:`rmse`) on a model grid,
-  vectorised over curves, and :func:`fit_scored` takes each curve's grid optimum.
-- :func:`subject_trials` and :func:`bootstrap_over_trials`: a subject's uncertainty from its own
-  trials (the exact bootstrap distribution: every multiset of its trials, with its multinomial
-  weight), besides the profile of the objective (:func:`dipbalance.fit.groups.near_optimal`).
+  logarithm (:meth:`Scoring.score`). :func:`objective` is the one a fit uses (config ``fit.scoring``);
+  :func:`scorings` gives the four variants the report shows (all bins; from ``fit.rmse_f_min``; 1/SE^2;
+  log residuals), each subject's optimum under them is :func:`dipbalance.fit.groups.subject_sensitivity`.
 - :func:`mode_summary`: censored estimates (on a grid limit) counted apart, not averaged as
   observed; the share on each side of beta = 1 (the two modes).
 - :func:`group_effects`: two groups' per-subject estimates as effect sizes with CIs (Hodges-Lehmann
@@ -21,10 +20,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from itertools import combinations_with_replacement
 
 import numpy as np
-import pandas as pd
 
 from ..core.inference import (
     fisher_exact,
@@ -35,33 +32,15 @@ from ..core.inference import (
 )
 
 __all__ = [
-    "at_bound",
     "Scoring",
     "scorings",
     "OBJECTIVES",
     "objective",
-    "objective_floor",
     "rmse",
-    "fit_scored",
-    "subject_trials",
-    "bootstrap_over_trials",
     "mode_summary",
     "group_effects",
     "effect_wording",
-    "subject_sensitivity",
 ]
-
-
-def at_bound(beta: float, sigma_r: float, betas, sigma_rs, rtol: float = 1e-3) -> str:
-    """Which grid limits ``(beta, sigma_r)`` lies on (``"beta_max,sigma_r_min"``; empty if none): an optimum
-    there is censored (the objective may keep falling beyond the grid)."""
-    out = []
-    for name, v, grid in (("beta", beta, betas), ("sigma_r", sigma_r, sigma_rs)):
-        if v <= min(grid) * (1 + rtol):
-            out.append(f"{name}_min")
-        elif v >= max(grid) * (1 - rtol):
-            out.append(f"{name}_max")
-    return ",".join(out)
 
 
 #: Smallest model IP/CoM whose logarithm a log-residual scoring takes (below: clipped).
@@ -183,89 +162,6 @@ def objective(name: str, rmse_f_min: float) -> Scoring:
     return next(s for s in scorings(rmse_f_min) if s.name == name)
 
 
-def objective_floor(name: str, rmse_f_min: float) -> float:
-    """The lowest frequency (Hz) the objective ``name`` (:func:`objective`) scores: ``rmse_f_min`` or 0."""
-    return objective(name, rmse_f_min).floor
-
-
-def fit_scored(
-    model, betas, sigma_rs, curves, scoring: Scoring, se=None, split: float = 1.0, grid=None
-) -> pd.DataFrame:
-    """Each curve's grid optimum under ``scoring``: ``beta``, ``sigma_r``, ``score``, ``at_bound`` (the grid
-    limits it lies on), ``censored`` (on a limit: the true optimum may lie beyond), ``above_split``."""
-    betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
-    G = model.grid(betas, sigma_rs) if grid is None else grid
-    E = scoring.score(G, np.atleast_2d(np.asarray(curves, dtype=float)), model.f, se)
-    rows = []
-    for e in E:
-        ib, js = np.unravel_index(int(np.nanargmin(e)), e.shape)
-        b, s = float(betas[ib]), float(sigma_rs[js])
-        bound = at_bound(b, s, betas, sigma_rs)
-        rows.append(
-            {
-                "scoring": scoring.name,
-                "beta": b,
-                "sigma_r": s,
-                "score": float(e[ib, js]),
-                "at_bound": bound,
-                "censored": bool(bound),
-                "above_split": b > split,
-            }
-        )
-    return pd.DataFrame(rows)
-
-
-def subject_trials(trials: pd.DataFrame, freqs) -> dict[int, np.ndarray]:
-    """Subject -> its single-trial curves, shape (n_trials, n_f) (NaN where a trial has no value)."""
-    freqs = np.asarray(freqs, dtype=float)
-    df = trials.assign(k=np.searchsorted(freqs, trials["f_hz"].to_numpy(float) - 1e-9))
-    out = {}
-    for subj, g in df.groupby("subject", sort=True):
-        wide = g.pivot_table(index="trial", columns="k", values="ip_ratio", aggfunc="mean")
-        out[int(subj)] = wide.reindex(columns=range(len(freqs))).to_numpy(float)
-    return out
-
-
-def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every multiset of ``n`` draws from ``n`` trials as counts (m, n), and its bootstrap probability."""
-    combos = list(combinations_with_replacement(range(n), n))
-    counts = np.zeros((len(combos), n))
-    for i, c in enumerate(combos):
-        np.add.at(counts[i], list(c), 1)
-    logp = math.lgamma(n + 1) - np.sum([[math.lgamma(k + 1) for k in row] for row in counts], axis=1) - n * math.log(n)
-    p = np.exp(logp)
-    return counts, p / p.sum()
-
-
-def bootstrap_over_trials(
-    model, betas, sigma_rs, trials: np.ndarray, scoring: Scoring, split: float = 1.0, grid=None
-) -> dict:
-    """The exact bootstrap of one subject's fit over its trials (every multiset of its ``n`` trials,
-    weighted by its multinomial probability; n <= 7): the 2.5 and 97.5 % points of beta and the
-    probability that the refitted beta lies above ``split``."""
-    x = np.asarray(trials, dtype=float)
-    n = x.shape[0]
-    if n < 2 or n > 7:
-        return {"beta_boot_low": math.nan, "beta_boot_high": math.nan, "share_boot_above": math.nan}
-    counts, prob = _multisets(n)
-    ok = np.isfinite(x)
-    num = counts @ np.where(ok, x, 0.0)
-    den = counts @ ok.astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        curves = np.where(den > 0, num / den, np.nan)
-    G = model.grid(betas, sigma_rs) if grid is None else grid
-    fit = fit_scored(model, betas, sigma_rs, curves, scoring, grid=G)
-    b = fit["beta"].to_numpy(float)
-    order = np.argsort(b)
-    cdf = np.cumsum(prob[order])
-    q = lambda p: float(b[order][min(int(np.searchsorted(cdf, p)), len(b) - 1)])  # noqa: E731
-    return {
-        "beta_boot_low": q(0.025),
-        "beta_boot_high": q(0.975),
-        "share_boot_above": min(1.0, float(prob[b > split].sum())),
-    }
-
-
 def mode_summary(values, censored, split: float = 1.0) -> dict:
     """Counts on each side of ``split`` (the two modes) and the median of the uncensored values only."""
     v = np.asarray(values, dtype=float)
@@ -328,27 +224,3 @@ def effect_wording(p: float, power: float, ci: tuple[float, float], null: float,
             "holds both no effect and effects of practical size"
         )
     return f"no difference detected (p {p:.2g}); the CI {ci[0]:.3g}–{ci[1]:.3g} bounds the effect"
-
-
-def subject_sensitivity(
-    model, betas, sigma_rs, trials: list, rmse_f_min: float, main: Scoring, split: float = 1.0
-) -> pd.DataFrame:
-    """Per subject (``trials``: its single-trial curves, (n_trials, n_f), in the order of the fits): the grid
-    optimum under each of :func:`scorings` (``beta_<scoring>``, ``sigma_r_<scoring>``,
-    ``censored_<scoring>``), the per-bin SE for 1/SE^2 being the SD across the subject's trials / sqrt(n);
-    and the exact bootstrap over its trials of the fit under ``main`` (the fits' objective, config
-    ``fit.scoring``; :func:`bootstrap_over_trials`)."""
-    betas, sigma_rs = np.asarray(betas, dtype=float), np.asarray(sigma_rs, dtype=float)
-    G = model.grid(betas, sigma_rs)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        curves = np.vstack([np.nanmean(t, axis=0) for t in trials])
-        n = np.vstack([np.isfinite(t).sum(axis=0) for t in trials])
-        se = np.vstack([np.nanstd(t, axis=0, ddof=1) for t in trials]) / np.sqrt(n)
-    out = pd.DataFrame(index=range(len(trials)))
-    for sc in scorings(rmse_f_min):
-        f = fit_scored(model, betas, sigma_rs, curves, sc, se, split, grid=G)
-        out[f"beta_{sc.name}"] = f["beta"].to_numpy()
-        out[f"sigma_r_{sc.name}"] = f["sigma_r"].to_numpy()
-        out[f"censored_{sc.name}"] = f["censored"].to_numpy()
-    boot = [bootstrap_over_trials(model, betas, sigma_rs, t, main, split, grid=G) for t in trials]
-    return pd.concat([out, pd.DataFrame(boot, index=out.index)], axis=1)

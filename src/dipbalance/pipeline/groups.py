@@ -18,41 +18,28 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 
-from ..core.bands import SpectralSettings
-from ..core.closed_form import band_weights, ip_from_components, noise_components, welch_weights
-from ..core.ip import IPSettings, estimate_ip
-from ..core.model import BodyParams, body_from_config
-from ..core.spectral import cross_spectra, ip_from_cross_spectra
-from ..core.study import PSET_COLUMNS, pset_id
-from ..fit.grid import grid_values
+from ..fit.bias import BIAS_COLUMNS, set_bias, window_summary
+from ..fit.engine import FitProblem
 from ..fit.groups import (
+    AMBIGUOUS_REL,
     SUBJECT_COLUMNS,
     TEST_COLUMNS,
+    GroupFitSettings,
+    HumanGroup,
     compare_groups,
+    confirmation,
     curve_model,
-    estimate_vs_closed_form,
-    fit_curves,
-    jackknife_pooled,
-    mc_vs_closed_form,
-    near_optimal,
-    rounded,
+    group_fit,
     subject_curves,
-    window_summary,
-)
-from ..fit.model import ip_from_noise_components, pointwise_ip
-from ..fit.scoring import (
-    fit_scored,
-    mode_summary,
-    objective,
-    scorings,
-    subject_sensitivity,
+    subject_fits,
     subject_trials,
 )
+from ..fit.model import ModelSettings
+from ..fit.scoring import mode_summary
 from ..io import (
     atomic_path,
     read_human_curve,
@@ -72,7 +59,6 @@ __all__ = [
     "SUBJECT_FIT_COLUMNS",
     "BIAS_COLUMNS",
     "BIAS_WINDOW",
-    "group_grid",
     "run_group_fit",
     "run_group_fits",
     "run_subject_fits",
@@ -161,194 +147,41 @@ SUBJECT_FIT_COLUMNS = [
     "beta_profile_low",
     "beta_profile_high",
 ]
-#: Columns of ``results/tables/estimator_bias.csv`` (IP in metres; ``bias_ratio``: bias / CoM height).
-BIAS_COLUMNS = [
-    "pset",
-    "body_model",
-    "alpha",
-    "beta",
-    "sigma_r",
-    "estimator",
-    "closed_form",
-    "f_hz",
-    "n_trials",
-    "mc_mean_m",
-    "mc_se_m",
-    "closed_form_m",
-    "bias_m",
-    "rel_bias",
-    "rel_se",
-    "z",
-    "bias_ratio",
-    "com_height_m",
-    "status",
-]
 #: Frequencies (Hz) of "0.5-1 Hz" in the bias summary: the band centres 0.5, 0.7, 0.9 and the spectral
 #: bins 0.488 ... 0.977 Hz.
 BIAS_WINDOW = (0.45, 1.0)
 BIAS_WINDOW_LABEL = "0.5–1 Hz"
-#: Near-optimal: an RMSE within this fraction of the minimum (the ranges ``*_near_*`` in group_fits.csv;
-#: a subject whose best fit on the other side of beta = 1 is this close is counted as undecided).
-AMBIGUOUS_REL = 0.05
 
 
 # ============================================================================ group fit
-def group_grid(fit_cfg: Mapping) -> tuple[np.ndarray, np.ndarray]:
-    """The (beta, sigma_r) grid of the group and subject fits: ``fit.groups.beta`` / ``.sigma_r``
-    (:func:`grid_values`; the validated config has them, from ``fit.beta`` / ``fit.sigma_r`` if not
-    given)."""
-    g = fit_cfg["groups"]
-    return grid_values(g["beta"]), grid_values(g["sigma_r"])
-
-
-def _model(group: Mapping, body_spec: Mapping, fit_cfg: Mapping, analysis: Mapping, fs: float, Q):
-    body = body_from_config(group["body_model"], body_spec)
-    return curve_model(
-        body,
-        float(fit_cfg["alpha"]),
-        group["estimator"],
-        fs,
-        IPSettings.from_config(analysis),
-        SpectralSettings.from_config(analysis["spectral"]),
-        group.get("com_height"),
-        Q,
-    )
-
-
-def _floats(v) -> list[float]:
-    return [float(x) for x in np.ravel(v)]
-
-
-def _grid_table(name: str, model, betas, sigmas, E) -> pd.DataFrame:
-    bb, ss = np.repeat(betas, len(sigmas)), np.tile(sigmas, len(betas))
-    body = model.body.name
-    return pd.DataFrame(
-        {
-            "group": name,
-            "body_model": body,
-            "alpha": model.alpha,
-            "beta": bb,
-            "sigma_r": ss,
-            "rmse": np.ravel(E),
-            "pset": [pset_id(body, model.alpha, b, s) for b, s in zip(bb, ss)],
-        }
-    )
-
-
 def run_group_fit(
-    name: str,
-    group: Mapping,
-    body_spec: Mapping,
-    fit_cfg: Mapping,
-    analysis: Mapping,
-    fs: float,
-    human_path,
-    out_grid,
-    out_optimum,
-    Q=None,
+    group: HumanGroup, model: ModelSettings, settings: GroupFitSettings, human_path, out_grid, out_optimum
 ) -> dict:
-    """Checkpoint ``group_fit``: closed-form fit of one human group's curve (:func:`fit_curves`).
+    """Rule ``group_fit``: closed-form fit of one human group's curve (:func:`~dipbalance.fit.groups.group_fit`).
 
     The RMSE is over the frequencies of config ``fit.scoring`` (:func:`~dipbalance.fit.scoring.objective`:
     from ``fit.rmse_f_min`` or all of them, as the body-model fit of rule fit_grid); the model is the group's
     estimator's closed form for its body model, divided by the group's ``com_height`` (default the body's upright
-    CoM height).
+    CoM height); the 1/SE^2 scoring takes the file's ``ip_ratio_sd`` where it has one.
     Writes the grid (one row per (beta, sigma_r): ``rmse``, ``pset``) and a JSON with ``grid_optimum``,
     ``refined`` (off the grid if ``fit.refine``), ``optimum`` (the refined one rounded to 3 significant
     digits, with its ``pset`` id: the set the workflow simulates), ``at_bound`` and ``curves``
     (frequencies, human, model at ``optimum``).
     """
     t0 = time.perf_counter()
-    model = _model(group, body_spec, fit_cfg, analysis, fs, Q)
-    betas, sigmas = group_grid(fit_cfg)
-    human = read_human_curve(human_path, model.f)
-    refine = bool(fit_cfg["refine"])
-    main = objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"]))
-    fits, E = fit_curves(model, betas, sigmas, human[None], refine=refine, scoring=main)
+    cm = curve_model(group, settings.alpha, model)
+    human = read_human_curve(human_path, cm.f)
     table = read_table(human_path)
     sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
-    best = fits.iloc[0]
-    opt = rounded(best, model, main, human)
-    out = {
-        "group": name,
-        "body_model": group["body_model"],
-        "estimator": group["estimator"],
-        "com_height_m": model.height,
-        "body_com_height_m": model.body.com_height_upright,
-        "alpha": model.alpha,
-        "scoring": main.name,
-        "scoring_f_min_hz": main.f_min or 0.0,
-        "n_bins": int(best["n_bins"]),
-        "grid": {"beta": _floats(betas), "sigma_r": _floats(sigmas), "refine": refine},
-        "grid_optimum": {k: float(best[f"{k}_grid"]) for k in ("beta", "sigma_r", "rmse")},
-        "refined": {k: float(best[k]) for k in ("beta", "sigma_r", "rmse")},
-        "optimum": opt,
-        "at_bound": str(best["at_bound"]),
-        "near_optimal": near_optimal(E[0], betas, sigmas, AMBIGUOUS_REL),
-        "scorings": _scorings(model, betas, sigmas, human, sd, float(fit_cfg["rmse_f_min"])),
-        "curves": {
-            "f_hz": _floats(model.f),
-            "human": _floats(human),
-            "model": _floats(model.ratio(opt["beta"], [opt["sigma_r"]])[0]),
-        },
-        "seconds": time.perf_counter() - t0,
-    }
-    write_table(
-        _grid_table(name, model, betas, sigmas, E[0]),
-        out_grid,
-        metadata={"group": name, "body_model": group["body_model"]},
-    )
+    grid, out = group_fit(group, FitProblem(cm, settings.grid, human[None], settings.scoring), settings, sd)
+    out["seconds"] = time.perf_counter() - t0
+    write_table(grid, out_grid, metadata={"group": group.name, "body_model": out["body_model"]})
     write_json(out_optimum, out)
     return out
 
 
-def _scorings(model, betas, sigmas, human, sd, rmse_f_min: float) -> dict:
-    """The group curve's grid optimum under each scoring (1/SE^2: the file's ``ip_ratio_sd`` across subjects,
-    proportional to the SE; none without it)."""
-    G = model.grid(betas, sigmas)
-    out = {}
-    for sc in scorings(rmse_f_min):
-        if sc.weights == "inverse_variance" and sd is None:
-            out[sc.name] = {"beta": None, "sigma_r": None, "score": None, "censored": None, "at_bound": "no SE"}
-            continue
-        r = fit_scored(model, betas, sigmas, human[None], sc, None if sd is None else sd[None], grid=G).iloc[0]
-        out[sc.name] = {k: (bool(r[k]) if k == "censored" else r[k]) for k in ("beta", "sigma_r", "score", "censored")}
-        out[sc.name]["at_bound"] = str(r["at_bound"])
-    return out
-
-
 # ============================================================================ confirmation
-def _sim_height(df: pd.DataFrame, estimator: str, analysis: Mapping, body_height: float) -> float:
-    """The CoM height the simulated set's IP/CoM was divided by (``analysis.com_height``)."""
-    if estimator == "spectral":
-        return float(df["com_height_m"].mean())
-    return float(df["com_z_mean"].iloc[0]) if analysis["com_height"] == "trial_mean" else float(body_height)
-
-
-def _simulated(path, opt: Mapping, analysis: Mapping) -> dict:
-    """The simulated optimum's IP / (the group's CoM height) per frequency, from ``summary.parquet``
-    (filter) or ``spectral.parquet`` (co-spectral: the mean of the per-trial values, as the human curves)."""
-    df = read_table(path)
-    df = df.sort_values("f_center_hz" if "f_center_hz" in df.columns else "f_hz")
-    status = str(df["status"].iloc[0])
-    scale = _sim_height(df, opt["estimator"], analysis, opt["body_com_height_m"]) / float(opt["com_height_m"])
-    f = df["f_center_hz" if "f_center_hz" in df.columns else "f_hz"].to_numpy(float)
-    cols = [df[c].to_numpy(float) * scale for c in ("ip_ratio_mean", "ip_ratio_ci95_low", "ip_ratio_ci95_high")]
-    return {
-        "f": f,
-        "mean": cols[0],
-        "lo": cols[1],
-        "hi": cols[2],
-        "status": status,
-        "n_trials": int(df["n_trials"].min()) if status == "ok" else 0,
-    }
-
-
 def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
-    f = np.asarray(opt["curves"]["f_hz"], dtype=float)
-    human = np.where(f >= opt["scoring_f_min_hz"] - 1e-9, np.asarray(opt["curves"]["human"], dtype=float), np.nan)
-    ok = sim["status"] == "ok" and len(sim["mean"]) == len(human)
-    sim_rmse = float(np.sqrt(np.nanmean((sim["mean"] - human) ** 2))) if ok else float("nan")
     o, r, g, near = opt["optimum"], opt["refined"], opt["grid_optimum"], opt["near_optimal"]
     return {
         "group": name,
@@ -361,7 +194,7 @@ def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
         "sigma_r": o["sigma_r"],
         "rmse": o["rmse"],
         "n_bins": opt["n_bins"],
-        "sim_rmse": sim_rmse,
+        "sim_rmse": sim["rmse"],
         "sim_n_trials": sim["n_trials"],
         "sim_status": sim["status"],
         "pset": o["pset"],
@@ -417,7 +250,7 @@ def run_group_fits(
     rows, curves = [], []
     for name, op, cp, hp in zip(names, optimum_paths, confirm_paths, human_paths, strict=True):
         opt = read_json(op)
-        sim = _simulated(cp, opt, analysis)
+        sim = confirmation(read_table(cp), opt, analysis["com_height"])
         rows.append(_group_row(name, opt, sim))
         curves.append(_group_curves(name, opt, sim, read_table(hp)))
     fits = pd.DataFrame(rows, columns=GROUP_FIT_COLUMNS)
@@ -428,106 +261,40 @@ def run_group_fits(
 
 # ============================================================================ subject fits
 def run_subject_fits(
-    names: Sequence[str],
-    groups: Mapping,
-    body_specs: Mapping,
+    groups: Sequence[HumanGroup],
+    model: ModelSettings,
+    settings: GroupFitSettings,
     subject_paths: Sequence,
     optimum_paths: Sequence,
-    fit_cfg: Mapping,
-    analysis: Mapping,
-    fs: float,
     figures: Mapping,
-    out_fits,
-    out_tests,
-    fig_outputs: Sequence,
-    Q=None,
+    out: Mapping,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Rule ``subject_fits``: the group fit applied to each subject's mean curve (one ratio grid per group,
-    :func:`fit_curves`), the two-sample tests between groups (:func:`compare_groups`) and the figure.
+    :func:`~dipbalance.fit.groups.subject_fits`), the two-sample tests between groups
+    (:func:`~dipbalance.fit.groups.compare_groups`) and the figure -> ``out["fits"]``, ``out["tests"]``,
+    ``out["figures"]``.
 
-    ``subject_paths`` and ``optimum_paths`` (the groups' own fits, drawn as diamonds) follow ``names``;
-    ``body_specs`` maps a body model name to its config entry.
+    ``subject_paths`` and ``optimum_paths`` (the groups' own fits, drawn as diamonds) follow ``groups``.
     """
-    betas, sigmas = group_grid(fit_cfg)
     parts, own = [], []
-    for name, sp, op in zip(names, subject_paths, optimum_paths, strict=True):
-        g = groups[name]
-        model = _model(g, body_specs[g["body_model"]], fit_cfg, analysis, fs, Q)
-        trials = read_human_subjects(sp, model.f)
-        subj, curves, n = subject_curves(trials, model.f)
-        main = objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"]))
-        fits, E = fit_curves(model, betas, sigmas, curves, refine=bool(fit_cfg["refine"]), scoring=main)
-        by = subject_trials(trials, model.f)
-        sens = subject_sensitivity(model, betas, sigmas, [by[int(k)] for k in subj], float(fit_cfg["rmse_f_min"]), main)
-        prof = [near_optimal(e, betas, sigmas, AMBIGUOUS_REL)["beta"] for e in E]
-        sens = sens.assign(beta_profile_low=[p[0] for p in prof], beta_profile_high=[p[1] for p in prof])
-        parts.append(pd.concat([fits.assign(group=name, subject=subj, n_trials=n), sens], axis=1))
-        own.append({"group": name, **{k: read_json(op)["optimum"][k] for k in ("beta", "sigma_r")}})
+    for group, sp, op in zip(groups, subject_paths, optimum_paths, strict=True):
+        cm = curve_model(group, settings.alpha, model)
+        trials = read_human_subjects(sp, cm.f)
+        subj, curves, n = subject_curves(trials, cm.f)
+        by = subject_trials(trials, cm.f)
+        problem = FitProblem(cm, settings.grid, curves, settings.scoring)
+        fits = subject_fits(problem, [by[int(k)] for k in subj], settings)
+        parts.append(fits.assign(group=group.name, subject=subj, n_trials=n))
+        own.append({"group": group.name, **{k: read_json(op)["optimum"][k] for k in ("beta", "sigma_r")}})
     fits = pd.concat(parts, ignore_index=True)[SUBJECT_FIT_COLUMNS]
-    tests = compare_groups(fits) if len(names) > 1 else pd.DataFrame(columns=TEST_COLUMNS)
-    write_table(fits, out_fits)
-    write_table(tests, out_tests)
-    save_figure(plot_subject_fits(fits, tests, pd.DataFrame(own), figures), fig_outputs)
+    tests = compare_groups(fits) if len(groups) > 1 else pd.DataFrame(columns=TEST_COLUMNS)
+    write_table(fits, out["fits"])
+    write_table(tests, out["tests"])
+    save_figure(plot_subject_fits(fits, tests, pd.DataFrame(own), figures), out["figures"])
     return fits, tests
 
 
 # ============================================================================ estimator bias
-def _bias_frame(g: Mapping, estimator: str, kind: str, f, cmp: Mapping, height: float) -> pd.DataFrame:
-    base = {k: g[k] for k in PSET_COLUMNS}
-    return pd.DataFrame(
-        {
-            **base,
-            "estimator": estimator,
-            "closed_form": kind,
-            "f_hz": f,
-            "n_trials": cmp["n_trials"],
-            "mc_mean_m": cmp["mc_mean"],
-            "mc_se_m": cmp["mc_se"],
-            "closed_form_m": cmp["closed_form"],
-            "bias_m": cmp["bias"],
-            "rel_bias": cmp["rel_bias"],
-            "rel_se": cmp["rel_se"],
-            "z": cmp["z"],
-            "bias_ratio": cmp["bias"] / height,
-            "com_height_m": height,
-            "status": "ok",
-        }
-    )
-
-
-def set_bias(
-    g: Mapping, cop: np.ndarray, theta_f: np.ndarray, fs: float, analysis: Mapping, workers: int = 1
-) -> pd.DataFrame:
-    """Bias of each estimator on one set's trials (arrays ``(n_trials, n_samples)``) against its closed
-    form: the filter method with a Hamming and a Hann window against the band-weighted closed form, the
-    co-spectral method per trial and pooled (jackknife SE) against the pointwise closed form at its bins."""
-    body, K, sr = BodyParams.from_dict(g["body"]), np.asarray(g["K"], dtype=float), float(g["sigma_r"])
-    h = body.com_height_upright
-    ips = IPSettings.from_config(analysis)
-    cf_band = ip_from_components(*noise_components(body, K, band_weights(fs, ips)), [sr])[0]
-    out = []
-    for window in ("hamming", "hann"):
-        ip = estimate_ip(cop, theta_f, fs, replace(ips, window=window), workers=workers)
-        cmp = mc_vs_closed_form(ip, cf_band)
-        out.append(_bias_frame(g, f"filter_{window}", "band_weighted", ips.centers(), cmp, h))
-    ss = SpectralSettings.from_config(analysis["spectral"])
-    f, G = cross_spectra(theta_f, cop, fs, ss)
-    cf_pt = pointwise_ip(body, K, f, sr, ss.method)
-    per_trial = mc_vs_closed_form(ip_from_cross_spectra(G, ss.method), cf_pt)
-    pooled = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_pt)
-    out.append(_bias_frame(g, "spectral", "pointwise", f, per_trial, h))
-    out.append(_bias_frame(g, "spectral_pooled", "pointwise", f, pooled, h))
-    # the same against the closed form weighted by the Welch window's kernel (the estimator's leakage)
-    nper = ss.segment()[0]
-    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, nper)), [sr], ss.method)[0]
-    out.append(
-        _bias_frame(g, "spectral", "welch_kernel", f, mc_vs_closed_form(ip_from_cross_spectra(G, ss.method), cf_w), h)
-    )
-    pooled_w = estimate_vs_closed_form(*jackknife_pooled(G, ss.method), len(G), cf_w)
-    out.append(_bias_frame(g, "spectral_pooled", "welch_kernel", f, pooled_w, h))
-    return pd.concat(out, ignore_index=True)[BIAS_COLUMNS]
-
-
 def run_estimator_bias(
     trial_paths: Sequence,
     gains_paths: Sequence,
