@@ -14,19 +14,22 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.lqr import design, lqr_gains_batch, r_matrix
 from dipbalance.core.model import linearize
-from dipbalance.fit.model import pointwise_ip
+from dipbalance.fit.engine import FitProblem
+from dipbalance.fit.model import FitGrid, pointwise_ip
 from dipbalance.fit.recordings import (
+    SCORING,
     SOURCE_GRID,
-    FitGrid,
+    GroupBody,
     at_bound,
     bootstrap_subjects,
     effect_vs_reference,
     fit_curve,
     grid_curves,
-    grid_rmse,
     paired_comparison,
     profile_intervals,
+    recording_model,
 )
+from dipbalance.fit.scoring import rmse
 
 BODY = body_from_anthropometry(68.7, 1.61)
 COM = 0.56 * 1.61
@@ -37,11 +40,20 @@ ELAPSED = {}
 
 
 @pytest.fixture(scope="module")
+def model():
+    return recording_model(GroupBody(BODY, COM), 1e6, F)
+
+
+@pytest.fixture(scope="module")
 def curves():
     t0 = time.perf_counter()
     c = grid_curves(BODY, F, COM)
     ELAPSED["grid"] = time.perf_counter() - t0
     return c
+
+
+def _problem(model, target):
+    return FitProblem(model, SOURCE_GRID, np.asarray(target, dtype=float)[None], SCORING)
 
 
 def test_source_grid_and_invalid_cells(curves):
@@ -91,7 +103,7 @@ def test_rmse_identity_against_direct(curves):
     rng = np.random.default_rng(0)
     targets = 1.0 + 0.3 * rng.standard_normal((3, len(F)))
     targets[2, 4] = np.nan
-    E = grid_rmse(curves, targets)
+    E = rmse(curves.ratio, targets)
     ok = np.argwhere(np.isfinite(curves.ratio).all(axis=-1))
     for i, j, k in ok[rng.choice(len(ok), 50, replace=False)]:
         for n in range(3):
@@ -101,17 +113,17 @@ def test_rmse_identity_against_direct(curves):
     assert np.isnan(E[:, :, :, 0]).all()
 
 
-def test_recovers_known_cell_and_flags_bounds(curves):
+def test_recovers_known_cell_and_flags_bounds(model, curves):
     g = SOURCE_GRID
     i, j, k = g.beta.index(0.7), g.sigma_r.index(1.5), g.omega.index(-0.3)
     target = curves.ratio[i, j, k]
-    res = fit_curve(curves, BODY, COM, target)
+    res = fit_curve(_problem(model, target))
     assert (res["beta_grid"], res["sigma_r_grid"], res["omega_grid"]) == (0.7, 1.5, -0.3)
     assert res["rmse_grid"] < 1e-9 and res["rmse"] < 1e-6
     assert res["beta"] == pytest.approx(0.7, rel=1e-3) and res["omega"] == pytest.approx(-0.3, abs=1e-3)
     assert res["at_bound"] == ""
     assert res["beta_lo"] <= 0.7 <= res["beta_hi"] and res["omega_lo"] <= -0.3 <= res["omega_hi"]
-    edge = fit_curve(curves, BODY, COM, curves.ratio[0, j, k])
+    edge = fit_curve(_problem(model, curves.ratio[0, j, k]))
     assert edge["beta_grid"] == 0.01 and "beta" in edge["at_bound"]
 
 
@@ -127,15 +139,16 @@ def test_profile_interval_rule():
     assert (p["omega"]["lo"], p["omega"]["hi"]) == (0.0, 0.1)
 
 
-def test_bootstrap_over_subjects(curves):
+def test_bootstrap_over_subjects(model, curves):
     g = SOURCE_GRID
     base = curves.ratio[g.beta.index(0.7), g.sigma_r.index(1.5), g.omega.index(-0.3)]
     same = np.tile(base, (12, 1))
-    boot = bootstrap_subjects(curves, same, np.repeat(np.arange(6), 2), np.random.default_rng(1), 20)
+    problem = _problem(model, base)
+    boot = bootstrap_subjects(problem, same, np.repeat(np.arange(6), 2), np.random.default_rng(1), 20)
     assert np.all(boot == [0.7, 1.5, -0.3])  # identical subjects: every replicate the same cell
     rng = np.random.default_rng(2)
     noisy = base * (1 + 0.15 * rng.standard_normal((12, 1)))  # subjects differ in scale
-    boot = bootstrap_subjects(curves, noisy, np.arange(12), np.random.default_rng(3), 40)
+    boot = bootstrap_subjects(problem, noisy, np.arange(12), np.random.default_rng(3), 40)
     assert boot.std(axis=0).max() > 0
     assert at_bound({"beta": 3.0, "sigma_r": 1.5, "omega": 0.0}, curves) == ["beta"]
 

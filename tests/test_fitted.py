@@ -125,7 +125,8 @@ def _synthetic_trial(path, k, z_ip, fs=1000.0, duration=20.0, status="ok"):
 
 def test_recording_estimator_on_simulated_trials_recovers_a_known_slope(tmp_path):
     from dipbalance.core.recordings import RecordingSettings
-    from dipbalance.pipeline.recordings import FitSettings, simulated_recording_ip
+    from dipbalance.fit.recordings import GroupBody
+    from dipbalance.pipeline.recordings import simulated_recording_ip
 
     z_ip, height = 0.8, 1.69
     paths = []
@@ -133,8 +134,8 @@ def test_recording_estimator_on_simulated_trials_recovers_a_known_slope(tmp_path
         paths.append(tmp_path / f"trial_{k:02d}.parquet")
         _synthetic_trial(paths[-1], k, z_ip, status="ok" if k < 3 else "failed")
     est = RecordingSettings()
-    settings = FitSettings.from_body({"mass_kg": 86.0, "height_m": height}, None, est.com_height_factor)
-    t = simulated_recording_ip("paretic", paths, est, settings, tmp_path / "sim.parquet")
+    body = GroupBody.from_config({"mass_kg": 86.0, "height_m": height}, None, est.com_height_factor)
+    t = simulated_recording_ip("paretic", paths, est, body, tmp_path / "sim.parquet")
     ok = t[t["status"] == "ok"]
     assert len(ok) == 3 * len(est.centers()) and t[t["status"] != "ok"]["ip_ratio"].isna().all()
     # the slope over the ratio's denominator 0.56 x height. The CoP noise (SD 1e-6 m against z_ip theta_F,
@@ -144,7 +145,7 @@ def test_recording_estimator_on_simulated_trials_recovers_a_known_slope(tmp_path
 
 
 def test_simulated_rmse_beside_the_closed_form(tmp_path):
-    from dipbalance.pipeline.poststroke import simulated_mean_ci, with_simulated_rmse
+    from dipbalance.fit.poststroke import simulated_mean_ci, with_simulated_rmse
 
     f = [1.0, 1.5, 2.0]
     ip = pd.DataFrame(

@@ -1,5 +1,5 @@
 """Tests of the post-stroke study's config section and aggregate stages (dipbalance.pipeline.config
-check_recordings, dipbalance.pipeline.poststroke, RecordingGroup/FitSettings.from_config): the schema
+check_recordings, dipbalance.fit.poststroke, RecordingGroup/FitSettings/GroupBody.from_config): the schema
 defaults are the source's settings, every bad input is one error naming the key and file, a glob of the
 shipped raw text files gives the IP of the Parquet copies, the comparisons and the group curve against
 direct computations; and (marker workflow) the tiny study's artifacts."""
@@ -18,11 +18,21 @@ from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.model import body_from_config
 from dipbalance.core.recordings import RecordingSettings, group_curve
-from dipbalance.fit.recordings import PARAMS, SOURCE_GRID, effect_vs_reference, model_ratio, paired_comparison
+from dipbalance.fit.poststroke import comparisons, group_mean_sd
+from dipbalance.fit.recordings import (
+    PARAMS,
+    SOURCE_ALPHA,
+    SOURCE_GRID,
+    FitSettings,
+    GroupBody,
+    effect_vs_reference,
+    paired_comparison,
+    recording_model,
+)
 from dipbalance.io import read_table
 from dipbalance.pipeline import recordings as stage
 from dipbalance.pipeline.config import check_config
-from dipbalance.pipeline.poststroke import comparisons, group_mean_sd, poststroke_markdown
+from dipbalance.pipeline.poststroke import poststroke_markdown
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 TINY = yaml.safe_load((ROOT / "config/test/tiny.yaml").read_text())
@@ -45,8 +55,8 @@ def test_schema_defaults_are_the_source_settings():
     cfg = _with(lambda r: (r.pop("estimator"), r.pop("fit"), r.pop("comparison")))
     rec = _check(cfg)["recordings"]
     assert RecordingSettings.from_config(rec["estimator"]) == RecordingSettings()
-    fs = stage.FitSettings.from_config(rec["fit"], 0.56, {"mass_kg": 86.0, "height_m": 1.69})
-    assert fs.grid == SOURCE_GRID and np.prod(fs.grid.shape) == 24192
+    fs = FitSettings.from_config(rec["fit"])
+    assert fs.grid == SOURCE_GRID and np.prod(fs.grid.shape) == 24192 and fs.alpha == SOURCE_ALPHA
     assert (fs.n_boot, fs.seed) == (200, 22)
     assert rec["comparison"]["paired"] == ["paretic", "nonparetic"] and rec["comparison"]["reference"] == "controls"
     default = _check(yaml.safe_load((ROOT / "config/config.yaml").read_text()))["recordings"]
@@ -56,12 +66,14 @@ def test_schema_defaults_are_the_source_settings():
 
 def test_fit_settings_body_from_mass_and_height_or_a_body_model():
     rec = _check(TINY)["recordings"]
-    a = stage.FitSettings.from_config(rec["fit"], 0.56, {"mass_kg": 86.0, "height_m": 1.69})
-    body, com = a.body_and_com()
+    factor = rec["estimator"]["com_height_factor"]
+    assert factor == 0.56
+    a = GroupBody.from_config({"mass_kg": 86.0, "height_m": 1.69}, None, factor)
+    body, com = a.body, a.com_height
     assert body == body_from_anthropometry(86.0, 1.69) and com == pytest.approx(0.56 * 1.69, rel=1e-15)
     spec = TINY["body_models"]["table1"]
-    b = stage.FitSettings.from_config(rec["fit"], 0.56, "table1", spec)
-    body, com = b.body_and_com()
+    b = GroupBody.from_config("table1", spec, factor)
+    body, com = b.body, b.com_height
     assert body == body_from_config("table1", spec) and com == body.com_height_upright
 
 
@@ -253,11 +265,11 @@ def test_tiny_study_poststroke_artifacts(tiny_study):
         assert np.sqrt(np.mean((at["ip_ratio"].to_numpy() - data["mean"].to_numpy()) ** 2)) == pytest.approx(
             row["rmse"], rel=1e-9
         )
-        settings = stage.FitSettings.from_config(
-            rec["fit"], 0.56, rec["groups"][g]["body"], cfg["body_models"].get(str(rec["groups"][g]["body"]))
+        body = GroupBody.from_config(
+            rec["groups"][g]["body"], cfg["body_models"].get(str(rec["groups"][g]["body"])), 0.56
         )
-        body, com = settings.body_and_com()
-        direct = model_ratio(body, at["f_hz"].to_numpy(), com, 1e6, row["beta"], row["sigma_r"], row["omega"])
+        model = recording_model(body, 1e6, at["f_hz"].to_numpy())
+        direct = model.ratio(row["beta"], [row["sigma_r"]], row["omega"])[0]
         np.testing.assert_allclose(at["ip_ratio"], direct, rtol=1e-12)
         for p in PARAMS:
             assert min(rec["fit"][p]) <= row[p] <= max(rec["fit"][p])

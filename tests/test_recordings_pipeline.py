@@ -12,7 +12,8 @@ import pytest
 
 from dipbalance.core.errors import RecordingError
 from dipbalance.core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
-from dipbalance.fit.recordings import PARAMS, FitGrid
+from dipbalance.fit.model import FitGrid
+from dipbalance.fit.recordings import PARAMS, FitSettings, GroupBody
 from dipbalance.io import read_metadata
 from dipbalance.pipeline import recordings as stage
 from dipbalance.recordings_io import POSTSTROKE_LEGS, RecordingSource, read_columns, read_manifest, read_record
@@ -69,13 +70,15 @@ def test_too_short_record_names_its_file(tmp_path):
 
 def test_fit_tables(paretic, tmp_path):
     out, df = paretic
-    row = stage.fit_group(out, stage.FitSettings(86.0, 1.69, grid=SMALL, n_boot=20), tmp_path / "fit.csv")
+    body = GroupBody.from_config({"mass_kg": 86.0, "height_m": 1.69}, None, 0.56)
+    paths = [tmp_path / n for n in ("fit.csv", "subjects.csv", "curve.parquet")]
+    row = stage.run_recording_fit(out, body, FitSettings(1e6, SMALL, 20, 22), *paths)
     table = pd.read_csv(tmp_path / "fit.csv")
     assert len(table) == 1 and table["group"][0] == "paretic" and row["n_subjects"] == 12
     for p in PARAMS:
         assert {p, f"{p}_grid", f"{p}_lo", f"{p}_hi", f"{p}_boot_lo", f"{p}_boot_hi"} <= set(table.columns)
         assert row[f"{p}_lo"] <= row[f"{p}_grid"] <= row[f"{p}_hi"]
     assert row["rmse"] <= row["rmse_grid"] + 1e-12
-    subj = stage.fit_subjects(out, stage.FitSettings(86.0, 1.69, grid=SMALL, n_boot=10), tmp_path / "subjects.csv")
+    subj = pd.read_csv(tmp_path / "subjects.csv")
     assert len(subj) == 12 and subj["n_records"].eq(1).all()
     assert "beta_boot_lo" not in subj.columns  # one record per subject: no bootstrap

@@ -1,27 +1,29 @@
 """Three-parameter fit (beta, sigma_r, omega) of the cross-weighted controller to recorded IP curves,
 as the post-stroke study (Shiozawa, Sugimoto-Dimitrova, Gruben & Hogan, under review; code
-rikasd/zIP_poststroke, ``search_params_bestfit.m``), with a local refinement and uncertainties.
+rikasd/zIP_poststroke, ``search_params_bestfit.m``), with a local refinement and uncertainties, and the
+within-person and between-group comparisons of the fitted parameters.
 
-Model: the double inverted pendulum of the group's body, LQR with ``Q = I4`` and
-``R = alpha [[beta, omega], [omega, 1/beta]]`` (alpha = 1e6), motor noise ``diag(sigma_r^2, 1)``;
-the IP ratio is the pointwise closed form at the band centres with the regression slope
-``Re S(theta_F, CoP) / S(theta_F, theta_F)`` (:func:`dipbalance.fit.groups.pointwise_ip`, method
-``regression``) divided by the group's CoM height (0.56 x mean height). The objective is the RMSE
-over the 11 bands against the group's mean curve.
+Model (:func:`recording_model`): the double inverted pendulum of the group's body, LQR with ``Q = I4`` and
+``R = alpha [[beta, omega], [omega, 1/beta]]`` (alpha = 1e6; :class:`~dipbalance.fit.controller.LQR`, all
+designs in one batch), motor noise ``diag(sigma_r^2, 1)``; the IP ratio is the pointwise closed form at the
+band centres with the regression slope ``Re S(theta_F, CoP) / S(theta_F, theta_F)``
+(:func:`dipbalance.fit.model.pointwise_ip`, method ``regression``) divided by the group's CoM height
+(0.56 x mean height). The objective is the RMSE over the 11 bands against the group's mean curve.
 
 The source's grid (:data:`SOURCE_GRID`): beta in {0.01, 0.05, 0.1, 0.2, ..., 3.0} (32), sigma_r in
 {0.01, 0.05, 0.1, 0.2, ..., 3.0, 5, 10, 15, 20} (36), omega in {-1.0, -0.9, ..., 1.0} (21):
 24,192 cells. A cell whose ``R`` is not positive definite (smallest eigenvalue of ``R / alpha`` <=
 1e-4; omega = +/-1 always) is invalid, with that reason. The grid is vectorised: one batched LQR
 for every (beta, omega) (:func:`dipbalance.core.lqr.lqr_gains_batch`), one frequency response per
-design, and every sigma_r from the same noise components (``S = sigma_r^2 A + B``).
+design, and every sigma_r from the same noise components (``S = sigma_r^2 A + B``). The refinement is the
+engine's Nelder-Mead (:data:`REFINEMENT`).
 
 Uncertainty of each parameter:
 
 - profile: the smallest RMSE over the other two parameters at each grid value of one; the interval
   is where ``SSR_profile <= SSR_min (1 + F(0.95; 1, n - 3) / (n - 3))`` (the profile-likelihood
   interval of nonlinear least squares with ``n`` = 11 bins treated as independent, which they are
-  not quite: an approximation);
+  not quite: an approximation; :data:`INTERVAL`);
 - bootstrap over subjects: subjects drawn with replacement (all their records), the group curve
   rebuilt with its 3-SD exclusion, the grid argmin refitted; the 2.5-97.5 % percentiles.
 
@@ -30,190 +32,119 @@ A best cell on the edge of the grid (or next to its invalid region in omega) is 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 from scipy import stats
-from scipy.optimize import minimize
 
-from ..core.closed_form import noise_components
-from ..core.lqr import lqr_gains_batch, state_weight
-from ..core.model import BodyParams, linearize
+from ..core.anthropometry import body_from_anthropometry
+from ..core.model import BodyParams, body_from_config
 from ..core.recordings import group_curve
 from ..core.study import R_MIN_EIGENVALUE, r_definiteness
-from .model import ip_from_noise_components, pointwise_weights
-from .scoring import rmse
+from .controller import LQR
+from .engine import FitProblem, Interval, Simplex, grid_search, profile_interval, refine, refit_replicates
+from .model import PARAMS, CurveModel, FitGrid, GridCurves, Layout
+from .scoring import Scoring
 
 __all__ = [
-    "FitGrid",
     "SOURCE_GRID",
-    "GridCurves",
+    "SOURCE_ALPHA",
+    "REFINEMENT",
+    "INTERVAL",
+    "GroupBody",
+    "FitSettings",
+    "recording_model",
     "grid_curves",
-    "grid_rmse",
-    "refine",
     "profile_intervals",
     "bootstrap_subjects",
     "at_bound",
     "fit_curve",
+    "fit_group",
+    "fit_subjects",
+    "fitted_curve",
+    "CURVE_COLUMNS",
     "paired_comparison",
     "effect_vs_reference",
     "PARAMS",
-    "model_ratio",
 ]
-
-PARAMS = ("beta", "sigma_r", "omega")
 
 
 def _tenths(lo: int, hi: int) -> tuple:
     return tuple(round(0.1 * i, 10) for i in range(lo, hi + 1))
 
 
-@dataclass(frozen=True)
-class FitGrid:
-    """Grid of the three-parameter fit (values in increasing order) and the fixed controller cost."""
-
-    beta: tuple
-    sigma_r: tuple
-    omega: tuple
-    alpha: float = 1e6
-
-    @property
-    def shape(self) -> tuple[int, int, int]:
-        return len(self.beta), len(self.sigma_r), len(self.omega)
-
-    def values(self, name: str) -> np.ndarray:
-        return np.asarray(getattr(self, name), dtype=float)
-
-
-#: The post-stroke study's grid (24,192 cells).
+#: The post-stroke study's grid (24,192 cells) and controller cost.
 SOURCE_GRID = FitGrid(
     beta=(0.01, 0.05, *_tenths(1, 30)),
     sigma_r=(0.01, 0.05, *_tenths(1, 30), 5.0, 10.0, 15.0, 20.0),
     omega=_tenths(-10, 10),
 )
+SOURCE_ALPHA = 1e6
+#: Nelder-Mead from the best cell in (log beta, log sigma_r, omega) within the grid's box.
+REFINEMENT = Simplex(xatol=1e-4, fatol=1e-7)
+#: The profile-likelihood interval of each parameter.
+INTERVAL = Interval("f_test", level=0.95)
+#: The objective: the RMSE over every band a curve has.
+SCORING = Scoring("all_bins")
 
 
 @dataclass(frozen=True)
-class GridCurves:
-    """The closed-form IP ratio of every grid cell.
+class GroupBody:
+    """A recording group's body in the fit and the CoM height the closed form is divided by (m): the de Leva
+    body of the group's mean mass and height (:func:`~dipbalance.core.anthropometry.body_from_anthropometry`)
+    and ``com_height_factor`` x height, or a config body model and its upright CoM height."""
 
-    Attributes
-    ----------
-    grid : FitGrid
-    f : ndarray, shape (n_f,)
-    ratio : ndarray, shape (n_beta, n_sigma, n_omega, n_f)
-        IP / CoM height; NaN in invalid cells.
-    reason : ndarray of str, shape (n_beta, n_omega)
-        Why a (beta, omega) design is invalid ("" where valid).
-    """
+    body: BodyParams
+    com_height: float
 
+    @classmethod
+    def from_config(cls, body, body_spec: Mapping | None, com_height_factor: float) -> GroupBody:
+        """From a group's ``body`` (``{mass_kg, height_m}``, or a body model name with its ``body_models`` entry
+        ``body_spec``) and the estimator's ``com_height_factor``."""
+        if isinstance(body, str):
+            b = body_from_config(body, body_spec)
+            return cls(b, b.com_height_upright)
+        return cls(body_from_anthropometry(body["mass_kg"], body["height_m"]), com_height_factor * body["height_m"])
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Config ``recordings.fit``: the controller cost ``alpha``, the grid, and the bootstrap's size and seed."""
+
+    alpha: float
     grid: FitGrid
-    f: np.ndarray
-    ratio: np.ndarray
-    reason: np.ndarray
+    n_boot: int
+    seed: int
+
+    @classmethod
+    def from_config(cls, fit: Mapping) -> FitSettings:
+        grid = FitGrid(*(tuple(float(v) for v in fit[k]) for k in PARAMS))
+        return cls(float(fit["alpha"]), grid, int(fit["n_boot"]), int(fit["seed"]))
 
 
-def _r_batch(alpha: float, beta: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    R = np.empty(beta.shape + (2, 2))
-    R[..., 0, 0], R[..., 1, 1] = beta, 1.0 / beta
-    R[..., 0, 1] = R[..., 1, 0] = omega
-    return alpha * R
+def recording_model(group: GroupBody, alpha: float, f_hz, Q=None) -> CurveModel:
+    """The closed-form IP ratio of the group's body (module docstring) at the frequencies ``f_hz``."""
+    layout = Layout.pointwise(f_hz, "regression")
+    return CurveModel(group.body, LQR(alpha, Q, solver="batch"), layout, group.com_height, strict=False)
 
 
-def grid_curves(body: BodyParams, f_hz, com_height: float, grid: FitGrid = SOURCE_GRID, Q=None) -> GridCurves:
+def grid_curves(
+    body: BodyParams, f_hz, com_height: float, grid: FitGrid = SOURCE_GRID, alpha: float = SOURCE_ALPHA, Q=None
+) -> GridCurves:
     """Closed-form IP ratio of every cell (module docstring), vectorised over the designs."""
-    f = np.asarray(f_hz, dtype=float)
-    bb, oo = np.meshgrid(grid.values("beta"), grid.values("omega"), indexing="ij")
-    lam = r_definiteness(bb, oo)
-    ok = (oo == 0) | (lam > R_MIN_EIGENVALUE)
-    reason = np.where(ok, "", np.char.add("R not positive definite: min eig(R/alpha) = ", np.round(lam, 6).astype(str)))
-    A, B = linearize(body)
-    K = np.full(bb.shape + (2, 4), np.nan)
-    K[ok] = lqr_gains_batch(A, B, state_weight(Q, 4), _r_batch(grid.alpha, bb[ok], oo[ok]))
-    failed = ok & ~np.all(np.isfinite(K), axis=(-2, -1))
-    reason = np.where(failed, "LQR: no stabilising solution", reason)
-    w = pointwise_weights(f)
-    ratio = np.full((len(grid.beta), len(grid.sigma_r), len(grid.omega), len(f)), np.nan)
-    for i, j in zip(*np.nonzero(ok & ~failed)):
-        Ac, Bc = noise_components(body, K[i, j], w)
-        ratio[i, :, j] = ip_from_noise_components(Ac, Bc, grid.values("sigma_r"), "regression") / com_height
-    return GridCurves(grid=grid, f=f, ratio=ratio, reason=reason)
-
-
-def grid_rmse(curves: GridCurves, targets) -> np.ndarray:
-    """RMSE of every cell against each target curve, shape ``(n_targets,) + grid.shape`` (or ``grid.shape``
-    for one target; :func:`~dipbalance.fit.scoring.rmse` of a stack); NaN where invalid. Bins where a target
-    is NaN are left out."""
-    t = np.asarray(targets, dtype=float)
-    out = rmse(curves.ratio, np.atleast_2d(t))
-    return out[0] if t.ndim == 1 else out
-
-
-def model_ratio(body, f, com_height, alpha, beta, sigma_r, omega, Q=None) -> np.ndarray:
-    """The closed-form IP ratio of one design (module docstring) at the frequencies ``f`` (Hz)."""
-    A, B = linearize(body)
-    K = lqr_gains_batch(A, B, state_weight(Q, 4), _r_batch(alpha, np.array([beta]), np.array([omega])))[0]
-    if not np.all(np.isfinite(K)):
-        raise ValueError(f"no stabilising LQR for beta={beta!r}, omega={omega!r}")
-    Ac, Bc = noise_components(body, K, pointwise_weights(f))
-    return ip_from_noise_components(Ac, Bc, [sigma_r], "regression")[0] / com_height
-
-
-def refine(body: BodyParams, f, com_height: float, target, start: dict, grid: FitGrid = SOURCE_GRID) -> dict:
-    """Nelder-Mead from a grid cell in (log beta, log sigma_r, omega), bounded by the grid's box;
-    an invalid ``R`` costs infinity. Returns the refined ``beta, sigma_r, omega, rmse``."""
-    t = np.asarray(target, dtype=float)
-
-    def cost(x):
-        beta, sigma_r, omega = np.exp(x[0]), np.exp(x[1]), x[2]
-        if omega != 0 and not r_definiteness(beta, omega) > R_MIN_EIGENVALUE:
-            return np.inf
-        try:
-            r = model_ratio(body, f, com_height, grid.alpha, beta, sigma_r, omega)
-        except (ValueError, np.linalg.LinAlgError):
-            return np.inf
-        return float(rmse(r, t))
-
-    x0 = [np.log(start["beta"]), np.log(start["sigma_r"]), start["omega"]]
-    bounds = [
-        (np.log(grid.beta[0]), np.log(grid.beta[-1])),
-        (np.log(grid.sigma_r[0]), np.log(grid.sigma_r[-1])),
-        (grid.omega[0], grid.omega[-1]),
-    ]
-    res = minimize(cost, x0, method="Nelder-Mead", bounds=bounds, options={"xatol": 1e-4, "fatol": 1e-7})
-    best = res.x if res.fun <= cost(x0) else np.asarray(x0)
-    return {
-        "beta": float(np.exp(best[0])),
-        "sigma_r": float(np.exp(best[1])),
-        "omega": float(best[2]),
-        "rmse": float(min(res.fun, cost(x0))),
-    }
+    return recording_model(GroupBody(body, com_height), alpha, f_hz, Q).curves(grid)
 
 
 def profile_intervals(rmse: np.ndarray, grid: FitGrid, n_bins: int, level: float = 0.95) -> dict:
     """Per parameter: its profile (min RMSE over the other two at each grid value) and the interval
     of grid values with ``SSR <= SSR_min (1 + F(level; 1, n - 3) / (n - 3))`` (module docstring)."""
-    dof = n_bins - len(PARAMS)
-    factor = 1.0 + stats.f.ppf(level, 1, dof) / dof
-    smin = np.nanmin(rmse) ** 2
-    out = {}
-    for axis, name in enumerate(PARAMS):
-        others = tuple(a for a in range(3) if a != axis)
-        prof = np.fmin.reduce(rmse, axis=others)  # NaN only where every cell is invalid (omega = +/-1)
-        inside = prof**2 <= smin * factor
-        vals = grid.values(name)
-        out[name] = {"profile": prof, "lo": float(vals[inside].min()), "hi": float(vals[inside].max())}
-    return out
+    interval = Interval("f_test", level=level)
+    return {name: profile_interval(rmse, grid, name, interval, n_bins) for name in grid.params}
 
 
-def _argmin_params(rmse: np.ndarray, grid: FitGrid) -> dict:
-    i, j, k = np.unravel_index(np.nanargmin(rmse), rmse.shape)
-    return {"beta": grid.beta[i], "sigma_r": grid.sigma_r[j], "omega": grid.omega[k], "rmse": float(rmse[i, j, k])}
-
-
-def bootstrap_subjects(
-    curves: GridCurves, records, subjects, rng: np.random.Generator, n_boot: int = 200
-) -> np.ndarray:
+def bootstrap_subjects(problem: FitProblem, records, subjects, rng: np.random.Generator, n_boot: int) -> np.ndarray:
     """Grid refits of the group curve of records resampled by subject (module docstring).
 
     Parameters
@@ -236,12 +167,7 @@ def bootstrap_subjects(
     for b in range(n_boot):
         pick = rng.integers(0, len(names), len(names))
         targets[b] = group_curve(records[np.concatenate([rows[p] for p in pick])]).mean
-    rmse = grid_rmse(curves, targets)
-    out = np.empty((n_boot, 3))
-    for b in range(n_boot):
-        p = _argmin_params(rmse[b], curves.grid)
-        out[b] = [p[k] for k in PARAMS]
-    return out
+    return refit_replicates(problem, targets)
 
 
 def at_bound(best: dict, curves: GridCurves, refined: dict | None = None) -> list[str]:
@@ -263,31 +189,72 @@ def at_bound(best: dict, curves: GridCurves, refined: dict | None = None) -> lis
     return flags
 
 
-def fit_curve(
-    curves: GridCurves,
-    body: BodyParams,
-    com_height: float,
-    target,
-    records=None,
-    subjects=None,
-    rng: np.random.Generator | None = None,
-    n_boot: int = 200,
-) -> dict:
-    """Grid fit, refinement, profile intervals, bound flags and (with ``records``) the bootstrap over
-    subjects of one curve; a flat dict (``*_grid``, ``*_lo``/``*_hi`` profile, ``*_boot_lo``/``*_boot_hi``)."""
-    t = np.asarray(target, dtype=float)
-    rmse = grid_rmse(curves, t)
-    best = _argmin_params(rmse, curves.grid)
+def fit_curve(problem: FitProblem, records=None, subjects=None, rng: np.random.Generator | None = None, n_boot=None):
+    """Grid fit, refinement, profile intervals, bound flags and (with ``records``, by ``subjects``) the
+    bootstrap over subjects of the problem's one curve (``(1, n_f)``); a flat dict (``*_grid``, ``*_lo``/``*_hi``
+    profile, ``*_boot_lo``/``*_boot_hi``)."""
+    t = problem.curves[0]
+    search = grid_search(problem)
+    best = search.best(0)
     out = {f"{k}_grid": v for k, v in best.items()}
-    out.update(refine(body, curves.f, com_height, t, best, curves.grid))
-    for name, prof in profile_intervals(rmse, curves.grid, int(np.isfinite(t).sum())).items():
+    out.update(refine(problem, t, best, REFINEMENT))
+    for name, prof in profile_intervals(search.rmse[0], problem.grid, int(np.isfinite(t).sum())).items():
         out[f"{name}_lo"], out[f"{name}_hi"] = prof["lo"], prof["hi"]
-    out["at_bound"] = ",".join(at_bound(best, curves, out))
+    out["at_bound"] = ",".join(at_bound(best, problem.grid_curves(), out))
     if records is not None and len(np.unique(subjects)) > 1:
-        boot = bootstrap_subjects(curves, records, subjects, rng or np.random.default_rng(0), n_boot)
+        boot = bootstrap_subjects(problem, records, subjects, rng or np.random.default_rng(0), n_boot)
         for k, name in enumerate(PARAMS):
             out[f"{name}_boot_lo"], out[f"{name}_boot_hi"] = (float(v) for v in np.percentile(boot[:, k], [2.5, 97.5]))
     return out
+
+
+def _problem(model: CurveModel, settings: FitSettings, curve) -> FitProblem:
+    return FitProblem(model, settings.grid, np.asarray(curve, dtype=float)[None], SCORING)
+
+
+def fit_group(name: str, records, subjects, model: CurveModel, settings: FitSettings) -> dict:
+    """Three-parameter fit of a group's curve (the mean of its per-record curves ``records`` with the 3-SD
+    exclusion, :func:`~dipbalance.core.recordings.group_curve`; :func:`fit_curve`), bootstrap over
+    ``subjects`` (each record's): one row with ``group``, ``n_subjects``, ``n_records``."""
+    row = {"group": name, "n_subjects": int(len(np.unique(subjects))), "n_records": len(records)}
+    rng = np.random.default_rng(settings.seed)
+    problem = _problem(model, settings, group_curve(records).mean)
+    row.update(fit_curve(problem, records, np.asarray(subjects), rng, settings.n_boot))
+    return row
+
+
+def fit_subjects(name: str, records, index: pd.DataFrame, model: CurveModel, settings: FitSettings) -> pd.DataFrame:
+    """The same fit for each subject's curve (the mean of the subject's leg-records; ``index``: each record's
+    ``subject``, ``record``, ``leg``), the bootstrap over the subject's records where there is more than one:
+    one row per subject, in order of first appearance."""
+    rows = []
+    rng = np.random.default_rng(settings.seed)
+    for subject, idx in index.groupby("subject", sort=False).groups.items():
+        sub = records[np.asarray(idx)]
+        labels = (index.loc[idx, "record"].astype(str) + "/" + index.loc[idx, "leg"].astype(str)).to_numpy()
+        row = {"group": name, "subject": subject, "n_records": len(sub)}
+        row.update(fit_curve(_problem(model, settings, sub.mean(axis=0)), sub, labels, rng, settings.n_boot))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+#: Columns of a group's ``curve.parquet``: the fitted closed form on a fine grid and at the data's frequencies.
+CURVE_COLUMNS = ["group", "f_hz", "ip_ratio", "at_data"]
+
+
+def fitted_curve(name: str, fit_row: Mapping, f_data, group: GroupBody, alpha: float, n_fine: int = 200):
+    """The closed form of a group's refined fit (``beta, sigma_r, omega``) at ``n_fine`` frequencies across
+    the data's range and at the data's own frequencies (``at_data``): :data:`CURVE_COLUMNS`."""
+    f_data = np.asarray(f_data, dtype=float)
+    fine = np.linspace(f_data.min(), f_data.max(), n_fine)
+    parts = []
+    for f, at in ((fine, False), (f_data, True)):
+        model = recording_model(group, alpha, f)
+        if model.components(fit_row["beta"], fit_row["omega"]) is None:
+            raise ValueError(f"no stabilising LQR for beta={fit_row['beta']!r}, omega={fit_row['omega']!r}")
+        ratio = model.ratio(fit_row["beta"], [fit_row["sigma_r"]], fit_row["omega"])[0]
+        parts.append(pd.DataFrame({"group": name, "f_hz": f, "ip_ratio": ratio, "at_data": at}))
+    return pd.concat(parts, ignore_index=True)[CURVE_COLUMNS]
 
 
 def _rank_biserial(d: np.ndarray) -> float:

@@ -2,8 +2,9 @@
 three-parameter fits of the group's and each subject's curve (the post-stroke study).
 
 The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`,
-:class:`FitSettings`, each with ``from_config``) and paths; rules ``recording_ip`` and ``recording_fit``
-(``workflow/rules/recordings.smk``) call them per group.
+:class:`~dipbalance.fit.recordings.GroupBody`, :class:`~dipbalance.fit.recordings.FitSettings`, each with
+``from_config``) and paths; rules ``recording_ip`` and ``recording_fit`` (``workflow/rules/recordings.smk``) call
+them per group; the fits themselves are :mod:`dipbalance.fit.recordings`.
 """
 
 from __future__ import annotations
@@ -15,11 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..core.anthropometry import body_from_anthropometry
 from ..core.errors import RecordingError
-from ..core.model import BodyParams, body_from_config
 from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
-from ..fit.recordings import SOURCE_GRID, FitGrid, fit_curve, grid_curves, model_ratio
+from ..fit.recordings import FitSettings, GroupBody, fit_group, fit_subjects, fitted_curve, recording_model
 from ..io import read_metadata, read_table, read_trial_columns, write_table
 from ..recordings_io import (
     Record,
@@ -38,13 +37,10 @@ __all__ = [
     "run_recording_sim",
     "IP_COLUMNS",
     "RecordingGroup",
-    "FitSettings",
     "leg_signals",
     "group_ip_trials",
-    "fit_group",
-    "fit_subjects",
-    "fit_curves",
-    "CURVE_COLUMNS",
+    "run_recording_ip",
+    "run_recording_fit",
 ]
 
 #: Columns of ``ip_trials.parquet`` (one row per leg-record and band).
@@ -144,100 +140,21 @@ def _curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
     return wide.columns.to_numpy(float), wide.to_numpy(float), wide.index.to_frame(index=False)
 
 
-@dataclass(frozen=True)
-class FitSettings:
-    """Settings of the fit stages: the group's mean mass (kg) and height (m) (its de Leva body,
-    :func:`~dipbalance.core.anthropometry.body_from_anthropometry`), the CoM height factor of the
-    normalisation, the grid, and the bootstrap's size and seed. With ``body`` (a config body model)
-    instead, that body and its upright CoM height."""
-
-    mass_kg: float | None
-    height_m: float | None
-    grid: FitGrid = SOURCE_GRID
-    n_boot: int = 200
-    seed: int = 22
-    com_height_factor: float = 0.56
-    body: BodyParams | None = None
-
-    @classmethod
-    def from_config(cls, fit: Mapping, com_height_factor: float, body, body_spec: Mapping | None = None):
-        """From ``recordings.fit``, the estimator's ``com_height_factor`` and a group's ``body``
-        (``{mass_kg, height_m}``, or a body model name with its ``body_models`` entry ``body_spec``)."""
-        grid = FitGrid(*(tuple(float(v) for v in fit[k]) for k in ("beta", "sigma_r", "omega")), alpha=fit["alpha"])
-        return cls.from_body(body, body_spec, com_height_factor, grid=grid, n_boot=fit["n_boot"], seed=fit["seed"])
-
-    @classmethod
-    def from_body(cls, body, body_spec: Mapping | None, com_height_factor: float, **kw):
-        """From a group's ``body`` (``{mass_kg, height_m}``, or a body model name with its entry ``body_spec``)
-        and the CoM height factor; ``kw``: the other fields."""
-        if isinstance(body, str):
-            return cls(None, None, body=body_from_config(body, body_spec), com_height_factor=com_height_factor, **kw)
-        return cls(body["mass_kg"], body["height_m"], com_height_factor=com_height_factor, **kw)
-
-    def body_and_com(self) -> tuple[BodyParams, float]:
-        """The fit's body and the CoM height the closed form is divided by (m)."""
-        if self.body is not None:
-            return self.body, self.body.com_height_upright
-        return body_from_anthropometry(self.mass_kg, self.height_m), self.com_height_factor * self.height_m
-
-
-def _prepare(ip_trials, settings: FitSettings):
+def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit, out_subjects, out_curve) -> dict:
+    """Rule ``recording_fit``: the three-parameter fit of one group's curve and of each subject's
+    (:func:`~dipbalance.fit.recordings.fit_group`, :func:`~dipbalance.fit.recordings.fit_subjects`: the group's
+    body and CoM height, the subjects' masses not being in the data) -> ``out_fit`` (one row) and
+    ``out_subjects``, and the fitted closed form (:func:`~dipbalance.fit.recordings.fitted_curve`) ->
+    ``out_curve``."""
     df = read_table(ip_trials)
     f, recs, index = _curves(df)
-    body, com = settings.body_and_com()
-    return str(df["group"].iloc[0]), recs, index, body, com, grid_curves(body, f, com, settings.grid)
-
-
-def fit_group(ip_trials, settings: FitSettings, out) -> dict:
-    """Three-parameter fit of a group's curve (:func:`dipbalance.fit.recordings.fit_curve`) with the
-    group's body and CoM height (:class:`FitSettings`), bootstrap over subjects. Writes one row (CSV or
-    Parquet) to ``out`` and returns it."""
-    group, recs, index, body, com, curves = _prepare(ip_trials, settings)
-    row = {"group": group, "n_subjects": int(index["subject"].nunique()), "n_records": len(recs)}
-    rng = np.random.default_rng(settings.seed)
-    row.update(
-        fit_curve(curves, body, com, group_curve(recs).mean, recs, index["subject"].to_numpy(), rng, settings.n_boot)
-    )
-    write_table(pd.DataFrame([row]), out)
+    group = str(df["group"].iloc[0])
+    model = recording_model(body, settings.alpha, f)
+    row = fit_group(group, recs, index["subject"].to_numpy(), model, settings)
+    write_table(pd.DataFrame([row]), out_fit)
+    write_table(fit_subjects(group, recs, index, model, settings), out_subjects)
+    write_table(fitted_curve(group, row, np.unique(df["f_hz"].to_numpy(float)), body, settings.alpha), out_curve)
     return row
-
-
-def fit_subjects(ip_trials, settings: FitSettings, out) -> pd.DataFrame:
-    """The same fit for each subject's curve (mean of the subject's leg-records; the group's body and CoM
-    height: the subjects' masses are not in the data), the bootstrap over the subject's records where
-    there is more than one. Writes one row per subject to ``out``."""
-    group, recs, index, body, com, curves = _prepare(ip_trials, settings)
-    rows = []
-    rng = np.random.default_rng(settings.seed)
-    for subject, idx in index.groupby("subject", sort=False).groups.items():
-        sub = recs[np.asarray(idx)]
-        labels = (index.loc[idx, "record"].astype(str) + "/" + index.loc[idx, "leg"].astype(str)).to_numpy()
-        row = {"group": group, "subject": subject, "n_records": len(sub)}
-        row.update(fit_curve(curves, body, com, sub.mean(axis=0), sub, labels, rng, settings.n_boot))
-        rows.append(row)
-    table = pd.DataFrame(rows)
-    write_table(table, out)
-    return table
-
-
-#: Columns of a group's ``curve.parquet``: the fitted closed form on a fine grid and at the data's frequencies.
-CURVE_COLUMNS = ["group", "f_hz", "ip_ratio", "at_data"]
-
-
-def fit_curves(group: str, fit_row: Mapping, f_data, settings: FitSettings, out, n_fine: int = 200) -> pd.DataFrame:
-    """The closed form of a group's refined fit (``beta, sigma_r, omega``) at ``n_fine`` frequencies across
-    the data's range and at the data's own frequencies (``at_data``); writes ``out``."""
-    body, com = settings.body_and_com()
-    f_data = np.asarray(f_data, dtype=float)
-    fine = np.linspace(f_data.min(), f_data.max(), n_fine)
-    p = [fit_row[k] for k in ("beta", "sigma_r", "omega")]
-    parts = []
-    for f, at in ((fine, False), (f_data, True)):
-        ratio = model_ratio(body, f, com, settings.grid.alpha, *p)
-        parts.append(pd.DataFrame({"group": group, "f_hz": f, "ip_ratio": ratio, "at_data": at}))
-    table = pd.concat(parts, ignore_index=True)[CURVE_COLUMNS]
-    write_table(table, out)
-    return table
 
 
 #: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set.
@@ -256,15 +173,14 @@ def _trial_ratio(path, estimator: RecordingSettings, com: float):
     return meta, f, ratio
 
 
-def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: RecordingSettings, settings: FitSettings, out):
+def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: RecordingSettings, body: GroupBody, out):
     """Rule ``recording_sim``: the recording estimator (``estimator``: bands, detrend, trimming, slope, as for
     the group's records) on every simulated trial of the group's fitted set (``fitted/recording-<group>``),
-    divided by the CoM height of the group's fit (:meth:`FitSettings.body_and_com`), and the 3-SD rule of the
-    group curve over the trials (``excluded``). What differs from the records: the trials' own rate and length
-    (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the model has one), no noise of
-    a force plate. A failed trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
-    _, com = settings.body_and_com()
-    done = [_trial_ratio(p, estimator, com) for p in trial_paths]
+    divided by the CoM height of the group's fit (:class:`~dipbalance.fit.recordings.GroupBody`), and the 3-SD
+    rule of the group curve over the trials (``excluded``). What differs from the records: the trials' own rate
+    and length (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the model has one), no
+    noise of a force plate. A failed trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
+    done = [_trial_ratio(p, estimator, body.com_height) for p in trial_paths]
     metas = [m for m, _, _ in done]
     f = next((fk for _, fk, _ in done if fk is not None), estimator.centers())
     R = np.asarray([np.full(len(f), np.nan) if r is None else r for _, _, r in done]).reshape(len(done), len(f))
@@ -291,9 +207,8 @@ def run_recording_sim(group: str, trial_paths: Sequence, estimator: Mapping, bod
     """Rule ``recording_sim``: :func:`simulated_recording_ip` with the settings ``recordings.estimator`` and
     the group's ``body`` (``{mass_kg, height_m}``, or a body model name with its entry ``body_spec``)."""
     est = RecordingSettings.from_config(estimator)
-    return simulated_recording_ip(
-        group, trial_paths, est, FitSettings.from_body(body, body_spec, est.com_height_factor), out
-    )
+    group_body = GroupBody.from_config(body, body_spec, est.com_height_factor)
+    return simulated_recording_ip(group, trial_paths, est, group_body, out)
 
 
 def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir=".") -> pd.DataFrame:
@@ -302,12 +217,3 @@ def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir
     return group_ip_trials(
         RecordingGroup.from_config(name, spec, base_dir), RecordingSettings.from_config(estimator), out
     )
-
-
-def run_recording_fit(ip_trials, settings: FitSettings, out_fit, out_subjects, out_curve) -> dict:
-    """Rule ``recording_fit``: :func:`fit_group`, :func:`fit_subjects` and :func:`fit_curves` of one group."""
-    row = fit_group(ip_trials, settings, out_fit)
-    fit_subjects(ip_trials, settings, out_subjects)
-    f = np.unique(read_table(ip_trials)["f_hz"].to_numpy(float))
-    fit_curves(row["group"], row, f, settings, out_curve)
-    return row
