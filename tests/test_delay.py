@@ -30,6 +30,7 @@ from dipbalance.core.closed_form import (
     band_weights,
     delayed_responses,
     feedback_components,
+    frequency_grid,
     frequency_response,
     ip_band_weighted,
     ip_closed_form,
@@ -52,7 +53,7 @@ from dipbalance.fit.grid import GridFitSettings, body_problem, fit_grid, optimum
 from dipbalance.fit.model import FitGrid, Layout, ModelSettings
 from dipbalance.fit.scoring import Scoring
 from dipbalance.io import read_human_curve, read_metadata, read_trial_columns
-from dipbalance.pipeline.closed_form import closed_form_curves, frequency_grid
+from dipbalance.pipeline.closed_form import closed_form_curves
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.gains import gains_for_set
 from dipbalance.pipeline.trials import simulate_to_file

@@ -35,6 +35,7 @@ from .model import BodyParams, SingleParams, linearize, output_matrices
 from .stability import discrete_frequency_response
 
 __all__ = [
+    "frequency_grid",
     "closed_loop",
     "frequency_response",
     "co_spectrum",
@@ -56,6 +57,11 @@ __all__ = [
     "loop_components",
     "feedback_components",
 ]
+
+
+def frequency_grid(f_grid) -> np.ndarray:
+    """``[f_lo, f_hi, df]`` of the config's ``closed_form.f_grid`` -> the grid, both ends included."""
+    return np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
 
 
 def closed_loop(body: BodyParams, K) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

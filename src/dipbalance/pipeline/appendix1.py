@@ -7,14 +7,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..core.closed_form import ip_single_closed_form
+from ..core.closed_form import frequency_grid, ip_single_closed_form
 from ..core.ip import IPSettings, estimate_ip
 from ..core.lqr import design_single
 from ..core.model import body_from_config, single_from_body
 from ..core.noise import motor_noise, trial_rng
 from ..core.simulate import simulate_single
 from ..io import write_table
-from .closed_form import frequency_grid
 
 __all__ = ["appendix1_table"]
 

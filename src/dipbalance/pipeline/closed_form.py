@@ -8,19 +8,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..core.closed_form import band_weights, feedback_components, ip_closed_form, ip_from_components
+from ..core.closed_form import band_weights, feedback_components, frequency_grid, ip_closed_form, ip_from_components
 from ..core.delay import Feedback
 from ..core.ip import IPSettings
 from ..core.model import BodyParams
 from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_table
 
-__all__ = ["closed_form_curves", "frequency_grid", "set_feedback"]
-
-
-def frequency_grid(f_grid: Sequence) -> np.ndarray:
-    """``[f_lo, f_hi, df]`` of the config's ``closed_form.f_grid`` -> the grid, both ends included."""
-    return np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
+__all__ = ["closed_form_curves", "set_feedback"]
 
 
 def set_feedback(gains: Mapping, sigma2: float, fs: float) -> Feedback:

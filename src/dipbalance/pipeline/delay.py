@@ -13,7 +13,8 @@ feedback delay and sensory-noise level of the config's ``delay_study``
   sensory noise (:func:`dipbalance.core.closed_form.ip_band_weighted`), its
   crossing frequency, 3-8 Hz asymptote and average differences from the human
   curve ("Comparison of Simulation and Human Experimental Results");
-- the grid refit of (beta, sigma_r) with the delay (:func:`dipbalance.fit.delay.refit`);
+- the grid refit of (beta, sigma_r) with the delay (:func:`dipbalance.fit.delay.refit`; the study's
+  science is :mod:`dipbalance.fit.delay`);
 - for the simulated cells, the same metrics of the Monte Carlo mean
   (``results/ip/{set}/summary.parquet``) and its largest deviation from the
   closed form in SE at bands >= ``fit.rmse_f_min``.
@@ -21,30 +22,23 @@ feedback delay and sensory-noise level of the config's ``delay_study``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from ..core.bands import band_centers
-from ..core.closed_form import BandWeights, band_weights, ip_band_weighted, ip_band_weighted_discrete, ip_closed_form
-from ..core.delay import Feedback, delay_samples
-from ..core.ip import IPSettings
-from ..core.model import BodyParams, body_from_config
-from ..core.stability import delay_stability, discrete_delay_margin, discrete_loop, discrete_radius
-from ..core.stats import compare_curve, crossing_frequency
-from ..core.study import DelayStudy, PSet
-from ..fit.controller import LoopCache
-from ..fit.delay import delay_problem, refit
-from ..fit.grid import grid_values
-from ..fit.model import FitGrid
-from ..fit.scoring import Scoring, objective
+from ..fit.delay import (
+    CLOSED_FORM_COLUMNS,
+    DELAY_COLUMNS,
+    DelaySettings,
+    SimulatedCheck,
+    delay_closed_form,
+    delay_effect,
+)
+from ..fit.model import ModelSettings
 from ..io import atomic_path, read_human_curve, read_table, write_table
 from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
-from .closed_form import frequency_grid
 
 __all__ = [
     "DELAY_COLUMNS",
@@ -56,337 +50,39 @@ __all__ = [
     "delay_report",
 ]
 
-#: The closed-form metrics of a cell, NaN where the delayed loop is unstable.
-_CLOSED_FORM_METRICS = (
-    "crossing_hz",
-    "crossing_interp_hz",
-    "crossing_pointwise_hz",
-    "asymptote",
-    "diff_low",
-    "diff_high",
-    "rmse",
-    "asymptote_discrete",
-)
-
-#: Columns of ``results/tables/delay_effect.csv``, one row per body model x delay x sensory level.
-DELAY_COLUMNS = [
-    "body_model",
-    "delay_s",
-    "delay_samples",
-    "sensory_level",
-    "sensory_kind",
-    "sensory_sd",
-    "pset",
-    "alpha",
-    "beta",
-    "sigma_r",
-    "stable",
-    "delay_margin_s",
-    *_CLOSED_FORM_METRICS,
-    "beta_fit",
-    "sigma_r_fit",
-    "rmse_fit",
-    "beta_fit_paper",
-    "sigma_r_fit_paper",
-    "n_stable_betas",
-    "simulated",
-    "sim_status",
-    "sim_n_trials",
-    "sim_crossing_hz",
-    "sim_crossing_interp_hz",
-    "sim_asymptote",
-    "sim_diff_low",
-    "sim_diff_high",
-    "sim_max_abs_z",
-    "sim_max_abs_z_discrete",
-]
-_NAN = float("nan")
-#: Columns of ``results/delay/closed_form.parquet`` (rule ``delay_closed_form``): ``cell`` (the
-#: cell's position in the study) and every column of :data:`DELAY_COLUMNS` before the simulated ones.
-CLOSED_FORM_COLUMNS = ["cell", *DELAY_COLUMNS[: DELAY_COLUMNS.index("simulated")]]
-_CURVE_COLUMNS = ["kind", "f_hz", "ip_ratio", "body_model", "pset", "delay_s", "sensory_level"]
-
-
-@dataclass(frozen=True)
-class _Ctx:
-    study: DelayStudy
-    ips: IPSettings
-    weights: BandWeights
-    human: np.ndarray
-    f: np.ndarray
-    fs: float
-    sigma2: float
-    betas: np.ndarray
-    sigmas: np.ndarray
-    comparison: Mapping
-    scoring: Scoring
-    beta_ref: float
-    Q: object
-
-
-@dataclass(frozen=True)
-class _SimCtx:
-    """What the simulated cells' metrics need (rule ``delay_effect``)."""
-
-    human: np.ndarray
-    comparison: Mapping
-    rmse_f_min: float
-
-
-def _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path) -> _Ctx:
-    ips = IPSettings.from_config(analysis)
-    refit_cfg = delay_cfg["refit"]  # the validated config fills it from fit.beta / fit.sigma_r
-    return _Ctx(
-        DelayStudy.from_config(delay_cfg, body_models),
-        ips,
-        band_weights(float(sim["fs"]), ips),
-        read_human_curve(human_path, ips.centers()),
-        frequency_grid(f_grid),
-        float(sim["fs"]),
-        float(sim["sigma2"]),
-        grid_values(refit_cfg["beta"]),
-        grid_values(refit_cfg["sigma_r"]),
-        comparison,
-        objective(fit_cfg["scoring"], float(fit_cfg["rmse_f_min"])),
-        float(fit_cfg["beta_ref"]),
-        Q,
-    )
-
-
-def _metrics(ratio, human, centers, comparison) -> dict:
-    r = compare_curve(ratio, human, centers, comparison)
-    return {
-        "crossing_hz": r["crossing_hz"],
-        "crossing_interp_hz": r["crossing_interp_hz"],
-        "asymptote": r["asymptote_mean"],
-        "diff_low": r["diff_low_mean"],
-        "diff_high": r["diff_high_mean"],
-    }
-
-
-def _max_abs_z(mean, se, cf_ratio, keep) -> float:
-    """The largest |mean - closed form| / SE over the bands ``keep``; NaN without a closed form."""
-    return float(np.nanmax(np.abs((mean - cf_ratio) / se)[keep])) if np.isfinite(cf_ratio).all() else _NAN
-
-
-def _sim_columns(ctx: _SimCtx, path, cf_ratio, cf_discrete) -> tuple[dict, pd.DataFrame | None]:
-    """Metrics of a simulated cell's Monte Carlo mean, and its curve; NaN if not simulated or failed.
-    ``cf_ratio``, ``cf_discrete``: the continuous and the z-domain band-weighted closed forms (IP/CoM)."""
-    out = {
-        "simulated": path is not None,
-        "sim_status": "not simulated",
-        "sim_n_trials": 0,
-        **{
-            f"sim_{k}": _NAN
-            for k in (
-                "crossing_hz",
-                "crossing_interp_hz",
-                "asymptote",
-                "diff_low",
-                "diff_high",
-                "max_abs_z",
-                "max_abs_z_discrete",
-            )
-        },
-    }
-    if path is None:
-        return out, None
-    s = read_table(path).sort_values("f_center_hz")
-    out["sim_status"] = str(s["status"].iloc[0])
-    if out["sim_status"] != "ok":
-        return out, None
-    c, mean = s["f_center_hz"].to_numpy(float), s["ip_ratio_mean"].to_numpy(float)
-    n = int(s["n_trials"].min())
-    se = s["ip_ratio_sd"].to_numpy(float) / math.sqrt(n)
-    hi = c >= ctx.rmse_f_min - 1e-9
-    out.update(
-        {f"sim_{k}": v for k, v in _metrics(mean, ctx.human, c, ctx.comparison).items()},
-        sim_n_trials=n,
-        sim_max_abs_z=_max_abs_z(mean, se, cf_ratio, hi),
-        sim_max_abs_z_discrete=_max_abs_z(mean, se, cf_discrete, hi),
-    )
-    curve = pd.DataFrame(
-        {
-            "kind": "simulated",
-            "f_hz": c,
-            "ip_ratio": mean,
-            "ip_ratio_low": s["ip_ratio_ci95_low"],
-            "ip_ratio_high": s["ip_ratio_ci95_high"],
-        }
-    )
-    return out, curve
-
-
-def _cell(ctx: _Ctx, body: BodyParams, K, loops: LoopCache, ps: PSet, level: int, margin: float) -> tuple[dict, list]:
-    """The closed-form part of one row of the table (one body model, delay, sensory level) and its
-    closed-form curves (none if the delayed loop is unstable)."""
-    d = delay_samples(ps.delay, ctx.fs)
-    fb = Feedback(d / ctx.fs, ps.sensory_sd, ps.sensory_kind, ctx.sigma2, ctx.fs)
-    stable = fb.delay == 0 or delay_stability(body, K, fb.delay).stable  # the Nyquist test itself, as rule gains
-    h, centers = body.com_height_upright, ctx.ips.centers()
-    row = {
-        "body_model": ps.body_model,
-        "delay_s": ps.delay,
-        "delay_samples": d,
-        "sensory_level": level,
-        "sensory_kind": ps.sensory_kind if any(ps.sensory_sd) else "none",
-        "sensory_sd": ",".join(f"{v:g}" for v in ps.sensory_sd),
-        "pset": ps.id,
-        "alpha": ps.alpha,
-        "beta": ps.beta,
-        "sigma_r": ps.sigma_r,
-        "stable": bool(stable),
-        "delay_margin_s": margin,
-    }
-    frames = []
-    if stable:
-        bw = ip_band_weighted(body, K, ps.sigma_r, ctx.fs, ctx.ips, weights=ctx.weights, feedback=fb) / h
-        pw = ip_closed_form(body, K, ctx.f, ps.sigma_r, fb) / h
-        row.update(
-            _metrics(bw, ctx.human, centers, ctx.comparison),
-            rmse=float(ctx.scoring.score(bw, ctx.human, centers)),
-        )
-        row["crossing_pointwise_hz"] = crossing_frequency(pw, ctx.f)[1]
-        bd = _discrete_curve(ctx, body, K, ps.sigma_r, d, fb) / h
-        row["asymptote_discrete"] = _metrics(bd, ctx.human, centers, ctx.comparison)["asymptote"]
-        frames += [
-            pd.DataFrame({"kind": "band_weighted", "f_hz": centers, "ip_ratio": bw}),
-            pd.DataFrame({"kind": "pointwise", "f_hz": ctx.f, "ip_ratio": pw}),
-            pd.DataFrame({"kind": "band_weighted_discrete", "f_hz": centers, "ip_ratio": bd}),
-        ]
-    else:
-        bw = np.full(len(centers), np.nan)
-        row.update({k: _NAN for k in _CLOSED_FORM_METRICS})
-    grid = FitGrid(ctx.betas, ctx.sigmas)
-    fit = refit(delay_problem(loops, fb, ctx.human, grid, ctx.scoring), ctx.comparison, ctx.beta_ref)
-    row.update(
-        {k: fit[k] for k in ("beta_fit", "sigma_r_fit", "rmse_fit", "beta_fit_paper", "sigma_r_fit_paper")},
-        n_stable_betas=fit["n_stable"],
-    )
-    tag = {"body_model": ps.body_model, "pset": ps.id, "delay_s": ps.delay, "sensory_level": level}
-    return row, [fr.assign(**tag) for fr in frames]
-
-
-def _discrete_curve(ctx: _Ctx, body: BodyParams, K, sigma_r: float, d: int, fb: Feedback) -> np.ndarray:
-    """The band-weighted IP (m) of the simulated loop (z-domain, ``d`` whole samples of delay); NaN with sensory
-    noise (not modelled there) or where the discrete loop is unstable."""
-    n = len(ctx.weights.centers)
-    if fb.has_sensory or discrete_radius(*discrete_loop(body, 1.0 / ctx.fs), K, d) >= 1.0:
-        return np.full(n, _NAN)
-    return ip_band_weighted_discrete(body, K, sigma_r, ctx.fs, ctx.weights, d)
-
-
-def _margins(ctx: _Ctx, name: str, loops: LoopCache) -> list[dict]:
-    """The delay margin of the LQR gain at every refit beta (and the study's beta), alpha fixed."""
-    rows = []
-    for b in np.unique(np.append(ctx.betas, ctx.study.beta)):
-        m = loops.margin_of(float(b))
-        study = bool(np.isclose(b, ctx.study.beta, rtol=1e-12, atol=0))
-        dm = discrete_delay_margin(loops.body, loops.gain(float(b)), ctx.fs) if study and m else None
-        rows.append(
-            {
-                "body_model": name,
-                "alpha": ctx.study.alpha,
-                "beta": float(b),
-                "delay_margin_s": m.delay if m else _NAN,
-                "margin_hz": m.f_hz if m else _NAN,
-                "study_set": study,
-                "discrete_margin_samples": dm.samples if dm else _NAN,
-                "discrete_stable_samples": dm.stable if dm else -1,
-                "discrete_dt_s": 1.0 / ctx.fs,
-            }
-        )
-    return rows
-
-
-def _body_cells(ctx: _Ctx, name: str, spec: Mapping) -> tuple[list[tuple[dict, list]], list[dict]]:
-    """The cells of one body model (each its closed-form row and curves) and its delay margins."""
-    body = body_from_config(name, spec)
-    loops = LoopCache(body, ctx.study.alpha, ctx.Q, ctx.weights, ctx.fs)
-    K = loops.gain(ctx.study.beta)
-    if K is None:
-        raise ValueError(
-            f"delay_study: the LQR design of {name} at alpha={ctx.study.alpha:g}, beta={ctx.study.beta:g} is not stable"
-        )
-    margin = loops.margin(ctx.study.beta)
-    cells = [_cell(ctx, body, K, loops, ps, level, margin) for b, _d, level, ps in ctx.study.cells() if b == name]
-    return cells, _margins(ctx, name, loops)
-
 
 def run_delay_closed_form(
-    delay_cfg: Mapping,
-    body_models: Mapping,
-    sim: Mapping,
-    analysis: Mapping,
-    comparison: Mapping,
-    fit_cfg: Mapping,
-    Q,
-    f_grid: Sequence,
-    human_path,
-    out_cells,
-    out_curves,
-    out_margins,
+    settings: DelaySettings, model: ModelSettings, comparison: Mapping, human_path, out: Mapping
 ) -> pd.DataFrame:
-    """Workflow stage (rule ``delay_closed_form``): what the delay study computes without the
-    simulations, so that it runs while they do. Every cell's stability, closed form and refit ->
-    ``out_cells`` (:data:`CLOSED_FORM_COLUMNS`), its closed-form curves (pointwise and
-    band-weighted, ``kind``) -> ``out_curves``, the delay margins per beta -> ``out_margins``.
+    """Workflow stage (rule ``delay_closed_form``): :func:`~dipbalance.fit.delay.delay_closed_form` of the
+    study, the human curve read at the analysis band centres -> ``out["cells"]``
+    (:data:`~dipbalance.fit.delay.CLOSED_FORM_COLUMNS`), ``out["curves"]`` (the closed-form curves) and
+    ``out["margins"]`` (the delay margins per beta).
     """
-    ctx = _context(delay_cfg, body_models, sim, analysis, comparison, fit_cfg, Q, f_grid, human_path)
-    cells, margins = [], []
-    for name in ctx.study.body_models:
-        c, m = _body_cells(ctx, name, body_models[name])
-        cells, margins = cells + c, margins + m
-    table = pd.DataFrame([{"cell": k, **row} for k, (row, _) in enumerate(cells)], columns=CLOSED_FORM_COLUMNS)
-    frames = [fr.assign(cell=k) for k, (_, frs) in enumerate(cells) for fr in frs]
-    curves = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=[*_CURVE_COLUMNS, "cell"])
-    write_table(table, out_cells)
-    write_table(curves, out_curves)
-    write_table(pd.DataFrame(margins), out_margins)
+    human = read_human_curve(human_path, model.bands.centers())
+    table, curves, margins = delay_closed_form(settings, model, comparison, human)
+    write_table(table, out["cells"])
+    write_table(curves, out["curves"])
+    write_table(margins, out["margins"])
     return table
 
 
-def run_delay_effect(
-    cells_path,
-    curves_path,
-    analysis: Mapping,
-    comparison: Mapping,
-    rmse_f_min: float,
-    human_path,
-    summaries: Mapping,
-    out_csv,
-    out_parquet,
-    out_curves,
-) -> pd.DataFrame:
+def run_delay_effect(inputs: Mapping, summaries: Mapping, check: SimulatedCheck, out: Mapping) -> pd.DataFrame:
     """Workflow stage (rule ``delay_effect``): the closed-form cells and curves of
-    :func:`run_delay_closed_form` with the simulated cells' metrics -> ``delay_effect.csv``/
-    ``.parquet`` (:data:`DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
-    the human curve; ``kind`` says which) -> ``out_curves``.
+    :func:`run_delay_closed_form` (``inputs["cells"]``, ``inputs["curves"]``) with the simulated cells' metrics
+    (:func:`~dipbalance.fit.delay.delay_effect`) -> ``out["csv"]``/``out["parquet"]``
+    (:data:`~dipbalance.fit.delay.DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
+    the human curve ``inputs["human"]``; ``kind`` says which) -> ``out["curves"]``.
 
-    ``summaries`` maps the id of every simulated cell to its ``summary.parquet``; ``rmse_f_min``
-    is ``fit.rmse_f_min`` (the simulated mean's largest z is taken over bands from there up).
+    ``summaries`` maps the id of every simulated cell to its ``summary.parquet``; ``check``: the band centres,
+    comparison windows and ``fit.rmse_f_min`` (the simulated mean's largest z is taken over bands from there up).
     """
-    centers = band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
-    sc = _SimCtx(read_human_curve(human_path, centers), comparison, float(rmse_f_min))
-    cf = read_table(curves_path)
-    rows, frames = [], []
-    for cell in read_table(cells_path).to_dict("records"):
-        own = cf[cf["cell"] == cell.pop("cell")].drop(columns="cell")
-        bw, bd = (
-            own.loc[own["kind"] == k, "ip_ratio"].to_numpy(float) for k in ("band_weighted", "band_weighted_discrete")
-        )
-        bw = bw if bw.size else np.full(len(centers), _NAN)  # an unstable cell has no closed form
-        bd = bd if bd.size else np.full(len(centers), _NAN)
-        sim_cols, curve = _sim_columns(sc, summaries.get(cell["pset"]), bw, bd)
-        rows.append({**cell, **sim_cols})
-        frames += [own] if len(own) else []
-        if curve is not None:
-            frames.append(curve.assign(**{k: cell[k] for k in ("body_model", "pset", "delay_s", "sensory_level")}))
-    frames.append(pd.DataFrame({"kind": "human", "f_hz": centers, "ip_ratio": sc.human, "pset": "human"}))
-    table = pd.DataFrame(rows, columns=DELAY_COLUMNS)
-    write_table(table, out_csv)
-    write_table(table, out_parquet)
-    write_table(pd.concat(frames, ignore_index=True), out_curves)
+    human = read_human_curve(inputs["human"], check.centers)
+    tables = {pset: read_table(path) for pset, path in summaries.items()}
+    table, curves = delay_effect(read_table(inputs["cells"]), read_table(inputs["curves"]), tables, check, human)
+    write_table(table, out["csv"])
+    write_table(table, out["parquet"])
+    write_table(curves, out["curves"])
     return table
 
 
