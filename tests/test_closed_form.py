@@ -192,7 +192,9 @@ def test_band_weights_and_components():
     )
     expected = v[:, 0] / v[:, 1]
     np.testing.assert_allclose(ip_from_components(A, B, [0.9])[0], expected, rtol=1e-9)
-    np.testing.assert_allclose(ip_band_weighted(body, K, 0.9, FS, s, df=0.002, f_span=1.0), expected, rtol=1e-9)
+    np.testing.assert_allclose(
+        ip_band_weighted(body, K, 0.9, FS, s, weights=band_weights(FS, s, df=0.002, f_span=1.0)), expected, rtol=1e-9
+    )
     np.testing.assert_allclose(ip_band_weighted(body, K, 0.9, FS, s, weights=w), expected, rtol=1e-9)
     # sigma_r = inf: ankle noise only, S = A
     np.testing.assert_allclose(

@@ -110,7 +110,8 @@ def test_grid_equals_ip_band_weighted_unaligned_grid(table1):
     w = band_weights(FS, st, df=0.003, f_span=1.0)
     assert w.f.size == sum(np.arange(max(0.003, fc - 1.0), fc + 1.0, 0.003).size for fc in st.centers())
     m = CurveModel(table1, LQR(1e4, (2.0, 1.0, 1.0, 1.0)), Layout(w, "tls"))
-    ref = ip_band_weighted(table1, design(table1, 1e4, 0.5, [2.0, 1.0, 1.0, 1.0]).K, 1.3, FS, st, df=0.003, f_span=1.0)
+    K = design(table1, 1e4, 0.5, [2.0, 1.0, 1.0, 1.0]).K
+    ref = ip_band_weighted(table1, K, 1.3, FS, st, weights=band_weights(FS, st, df=0.003, f_span=1.0))
     np.testing.assert_allclose(m.ratio(0.5, [1.3])[0] * table1.com_height_upright, ref, rtol=1e-9, atol=0)
 
 

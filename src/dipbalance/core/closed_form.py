@@ -384,8 +384,6 @@ def ip_band_weighted(
     sigma_r: float,
     fs: float,
     settings: IPSettings = IPSettings(),
-    df: float = 0.002,
-    f_span: float = 3.0,
     weights: BandWeights | None = None,
     feedback: Feedback | None = None,
 ) -> np.ndarray:
@@ -395,7 +393,9 @@ def ip_band_weighted(
     The co-spectrum is weighted by ``|H_bp(f)|^4`` of the same zero-lag
     (forward-backward) Butterworth band-pass and integrated over
     ``fc +/- f_span`` Hz on a grid of ``df`` Hz before the eigenvector is taken
-    (:func:`band_weights`, :func:`noise_components`, :func:`ip_from_components`).
+    (:func:`band_weights`, :func:`noise_components`, :func:`ip_from_components`):
+    the weights of :func:`band_weights` for ``fs`` and ``settings`` (3 Hz, 0.002 Hz),
+    or ``weights`` precomputed (shared between sets, or on another integration grid).
 
     Not modelled: the finite record. With the paper's Hamming window (end
     values 0.08) on 50-s records, the band-pass start/stop transients leak
@@ -406,7 +406,7 @@ def ip_band_weighted(
     With ``feedback`` (:class:`~dipbalance.core.delay.Feedback`): the delayed loop
     with its sensory noise (:func:`feedback_components`; finite ``sigma_r``).
     """
-    w = weights if weights is not None else band_weights(fs, settings, df, f_span)
+    w = weights if weights is not None else band_weights(fs, settings)
     if feedback is not None and not feedback.is_default:
         return ip_from_components(*feedback_components(body, K, w, feedback), [sigma_r])[0]
     return ip_from_components(*noise_components(body, K, w), [sigma_r])[0]
