@@ -423,17 +423,6 @@ def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
     return counts, p / p.sum()
 
 
-def _multisets(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every multiset of ``n`` draws from ``n`` trials as counts (m, n), and its bootstrap probability."""
-    combos = list(combinations_with_replacement(range(n), n))
-    counts = np.zeros((len(combos), n))
-    for i, c in enumerate(combos):
-        np.add.at(counts[i], list(c), 1)
-    logp = math.lgamma(n + 1) - np.sum([[math.lgamma(k + 1) for k in row] for row in counts], axis=1) - n * math.log(n)
-    p = np.exp(logp)
-    return counts, p / p.sum()
-
-
 def bootstrap_over_trials(problem: FitProblem, trials: np.ndarray, split: float = 1.0) -> dict:
     """The exact bootstrap of one subject's fit over its trials (every multiset of its ``n`` trials,
     weighted by its multinomial probability; n <= 7), each resampled curve refitted on the problem's grid
