@@ -81,6 +81,13 @@ SCRIPT_ENV = {
 #: covers workflow/scripts/), then Snakemake's command line, which multiprocessing would otherwise
 #: import in every job when Snakemake was started as the ``snakemake`` command.
 PRELOAD = (
+    "dipbalance.core.model",
+    "dipbalance.fit.delay",
+    "dipbalance.fit.grid",
+    "dipbalance.fit.groups",
+    "dipbalance.fit.model",
+    "dipbalance.fit.recordings",
+    "dipbalance.fit.sensitivity",
     "dipbalance.io",
     "dipbalance.pipeline.analysis",
     "dipbalance.pipeline.appendix1",
