@@ -187,8 +187,17 @@ def curve_metrics(ratio, problem: FitProblem, comparison: Mapping) -> dict:
     }
 
 
-def _metrics_at(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float) -> dict:
-    return curve_metrics(problem.model.ratio(beta, [sigma_r])[0], problem, comparison)
+def _optimum(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float, procedure: str) -> dict:
+    """One optimum of the body: its set, the metrics of its curve (:func:`curve_metrics`) and ``procedure``."""
+    ratio = problem.model.ratio(beta, [sigma_r])[0]
+    return {
+        "body_model": problem.model.body.name,
+        "alpha": problem.model.alpha,
+        "beta": float(beta),
+        "sigma_r": float(sigma_r),
+        **curve_metrics(ratio, problem, comparison),
+        "procedure": procedure,
+    }
 
 
 def fit_grid(problem: FitProblem, comparison: Mapping) -> pd.DataFrame:
@@ -337,7 +346,7 @@ def _root_or_min(fun, xs, xtol=1e-4):
     return math.exp(r.x), False
 
 
-def _window_mean(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float, which: str) -> float:
+def _window_diff(problem: FitProblem, comparison: Mapping, beta: float, sigma_r: float, which: str) -> float:
     lo, hi = comparison[f"{which}_window"]
     ratio = problem.model.ratio(beta, [sigma_r])[0]
     return average_difference(ratio, problem.curves, problem.f, lo, hi, sign=comparison["sign"])[0]
@@ -362,22 +371,14 @@ def refine_paper_procedure(problem: FitProblem, comparison: Mapping, beta_ref: f
     """
     s = problem.grid.values("sigma_r")
     s1, r1 = _root_or_min(
-        lambda v: _window_mean(problem, comparison, beta_ref, v, "high"),
+        lambda v: _window_diff(problem, comparison, beta_ref, v, "high"),
         np.geomspace(float(s.min()), float(s.max()), 64),
         xtol=1e-6,
     )
-    b2, r2 = _root_or_min(lambda v: _window_mean(problem, comparison, v, s1, "low"), problem.grid.values("beta"))
-    return {
-        "body_model": problem.model.body.name,
-        "alpha": problem.model.alpha,
-        "beta": float(b2),
-        "sigma_r": float(s1),
-        **_metrics_at(problem, comparison, b2, s1),
-        "procedure": "paper_refined",
-        "step1_beta": float(beta_ref),
-        "step1_root": bool(r1),
-        "step2_root": bool(r2),
-    }
+    b2, r2 = _root_or_min(lambda v: _window_diff(problem, comparison, v, s1, "low"), problem.grid.values("beta"))
+    out = _optimum(problem, comparison, b2, s1, "paper_refined")
+    out.update(step1_beta=float(beta_ref), step1_root=bool(r1), step2_root=bool(r2))
+    return out
 
 
 def refine_rmse(problem: FitProblem, comparison: Mapping, start: Mapping) -> dict:
@@ -389,14 +390,7 @@ def refine_rmse(problem: FitProblem, comparison: Mapping, start: Mapping) -> dic
         ``body_model``, ``alpha``, ``beta``, ``sigma_r``, metrics, ``procedure = "rmse_refined"``.
     """
     best = refine(problem, problem.curves, start, REFINEMENT)
-    return {
-        "body_model": problem.model.body.name,
-        "alpha": problem.model.alpha,
-        "beta": best["beta"],
-        "sigma_r": best["sigma_r"],
-        **_metrics_at(problem, comparison, best["beta"], best["sigma_r"]),
-        "procedure": "rmse_refined",
-    }
+    return _optimum(problem, comparison, best["beta"], best["sigma_r"], "rmse_refined")
 
 
 def body_fit(problem: FitProblem, comparison: Mapping, beta_ref: float, refine_off_grid: bool):
@@ -442,13 +436,6 @@ def fit_body_model(problem: FitProblem, comparison: Mapping, settings: GridFitSe
     table, optima = body_fit(problem, comparison, settings.beta_ref, settings.refine)
     out.update(optima)
     pb, ps = float(paper_best_fit["beta"]), float(paper_best_fit["sigma_r"])
-    out["paper_best_fit"] = {
-        "body_model": m.body.name,
-        "alpha": m.alpha,
-        "beta": pb,
-        "sigma_r": ps,
-        **_metrics_at(problem, comparison, pb, ps),
-        "procedure": "paper_best_fit",
-    }
+    out["paper_best_fit"] = _optimum(problem, comparison, pb, ps, "paper_best_fit")
     out["curves"] = _optimum_curves(problem, out)
     return table, out
