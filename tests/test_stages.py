@@ -328,7 +328,7 @@ def test_one_module_per_layer_reruns_the_rules_that_import_it(tiny_study):
     wd = tiny_study[0]
     mmatrix = module_matrix(wd)
     assert {"ip", "spectral", "tables"} <= set(mmatrix["dipbalance.core.bands"])
-    assert "delay_closed_form" in mmatrix["dipbalance.pipeline.closed_form"]
+    assert "spectral" in mmatrix["dipbalance.pipeline.analysis"]  # a stage module importing another
     wrong = [w for w in (_module_mismatch(tiny_study, mmatrix, m) for m in LAYER_SAMPLE) if w]
     assert not wrong, "\n".join(wrong)
 
