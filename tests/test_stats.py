@@ -19,7 +19,6 @@ from dipbalance.core.stats import (
     crossing_frequency,
     drop_outliers,
     mean_ci,
-    rmse,
     window_mask,
 )
 
@@ -169,6 +168,29 @@ def test_crossing_frequency_edge_cases():
     assert 1.2 < fi < f < 2.6
 
 
+def test_crossing_frequency_of_a_stack_of_lines_is_exact():
+    """A straight line 1 + s (f0 - f) crosses 1 at f0 exactly, whatever the band it falls in; each row of a
+    stack gets its own crossing."""
+    f0 = np.linspace(0.61, 7.7, 40)
+    curves = 1.0 + 0.3 * (f0[:, None] - CENTERS[None, :])
+    first, interp = crossing_frequency(curves, CENTERS)
+    np.testing.assert_allclose(interp, f0, rtol=0, atol=1e-12)
+    # the first band below: the smallest centre above f0
+    np.testing.assert_array_equal(first, [CENTERS[CENTERS > x][0] for x in f0])
+
+
+def test_crossing_frequency_of_a_stack_is_that_of_each_row_and_has_nan_cases():
+    rng = np.random.default_rng(1)
+    curves = np.vstack([HUMAN + rng.normal(0, 0.05, HUMAN.size) for _ in range(30)])
+    first, interp = crossing_frequency(curves, CENTERS)
+    rows = [crossing_frequency(c, CENTERS) for c in curves]
+    np.testing.assert_array_equal(first, [r[0] for r in rows])
+    np.testing.assert_array_equal(interp, [r[1] for r in rows])
+    first, interp = crossing_frequency(np.stack([np.full(38, 1.2), np.full(38, 0.8)]), CENTERS)
+    assert np.isnan(first[0]) and np.isnan(interp[0])  # never below
+    assert first[1] == CENTERS[0] and np.isnan(interp[1])  # starts below: no band above to interpolate from
+
+
 COMP = {
     "low_window": [1.2, 2.6],
     "high_window": [3.0, 8.0],
@@ -228,21 +250,3 @@ def test_compare_curve_human_row():
     row = compare_curve(HUMAN, None, CENTERS, COMP)
     assert round(row["asymptote_mean"], 3) == 0.479
     assert 1.2 < row["crossing_interp_hz"] < row["crossing_hz"] < 2.6
-
-
-def test_rmse_by_hand():
-    d = 0.01 * np.arange(38) - 0.1
-    human = np.linspace(2.0, 0.4, 38)
-    sel = CENTERS >= 1.1 - 1e-9  # 1.1 ... 7.9 Hz: 35 bands
-    assert sel.sum() == 35
-    assert rmse(human + d, human, CENTERS) == pytest.approx(math.sqrt(np.mean(d[sel] ** 2)), rel=1e-12)
-    assert rmse(human + d, human, CENTERS, f_min=0.5) == pytest.approx(math.sqrt(np.mean(d**2)), rel=1e-12)
-    # a band exactly at f_min counts: f_min = 7.9 leaves one band
-    assert rmse(human + d, human, CENTERS, f_min=7.9) == pytest.approx(abs(d[-1]), rel=1e-12)
-    # stacks of curves: one value per curve
-    stack = np.array([human + d, human - 2 * d, human])
-    np.testing.assert_allclose(
-        rmse(stack, human, CENTERS),
-        [math.sqrt(np.mean(d[sel] ** 2)), 2 * math.sqrt(np.mean(d[sel] ** 2)), 0.0],
-        rtol=1e-12,
-    )

@@ -2,19 +2,14 @@
 
 from dipbalance_workflow.script import job_log
 
+from dipbalance.fit.delay import SimulatedCheck
 from dipbalance.pipeline.delay import run_delay_effect
 
 p, i, o = snakemake.params, snakemake.input, snakemake.output
 with job_log(snakemake):
     run_delay_effect(
-        i.cells,
-        i.curves,
-        p.analysis,
-        p.comparison,
-        p.fit["rmse_f_min"],
-        i.human,
+        {"cells": i.cells, "curves": i.curves, "human": i.human},
         dict(zip(p.ids, list(i.summaries))),
-        o.csv,
-        o.parquet,
-        o.curves,
+        SimulatedCheck.from_config(p.analysis, p.comparison, p.fit),
+        {"csv": o.csv, "parquet": o.parquet, "curves": o.curves},
     )

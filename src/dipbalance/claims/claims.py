@@ -23,8 +23,8 @@ import numpy as np
 from scipy import stats as _st
 
 from ..core.bands import window_mask
-from ..core.inference import band_reading, interpolated_crossing
-from ..core.stats import mean_ci
+from ..core.inference import band_reading
+from ..core.stats import crossing_frequency, mean_ci, window_difference
 from ..formatting import format_window
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
@@ -39,8 +39,6 @@ __all__ = [
     "HIGH_FREQUENCY_HZ",
     "TREND_BANDS",
     "window_mean",
-    "difference",
-    "first_crossing",
     "linear_slope",
 ]
 
@@ -179,18 +177,6 @@ def window_mean(mean: np.ndarray, centers, window) -> np.ndarray:
 def _banded(mean: np.ndarray, human, sign: str) -> np.ndarray:
     d = np.asarray(mean) - np.asarray(human)
     return d if sign == "sim_minus_human" else -d
-
-
-def difference(mean: np.ndarray, human, centers, window, sign: str) -> np.ndarray:
-    """Average band-wise difference from the human curve over ``window`` (``sign`` as the config)."""
-    return window_mean(_banded(mean, human, sign), centers, window)
-
-
-def first_crossing(mean: np.ndarray, centers, level: float = 1.0) -> np.ndarray:
-    """Centre of the first band below ``level`` of each row (NaN if it never falls below)."""
-    below = np.asarray(mean) < level
-    i = np.argmax(below, axis=-1)
-    return np.where(below.any(axis=-1), np.asarray(centers, dtype=float)[i], NAN)
 
 
 def linear_slope(y: np.ndarray, x) -> np.ndarray:
@@ -350,7 +336,7 @@ def best_fit_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]
         out.append(
             Measure(
                 key,
-                difference(c.mean, ev.human, ev.centers, window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,
@@ -418,11 +404,11 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
             )
             continue
         s, c = hit
-        band = first_crossing(c.mean, ev.centers)
+        band, interpolated = crossing_frequency(c.mean, ev.centers)
         out.append(
             Measure(
                 q,
-                interpolated_crossing(c.mean, ev.centers),
+                interpolated,
                 paper=pv,
                 rule=rule,
                 sets=(s.pset,),
@@ -507,7 +493,7 @@ def beta_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         hit = next(((s, c) for s, c in sweep if np.isclose(s.beta, b, rtol=1e-6, atol=0)), None)
         if hit is None:
             return None, None
-        return hit[0].pset, np.abs(difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
+        return hit[0].pset, np.abs(window_difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
 
     out = [_best_beta(sweep, absdiff, E["best_beta_low"], ctx)]
     e = E["abs_diff_low_best_beta"]
@@ -589,7 +575,7 @@ def sigma_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         out.append(
             Measure(
                 q,
-                difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
-from ..fit.groups import window_summary
+from ..fit.bias import window_summary
 from ..fit.scoring import mode_summary, scorings
 from ..formatting import NOT_AVAILABLE as NA
 from ..plots.groups import ESTIMATOR_LABELS
