@@ -61,12 +61,15 @@ def test_every_rule_runs_a_script_and_passes_its_code_digest():
 
 def test_every_script_is_one_library_call_under_its_job_log():
     """The scripts are thin adapters: `with job_log(snakemake):` around one call of a dipbalance.pipeline
-    function (a few lines of argument preparation allowed), and nothing else of the library."""
+    function, whose arguments may be the settings objects built from the params (dipbalance.fit's settings,
+    core.model's body), and nothing else of the library (no reading, writing, plotting or text)."""
     for path in SCRIPTS.glob("*.py"):
         text = path.read_text()
         assert "with job_log(snakemake):" in text, path.name
         lib = sorted(m for m in script_imports(path))
-        assert lib and all(m.startswith("dipbalance.pipeline.") for m in lib), (path.name, lib)
+        stage = [m for m in lib if m.startswith("dipbalance.pipeline.")]
+        other = [m for m in lib if m not in stage and not m.startswith(("dipbalance.fit.", "dipbalance.core.model"))]
+        assert stage and not other, (path.name, lib)
         assert len(text.splitlines()) <= 30, f"{path.name}: {len(text.splitlines())} lines"
 
 

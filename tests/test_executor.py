@@ -257,9 +257,8 @@ def test_a_worker_that_dies_fails_only_its_job_and_the_next_job_gets_a_new_worke
     assert s_q.empty() and _running(s_pid)  # the other job still runs
     Path(f"{s_out}.go").write_text("")
     assert s_q.get(timeout=TIMEOUT).status == "ok" and s_out.read_text() == "done"
-    queues = [
-        _submit(pool, _script(tmp_path, WHERE, "where.py"), _smk(tmp_path / f"next{k}", sleep=0.2)) for k in (0, 1)
-    ]
+    where = _script(tmp_path, WHERE, "where.py")  # written once: a worker may be reading it already
+    queues = [_submit(pool, where, _smk(tmp_path / f"next{k}", sleep=0.2)) for k in (0, 1)]
     assert [q.get(timeout=TIMEOUT).status for q in queues] == ["ok", "ok"]
     pids = {_where(tmp_path / f"next{k}")[0] for k in (0, 1)}
     assert len(pids) == 2 and v_pid not in pids
