@@ -117,3 +117,18 @@ def test_each_package_lists_exactly_its_modules(pkg):
     assert not children - named, f"{name}: {sorted(children - named)} missing from its docstring"
     extra = {n for n in named if not n.startswith("_")} - children
     assert not extra, f"{name}: its docstring names {sorted(extra)}, which it does not hold"
+
+
+@pytest.mark.parametrize("path", PY_FILES, ids=lambda p: str(p.relative_to(SRC)))
+def test_functions_take_at_most_eight_parameters(path):
+    """No function of the library takes more than 8 parameters (``self``/``cls`` aside): a longer list is a
+    settings object or a problem object waiting to be named."""
+    tree = ast.parse(path.read_text())
+    many = []
+    for fn in _functions(tree):
+        a = fn.args
+        names = [x.arg for x in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+        n = len(names) + (a.vararg is not None) + (a.kwarg is not None) - (names[:1] in (["self"], ["cls"]))
+        if n > 8:
+            many.append(f"{fn.name} ({n})")
+    assert not many, f"{path.relative_to(SRC)}: {', '.join(many)}"

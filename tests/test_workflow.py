@@ -201,13 +201,17 @@ def test_analysis_change_reruns_no_simulation(study):
 
 def test_editing_a_rule_script_reruns_only_its_rule(study):
     """An edit of a rule's script reruns the rule, and only what follows, also when the file's time does not
-    tell (the rule's code=code(...) param: its script's text with the library modules it imports); Snakemake
-    reruns on a newer script time by itself. The file's time is put back after each change."""
+    tell (the rule's code=code(...) param: its script's code with the library modules it imports); Snakemake
+    reruns on a newer script time by itself. The file's time is put back after each change. A comment alone
+    changes nothing."""
     wd, _, cfgfile = study
     script = wd / "workflow/scripts/fig5.py"
     original, stat = script.read_text(), script.stat()
     try:
-        script.write_text(original + "# an edit\n")
+        script.write_text(original + "# a comment\n")
+        os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+        assert dry_run_jobs(wd, cfgfile)[0] == {}
+        script.write_text(original + "_AN_EDIT = 1\n")
         os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
         counts, _ = dry_run_jobs(wd, cfgfile)
     finally:

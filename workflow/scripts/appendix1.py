@@ -2,22 +2,10 @@
 
 from dipbalance_workflow.script import job_log
 
+from dipbalance.core.single import SingleProtocol
 from dipbalance.pipeline.appendix1 import appendix1_table
 
 p = snakemake.params
-sim, a1 = p.simulation, p.appendix1
 with job_log(snakemake):
-    appendix1_table(
-        p.body,
-        a1["body_model"],
-        a1["alpha"],
-        a1["trials"],
-        sim["fs"],
-        sim["duration"],
-        a1["sigma"],
-        sim["base_seed"],
-        sim["angle_bound"],
-        p.analysis,
-        p.closed_form["f_grid"],
-        snakemake.output[0],
-    )
+    protocol = SingleProtocol.from_config(p.simulation, p.appendix1)
+    appendix1_table(p.body, p.appendix1, protocol, p.analysis, p.closed_form["f_grid"], snakemake.output[0])

@@ -6,6 +6,7 @@ Modules are imported on demand (``from dipbalance.core.ip import estimate_ip``):
 - :mod:`~dipbalance.core.lqr` -- LQR design (eqs. 5-7), python-control
 - :mod:`~dipbalance.core.noise` -- seeded noise (eq. 3), numpy ``Generator(PCG64)``
 - :mod:`~dipbalance.core.simulate` -- semi-implicit Euler simulation (eqs. 2-3, 6, 8)
+- :mod:`~dipbalance.core.single` -- the single inverted pendulum of Appendix 1, simulated (eq. 11)
 - :mod:`~dipbalance.core.bands` -- band layout and comparison windows
 - :mod:`~dipbalance.core.ip` -- band-wise intersection-point estimator (eqs. 9-10)
 - :mod:`~dipbalance.core.closed_form` -- frequency-domain IP (App. 1 and 4)

@@ -2,53 +2,33 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
 
 from ..core.closed_form import frequency_grid, ip_single_closed_form
 from ..core.ip import IPSettings, estimate_ip
-from ..core.lqr import design_single
 from ..core.model import body_from_config, single_from_body
-from ..core.noise import motor_noise, trial_rng
-from ..core.simulate import simulate_single
+from ..core.single import SingleProtocol, single_pendulum_trials
 from ..io import write_table
 
 __all__ = ["appendix1_table"]
 
 
 def appendix1_table(
-    body_spec: Mapping,
-    body_name: str,
-    alphas: Sequence,
-    trials: int,
-    fs: float,
-    duration: float,
-    sigma: float,
-    base_seed: int,
-    angle_bound: float,
-    analysis: Mapping,
-    f_grid: Sequence,
-    out,
+    body_spec: Mapping, appendix1: Mapping, protocol: SingleProtocol, analysis: Mapping, f_grid, out
 ) -> None:
-    """Single inverted pendulum (App. 1): simulated band-wise IP for several
-    LQR controllers and the closed form ``(j' W^2 + m g c) / (m c W^2)``."""
-
-    sip = single_from_body(body_from_config(body_name, body_spec))
+    """Single inverted pendulum (App. 1): simulated band-wise IP of ``appendix1.trials`` trials for each LQR
+    cost of ``appendix1.alpha``, and the closed form ``(j' W^2 + m g c) / (m c W^2)`` on ``f_grid``."""
+    name, trials = appendix1["body_model"], int(appendix1["trials"])
+    sip = single_from_body(body_from_config(name, body_spec))
     ips = IPSettings.from_config(analysis)
     centers = ips.centers()
-    n = int(round(fs * duration))
     frames = []
-    for a in alphas:
-        K = design_single(sip, a).K
-        cops, ths = [], []
-        for k in range(trials):
-            w = motor_noise(trial_rng(base_seed, f"single/{body_name}/alpha={a:g}", k), n, 1.0, sigma)[:, 1]
-            r = simulate_single(sip, K, w, fs, angle_bound, label=f"single pendulum alpha={a:g}, trial {k}")
-            cops.append(r["cop"])
-            ths.append(r["theta_f"])
-        ipm = estimate_ip(np.array(cops), np.array(ths), fs, ips)
+    for a in appendix1["alpha"]:
+        cops, ths = single_pendulum_trials(sip, name, a, trials, protocol)
+        ipm = estimate_ip(cops, ths, protocol.fs, ips)
         sd = ipm.std(axis=0, ddof=1)
         frames.append(
             pd.DataFrame(
