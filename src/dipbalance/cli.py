@@ -62,7 +62,7 @@ def inspect_parquet(path, out=sys.stdout) -> None:
 def inspect_csv(path, out=sys.stdout) -> None:
     """Print the rows, the columns with their types and a per-column summary of a CSV table
     (``#`` lines are comments, as in the human-data files)."""
-    import pandas as pd  # noqa: PLC0415 - 0.4 s that a Parquet or JSON file does not need
+    import pandas as pd  # noqa: PLC0415 - a slow import that a Parquet or JSON file does not need
 
     try:
         df = pd.read_csv(path, comment="#")

@@ -161,7 +161,7 @@ def write_table(df, path, metadata: Mapping | None = None) -> None:
 
 def read_table(path):
     """Read a parquet or CSV table into pandas; corrupt files raise :class:`ArtifactError`."""
-    import pandas as pd  # noqa: PLC0415 - pandas costs 0.4 s; trial jobs never need it
+    import pandas as pd  # noqa: PLC0415 - a slow import that trial jobs never need
 
     try:
         return pd.read_csv(path, comment="#") if str(path).endswith(".csv") else pd.read_parquet(path)
@@ -313,6 +313,6 @@ def read_human_subjects(path, freqs, as_frame: bool = True, key: str | None = No
     cols = {"subject": a[:, 0].astype(int), "trial": a[:, 1].astype(int), "f_hz": a[:, 3], "ip_ratio": a[:, 2]}
     if not as_frame:
         return cols
-    import pandas as pd  # noqa: PLC0415 - pandas costs 0.4 s at each Snakemake start, where as_frame=False
+    import pandas as pd  # noqa: PLC0415 - a slow import that each Snakemake start (as_frame=False) skips
 
     return pd.DataFrame(cols)

@@ -4,7 +4,7 @@ the bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectr
 recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`).
 
 numpy only: the workflow validates the config with these at every start, before any job runs, and
-scipy.signal alone would add ~0.9 s to each start (docs/speed.md).
+importing scipy.signal would lengthen each start (docs/speed.md).
 """
 
 from __future__ import annotations

@@ -85,8 +85,8 @@ def band_covariances(
     (the arithmetic of ``scipy.signal.sosfiltfilt(sos, x, padlen=filtfilt_padlen(sos))``,
     checked against it in the tests). The helper runs the recursions of four
     trials side by side and takes each group of four through all bands while
-    its record is in the caches: 38 bands of 40 trials took 0.29 s on our
-    machine, ``sosfiltfilt`` over the same 80 records 3.4 s.
+    its record is in the caches, which makes it an order of magnitude faster than ``sosfiltfilt`` over the
+    same records (``make bench``: ``analysis_per_trial_s``).
 
     Parameters
     ----------

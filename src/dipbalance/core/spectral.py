@@ -45,9 +45,8 @@ def linear_detrend(x: np.ndarray) -> np.ndarray:
 
     The same result as ``scipy.signal.detrend(x, type="linear")`` (tested to 1e-12), computed as a
     projection on the centred ramp; passed to ``scipy.signal.csd`` as its per-segment ``detrend``,
-    where scipy's own (a least-squares solve per call) took 90 % of the estimator's time
-    (2.0 of 2.3 s for 40 trials of 50 s, ``python -m cProfile``); used for the whole-record
-    detrend too.
+    where scipy's own (a least-squares solve per call) was most of the estimator's time
+    (``python -m cProfile``); used for the whole-record detrend too.
     """
     n = x.shape[-1]
     t = np.arange(n) - (n - 1) / 2.0

@@ -77,8 +77,8 @@ class Study:
 
 
 def load_schema(path) -> dict:
-    # libyaml's loader (PyYAML's wheels have it): 12 ms for the schema against 77 ms in pure Python,
-    # paid at every Snakemake start
+    # libyaml's loader (PyYAML's wheels have it), several times faster than the pure-Python one: the schema
+    # is read at every Snakemake start
     return yaml.load(Path(path).read_text(), Loader=yaml.CSafeLoader)
 
 
