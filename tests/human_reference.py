@@ -4,6 +4,16 @@ import numpy as np
 
 CENTERS = np.round(0.5 + 0.2 * np.arange(38), 9)  # 0.5 ... 7.9 Hz, typed independently of band_centers
 
+# The comparison with the human curve as the paper makes it (config ``comparison``): the low (1.2-2.6 Hz) and
+# high (3-8 Hz) windows, differences taken as simulated minus human, t-based 95 % confidence intervals
+COMPARISON = {
+    "low_window": [1.2, 2.6],
+    "high_window": [3.0, 8.0],
+    "sign": "sim_minus_human",
+    "ci_method": "t",
+    "confidence": 0.95,
+}
+
 # Human IP/CoM medians per band, 0.5 ... 7.9 Hz (Boehm et al. 2019, as used by the paper)
 HUMAN = np.array(
     [

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from human_reference import CENTERS, HUMAN
+from human_reference import CENTERS, COMPARISON, HUMAN
 from report_helpers import file_access
 
 from dipbalance.claims import (
@@ -48,13 +48,6 @@ from dipbalance.report.reproduction import render_markdown
 
 LOW = (CENTERS > 1.2 + 1e-9) & (CENTERS < 2.6 - 1e-9)
 HIGH = (CENTERS > 3.0 + 1e-9) & (CENTERS < 8.0 - 1e-9)
-COMPARISON = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 BEST = (1e6, 0.3, 0.9)
 MODELS = ("table1", "authors_code")
 

@@ -21,6 +21,8 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
+from fit_helpers import sensitivity_table  # noqa: E402
+from human_reference import COMPARISON as COMP  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import dipbalance.plots  # noqa: E402
@@ -36,13 +38,6 @@ GRID = np.round(np.arange(0.2, 8.0 + 1e-9, 0.1), 9)
 BEST = {"alpha": 1.0e6, "beta": 0.3, "sigma_r": 0.9}
 # low resolution keeps the tests fast (and exercises the style override)
 FIGCFG = {"body_model": "table1", "best_fit": BEST, "formats": ["png", "pdf"], "style": {"dpi": 50}}
-COMP = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
 
 
@@ -372,41 +367,6 @@ def fit_inputs(body):
         curves[key] = list(shape(CENTERS, 1e6, b, s))
     opt["curves"] = curves
     return pd.DataFrame(rows), opt
-
-
-def sensitivity_table(bodies=("table1",), refit=None):
-    rows = []
-    for body in bodies:
-        for p in ("m1", "l1", "j2"):
-            for sg in (1, -1):
-                r = {
-                    "body_model": body,
-                    "alpha": 1e6,
-                    "beta": 0.3,
-                    "sigma_r": 0.9,
-                    "rel": 0.02,
-                    "parameter": p,
-                    "sign": sg,
-                    "d_crossing": 0.0 if p == "j2" else 0.01 * sg,
-                    "d_asymptote": 0.0 if p == "j2" else -0.002 * sg,
-                    "base_crossing_interp_hz": 1.3,
-                    "base_asymptote": 0.48,
-                }
-                if refit:
-                    r.update(
-                        {
-                            f"{refit}_paper_beta": 0.22 + 0.01 * sg,
-                            f"{refit}_paper_sigma_r": 1.0,
-                            f"{refit}_rmse_beta": 0.25,
-                            f"{refit}_rmse_sigma_r": 0.8 + 0.01 * sg,
-                            f"base_{refit}_paper_beta": 0.22,
-                            f"base_{refit}_paper_sigma_r": 1.0,
-                            f"base_{refit}_rmse_beta": 0.25,
-                            f"base_{refit}_rmse_sigma_r": 0.8,
-                        }
-                    )
-                rows.append(r)
-    return pd.DataFrame(rows)
 
 
 def test_heat_map_panels_and_markers():

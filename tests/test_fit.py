@@ -17,6 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import AUTHORS_M0, TABLE1
+from fit_helpers import sensitivity_table
+from human_reference import COMPARISON as COMP
 
 from dipbalance.core.closed_form import band_weights, ip_band_weighted
 from dipbalance.core.ip import IPSettings
@@ -36,13 +38,6 @@ from dipbalance.plots.style import save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 1000.0
-COMP = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 SETTINGS = IPSettings()
 HUMAN_CSV = ROOT / "config" / "human" / "boehm2019_young.csv"
 MODEL = ModelSettings(FS, SETTINGS, None, None)
@@ -336,33 +331,7 @@ def test_scripts_and_figures(tmp_path):
 
 def test_tornado_with_refined_columns(tmp_path):
     """The third panel uses the refined optima when present."""
-    rows = []
-    for p in ("m1", "l1"):
-        for sg in (1, -1):
-            rows.append(
-                {
-                    "body_model": "b",
-                    "alpha": 1e6,
-                    "beta": 0.3,
-                    "sigma_r": 0.9,
-                    "rel": 0.02,
-                    "parameter": p,
-                    "sign": sg,
-                    "d_crossing": 0.01 * sg,
-                    "d_asymptote": -0.002 * sg,
-                    "base_crossing_interp_hz": 1.3,
-                    "base_asymptote": 0.48,
-                    "refined_paper_beta": 0.22 + 0.01 * sg,
-                    "refined_paper_sigma_r": 1.0,
-                    "refined_rmse_beta": 0.25,
-                    "refined_rmse_sigma_r": 0.8 + 0.01 * sg,
-                    "base_refined_paper_beta": 0.22,
-                    "base_refined_paper_sigma_r": 1.0,
-                    "base_refined_rmse_beta": 0.25,
-                    "base_refined_rmse_sigma_r": 0.8,
-                }
-            )
-    fig = fitplots.tornado(pd.DataFrame(rows))
+    fig = fitplots.tornado(sensitivity_table(("b",), refit="refined", parameters=("m1", "l1")))
     assert len(fig.axes) == 3 and "off grid" in fig.axes[2].get_title("left")
     save_figure(fig, [tmp_path / "t.png"])
     assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"

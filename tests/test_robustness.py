@@ -173,19 +173,31 @@ def test_interrupted_run_resumes_to_identical_results_on_one_core(reference, tmp
     _check_resumed(ref, wd, done)
 
 
-def test_sigterm_lets_running_jobs_finish_and_leaves_no_partial_trial(reference, tmp_path):
-    # SIGTERM (kill, scancel, a CI timeout): Snakemake finishes the running jobs and stops. Twice, each
-    # time resumed, then the run completes to the reference's data.
+def _interrupt_twice_and_resume(reference, tmp_path: Path, sig: int) -> None:
+    """Interrupt the run with ``sig`` (--cores 2) twice, after the gains and a few trials, then 6 jobs into the
+    resumed run, each time resumed; then the run completes and matches the reference. SIGTERM: Snakemake says
+    it finishes the running jobs. SIGKILL: sent as a trial job creates its file, and the lock it leaves is
+    removed with --unlock."""
     ref, _ = reference
     wd = copy_project(tmp_path / "wf")
     cfgfile = write_config(wd, _cfg())
+    killed = sig == signal.SIGKILL
     done: dict[Path, int] = {}
     for after in (N_SETS + 4, 6):
-        out = _interrupt(wd, cfgfile, signal.SIGTERM, cores=2, after_steps=after)
-        assert "Will exit after finishing currently running jobs" in out, out[-3000:]
-        done = _check_interrupted(wd)
+        out = _interrupt(wd, cfgfile, sig, cores=2, after_steps=after, at_new_file=killed)
+        if not killed:
+            assert "Will exit after finishing currently running jobs" in out, out[-3000:]
+        done = _check_interrupted(wd, killed=killed)
+        if killed:
+            snakemake(wd, "--configfile", str(cfgfile), "--unlock")
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
     _check_resumed(ref, wd, done)
+
+
+def test_sigterm_lets_running_jobs_finish_and_leaves_no_partial_trial(reference, tmp_path):
+    # SIGTERM (kill, scancel, a CI timeout): Snakemake finishes the running jobs and stops. Twice, each
+    # time resumed, then the run completes to the reference's data.
+    _interrupt_twice_and_resume(reference, tmp_path, signal.SIGTERM)
 
 
 def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
@@ -193,16 +205,7 @@ def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
     # workers end with it. Sent as a trial job creates its file, it cuts the write short: the atomic writes leave at
     # most a hidden temporary file, never a partial trial file. Snakemake's lock stays behind:
     # --unlock, then resume.
-    ref, _ = reference
-    wd = copy_project(tmp_path / "wf")
-    cfgfile = write_config(wd, _cfg())
-    done: dict[Path, int] = {}
-    for after in (N_SETS + 4, 6):
-        _interrupt(wd, cfgfile, signal.SIGKILL, cores=2, after_steps=after, at_new_file=True)
-        done = _check_interrupted(wd, killed=True)
-        snakemake(wd, "--configfile", str(cfgfile), "--unlock")
-    snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
-    _check_resumed(ref, wd, done)
+    _interrupt_twice_and_resume(reference, tmp_path, signal.SIGKILL)
 
 
 def test_more_trials_leave_existing_trials_untouched(reference, tmp_path):

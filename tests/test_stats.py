@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from human_reference import CENTERS, HUMAN
+from human_reference import COMPARISON as COMP
 from scipy import stats as sps
 
 from dipbalance.core.bands import band_centers
@@ -189,15 +190,6 @@ def test_crossing_frequency_of_a_stack_is_that_of_each_row_and_has_nan_cases():
     first, interp = crossing_frequency(np.stack([np.full(38, 1.2), np.full(38, 0.8)]), CENTERS)
     assert np.isnan(first[0]) and np.isnan(interp[0])  # never below
     assert first[1] == CENTERS[0] and np.isnan(interp[1])  # starts below: no band above to interpolate from
-
-
-COMP = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 
 
 def _synthetic_curve():

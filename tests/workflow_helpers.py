@@ -52,10 +52,13 @@ def env(workdir: Path | None = None) -> dict:
     return e
 
 
-def snakemake(workdir: Path, *args: str, check: bool = True, timeout: float = 600) -> subprocess.CompletedProcess:
-    """Run ``snakemake ARGS`` in ``workdir`` with this interpreter's environment."""
+def snakemake(
+    workdir: Path, *args: str, check: bool = True, timeout: float = 600, env_extra: dict | None = None
+) -> subprocess.CompletedProcess:
+    """Run ``snakemake ARGS`` in ``workdir`` with this interpreter's environment (and ``env_extra``)."""
     cmd = [sys.executable, "-m", "snakemake", *args]
-    r = subprocess.run(cmd, cwd=workdir, env=env(workdir), capture_output=True, text=True, timeout=timeout)
+    e = {**env(workdir), **(env_extra or {})}
+    r = subprocess.run(cmd, cwd=workdir, env=e, capture_output=True, text=True, timeout=timeout)
     if check and r.returncode != 0:
         raise AssertionError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout[-4000:]}\n{r.stderr[-6000:]}")
     return r

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
-TIMING_KEYS = {"seconds", "cpu_seconds"}
+TIMING_KEYS = {"seconds", "cpu_seconds", "cpu_s"}
 SUFFIXES = (".parquet", ".csv", ".json", ".md")
 
 
@@ -64,6 +64,21 @@ def _same(suffix: str, x: Path, y: Path) -> str | None:
     return None
 
 
+def tree_differences(a: Path, b: Path, names=("the first run", "the second run")) -> tuple[list[str], dict]:
+    """What differs between two results/ trees (files only in one, and files whose content differs), and
+    how many files of each suffix were compared."""
+    problems: list[str] = []
+    counts = {}
+    for suffix in SUFFIXES:
+        fa, fb = _files(a, suffix), _files(b, suffix)
+        problems += [f"only in {names[0]}: {p}" for p in sorted(fa - fb)]
+        problems += [f"only in {names[1]}: {p}" for p in sorted(fb - fa)]
+        same = sorted(fa & fb)
+        counts[suffix] = len(same)
+        problems += [f"{why}: {rel}" for rel in same if (why := _same(suffix, a / rel, b / rel))]
+    return problems, counts
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("slurm", type=Path, help="results/ of the SLURM run")
@@ -77,19 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--lone-simulate", type=int, default=0, help="simulate jobs submitted on their own (in all runs)")
     args = ap.parse_args(argv)
-    problems: list[str] = []
-
-    counts = {}
-    for suffix in SUFFIXES:
-        a, b = _files(args.slurm, suffix), _files(args.local, suffix)
-        problems += [f"only in the SLURM run: {p}" for p in sorted(a - b)]
-        problems += [f"only in the local run: {p}" for p in sorted(b - a)]
-        same = sorted(a & b)
-        counts[suffix] = len(same)
-        for rel in same:
-            why = _same(suffix, args.slurm / rel, args.local / rel)
-            if why:
-                problems.append(f"{why}: {rel}")
+    problems, counts = tree_differences(args.slurm, args.local, ("the SLURM run", "the local run"))
     if counts[".parquet"] == 0:
         problems.append("no parquet files to compare")
 

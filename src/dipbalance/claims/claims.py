@@ -199,6 +199,22 @@ def _missing(quantity: str, why: str, **kw) -> Measure:
     return Measure(quantity, missing=why, **kw)
 
 
+def _count(quantity: str, flags: np.ndarray, items: tuple, item_what: str, **kw) -> Measure:
+    """A count claim: how many of ``items`` are ``item_what`` in each replicate (``flags``: (R, len(items))
+    bool), a discrete category quantity printed without decimals."""
+    return Measure(
+        quantity,
+        flags.sum(axis=-1).astype(float),
+        items=items,
+        item_values=flags,
+        item_what=item_what,
+        decimals=0,
+        discrete=True,
+        kind="category",
+        **kw,
+    )
+
+
 def _se(entry: Mapping) -> float:
     v = entry.get("mc_se")
     return NAN if v is None else float(v)
@@ -230,25 +246,12 @@ def com_height(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     k = min(c.com_z.shape[0] for _, c in sel)
     z = np.stack([c.com_z[:k] for _, c in sel])  # (sets, k, 2)
     resampled = k == ev.size
-    note = "" if resampled else "not resampled: bands.parquet keeps no per-trial CoM extremes"
-    return [
-        Measure(
-            names[0],
-            z[:, :, 0].min(axis=0),
-            sets=tuple(s.pset for s, _ in sel),
-            mc="resampled" if resampled else "unavailable",
-            note=note,
-            **kw,
-        ),
-        Measure(
-            names[1],
-            z[:, :, 1].max(axis=0),
-            sets=tuple(s.pset for s, _ in sel),
-            mc="resampled" if resampled else "unavailable",
-            note=note,
-            **kw,
-        ),
-    ]
+    kw.update(
+        sets=tuple(s.pset for s, _ in sel),
+        mc="resampled" if resampled else "unavailable",
+        note="" if resampled else "not resampled: bands.parquet keeps no per-trial CoM extremes",
+    )
+    return [Measure(names[0], z[:, :, 0].min(axis=0), **kw), Measure(names[1], z[:, :, 1].max(axis=0), **kw)]
 
 
 def human_asymptote(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
@@ -351,28 +354,26 @@ def significant_bands(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     nb = len(ev.centers)
     kw = dict(
         paper=float(nb if e["value"] == "all" else e["value"]),
-        decimals=0,
         where=e["where"],
         note=f"the paper: all {e['of']} bands; the human half of the claim cannot be checked from a "
         "median curve (no per-subject data)",
     )
     hit = ev.find(body, *ctx.best)
     if hit is None:
-        return [_missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", kind="category", **kw)]
+        return [
+            _missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", kind="category", decimals=0, **kw)
+        ]
     s, c = hit
     p = c.p_value(1.0)
     sig = p < float(e["level"])
     return [
-        Measure(
+        _count(
             "significant_bands",
-            sig.sum(axis=1).astype(float),
+            sig,
+            tuple(f"{f:g} Hz" for f in ev.centers),
+            "significant",
             sets=(s.pset,),
-            items=tuple(f"{f:g} Hz" for f in ev.centers),
-            item_values=sig,
-            item_what="significant",
             item_detail=tuple(f"p {v:.2g}" for v in p[0]),
-            discrete=True,
-            kind="category",
             statement=f"all {nb} bands significant at p < {e['level']:g}",
             **kw,
         )
@@ -658,17 +659,13 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         inside.append(np.all((m + half >= lo_i) & (m - half <= hi_i), axis=-1))
     inside = np.stack(inside, axis=-1)
     out.append(
-        Measure(
+        _count(
             "curves_inside_bounds",
-            inside.sum(axis=-1).astype(float),
+            inside,
+            tuple(f"σr {s.sigma_r:g}" for s, _ in tested),
+            "inside",
             paper=float(len(tested)),
             sets=tuple(s.pset for s, _ in tested),
-            items=tuple(f"σr {s.sigma_r:g}" for s, _ in tested),
-            item_values=inside,
-            item_what="inside",
-            decimals=0,
-            discrete=True,
-            kind="category",
             statement=f"every σr curve ({len(tested)}) between the bounds",
             where=e["where"],
             note="a curve is inside if its per-band CI meets the bounds at every band of the window",
@@ -693,17 +690,13 @@ def decreasing(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         axis=-1,
     )
     return [
-        Measure(
+        _count(
             "decreasing_sets",
-            dec.sum(axis=-1).astype(float),
+            dec,
+            tuple(s.pset for s, _ in sets),
+            "decreasing",
             paper=float(len(sets)),
             sets=tuple(s.pset for s, _ in sets),
-            items=tuple(s.pset for s, _ in sets),
-            item_values=dec,
-            item_what="decreasing",
-            decimals=0,
-            discrete=True,
-            kind="category",
             statement=f"every tested set ({len(sets)}) decreasing",
             where=e["where"],
             note=f"decreasing: linear trend < 0 and the first {TREND_BANDS} bands above the last {TREND_BANDS}",

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SENSORY_KINDS", "Feedback", "delay_samples", "sensory_noise", "sensory_psd_factor"]
+__all__ = ["SENSORY_KINDS", "Feedback", "check_sensory", "delay_samples", "sensory_noise", "sensory_psd_factor"]
 
 #: ``white``: independent per sample; ``random_walk``: the angle noises are random walks
 #: (cumulative sums of white per-sample steps), the velocity noises stay white.
@@ -43,6 +43,20 @@ def delay_samples(delay: float, fs: float) -> int:
     if not (math.isfinite(delay) and delay >= 0):
         raise ValueError(f"feedback delay must be finite and >= 0 s, got {delay!r}")
     return int(math.floor(float(delay) * float(fs) + 0.5 + 1e-9))
+
+
+def check_sensory(
+    sensory_sd, kind: str, kind_name: str = "sensory noise kind", states: str = " (q1, q2, dq1, dq2)"
+) -> tuple[float, ...]:
+    """``sensory_sd`` as a tuple of 4 floats, checked: finite and >= 0, with ``kind`` one of
+    :data:`SENSORY_KINDS`. Otherwise a ``ValueError`` that calls the kind ``kind_name`` and names the
+    states the SDs are of as ``states``."""
+    sd = tuple(float(v) for v in sensory_sd)
+    if len(sd) != 4 or not all(math.isfinite(v) and v >= 0 for v in sd):
+        raise ValueError(f"sensory_sd must be 4 finite values >= 0{states}, got {sensory_sd!r}")
+    if kind not in SENSORY_KINDS:
+        raise ValueError(f"{kind_name} must be one of {SENSORY_KINDS}, got {kind!r}")
+    return sd
 
 
 def sensory_psd_factor(f_hz, kind: str, fs: float) -> np.ndarray:
@@ -89,11 +103,7 @@ class Feedback:
     fs: float = 1000.0
 
     def __post_init__(self):
-        sd = tuple(float(v) for v in self.sensory_sd)
-        if len(sd) != 4 or not all(math.isfinite(v) and v >= 0 for v in sd):
-            raise ValueError(f"sensory_sd must be 4 finite values >= 0 (q1, q2, dq1, dq2), got {self.sensory_sd!r}")
-        if self.kind not in SENSORY_KINDS:
-            raise ValueError(f"sensory noise kind must be one of {SENSORY_KINDS}, got {self.kind!r}")
+        sd = check_sensory(self.sensory_sd, self.kind)
         if not (math.isfinite(self.delay) and self.delay >= 0):
             raise ValueError(f"feedback delay must be finite and >= 0 s, got {self.delay!r}")
         object.__setattr__(self, "sensory_sd", sd)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .delay import SENSORY_KINDS
+from .delay import check_sensory
 from .errors import ConfigError
 
 __all__ = [
@@ -104,11 +104,7 @@ class PSet:
     omega: float = 0.0
 
     def __post_init__(self):
-        sd = tuple(float(v) for v in self.sensory_sd)
-        if len(sd) != 4 or not all(math.isfinite(v) and v >= 0 for v in sd):
-            raise ValueError(f"sensory_sd must be 4 finite values >= 0, got {self.sensory_sd!r}")
-        if self.sensory_kind not in SENSORY_KINDS:
-            raise ValueError(f"sensory_kind must be one of {SENSORY_KINDS}, got {self.sensory_kind!r}")
+        sd = check_sensory(self.sensory_sd, self.sensory_kind, "sensory_kind", "")
         if not (math.isfinite(float(self.delay)) and float(self.delay) >= 0):
             raise ValueError(f"delay must be finite and >= 0 s, got {self.delay!r}")
         object.__setattr__(self, "sensory_sd", sd)

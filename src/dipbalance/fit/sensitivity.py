@@ -84,24 +84,22 @@ def _evaluate(problem: FitProblem, comparison: Mapping, settings: SensitivitySet
     if not settings.refit:
         return out
     _, opt = body_fit(problem, comparison, settings.fit.beta_ref, settings.fit.refine)
-    op, orm = opt["paper_procedure"], opt["rmse"]
-    out.update(
-        refit_paper_beta=op["beta"],
-        refit_paper_sigma_r=op["sigma_r"],
-        refit_rmse_beta=orm["beta"],
-        refit_rmse_sigma_r=orm["sigma_r"],
-        refit_rmse=orm["rmse"],
-    )
+    out.update(_optima("refit", opt["paper_procedure"], opt["rmse"]))
     if settings.fit.refine:
-        rp, rr = opt["paper_procedure_refined"], opt["rmse_refined"]
-        out.update(
-            refined_paper_beta=rp["beta"],
-            refined_paper_sigma_r=rp["sigma_r"],
-            refined_rmse_beta=rr["beta"],
-            refined_rmse_sigma_r=rr["sigma_r"],
-            refined_rmse=rr["rmse"],
-        )
+        out.update(_optima("refined", opt["paper_procedure_refined"], opt["rmse_refined"]))
     return out
+
+
+def _optima(prefix: str, paper: Mapping, rmse: Mapping) -> dict:
+    """The columns ``<prefix>_paper_*`` and ``<prefix>_rmse*`` of a refit's two optima: the paper's procedure
+    (``beta``, ``sigma_r``) and the smallest RMSE (``beta``, ``sigma_r``, ``rmse``)."""
+    return {
+        f"{prefix}_paper_beta": paper["beta"],
+        f"{prefix}_paper_sigma_r": paper["sigma_r"],
+        f"{prefix}_rmse_beta": rmse["beta"],
+        f"{prefix}_rmse_sigma_r": rmse["sigma_r"],
+        f"{prefix}_rmse": rmse["rmse"],
+    }
 
 
 def perturbations(body: BodyParams, rel: float) -> list[tuple[str, int, float, float, BodyParams]]:
