@@ -103,8 +103,8 @@ rule estimator_bias:
         ),
     log:
         "logs/estimator_bias.log",
-    # the filter estimator runs `threads` bands at a time (same result)
-    threads: 2
+    # --set-threads estimator_bias=N filters N bands at a time (the same result; under Snakemake's own executor
+    # its BLAS then has N threads, which changes the closed forms' last digits)
     resources:
         mem_mb=3000,  # reads the trials of the best-fit sets
     params:
