@@ -76,7 +76,7 @@ bench-scale: $(STAMP)
 	PATH="$(BIN):$$PATH" python bench/run.py --study scale --floors-only $(ARGS)
 
 # ruff (lint + format) and snakefmt as configured in pyproject.toml; CI runs this.
-LINT_PY := src tests bench workflow/scripts
+LINT_PY := src tests bench workflow/scripts workflow/engine
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINT_PY)
 	$(BIN)/ruff format --check $(LINT_PY)
