@@ -61,14 +61,15 @@ def test_every_rule_runs_a_script_and_passes_its_code_digest():
 
 def test_every_script_is_one_library_call_under_its_job_log():
     """The scripts are thin adapters: `with job_log(snakemake):` around one call of a dipbalance.pipeline
-    function, whose arguments may be the settings objects built from the params (dipbalance.fit's settings,
-    core.model's body), and nothing else of the library (no reading, writing, plotting or text)."""
+    function, whose arguments may be the settings objects built from the params (dipbalance.fit's and
+    dipbalance.core's settings and bodies), and nothing else of the library (no reading, writing, plotting or
+    text: io, recordings_io, plots, report, claims)."""
     for path in SCRIPTS.glob("*.py"):
         text = path.read_text()
         assert "with job_log(snakemake):" in text, path.name
         lib = sorted(m for m in script_imports(path))
         stage = [m for m in lib if m.startswith("dipbalance.pipeline.")]
-        other = [m for m in lib if m not in stage and not m.startswith(("dipbalance.fit.", "dipbalance.core.model"))]
+        other = [m for m in lib if m not in stage and not m.startswith(("dipbalance.fit.", "dipbalance.core."))]
         assert stage and not other, (path.name, lib)
         assert len(text.splitlines()) <= 30, f"{path.name}: {len(text.splitlines())} lines"
 
@@ -311,17 +312,21 @@ def test_every_leaf_reruns_a_rule_or_changes_the_jobs(tiny_study, tiny_reruns):
     m = tiny_reruns
     unread = [leaf for leaf in leaf_paths(m.config) if not m.reruns(leaf) and not IDLE.search(leaf)]
     assert "simulation.trials" in unread and "figures.formats" in unread
-    base = dry_run(wd, check_config(cfg, SCHEMA, wd).config, "base.yaml")
+    base = _every_output(wd, check_config(cfg, SCHEMA, wd).config, "base.yaml")
     for i, leaf in enumerate(unread):
         try:
             new = edited(m.config, leaf, bodies=list(m.config["body_models"]))
         except CannotEditAlone:
             continue
-        assert _outputs(dry_run(wd, new, f"unread{i}.yaml")) != _outputs(base), f"{leaf}: no rule reads it"
+        assert _every_output(wd, new, f"unread{i}.yaml") != base, f"{leaf}: no rule reads it"
 
 
-def _outputs(text: str) -> set[str]:
-    return set(re.findall(r"^\s+output: (.+)$", text, flags=re.M))
+def _every_output(wd: Path, cfg: dict, name: str) -> set[str]:
+    """The outputs of every job of the study ``cfg`` (a dry run of all of it: jobs an edit removes count too)."""
+    path = wd / name
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    r = snakemake(wd, "--configfile", str(path), "-n", "-F", "--nolock", "--cores", "1")
+    return set(re.findall(r"^\s+output: (.+)$", r.stdout + r.stderr, flags=re.M))
 
 
 def _fits(m) -> set[str]:
