@@ -8,12 +8,14 @@ CORES ?= all
 .PHONY: reproduce test test-fast test-reruns test-slurm bench lint lock
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
-PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c
+PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c workflow/engine/pyproject.toml
 define venv
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "$(PYTHON) not found; set PYTHON=/path/to/python3.11"; exit 1; }
 	test -x $(abspath $(1))/bin/python || $(PYTHON) -m venv $(1)
 	$(abspath $(1))/bin/python -m pip install --quiet --require-hashes --no-deps -r $(2)
 	$(abspath $(1))/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(abspath $(1))/bin/python -m pip install --quiet --no-deps --no-build-isolation \
+		--config-settings editable_mode=compat -e workflow/engine
 	touch $(1)/.installed
 endef
 
@@ -58,23 +60,23 @@ test-fast: $(STAMP)
 
 # Every config key and every library module of the tiny study against a real dry run (several minutes).
 test-reruns: $(STAMP)
-	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_stages.py
+	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_contract.py
 
 # The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
 test-slurm: $(SLURM_STAMP)
 	PATH="$(SLURM_BIN):$$PATH" bash tests/slurm/run.sh
 
-# make bench [ARGS=--quick | ARGS=--floors-only | ARGS=--scale]; bench-scale: the 250-set scale sweep alone (~8 min on 2 cores),
-# compared with the default study already in results/bench.json (see bench/run.py).
+# make bench [ARGS=--quick | ARGS=--floors-only | ARGS="--study tiny" | ARGS="--speedup N"] (see bench/run.py);
+# bench-scale: the 250-set scale sweep as the study, with its no-op and the three floors (no side by side).
 bench: $(STAMP)
 	PATH="$(BIN):$$PATH" python bench/run.py $(ARGS)
 
 .PHONY: bench-scale
 bench-scale: $(STAMP)
-	PATH="$(BIN):$$PATH" python bench/run.py --scale-only $(ARGS)
+	PATH="$(BIN):$$PATH" python bench/run.py --study scale --floors-only $(ARGS)
 
 # ruff (lint + format) and snakefmt as configured in pyproject.toml; CI runs this.
-LINT_PY := src tests bench workflow/scripts
+LINT_PY := src tests bench workflow/scripts workflow/engine
 lint: $(STAMP)
 	$(BIN)/ruff check $(LINT_PY)
 	$(BIN)/ruff format --check $(LINT_PY)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from collections import defaultdict
@@ -16,12 +17,13 @@ PY_FILES = sorted(p for p in SRC.rglob("*.py"))
 
 
 def test_layer_contract():
-    """core -> fit | claims | plots -> io -> pipeline -> cli, checked by import-linter (pyproject.toml)."""
+    """core -> fit | claims | plots -> io -> pipeline -> cli, and nothing of Snakemake nor of the workflow's
+    machinery (workflow/engine), checked by import-linter (pyproject.toml)."""
     r = subprocess.run(
         [str(Path(sys.executable).parent / "lint-imports"), "--no-cache"], cwd=ROOT, capture_output=True, text=True
     )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
-    assert "1 kept, 0 broken" in r.stdout
+    assert "2 kept, 0 broken" in r.stdout
 
 
 def test_contract_catches_an_upward_import(tmp_path):
@@ -98,3 +100,35 @@ def test_no_block_repeated_across_modules():
             where[block].add(str(p.relative_to(SRC)))
     shared = {b: f for b, f in where.items() if len(f) > 1}
     assert not shared, [(sorted(f), b[0]) for b, f in list(shared.items())[:5]]
+
+
+PACKAGES = sorted(p.parent for p in SRC.rglob("__init__.py") if "__pycache__" not in p.parts)
+
+
+@pytest.mark.parametrize("pkg", PACKAGES, ids=lambda p: ".".join(p.relative_to(SRC.parent).parts))
+def test_each_package_lists_exactly_its_modules(pkg):
+    """A package's docstring (its catalogue) names every module and subpackage it holds, and none it does not:
+    ``dipbalance.core.ip`` for core/ip.py (private modules such as core/_kernel.c aside)."""
+    name = ".".join(pkg.relative_to(SRC.parent).parts)
+    doc = ast.get_docstring(ast.parse((pkg / "__init__.py").read_text())) or ""
+    children = {p.stem for p in pkg.glob("*.py") if not p.stem.startswith("_")}
+    children |= {p.parent.name for p in pkg.glob("*/__init__.py")}
+    named = set(re.findall(rf"{re.escape(name)}\.(\w+)", doc))
+    assert not children - named, f"{name}: {sorted(children - named)} missing from its docstring"
+    extra = {n for n in named if not n.startswith("_")} - children
+    assert not extra, f"{name}: its docstring names {sorted(extra)}, which it does not hold"
+
+
+@pytest.mark.parametrize("path", PY_FILES, ids=lambda p: str(p.relative_to(SRC)))
+def test_functions_take_at_most_eight_parameters(path):
+    """No function of the library takes more than 8 parameters (``self``/``cls`` aside): a longer list is a
+    settings object or a problem object waiting to be named."""
+    tree = ast.parse(path.read_text())
+    many = []
+    for fn in _functions(tree):
+        a = fn.args
+        names = [x.arg for x in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+        n = len(names) + (a.vararg is not None) + (a.kwarg is not None) - (names[:1] in (["self"], ["cls"]))
+        if n > 8:
+            many.append(f"{fn.name} ({n})")
+    assert not many, f"{path.relative_to(SRC)}: {', '.join(many)}"

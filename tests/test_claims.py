@@ -16,7 +16,8 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from human_reference import CENTERS, HUMAN
+from human_reference import CENTERS, COMPARISON, HUMAN
+from report_helpers import file_access
 
 from dipbalance.claims import (
     CLAIMS,
@@ -32,9 +33,8 @@ from dipbalance.claims import (
     evaluate,
     judge,
     load_paper,
-    render_markdown,
 )
-from dipbalance.claims.claims import first_crossing, linear_slope, window_mean
+from dipbalance.claims.claims import linear_slope, window_mean
 from dipbalance.claims.evidence import (
     _resampled_curves,
     bootstrap_evidence,
@@ -44,16 +44,10 @@ from dipbalance.claims.evidence import (
 )
 from dipbalance.core.stats import band_stats, compare_curve, crossing_frequency
 from dipbalance.core.study import pset_id
+from dipbalance.report.reproduction import render_markdown
 
 LOW = (CENTERS > 1.2 + 1e-9) & (CENTERS < 2.6 - 1e-9)
 HIGH = (CENTERS > 3.0 + 1e-9) & (CENTERS < 8.0 - 1e-9)
-COMPARISON = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 BEST = (1e6, 0.3, 0.9)
 MODELS = ("table1", "authors_code")
 
@@ -256,10 +250,10 @@ def test_vectorised_curve_quantities_match_core_stats():
     curves = 1.6 - 0.3 * CENTERS + rng.normal(0, 0.05, size=(20, 38))
     for y in curves:
         row_ = compare_curve(y, HUMAN, CENTERS, COMPARISON)
-        assert first_crossing(y[None], CENTERS)[0] == pytest.approx(crossing_frequency(y, CENTERS)[0])
+        assert crossing_frequency(y[None], CENTERS)[0][0] == pytest.approx(crossing_frequency(y, CENTERS)[0])
         assert window_mean(y[None], CENTERS, (3.0, 8.0))[0] == pytest.approx(row_["asymptote_mean"], rel=1e-13)
         assert linear_slope(y[None], CENTERS)[0] == pytest.approx(np.polyfit(CENTERS, y, 1)[0], rel=1e-10)
-    assert math.isnan(first_crossing((CENTERS * 0 + 2.0)[None], CENTERS)[0])
+    assert math.isnan(crossing_frequency((CENTERS * 0 + 2.0)[None], CENTERS)[0][0])
 
 
 # --------------------------------------------------------------------------- each claim, known by construction
@@ -569,6 +563,13 @@ def test_markdown_has_every_claim_and_body_model(rows, ctx):
     assert set(rows[0].csv()) == set(CSV_COLUMNS)
 
 
+def test_markdown_opens_no_file(rows, ctx):
+    expected = render_markdown(rows, ctx, FAST, MODELS)
+    with file_access() as seen:
+        md = render_markdown(rows, ctx, FAST, MODELS)
+    assert not seen and md == expected
+
+
 def test_forty_sets_two_thousand_replicates_in_well_under_a_minute(ctx):
     many = {(1e6, 0.3 + 0.01 * i, 0.9): designed(-0.1, -0.01 * i) for i in range(20)}
     many.update(PAPER_CURVES)
@@ -709,7 +710,7 @@ def write_artifacts(tmp_path, st: Study):
 
 
 def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
-    from dipbalance.pipeline.report import reproduction_report
+    from dipbalance.pipeline.report import ReportInputs, ReportOutputs, reproduction_report
 
     st = make_study(models=("table1",))
     paths, bands = write_artifacts(tmp_path, st)
@@ -718,16 +719,16 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
     rep_paths, rep_bands = write_artifacts(rep_dir, rep_study)
     out_md, out_csv, out_rep = tmp_path / "report" / "reproduction.md", tmp_path / "claims.csv", tmp_path / "rep.csv"
     rs = reproduction_report(
-        **paths,
-        bands=bands,
+        ReportInputs(
+            **paths,
+            bands=bands,
+            replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
+        ),
+        ReportOutputs(out_md, out_csv, out_rep),
         analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
         comparison_cfg=COMPARISON,
         best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
-        out_md=out_md,
-        out_claims=out_csv,
         report_cfg=report_section(bootstrap=200, bootstrap_seed=4),
-        replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
-        out_replicates=out_rep,
     )
     csv = pd.read_csv(out_csv)
     assert list(csv.columns) == list(CSV_COLUMNS)

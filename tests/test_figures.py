@@ -21,6 +21,8 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
+from fit_helpers import sensitivity_table  # noqa: E402
+from human_reference import COMPARISON as COMP  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import dipbalance.plots  # noqa: E402
@@ -36,13 +38,6 @@ GRID = np.round(np.arange(0.2, 8.0 + 1e-9, 0.1), 9)
 BEST = {"alpha": 1.0e6, "beta": 0.3, "sigma_r": 0.9}
 # low resolution keeps the tests fast (and exercises the style override)
 FIGCFG = {"body_model": "table1", "best_fit": BEST, "formats": ["png", "pdf"], "style": {"dpi": 50}}
-COMP = {
-    "low_window": [1.2, 2.6],
-    "high_window": [3.0, 8.0],
-    "sign": "sim_minus_human",
-    "ci_method": "t",
-    "confidence": 0.95,
-}
 MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "pdf": b"%PDF-", "svg": b"<?xml"}
 
 
@@ -374,41 +369,6 @@ def fit_inputs(body):
     return pd.DataFrame(rows), opt
 
 
-def sensitivity_table(bodies=("table1",), refit=None):
-    rows = []
-    for body in bodies:
-        for p in ("m1", "l1", "j2"):
-            for sg in (1, -1):
-                r = {
-                    "body_model": body,
-                    "alpha": 1e6,
-                    "beta": 0.3,
-                    "sigma_r": 0.9,
-                    "rel": 0.02,
-                    "parameter": p,
-                    "sign": sg,
-                    "d_crossing": 0.0 if p == "j2" else 0.01 * sg,
-                    "d_asymptote": 0.0 if p == "j2" else -0.002 * sg,
-                    "base_crossing_interp_hz": 1.3,
-                    "base_asymptote": 0.48,
-                }
-                if refit:
-                    r.update(
-                        {
-                            f"{refit}_paper_beta": 0.22 + 0.01 * sg,
-                            f"{refit}_paper_sigma_r": 1.0,
-                            f"{refit}_rmse_beta": 0.25,
-                            f"{refit}_rmse_sigma_r": 0.8 + 0.01 * sg,
-                            f"base_{refit}_paper_beta": 0.22,
-                            f"base_{refit}_paper_sigma_r": 1.0,
-                            f"base_{refit}_rmse_beta": 0.25,
-                            f"base_{refit}_rmse_sigma_r": 0.8,
-                        }
-                    )
-                rows.append(r)
-    return pd.DataFrame(rows)
-
-
 def test_heat_map_panels_and_markers():
     g1, o1 = fit_inputs("table1")
     g2, o2 = fit_inputs("authors_code")
@@ -499,14 +459,16 @@ def _io_calls(tree, where: str) -> list[str]:
 
 
 def _bad_imports(tree, where: str) -> list[str]:
-    """Imports other than dipbalance.core, sibling plots modules and third-party libraries; any pyplot."""
+    """Imports other than dipbalance.core, dipbalance.formatting, sibling plots modules and third-party
+    libraries; any pyplot."""
     out = []
+    below = ("dipbalance.core", "dipbalance.formatting")
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             mod = "." * node.level + (node.module or "")
             ok = (
                 node.level == 1
-                or mod.startswith(("..core", "dipbalance.core"))
+                or mod.startswith(("..core", "..formatting", *below))
                 or (node.level == 0 and not mod.startswith("dipbalance"))
             )
             if not ok or "pyplot" in mod or any(a.name == "pyplot" for a in node.names):
@@ -515,14 +477,14 @@ def _bad_imports(tree, where: str) -> list[str]:
             out += [
                 f"{where}:{node.lineno} import {a.name}"
                 for a in node.names
-                if "pyplot" in a.name or (a.name.startswith("dipbalance") and not a.name.startswith("dipbalance.core"))
+                if "pyplot" in a.name or (a.name.startswith("dipbalance") and not a.name.startswith(below))
             ]
     return out
 
 
 def test_plots_modules_do_no_file_io_and_import_only_core():
-    """No file is read in plots/ and only ``style.save_figure`` writes; imports: dipbalance.core, the
-    sibling plots modules and third-party libraries, never pyplot."""
+    """No file is read in plots/ and only ``style.save_figure`` writes; imports: dipbalance.core,
+    dipbalance.formatting, the sibling plots modules and third-party libraries, never pyplot."""
     bad = []
     for path in _plots_modules():
         tree = ast.parse(path.read_text())

@@ -1,32 +1,16 @@
-# Config validation, parameter sets and input functions. No science here.
+# Config validation, the rules' helpers and input functions. No science here.
 import re
 from pathlib import Path
 
-from snakemake import __version__ as SNAKEMAKE_VERSION
+from snakemake.io import is_flagged
 
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
-from dipbalance.pipeline.digest import save_import_cache, use_import_cache
-from dipbalance.io import logged
-from dipbalance.pipeline.runner import POOL_JOBS_PER_CORE, RuleJob, in_pool, run_script, run_script_fresh, set_pool_size
-from dipbalance.pipeline.workarounds import check_snakemake
-from dipbalance.pipeline.stages import (
-    GROUP_FIELDS,
-    RECORDING_FIELDS,
-    STAGES,
-    check_rules,
-    stage_call,
-    stage_code,
-    stage_params,
-)
 from dipbalance.recordings_io import entries_from_config
-
-# The workaround of Snakemake's internals was written for one release (dipbalance/pipeline/workarounds.py)
-try:
-    check_snakemake(SNAKEMAKE_VERSION)
-except ConfigError as err:
-    raise WorkflowError(str(err)) from None
+from dipbalance_workflow.digest import script_code, use_import_cache
+from dipbalance_workflow.keys import ConfigKeys
+from dipbalance_workflow.keys import keys as config_keys
 
 try:
     STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
@@ -36,6 +20,25 @@ except ConfigError as err:
 # in place, because workflow.config is the same object
 config.clear()
 config.update(STUDY.config)
+
+
+def keys(section, names=None):
+    """A param of the config keys ``names`` (space-separated, dotted below ``section``) of the config section
+    ``section``, or all of it: what the rule's script may read, and what reruns the rule when edited
+    (dipbalance_workflow/keys.py)."""
+    return config_keys(config, section, names)
+
+
+# what each library file imports, parsed once per version of the file (kept when Snakemake exits)
+use_import_cache(".snakemake/dipbalance/imports.json")
+
+
+def code(script):
+    """A digest of the script ``workflow/scripts/<script>`` and of every library module it can import (the
+    ``code`` param of the rules that run it), since Snakemake does not track imported modules
+    (dipbalance_workflow/digest.py)."""
+    return script_code(Path(workflow.basedir) / "workflow/scripts" / script)
+
 
 HUMAN_GROUPS = config["human_data"]  # named groups (pipeline.config.human_groups)
 HUMAN_FILE = HUMAN_GROUPS[config["comparison"]["human_group"]]["file"]  # the paper's comparison curve
@@ -51,14 +54,14 @@ REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
 REC_NAMES = list(REC_GROUPS)
 
 
-def _fitted(kind, source, body_spec, key=None, alpha=None):
-    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_spec": dict(body_spec)}
+def _fitted(kind, source, body_path, key=None, alpha=None):
+    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_path": body_path}
 
 
 def _recording_body(name):
-    """A recording group's body spec: its body model's entry, or its {mass_kg, height_m}."""
+    """The config path of a recording group's body: its body model's entry, or its own {mass_kg, height_m}."""
     body = REC_GROUPS[name]["body"]
-    return config["body_models"][body] if isinstance(body, str) else body
+    return f"body_models.{body}" if isinstance(body, str) else f"recordings.groups.{name}.body"
 
 
 # The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
@@ -66,13 +69,13 @@ def _recording_body(name):
 def _fitted_sets():
     return {
         **{
-            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", config["body_models"][b], k)
+            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", f"body_models.{b}", k)
             for b in FIT_BODIES
             for k in config["fit"]["confirm"]
         },
         **{
             fitted_set_id("group", g): _fitted(
-                "group", f"results/fit/groups/{g}/optimum.json", config["body_models"][HUMAN_GROUPS[g]["body_model"]]
+                "group", f"results/fit/groups/{g}/optimum.json", f"body_models.{HUMAN_GROUPS[g]['body_model']}"
             )
             for g in HUMAN_NAMES
         },
@@ -96,61 +99,7 @@ FITTED_PATTERN = "|".join(re.escape(n) for n in FITTED) or "(?!)"  # exactly the
 wildcard_constraints:
     pset=rf"{PSET_PATTERN}|{FITTED_PATTERN}",
     trial=r"\d+",
-
-
-def settings(rule):
-    """The params of ``rule``'s stage: the validated config restricted to the keys it reads, one param per
-    top-level section (dipbalance/pipeline/stages.py). An edit of any other key does not rerun it."""
-    return stage_params(config, rule)
-
-
-# what each library file imports, parsed once per version of the file (dipbalance/pipeline/digest.py);
-# the Snakefile writes it back after its last rule
-use_import_cache(".snakemake/dipbalance/imports.json")
-
-
-def code(rule):
-    """Digest of every library module ``rule``'s stage can import, and of its script: a param, since
-    Snakemake does not track imported modules (dipbalance/pipeline/digest.py)."""
-    return stage_code(rule, workflow.basedir)
-
-
-SCRIPTS = Path(workflow.basedir) / "workflow/scripts"
-
-
-# At most pool_jobs pooled jobs at once (a resource, default POOL_JOBS_PER_CORE x --cores): the pool's --cores
-# workers always have the next job queued while Snakemake records the last one, and an interrupt waits
-# for no more than these. `--resources pool_jobs=N` sets another bound.
-if (
-    workflow.local_exec
-    and not workflow.remote_exec
-    and workflow.resource_settings.cores
-    and "pool_jobs" not in workflow.global_resources
-):
-    workflow.register_resource("pool_jobs", POOL_JOBS_PER_CORE * int(workflow.resource_settings.cores))
-
-
-def pooled(rule, log_path, func, *args, **kwargs):
-    """``func(*args, **kwargs)`` of a short library job (gains, simulate, ip, spectral) under its log, in a worker of the
-    pool of --cores processes (dipbalance/pipeline/runner.py); in a SLURM job step, which runs one job or
-    a group of them, in the step's own process (a pool would not pay back its start there). ``func`` is the
-    name of a function of ``rule``'s stage module (stage_call), imported where the job runs: Snakemake's
-    process imports none of the stage modules (scipy.signal, control), and a rule can call only what its
-    code digest covers."""
-    target = stage_call(rule, func)
-    if workflow.remote_exec:
-        return logged(log_path, target, *args, **kwargs)
-    return in_pool(logged, log_path, target, *args, **kwargs)
-
-
-def warm_script(name, input, output, params, wildcards, threads, log):
-    """Run ``workflow/scripts/<name>`` for a ``run:`` job in a process forked from a warm server
-    (dipbalance/pipeline/runner.py): the script as under ``script:``, without a new interpreter; in a
-    SLURM job step, which runs this one job, in a new interpreter with one BLAS thread (a forkserver's
-    start would not pay back, and the step's own process has loaded BLAS with its default threads,
-    which changes the closed forms' last digits)."""
-    job = RuleJob.of(input, output, params, wildcards, threads, log)
-    (run_script_fresh if workflow.remote_exec else run_script)(SCRIPTS / name, job)
+    group=r"[A-Za-z0-9_\-]+",
 
 
 def pset_of(wildcards):
@@ -169,16 +118,26 @@ def pset_params(wildcards):
 
 
 def body_spec(wildcards):
-    return dict(config["body_models"][pset_of(wildcards).body_model])
+    """The body model of the job's set (its entry of config body_models)."""
+    return keys(f"body_models.{pset_of(wildcards).body_model}")
 
 
 def fitted_params(wildcards):
-    """What the gains job of a fitted set reads (its kind, the fit's output, key, alpha), not its body."""
-    return {k: v for k, v in FITTED[wildcards.pset].items() if k != "body_spec"}
+    """What the gains job of a fitted set reads (its kind, the fit's output, key, alpha), not its body; a
+    recording group's alpha is recordings.fit.alpha."""
+    f = FITTED[wildcards.pset]
+    read = ["recordings.fit.alpha"] if f["kind"] == "recording" else []
+    return ConfigKeys({k: v for k, v in f.items() if k != "body_path"}, read)
 
 
-def fit_params(wildcards):
-    return dict(config["body_models"][wildcards.body])
+def fitted_body(wildcards):
+    """The body of a fitted set: that of its fit (config body_models, or a recording group's own body)."""
+    return keys(FITTED[wildcards.pset]["body_path"])
+
+
+def fit_body(wildcards):
+    """The body model of a fit_grid or sensitivity job (wildcard body)."""
+    return keys(f"body_models.{wildcards.body}")
 
 
 # The grid fits' optima of every fit.confirm key, simulated as fitted sets (two keys with the same optimum
@@ -200,29 +159,24 @@ def figure_files(name):
     return [f"results/figures/{name}.{ext}" for ext in FORMATS]
 
 
-# Markdown sections that other stages write for the reproduction report (groups.smk, delay.smk append)
+# Markdown sections that other stages write for the reproduction report (groups.smk, delay.smk and
+# recordings.smk append)
 REPORT_SECTIONS = []
-
-FINAL_TARGETS = [
-    "results/tables/ip_summary.csv",
-    "results/tables/ip_summary.parquet",
-    "results/tables/human_comparison.csv",
-    "results/closed_form/ip_curves.parquet",
-    *[f for name in ("fig4", "fig5", "fig6", "figA1", "fit_grid", "tornado") for f in figure_files(name)],
-    "results/report/reproduction.md",
-    *(["results/tables/spectral_summary.csv"] if SPECTRAL else []),
-]
-
 
 # Per-group and per-subject fits (rules/groups.smk).
 GROUP_NAMES = HUMAN_NAMES
 SUBJECT_GROUPS = [g for g in GROUP_NAMES if HUMAN_GROUPS[g].get("subjects")]
+GROUP_FIELDS = ("body_model", "estimator", "com_height")  # what the fits read of a human_data group
 
 
 def group_spec(name):
     """What the group and subject fits read of a human_data group (not its file, an input, nor its source)."""
-    g = HUMAN_GROUPS[name]
-    return {k: g[k] for k in GROUP_FIELDS if k in g}
+    return keys(f"human_data.{name}", GROUP_FIELDS)
+
+
+def group_body(name):
+    """The body model of a human_data group."""
+    return keys(f"body_models.{HUMAN_GROUPS[name]['body_model']}")
 
 
 def group_optimum_files(names):
@@ -252,6 +206,7 @@ def replicate_bands(wildcards=None):
 
 
 # Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).
+RECORDING_FIELDS = ("files", "format", "time", "columns")  # what rule recording_ip reads of a group
 
 
 def recording_files(name):
@@ -262,14 +217,25 @@ def recording_files(name):
 
 def recording_spec(name):
     """What rule recording_ip reads of a group (not its body, read by the fit, nor its source)."""
-    return {k: REC_GROUPS[name][k] for k in RECORDING_FIELDS}
+    return keys(f"recordings.groups.{name}", RECORDING_FIELDS)
+
+
+def recording_body(name):
+    """A recording group's body: ``{"body": <a body model's name or {mass_kg, height_m}>}``."""
+    return keys(f"recordings.groups.{name}", "body")
 
 
 def recording_body_spec(name):
     """The body_models entry of a group whose body is a body model name (else None)."""
     body = REC_GROUPS[name]["body"]
-    return dict(config["body_models"][body]) if isinstance(body, str) else None
+    return keys(f"body_models.{body}") if isinstance(body, str) else None
 
 
 def recording_outputs(kind):
     return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]
+
+
+def final_targets():
+    """The default target's inputs: every output that the HTML report shows (flagged ``report()``), and with it
+    everything they are made from (the rules' inputs). Called after every rule is defined."""
+    return [str(f) for r in workflow.rules for f in r.output if is_flagged(f, "report") and not r.wildcard_names]

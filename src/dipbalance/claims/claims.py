@@ -23,8 +23,9 @@ import numpy as np
 from scipy import stats as _st
 
 from ..core.bands import window_mask
-from ..core.inference import band_reading, interpolated_crossing
-from ..core.stats import mean_ci
+from ..core.inference import band_reading
+from ..core.stats import crossing_frequency, mean_ci, window_difference
+from ..formatting import format_window
 from .evidence import Evidence
 from .paper import claim_values, load_paper, points, signed
 
@@ -38,8 +39,6 @@ __all__ = [
     "HIGH_FREQUENCY_HZ",
     "TREND_BANDS",
     "window_mean",
-    "difference",
-    "first_crossing",
     "linear_slope",
 ]
 
@@ -93,13 +92,12 @@ class Context:
 
     def labels(self) -> dict:
         """Placeholders of the claim texts."""
-        f = "{:g}–{:g} Hz".format
         return {
             "alpha": f"{self.best_fit['alpha']:g}",
             "beta": f"{self.best_fit['beta']:g}",
             "sigma_r": f"{self.best_fit['sigma_r']:g}",
-            "low": f(*self.low_window),
-            "high": f(*self.high_window),
+            "low": format_window(self.low_window),
+            "high": format_window(self.high_window),
         }
 
 
@@ -181,18 +179,6 @@ def _banded(mean: np.ndarray, human, sign: str) -> np.ndarray:
     return d if sign == "sim_minus_human" else -d
 
 
-def difference(mean: np.ndarray, human, centers, window, sign: str) -> np.ndarray:
-    """Average band-wise difference from the human curve over ``window`` (``sign`` as the config)."""
-    return window_mean(_banded(mean, human, sign), centers, window)
-
-
-def first_crossing(mean: np.ndarray, centers, level: float = 1.0) -> np.ndarray:
-    """Centre of the first band below ``level`` of each row (NaN if it never falls below)."""
-    below = np.asarray(mean) < level
-    i = np.argmax(below, axis=-1)
-    return np.where(below.any(axis=-1), np.asarray(centers, dtype=float)[i], NAN)
-
-
 def linear_slope(y: np.ndarray, x) -> np.ndarray:
     """Least-squares slope of each row of ``y`` against ``x`` (``np.polyfit(x, y, 1)[0]``)."""
     x = np.asarray(x, dtype=float)
@@ -211,6 +197,22 @@ def _pset_label(alpha, beta, sigma_r) -> str:
 
 def _missing(quantity: str, why: str, **kw) -> Measure:
     return Measure(quantity, missing=why, **kw)
+
+
+def _count(quantity: str, flags: np.ndarray, items: tuple, item_what: str, **kw) -> Measure:
+    """A count claim: how many of ``items`` are ``item_what`` in each replicate (``flags``: (R, len(items))
+    bool), a discrete category quantity printed without decimals."""
+    return Measure(
+        quantity,
+        flags.sum(axis=-1).astype(float),
+        items=items,
+        item_values=flags,
+        item_what=item_what,
+        decimals=0,
+        discrete=True,
+        kind="category",
+        **kw,
+    )
 
 
 def _se(entry: Mapping) -> float:
@@ -244,25 +246,12 @@ def com_height(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     k = min(c.com_z.shape[0] for _, c in sel)
     z = np.stack([c.com_z[:k] for _, c in sel])  # (sets, k, 2)
     resampled = k == ev.size
-    note = "" if resampled else "not resampled: bands.parquet keeps no per-trial CoM extremes"
-    return [
-        Measure(
-            names[0],
-            z[:, :, 0].min(axis=0),
-            sets=tuple(s.pset for s, _ in sel),
-            mc="resampled" if resampled else "unavailable",
-            note=note,
-            **kw,
-        ),
-        Measure(
-            names[1],
-            z[:, :, 1].max(axis=0),
-            sets=tuple(s.pset for s, _ in sel),
-            mc="resampled" if resampled else "unavailable",
-            note=note,
-            **kw,
-        ),
-    ]
+    kw.update(
+        sets=tuple(s.pset for s, _ in sel),
+        mc="resampled" if resampled else "unavailable",
+        note="" if resampled else "not resampled: bands.parquet keeps no per-trial CoM extremes",
+    )
+    return [Measure(names[0], z[:, :, 0].min(axis=0), **kw), Measure(names[1], z[:, :, 1].max(axis=0), **kw)]
 
 
 def human_asymptote(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
@@ -350,7 +339,7 @@ def best_fit_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]
         out.append(
             Measure(
                 key,
-                difference(c.mean, ev.human, ev.centers, window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,
@@ -365,28 +354,26 @@ def significant_bands(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
     nb = len(ev.centers)
     kw = dict(
         paper=float(nb if e["value"] == "all" else e["value"]),
-        decimals=0,
         where=e["where"],
         note=f"the paper: all {e['of']} bands; the human half of the claim cannot be checked from a "
         "median curve (no per-subject data)",
     )
     hit = ev.find(body, *ctx.best)
     if hit is None:
-        return [_missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", kind="category", **kw)]
+        return [
+            _missing("significant_bands", f"set not run ({_pset_label(*ctx.best)})", kind="category", decimals=0, **kw)
+        ]
     s, c = hit
     p = c.p_value(1.0)
     sig = p < float(e["level"])
     return [
-        Measure(
+        _count(
             "significant_bands",
-            sig.sum(axis=1).astype(float),
+            sig,
+            tuple(f"{f:g} Hz" for f in ev.centers),
+            "significant",
             sets=(s.pset,),
-            items=tuple(f"{f:g} Hz" for f in ev.centers),
-            item_values=sig,
-            item_what="significant",
             item_detail=tuple(f"p {v:.2g}" for v in p[0]),
-            discrete=True,
-            kind="category",
             statement=f"all {nb} bands significant at p < {e['level']:g}",
             **kw,
         )
@@ -418,11 +405,11 @@ def _crossings(ev: Evidence, body: str, cases: Sequence, where: str) -> list[Mea
             )
             continue
         s, c = hit
-        band = first_crossing(c.mean, ev.centers)
+        band, interpolated = crossing_frequency(c.mean, ev.centers)
         out.append(
             Measure(
                 q,
-                interpolated_crossing(c.mean, ev.centers),
+                interpolated,
                 paper=pv,
                 rule=rule,
                 sets=(s.pset,),
@@ -507,7 +494,7 @@ def beta_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         hit = next(((s, c) for s, c in sweep if np.isclose(s.beta, b, rtol=1e-6, atol=0)), None)
         if hit is None:
             return None, None
-        return hit[0].pset, np.abs(difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
+        return hit[0].pset, np.abs(window_difference(hit[1].mean, ev.human, ev.centers, window, ctx.sign))
 
     out = [_best_beta(sweep, absdiff, E["best_beta_low"], ctx)]
     e = E["abs_diff_low_best_beta"]
@@ -589,7 +576,7 @@ def sigma_differences(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         out.append(
             Measure(
                 q,
-                difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
+                window_difference(c.mean, ev.human, ev.centers, ctx.high_window, ctx.sign),
                 sets=(s.pset,),
                 ours_pm=_across(d, ctx),
                 **kw,
@@ -672,17 +659,13 @@ def dip_bounds(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         inside.append(np.all((m + half >= lo_i) & (m - half <= hi_i), axis=-1))
     inside = np.stack(inside, axis=-1)
     out.append(
-        Measure(
+        _count(
             "curves_inside_bounds",
-            inside.sum(axis=-1).astype(float),
+            inside,
+            tuple(f"σr {s.sigma_r:g}" for s, _ in tested),
+            "inside",
             paper=float(len(tested)),
             sets=tuple(s.pset for s, _ in tested),
-            items=tuple(f"σr {s.sigma_r:g}" for s, _ in tested),
-            item_values=inside,
-            item_what="inside",
-            decimals=0,
-            discrete=True,
-            kind="category",
             statement=f"every σr curve ({len(tested)}) between the bounds",
             where=e["where"],
             note="a curve is inside if its per-band CI meets the bounds at every band of the window",
@@ -707,17 +690,13 @@ def decreasing(ev: Evidence, body: str, ctx: Context) -> list[Measure]:
         axis=-1,
     )
     return [
-        Measure(
+        _count(
             "decreasing_sets",
-            dec.sum(axis=-1).astype(float),
+            dec,
+            tuple(s.pset for s, _ in sets),
+            "decreasing",
             paper=float(len(sets)),
             sets=tuple(s.pset for s, _ in sets),
-            items=tuple(s.pset for s, _ in sets),
-            item_values=dec,
-            item_what="decreasing",
-            decimals=0,
-            discrete=True,
-            kind="category",
             statement=f"every tested set ({len(sets)}) decreasing",
             where=e["where"],
             note=f"decreasing: linear trend < 0 and the first {TREND_BANDS} bands above the last {TREND_BANDS}",

@@ -35,6 +35,7 @@ from .model import BodyParams, SingleParams, linearize, output_matrices
 from .stability import discrete_frequency_response
 
 __all__ = [
+    "frequency_grid",
     "closed_loop",
     "frequency_response",
     "co_spectrum",
@@ -56,6 +57,11 @@ __all__ = [
     "loop_components",
     "feedback_components",
 ]
+
+
+def frequency_grid(f_grid) -> np.ndarray:
+    """``[f_lo, f_hi, df]`` of the config's ``closed_form.f_grid`` -> the grid, both ends included."""
+    return np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
 
 
 def closed_loop(body: BodyParams, K) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -378,8 +384,6 @@ def ip_band_weighted(
     sigma_r: float,
     fs: float,
     settings: IPSettings = IPSettings(),
-    df: float = 0.002,
-    f_span: float = 3.0,
     weights: BandWeights | None = None,
     feedback: Feedback | None = None,
 ) -> np.ndarray:
@@ -389,7 +393,9 @@ def ip_band_weighted(
     The co-spectrum is weighted by ``|H_bp(f)|^4`` of the same zero-lag
     (forward-backward) Butterworth band-pass and integrated over
     ``fc +/- f_span`` Hz on a grid of ``df`` Hz before the eigenvector is taken
-    (:func:`band_weights`, :func:`noise_components`, :func:`ip_from_components`).
+    (:func:`band_weights`, :func:`noise_components`, :func:`ip_from_components`):
+    the weights of :func:`band_weights` for ``fs`` and ``settings`` (3 Hz, 0.002 Hz),
+    or ``weights`` precomputed (shared between sets, or on another integration grid).
 
     Not modelled: the finite record. With the paper's Hamming window (end
     values 0.08) on 50-s records, the band-pass start/stop transients leak
@@ -400,7 +406,7 @@ def ip_band_weighted(
     With ``feedback`` (:class:`~dipbalance.core.delay.Feedback`): the delayed loop
     with its sensory noise (:func:`feedback_components`; finite ``sigma_r``).
     """
-    w = weights if weights is not None else band_weights(fs, settings, df, f_span)
+    w = weights if weights is not None else band_weights(fs, settings)
     if feedback is not None and not feedback.is_default:
         return ip_from_components(*feedback_components(body, K, w, feedback), [sigma_r])[0]
     return ip_from_components(*noise_components(body, K, w), [sigma_r])[0]

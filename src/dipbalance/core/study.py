@@ -23,11 +23,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .delay import SENSORY_KINDS
+from .delay import check_sensory
 from .errors import ConfigError
 
 __all__ = [
     "ConfigError",
+    "PSET_COLUMNS",
     "R_MIN_EIGENVALUE",
     "r_definiteness",
     "PSet",
@@ -42,6 +43,8 @@ __all__ = [
 ]
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+#: The columns that name a parameter set in every table of sets (its id and the values of eq. 7 and eq. 3).
+PSET_COLUMNS = ("pset", "body_model", "alpha", "beta", "sigma_r")
 #: A cross-weighted ``R`` is accepted when the smallest eigenvalue of ``R / alpha`` exceeds this.
 R_MIN_EIGENVALUE = 1e-4
 
@@ -101,11 +104,7 @@ class PSet:
     omega: float = 0.0
 
     def __post_init__(self):
-        sd = tuple(float(v) for v in self.sensory_sd)
-        if len(sd) != 4 or not all(math.isfinite(v) and v >= 0 for v in sd):
-            raise ValueError(f"sensory_sd must be 4 finite values >= 0, got {self.sensory_sd!r}")
-        if self.sensory_kind not in SENSORY_KINDS:
-            raise ValueError(f"sensory_kind must be one of {SENSORY_KINDS}, got {self.sensory_kind!r}")
+        sd = check_sensory(self.sensory_sd, self.sensory_kind, "sensory_kind", "")
         if not (math.isfinite(float(self.delay)) and float(self.delay) >= 0):
             raise ValueError(f"delay must be finite and >= 0 s, got {self.delay!r}")
         object.__setattr__(self, "sensory_sd", sd)

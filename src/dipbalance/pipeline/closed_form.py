@@ -8,18 +8,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..core.closed_form import band_weights, feedback_components, ip_closed_form, ip_from_components
+from ..core.closed_form import band_weights, feedback_components, frequency_grid, ip_closed_form, ip_from_components
 from ..core.delay import Feedback
 from ..core.ip import IPSettings
 from ..core.model import BodyParams
+from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_table
 
-__all__ = ["closed_form_curves", "frequency_grid", "set_feedback"]
-
-
-def frequency_grid(f_grid: Sequence) -> np.ndarray:
-    """``[f_lo, f_hi, df]`` of the config's ``closed_form.f_grid`` -> the grid, both ends included."""
-    return np.round(np.arange(f_grid[0], f_grid[1] + f_grid[2] / 2, f_grid[2]), 9)
+__all__ = ["closed_form_curves", "set_feedback"]
 
 
 def set_feedback(gains: Mapping, sigma2: float, fs: float) -> Feedback:
@@ -83,5 +79,5 @@ def closed_form_curves(
                 frames.append(
                     pd.DataFrame({**base, "kind": "band_weighted", "f_hz": centers, "ip_m": vb, "ip_ratio": vb / h})
                 )
-    cols = ["pset", "body_model", "alpha", "beta", "sigma_r", "role", "kind", "f_hz", "ip_m", "ip_ratio"]
+    cols = [*PSET_COLUMNS, "role", "kind", "f_hz", "ip_m", "ip_ratio"]
     write_table(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols), out)

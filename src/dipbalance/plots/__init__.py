@@ -2,8 +2,8 @@
 
 No module here reads a file; :func:`~dipbalance.plots.style.save_figure` is the
 one writer, called by :mod:`dipbalance.pipeline.figures`. Imports only
-:mod:`dipbalance.core` and third-party libraries (numpy, scipy, matplotlib
-without pyplot). Modules are imported on demand
+:mod:`dipbalance.core`, :mod:`dipbalance.formatting` (the labels' numbers) and
+third-party libraries (numpy, scipy, matplotlib without pyplot). Modules are imported on demand
 (``from dipbalance.plots.paper import plot_fig4``):
 
 :mod:`~dipbalance.plots.paper` -- the paper's figures (Shiozawa et al. 2021)
@@ -19,6 +19,12 @@ without pyplot). Modules are imported on demand
       rmse over the grid with the optima, and their IP/CoM curves
     - ``tornado(sens_df, *, show_refit=True)`` -- sensitivity of crossing frequency and asymptote
     - ``MARKERS``, ``PAPER_BEST_FIT``
+
+:mod:`~dipbalance.plots.groups` -- the per-group and per-subject fits and the estimators' bias (beyond the paper)
+
+:mod:`~dipbalance.plots.delay` -- the delay and sensory-noise study (beyond the paper)
+
+:mod:`~dipbalance.plots.recordings` -- the post-stroke study (beyond the paper): ``plot_poststroke``
 
 :mod:`~dipbalance.plots.style` -- shared presentation and output
     - ``save_figure(fig, paths)`` -- atomic write, format from the suffix
