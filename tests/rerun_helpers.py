@@ -1,14 +1,14 @@
-"""Editing one config key or one library module of a finished study, and what a dry run then plans.
+"""Editing one config key (dipbalance_workflow.edits) or one library module of a finished study, and what a dry
+run then plans.
 
-Used by tests/test_stages.py to check the rerun matrix of :mod:`dipbalance.pipeline.stages` against
-Snakemake itself: a job whose reason is changed params (a setting or a ``code`` digest) is one that
-the edit reruns directly; one whose inputs are "updated by another job" follows from those.
+Used by tests/test_contract.py to check what the rules name against Snakemake itself: a job whose reason is
+changed params (a setting or a ``code`` digest) is one that the edit reruns directly; one whose inputs are
+"updated by another job" follows from those.
 """
 
 from __future__ import annotations
 
 import base64
-import copy
 import json
 import re
 import subprocess
@@ -16,131 +16,11 @@ import sys
 from pathlib import Path
 
 import yaml
-from workflow_helpers import ROOT, env, snakemake, write_config
-
-from dipbalance.core.errors import ConfigError
-from dipbalance.pipeline.config import _leaves as schema_leaves
-from dipbalance.pipeline.config import check_config, load_schema
-
-SCHEMA = load_schema(ROOT / "workflow/schemas/config.schema.yaml")
+from dipbalance_workflow.edits import CannotEditAlone, edited  # noqa: F401 - the edits the CLI makes too
+from workflow_helpers import env, snakemake, write_config
 
 #: Reasons of a job that the edit itself reruns (not one that follows from another job's rerun).
 DIRECT = ("Params have changed", "Code has changed", "Set of input files has changed", "Missing output files")
-
-
-class CannotEditAlone(Exception):
-    """The key cannot be changed on its own into another valid config (the message says why)."""
-
-
-# Keys whose every other value breaks another part of the config, with the reason (a test checks that
-# the config check really rejects the edit the generic rule below would make).
-NOT_ALONE = {
-    "analysis.f_min": "the band centres must be those of the human curves",
-    "analysis.f_max": "the band centres must be those of the human curves",
-    "analysis.f_step": "the band centres must be those of the human curves",
-    "analysis.spectral.fs": "the spectral bins must be those of the human curves",
-    "analysis.spectral.window_s": "the spectral bins must be those of the human curves",
-    "analysis.spectral.nfft_factor": "the spectral bins must be those of the human curves",
-    "analysis.spectral.f_min": "the spectral bins must be those of the human curves",
-    "analysis.spectral.f_max": "the spectral bins must be those of the human curves",
-}
-
-
-def _get(cfg, path):
-    node = cfg
-    for p in path.split("."):
-        node = node[p]
-    return node
-
-
-def _set(cfg, path, value):
-    parts = path.split(".")
-    node = cfg
-    for p in parts[:-1]:
-        node = node[p]
-    node[parts[-1]] = value
-
-
-def _schema_at(path: str) -> list[dict]:
-    from dipbalance.pipeline.config import _property_schemas
-
-    leaves = schema_leaves(SCHEMA, SCHEMA)
-    for part in path.split("."):
-        leaves = [x for s in _property_schemas(leaves, part) for x in schema_leaves(SCHEMA, s)]
-    return leaves
-
-
-def _enum(path: str) -> list:
-    for s in _schema_at(path):
-        if s.get("enum"):
-            return list(s["enum"])
-    return []
-
-
-def edited(cfg: dict, path: str, bodies=()) -> dict:
-    """``cfg`` with the leaf ``path`` given another value that the config check accepts (a number is
-    tried 5 % up, then down), or :class:`CannotEditAlone` with the reason."""
-    if path in NOT_ALONE:
-        raise CannotEditAlone(NOT_ALONE[path])
-    errors = []
-    for factor in (1.05, 0.95):
-        new = _edited(cfg, path, bodies, factor)
-        try:
-            check_config(new, ROOT / "workflow/schemas/config.schema.yaml", ROOT)
-            return new
-        except ConfigError as e:
-            errors.append(str(e))
-    raise CannotEditAlone("; ".join(dict.fromkeys(errors)))
-
-
-def _edited(cfg: dict, path: str, bodies, factor: float) -> dict:
-    new = copy.deepcopy(cfg)
-    v = _get(cfg, path)
-    choices = [c for c in _enum(path) if c != v and not isinstance(v, list)]
-    if choices:
-        out = choices[0]
-    elif path.endswith(".body_model") and isinstance(v, str):
-        out = next(b for b in cfg["body_models"] if b != v)
-    elif isinstance(v, bool):
-        out = not v
-    elif v is None:
-        out = 3.0  # analysis.outlier_sd
-    elif isinstance(v, int):
-        out = v + 1
-    elif isinstance(v, float):
-        out = v * factor
-    elif isinstance(v, str):
-        if path.endswith((".file", ".subjects")):
-            raise CannotEditAlone("a path of an input file: its content is the input")
-        out = v + " (edited)"
-    elif isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-        out = [v[0] * factor if isinstance(v[0], float) else v[0] + 1, *v[1:]]
-        out = sorted(out) if v == sorted(v) else out
-    elif isinstance(v, list) and v and all(isinstance(x, str) for x in v):
-        extra = [c for c in (_enum(path + ".0") or _items_enum(path) or list(bodies)) if c not in v]
-        if not extra:
-            raise CannotEditAlone("every allowed value is already in the list")
-        out = [*v, extra[0]]
-    elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-        out = [copy.deepcopy(v[0]), *copy.deepcopy(v[1:])]
-        k = next(iter(out[0]))
-        out[0][k] = out[0][k] * factor if isinstance(out[0][k], float) else out[0][k]
-        if out == v:
-            raise CannotEditAlone("no number to change in the first item")
-    elif isinstance(v, list) and not v:
-        raise CannotEditAlone("an empty list (adding an item is a structural edit)")
-    else:
-        raise CannotEditAlone(f"no rule for a value like {v!r}")
-    _set(new, path, out)
-    return new
-
-
-def _items_enum(path: str) -> list:
-    for s in _schema_at(path):
-        items = s.get("items")
-        if isinstance(items, dict) and items.get("enum"):
-            return list(items["enum"])
-    return []
 
 
 _JOB = re.compile(r"^(?:local)?(?:rule|checkpoint) (\w+):$")

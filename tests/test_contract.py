@@ -315,7 +315,7 @@ def test_every_leaf_reruns_a_rule_or_changes_the_jobs(tiny_study, tiny_reruns):
     base = _every_output(wd, check_config(cfg, SCHEMA, wd).config, "base.yaml")
     for i, leaf in enumerate(unread):
         try:
-            new = edited(m.config, leaf, bodies=list(m.config["body_models"]))
+            new = edited(m.config, leaf, wd, bodies=list(m.config["body_models"]))
         except CannotEditAlone:
             continue
         assert _every_output(wd, new, f"unread{i}.yaml") != base, f"{leaf}: no rule reads it"
@@ -339,7 +339,7 @@ def _check_leaf(study, m, leaf: str, name: str) -> tuple[str | None, str | None]
     if fine. The edit is made to the validated config (defaults filled in: every leaf is there)."""
     wd = study[0]
     try:
-        new = edited(m.config, leaf, bodies=list(m.config["body_models"]))
+        new = edited(m.config, leaf, wd, bodies=list(m.config["body_models"]))
     except CannotEditAlone as why:
         return f"{leaf}: {why}", None
     want = set(m.reruns(leaf))
@@ -437,6 +437,14 @@ def test_reruns_command_prints_what_an_edit_reruns(tiny_study):
     assert r.stdout.startswith("editing analysis.window reruns: ip (") and "spectral (" not in r.stdout
     r = subprocess.run([*cmd, "no.such_key"], capture_output=True, text=True, env=env(wd), cwd=wd)
     assert r.returncode == 2 and "no config key no.such_key" in r.stderr
+    # a key that decides which jobs exist: the edited study's dry run, beyond what is pending, in words
+    cfg = tiny_study[1]
+    sweep = cfg["sweeps"]["table1_beta"]
+    new_sets = len(sweep["alpha"]) * len(sweep["sigma_r"])  # beta[0] moved: one new set per alpha x sigma_r
+    r = subprocess.run([*cmd, "sweeps.table1_beta.beta"], capture_output=True, text=True, env=env(wd), cwd=wd)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert f"gains ({new_sets} new jobs)" in r.stdout, r.stdout
+    assert f"simulate ({new_sets * cfg['simulation']['trials']} new jobs)" in r.stdout, r.stdout
 
 
 @pytest.mark.workflow

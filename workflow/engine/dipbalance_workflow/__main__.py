@@ -1,8 +1,9 @@
 """``python -m dipbalance_workflow reruns [--configfile F] [KEY ...]``: what an edit reruns (:mod:`.reruns`).
 
 With keys, one line each in words: the rules whose jobs' params hold the key, with their job counts, then
-what depends on them. Without keys, every config leaf (``leaf: rules``) and every library module
-(``module: rules whose code digest holds it``).
+what depends on them; for a key that decides which jobs exist (a sweep, ``simulation.trials``), what a dry run of
+the study with the key edited plans, by rule. Without keys, every config leaf (``leaf: rules``) and every library
+module (``module: rules whose code digest holds it``).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def main(argv=None) -> int:
         return 2
     if a.keys:
         for k in a.keys:
-            print(describe(study, k))
+            print(describe(study, k, a.workflow, a.configfile))
         return 0
     for leaf in leaves:
         print(f"{leaf}: {' '.join(study.reruns(leaf)) or '-'}")

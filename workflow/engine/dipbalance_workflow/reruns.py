@@ -16,14 +16,28 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
 from .digest import module_closure, script_imports
 from .keys import ConfigKeys
 
-__all__ = ["Study", "load_study", "leaf_paths", "key_holds", "parse_jobs", "parse_rulegraph", "describe"]
+__all__ = [
+    "Study",
+    "load_study",
+    "leaf_paths",
+    "key_holds",
+    "parse_jobs",
+    "parse_rulegraph",
+    "planned_jobs",
+    "planned_by_rule",
+    "describe",
+    "describe_edit",
+]
 
 
 def leaf_paths(config: Mapping, prefix: str = "") -> list[str]:
@@ -189,11 +203,75 @@ def load_study(workdir, configfile) -> Study:
     return Study(config=config, paths=paths, modules=modules, consumers=consumers)
 
 
-def describe(study: Study, leaf: str) -> str:
-    """``editing KEY reruns: rule (n jobs), ...; then: downstream rules`` in words."""
+def _jobs(n: int, what: str = "") -> str:
+    return f"{n} {what}{'job' if n == 1 else 'jobs'}"
+
+
+def planned_jobs(text: str) -> dict[str, tuple[str, str]]:
+    """Output -> (rule, ``"new"`` if its outputs are missing else ``"rerun"``) of every job a dry run lists."""
+    out: dict[str, tuple[str, str]] = {}
+    rule = output = None
+    for line in text.splitlines():
+        s = line.strip()
+        m = _JOB.match(s)
+        if m:
+            rule, output = (None if m.group(1) == "all" else m.group(1)), None
+        elif rule and s.startswith("output: "):
+            output = s[len("output: ") :]
+        elif rule and output and s.startswith("reason: "):
+            out[output] = (rule, "new" if s.startswith("reason: Missing output files") else "rerun")
+            rule = None
+    return out
+
+
+def planned_by_rule(jobs: Mapping[str, tuple[str, str]]) -> dict[str, dict[str, int]]:
+    """Rule -> {"new": n, "rerun": n} of :func:`planned_jobs`."""
+    out: dict[str, dict[str, int]] = {}
+    for rule, kind in jobs.values():
+        out.setdefault(rule, {"new": 0, "rerun": 0})[kind] += 1
+    return out
+
+
+def describe_edit(leaf: str, value, planned: Mapping[str, Mapping[str, int]], pending: int = 0) -> str:
+    """What a dry run of the study with ``leaf`` set to ``value`` plans beyond the ``pending`` jobs a dry run of
+    the unedited study plans, in words."""
+    before = f" (beyond the {_jobs(pending)} the study has pending without it)" if pending else ""
+    if not planned:
+        return f"editing {leaf} (e.g. to {value!r}) reruns nothing{before}"
+    parts = []
+    for rule, c in planned.items():
+        what = [_jobs(c["new"], "new ")] if c["new"] else []
+        what += [_jobs(c["rerun"], "rerun ")] if c["rerun"] else []
+        parts.append(f"{rule} ({', '.join(what)})")
+    return f"editing {leaf} (e.g. to {value!r}) runs{before}: {', '.join(parts)}"
+
+
+def describe(study: Study, leaf: str, workdir=None, configfile=None) -> str:
+    """``editing KEY reruns: rule (n jobs), ...; then what depends on them: ...`` in words. A key that no job's
+    params hold decides which jobs exist: with ``workdir`` and ``configfile`` its edit is dry-run
+    (:func:`dipbalance_workflow.edits.edited` picks the new value) and the planned jobs are named by rule."""
     direct = study.reruns(leaf)
-    if not direct:
+    if direct:
+        first = ", ".join(f"{r} ({_jobs(n)})" for r, n in direct.items())
+        after = study.downstream(direct)
+        return f"editing {leaf} reruns: {first}" + (f"; then what depends on them: {', '.join(after)}" if after else "")
+    if workdir is None:
         return f"editing {leaf} reruns no job through its params (it may add or remove jobs: a dry run shows which)"
-    first = ", ".join(f"{r} ({n} {'job' if n == 1 else 'jobs'})" for r, n in direct.items())
-    after = study.downstream(direct)
-    return f"editing {leaf} reruns: {first}" + (f"; then what depends on them: {', '.join(after)}" if after else "")
+    from .edits import CannotEditAlone, edited
+
+    try:
+        new = edited(study.config, leaf, workdir, bodies=list(study.config.get("body_models", {})))
+    except CannotEditAlone as why:
+        return f"editing {leaf} reruns no job through its params; it cannot be changed on its own ({why})"
+    value = new
+    for part in leaf.split("."):
+        value = value[part]
+    base = planned_jobs(_snakemake(Path(workdir), Path(configfile), "-n"))
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", dir=workdir, delete=False) as f:
+        yaml.safe_dump(new, f, sort_keys=False)
+    try:
+        jobs = planned_jobs(_snakemake(Path(workdir), Path(f.name), "-n"))
+    finally:
+        os.unlink(f.name)
+    extra = {o: j for o, j in jobs.items() if base.get(o) != j}
+    return describe_edit(leaf, value, planned_by_rule(extra), len(base))
