@@ -313,6 +313,18 @@ def tornado(sens_df, *, show_refit: bool = True) -> Figure:
     return fig
 
 
+#: How a body parameter is written on an axis: the symbols of Table 1 and of the mass matrix's constants.
+PARAMETER_LABELS = {
+    **{f"{k}{i}": f"${k}_{i}$" for k in ("m", "l", "c", "j") for i in (1, 2)},
+    **{f"theta{i}": f"$θ_{i}$" for i in (1, 2, 3)},
+}
+
+
+def parameter_label(name: str) -> str:
+    """``l1`` -> ``$l_1$``, ``theta1`` -> ``$θ_1$``: a body parameter as the paper writes it (else as named)."""
+    return PARAMETER_LABELS.get(name, name)
+
+
 def _bar_panel(ax, d, params: list, col: str, title: str) -> None:
     """Bars of ``col`` (``d_crossing`` or ``d_asymptote``) for the +rel and -rel change of each parameter."""
     y = np.arange(len(params))
@@ -326,7 +338,7 @@ def _bar_panel(ax, d, params: list, col: str, title: str) -> None:
         ]
         ax.barh(y + off, v, height=0.38, color=color, label=f"{'+' if sign > 0 else '−'}{rel:.0%}")
     ax.axvline(0, color="0.3", lw=0.7)
-    ax.set_yticks(y, params)
+    ax.set_yticks(y, [parameter_label(p) for p in params])
     ax.set_ylim(-0.7, len(params) - 0.3)
     lim = float(np.nanmax(np.abs(d[col]))) if np.any(np.isfinite(d[col])) else 0.0
     lim = lim * 1.15 if lim > 0 else 1e-3
@@ -370,18 +382,7 @@ def _refit_panel(ax, d, pre: str, body: str, letter: str) -> None:
             mew=0.6,
             label=f"{lab}: {_pair(d[f'base_{bcol}'].iloc[0], d[f'base_{scol}'].iloc[0])}",
         )
-        # name the perturbations that move the optimum most (in log space)
-        dist = np.hypot(np.log(d[bcol] / d[f"base_{bcol}"]), np.log(d[scol] / d[f"base_{scol}"]))
-        for i in np.argsort(-dist.to_numpy())[:2]:
-            row = d.iloc[int(i)]
-            ax.annotate(
-                f"{row['parameter']}{'+' if row['sign'] > 0 else '−'}",
-                (row[bcol], row[scol]),
-                fontsize=6,
-                color=color,
-                xytext=(3, 2),
-                textcoords="offset points",
-            )
+        _label_outermost(ax, d, bcol, scol, color)
     ax.plot(
         [float(d["beta"].iloc[0])],
         [float(d["sigma_r"].iloc[0])],
@@ -392,9 +393,32 @@ def _refit_panel(ax, d, pre: str, body: str, letter: str) -> None:
         mec="white",
         label=f"evaluated set: {_pair(d['beta'].iloc[0], d['sigma_r'].iloc[0])}",
     )
+    ax.margins(0.12)  # room inside the axes for the labels of the outermost optima
     ax.set_xlabel(r"$\beta$")
     ax.set_ylabel(r"$\sigma_r$")
     src = "off grid" if pre == "refined" else "coarse grid"
     ax.set_title(f"{letter}  {body}: refitted optima ({src})")
     light_grid(ax, below=False, which="both")
     ax.legend(loc="best", frameon=False, fontsize=6)
+
+
+def _label_outermost(ax, d, bcol: str, scol: str, color) -> None:
+    """Name the two perturbations that move the optimum most (in log space), each label set off outwards from
+    the base optimum with a leader line, so that no label covers a marker."""
+    base_b, base_s = float(d[f"base_{bcol}"].iloc[0]), float(d[f"base_{scol}"].iloc[0])
+    dist = np.hypot(np.log(d[bcol] / base_b), np.log(d[scol] / base_s))
+    for i in np.argsort(-dist.to_numpy())[:2]:
+        row = d.iloc[int(i)]
+        sx = 1 if row[bcol] >= base_b else -1
+        sy = 1 if row[scol] >= base_s else -1
+        ax.annotate(
+            f"{parameter_label(row['parameter'])} {'+' if row['sign'] > 0 else '−'}",
+            (row[bcol], row[scol]),
+            fontsize=6,
+            color=color,
+            xytext=(14 * sx, 10 * sy),
+            textcoords="offset points",
+            ha="left" if sx > 0 else "right",
+            va="center",
+            arrowprops={"arrowstyle": "-", "color": color, "lw": 0.5, "shrinkA": 0, "shrinkB": 3},
+        )

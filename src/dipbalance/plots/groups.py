@@ -16,8 +16,11 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib import rc_context
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from ..formatting import format_window
 from .style import FREQ_LABEL, IP_LABEL, interval_errorbar, light_grid, new_figure, rc_params, style
 
 __all__ = ["plot_group_fits", "plot_subject_fits", "plot_estimator_bias", "ESTIMATOR_LABELS"]
@@ -300,7 +303,9 @@ def plot_estimator_bias(bias, figures: Mapping | None = None, window: Sequence[f
     """Monte Carlo mean minus closed-form expectation per frequency, per set (columns) and estimator.
 
     Top row: relative bias (%) +/- SE; bottom row: bias / SE with the +/- 4 SE lines. ``window``
-    (Hz) is shaded.
+    (Hz, the report's bias window) is shaded. The y limits hold the 1st-99th percentile of each row (where the
+    closed-form IP is near zero a relative bias explodes and would hide the rest); a point beyond them is drawn
+    at the limit as a triangle pointing out, and the legend says so.
 
     Parameters
     ----------
@@ -336,26 +341,45 @@ def plot_estimator_bias(bias, figures: Mapping | None = None, window: Sequence[f
             axs[0, j].set_title(f"{_LETTERS[j]}  {pset}")
             _bias_axes(axs[:, j], window, st)
             sel = bias["pset"].astype(str) == pset
-            _robust_ylim(axs[0, j], 100 * bias.loc[sel, "rel_bias"])
-            _robust_ylim(axs[1, j], bias.loc[sel, "z"], (-4.0, 4.0))
+            for row, col, scale, include in ((0, "rel_bias", 100.0, (0.0,)), (1, "z", 1.0, (-4.0, 4.0))):
+                lim = _robust_ylim(axs[row, j], scale * bias.loc[sel, col], include)
+                for i, e in enumerate(ests):
+                    r = bias[sel & (bias["estimator"] == e)]
+                    _mark_beyond(axs[row, j], r["f_hz"], scale * r[col], lim, _color(i, st))
         axs[0, 0].set_ylabel("(MC mean − closed form) / closed form (%)")
         axs[1, 0].set_ylabel("(MC mean − closed form) / SE")
         h, lab = axs[0, 0].get_legend_handles_labels()
-        fig.legend(h, lab, loc="outside lower center", ncols=2, frameon=False)
+        if window is not None:
+            h.append(Patch(color=st["window_color"], lw=0))
+            lab.append(f"shaded: {format_window(window)}, the window of the report's bias summary")
+        h += [Line2D([], [], color="0.5", ls=":", lw=0.8), Line2D([], [], color="0.4", marker="^", ls="none", ms=4)]
+        lab += ["±4 SE", "beyond the axis (drawn at its limit)"]
+        fig.legend(h, lab, loc="outside lower center", ncols=3, frameon=False)
     return fig
 
 
-def _robust_ylim(ax, values, include=(0.0,)) -> None:
+def _mark_beyond(ax, f, values, lim, color) -> None:
+    """Values outside ``lim`` drawn at the limit, as a triangle pointing the way they go."""
+    if lim is None:
+        return
+    f, v = np.asarray(f, dtype=float), np.asarray(values, dtype=float)
+    for side, marker, y in ((v > lim[1], "^", lim[1]), (v < lim[0], "v", lim[0])):
+        if side.any():
+            ax.plot(f[side], np.full(side.sum(), y), ls="none", marker=marker, ms=4, color=color, clip_on=False)
+
+
+def _robust_ylim(ax, values, include=(0.0,)) -> tuple[float, float] | None:
     """y limits of the 1st-99th percentile of ``values`` (and ``include``), padded by 15 %: where the
-    closed-form IP is near zero a relative bias explodes and would hide the rest."""
+    closed-form IP is near zero a relative bias explodes and would hide the rest. Returns the limits."""
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     if v.size == 0:
-        return
+        return None
     lo, hi = np.percentile(v, [1, 99])
     lo, hi = min(lo, *include), max(hi, *include)
     pad = 0.15 * (hi - lo) or 1.0
     ax.set_ylim(lo - pad, hi + pad)
+    return lo - pad, hi + pad
 
 
 def _bias_axes(col, window, st: Mapping) -> None:

@@ -3,7 +3,8 @@
 Panel a: each recording group's mean IP ratio ± SD across its kept leg-records (the 3-SD rule) with the
 fitted closed form of the cross-weighted controller and, where given, its simulated confirmation (the
 fitted set's trials through the recordings' estimator: mean ± 95 % CI); panels b-d: the per-subject
-beta, sigma_r and omega of each group, with the group fit marked. Data in, :class:`matplotlib.figure.Figure` out
+beta, sigma_r and omega of each group, with the group fit (black bar) and its bootstrap interval over subjects
+(black line) marked, as the legend below them says. Data in, :class:`matplotlib.figure.Figure` out
 (:mod:`dipbalance.pipeline.poststroke` reads and writes).
 """
 
@@ -15,7 +16,8 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 from matplotlib import rc_context
-from matplotlib.ticker import FuncFormatter, NullFormatter
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ..formatting import format_number
 from .style import FREQ_LABEL, IP_LABEL, light_grid, new_figure, rc_params, style
@@ -68,11 +70,12 @@ def _curves_panel(
             lo, hi = int(s["n"].min()), int(s["n"].max())  # trials the 3-SD rule keeps per band
             label = f"{g}: simulated, mean ± 95 % CI ({lo if lo == hi else f'{lo}–{hi}'} trials kept)"
             _points(ax, s["f_hz"] + dx + 0.09, s["mean"], err, _Marker(col, "x", st["marker_size"] + 1), label, st)
-    ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
+    ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1, label="IP at the CoM height")
     ax.set_xlabel(FREQ_LABEL)
     ax.set_ylabel(IP_LABEL)
     ax.set_title("a  group curves, fitted closed forms, simulations")
-    ax.legend(loc="upper right", frameon=False)
+    # below the axes, where it covers neither the curves nor the CoM line
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     light_grid(ax)
 
 
@@ -90,6 +93,8 @@ def _param_panel(ax, param: str, subjects: pd.DataFrame, fits: pd.DataFrame, st:
     ax.set_xticks(range(len(names)), names)
     if param in ("beta", "sigma_r"):
         ax.set_yscale("log")
+        # labels at 1, 2 and 5 of each decade, so that a narrow range still has several
+        ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: format_number(v)))
         ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_ylabel(PARAM_LABELS[param])
@@ -122,10 +127,17 @@ def plot_poststroke(
     """
     st = style(figures)
     w, h = st["panel_size"]
-    fig = new_figure(w * 1.6 + 3 * w * 0.7, h, st["dpi"])
+    fig = new_figure(w * 1.6 + 3 * w * 0.7, h * 1.45, st["dpi"])  # taller: the legends go below the panels
     with rc_context(rc_params(st["font_size"])):
         grid = fig.add_gridspec(1, 4, width_ratios=[1.6, 0.7, 0.7, 0.7])
         _curves_panel(fig.add_subplot(grid[0]), curves, models, fits, st, sims)
         for k, p in enumerate(("beta", "sigma_r", "omega")):
             _param_panel(fig.add_subplot(grid[k + 1]), p, subjects, fits, st, "bcd"[k])
+        # what the black marks of panels b-d are, once, below them
+        keys = [
+            Line2D([], [], color="k", lw=1.4, label="b-d: group fit (panel a's curve)"),
+            Line2D([], [], color="k", lw=0.8, label="its 95 % bootstrap interval over subjects"),
+            Line2D([], [], color="0.5", marker="o", ls="none", ms=3, label="one subject's fit"),
+        ]
+        fig.legend(handles=keys, loc="outside lower right", ncol=3, frameon=False)
     return fig
