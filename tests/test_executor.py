@@ -296,6 +296,54 @@ def test_a_job_whose_snakemake_object_cannot_be_sent_fails_alone(pool, tmp_path)
     assert _outcome(pool, script, _smk(tmp_path / "next")).status == "ok"
 
 
+def test_a_job_sent_to_an_idle_worker_that_dies_before_reading_it_runs_on_another(tmp_path):
+    """The race of a job submitted just as an idle worker died: the pool saw the worker alive and sent it the
+    job, and the worker ended before it read it. The job never ran, so it is not lost: another worker runs
+    it. Made deterministic: the idle worker is stopped (SIGSTOP, it cannot read), the job is sent to it, and
+    then it is killed."""
+    p = Pool(1)
+    try:
+        where = _script(tmp_path, WHERE)
+        assert _outcome(p, where, _smk(tmp_path / "first")).status == "ok"
+        idle = _where(tmp_path / "first")[0]
+        (worker,) = p._idle
+        sent, send = threading.Event(), worker.conn.send
+        worker.conn.send = lambda task: (send(task), sent.set())
+        os.kill(idle, signal.SIGSTOP)
+        q = _submit(p, where, _smk(tmp_path / "second"))
+        assert sent.wait(TIMEOUT)
+        os.kill(idle, signal.SIGKILL)
+        got = q.get(timeout=TIMEOUT)
+        assert (got.status, got.message) == ("ok", "")
+        assert _where(tmp_path / "second")[0] not in (idle, os.getpid())
+    finally:
+        p.shutdown(kill=True)
+
+
+class _ExitsWhenUnpickled:
+    """Part of a job that ends the worker as it receives the job (unpickled there), before it can start it."""
+
+    def __reduce__(self):
+        return (os._exit, (3,))
+
+
+def test_a_job_that_no_worker_lives_to_start_is_lost_after_three_workers(tmp_path):
+    """A job whose worker ends before it acknowledges the job is given to another worker, but not for ever:
+    after three workers in turn it fails, saying so; the next job runs."""
+    p = Pool(1)
+    try:
+        where = _script(tmp_path, WHERE)
+        got = _outcome(p, where, _smk(tmp_path / "never", poison=_ExitsWhenUnpickled()))
+        assert got.status == "lost" and not (tmp_path / "never").exists()
+        assert re.fullmatch(
+            r"its worker process \d+ ended \(exit status 3\) before it started the job \(3 workers in turn\)",
+            got.message,
+        ), got.message
+        assert _outcome(p, where, _smk(tmp_path / "next")).status == "ok"
+    finally:
+        p.shutdown(kill=True)
+
+
 def test_shutdown_ends_the_workers_and_refuses_new_jobs(tmp_path):
     """As at the end of a Snakemake run: an idle worker is asked to end, and ends; a later job is an error."""
     p = Pool(1)
@@ -867,7 +915,9 @@ def test_a_failing_or_killed_script_job_fails_the_workflow(tmp_path, keep_going)
         assert all((tmp_path / "out" / f"{n}.txt").exists() for n in ("ok1", "ok2", "ok3"))
         assert out.count("Error in rule one:") == 2
         assert "message: ValueError: broken on purpose" in out and "\nsecond line" in out
-        assert re.search(r"message: its worker process \d+ ended \(signal 9\)", out), out[-3000:]
+        # the killed worker's job in one line that names it, the rule and its wildcards
+        killed = r"message: rule one \(name=die\): its worker process \d+ ended \(signal 9\)\n"
+        assert re.search(killed, out), out[-3000:]
     else:
         assert out.count("Error in rule one:") >= 1 and "Exiting because a job execution failed" in out
 

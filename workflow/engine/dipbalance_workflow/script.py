@@ -32,7 +32,9 @@ EXPECTED = (ArtifactError, ConfigError, RecordingError, SimulationError)
 
 
 def job_name(snakemake) -> str:
-    """``rule simulate (pset=..., trial=03)``: the rule and its wildcards."""
+    """``rule simulate (pset=..., trial=03)``: the rule and its wildcards, which begin each one-line failure of
+    a job: a script's expected error (:func:`job_log`) and a job whose warm worker died
+    (``snakemake_executor_plugin_warm``)."""
     wildcards = ", ".join(f"{k}={v}" for k, v in snakemake.wildcards.items())
     return f"rule {snakemake.rule}" + (f" ({wildcards})" if wildcards else "")
 

@@ -24,6 +24,7 @@ import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dipbalance_workflow.script import job_name
 from snakemake_interface_executor_plugins.executors.base import SubmittedJobInfo
 from snakemake_interface_executor_plugins.executors.real import RealExecutor
 from snakemake_interface_executor_plugins.registry import ExecutorPluginRegistry
@@ -148,7 +149,8 @@ class Executor(RealExecutor):
         info = SubmittedJobInfo(job=job)
         if self._trace is not None:
             self._record(job, path, smk)
-        self._pool.submit(str(path), smk, lambda outcome: self._done(info, outcome))
+        name = job_name(smk)
+        self._pool.submit(str(path), smk, lambda outcome: self._done(info, outcome, name))
         self.report_job_submission(info)
 
     def _record(self, job, path: Path, smk) -> None:
@@ -158,13 +160,16 @@ class Executor(RealExecutor):
         with open(self._trace / f"job_{job.jobid:06d}.pkl", "wb") as f:
             pickle.dump(record, f)
 
-    def _done(self, info: SubmittedJobInfo, outcome: Outcome) -> None:
+    def _done(self, info: SubmittedJobInfo, outcome: Outcome, name: str) -> None:
+        """Report a job's ``outcome`` to Snakemake; a job whose worker died (``lost``) in one line that names the
+        job (``name``, :func:`dipbalance_workflow.script.job_name`), as a script's own expected error does."""
         if outcome.status == "ok":
             self.report_job_success(info)
             return
         if outcome.traceback:
             self.logger.error(outcome.traceback.rstrip())
-        self.report_job_error(info, msg=outcome.message)
+        msg = f"{name}: {outcome.message}" if outcome.status == "lost" else outcome.message
+        self.report_job_error(info, msg=msg)
 
     def handle_job_success(self, job):
         pass

@@ -3,7 +3,9 @@
 A worker is a process of its own (a crash, a stray global or a signal reaches no other job and not
 Snakemake); it stays alive between jobs, so that a job pays neither a new interpreter nor the import of
 its libraries, which the forkserver has done once (:mod:`._preload`). When a worker dies while it runs a
-job (killed, out of memory), only that job fails, and the next job gets a new worker.
+job (killed, out of memory), only that job fails, and the next job gets a new worker. A worker acknowledges
+each job before it runs it: a job whose worker ended before that (an idle worker that died just as the job
+was sent to it) never ran, and is given to another worker instead of failing.
 
 The forkserver and every worker end with the Snakemake process that started them: the forkserver when its
 connection to that process closes (the standard library's behaviour), a worker when a thread of its own sees
@@ -30,12 +32,17 @@ from dataclasses import dataclass
 
 #: The variable that tells :mod:`._preload` which modules to import.
 PRELOAD_ENV = "SNAKEMAKE_WARM_PRELOAD"
+#: What a worker sends when it has received a job, before it runs it.
+STARTED = "started"
+#: How many workers a job may be given that all end before they acknowledge it; then it is lost.
+ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
 class Outcome:
     """How a job ended: ``ok``; else ``error`` (the first line of the failure, and its traceback, empty for a
-    script that exited with a status of its own) or ``lost`` (the worker process ended during the job)."""
+    script that exited with a status of its own) or ``lost`` (the worker process ended during the job, or
+    :data:`ATTEMPTS` workers ended before they started it)."""
 
     status: str
     message: str = ""
@@ -87,13 +94,25 @@ def _error(e: BaseException) -> Outcome:
 
 
 def _serve(conn, parent: int) -> None:
-    """A worker's life: run each script it is sent, answer with its :class:`Outcome`, until it gets ``None``."""
+    """A worker's life: acknowledge each script it is sent (:data:`STARTED`), run it, answer with its
+    :class:`Outcome`, until it gets ``None``."""
     threading.Thread(target=_exit_with, args=(parent,), daemon=True, name="exit with snakemake").start()
     while True:
         task = conn.recv()
         if task is None:
             return
+        conn.send(STARTED)
         conn.send(_run(*task))
+
+
+@dataclass
+class _Job:
+    """A submitted job: what the worker is sent, whom to tell how it ended, how many workers it was given."""
+
+    task: tuple
+    done: Callable[[Outcome], None]
+    attempts: int = 0
+    started: bool = False
 
 
 class _Worker:
@@ -103,7 +122,7 @@ class _Worker:
         self.process = ctx.Process(target=_serve, args=(child, parent), name="warm worker")
         self.process.start()
         child.close()
-        self.task = None
+        self.job: _Job | None = None
 
 
 class Pool:
@@ -137,7 +156,7 @@ class Pool:
         with self._lock:
             if self._closed:
                 raise RuntimeError("the pool is shut down")
-            self._queue.append(((path, smk), done))
+            self._queue.append(_Job((path, smk), done))
             if self._thread is None:
                 self._thread = threading.Thread(target=self._dispatch, daemon=True, name="warm pool")
                 self._thread.start()
@@ -155,7 +174,7 @@ class Pool:
             with self._lock:
                 if not self._queue or (not self._idle and len(self._busy) >= self.size):
                     return
-                task, done = self._queue.popleft()
+                job = self._queue.popleft()
             while self._idle and not self._idle[-1].process.is_alive():  # ended while idle
                 self._idle.pop().conn.close()
             # An error here fails this job only: raised, it would end the pool's thread, and every job of the
@@ -164,35 +183,64 @@ class Pool:
             try:
                 worker = self._idle.pop() if self._idle else self._start_worker()
             except Exception as e:  # noqa: BLE001 - no worker could start
-                done(_error(e))
+                job.done(_error(e))
                 continue
-            worker.task = done
+            worker.job = job
+            job.attempts += 1
             self._busy.append(worker)
             try:
-                worker.conn.send(task)
-            except (BrokenPipeError, OSError):
+                worker.conn.send(job.task)
+            except (BrokenPipeError, OSError):  # it has ended since the check above
                 self._finish(worker, None)
             except Exception as e:  # noqa: BLE001 - not picklable: nothing was sent, the worker stays usable
                 self._finish(worker, _error(e))
 
     def _finish(self, worker: _Worker, outcome: Outcome | None) -> None:
         self._busy.remove(worker)
-        done, worker.task = worker.task, None
+        job, worker.job = worker.job, None
         if outcome is None:  # the worker has ended, or its forkserver has (which reports that end)
-            worker.process.join(1.0)
-            code = worker.process.exitcode
-            how = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
-            if code == 255:
-                # also what multiprocessing reports when the forkserver has died: the worker may still run its
-                # script, which must not write outputs after its job has failed; stopped here
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(worker.process.pid, signal.SIGKILL)
-                how += ", or its forkserver ended"
-            outcome = Outcome("lost", f"its worker process {worker.process.pid} ended ({how})")
-            worker.conn.close()
+            how = self._ended(worker)
+            if not job.started and job.attempts < ATTEMPTS and not self._closed:
+                with self._lock:  # it never ran: first in line for the next worker
+                    self._queue.appendleft(job)
+                return
+            before = "" if job.started else f" before it started the job ({job.attempts} workers in turn)"
+            outcome = Outcome("lost", f"its worker process {worker.process.pid} ended ({how}){before}")
         else:
             self._idle.append(worker)
-        done(outcome)
+        job.done(outcome)
+
+    @staticmethod
+    def _ended(worker: _Worker) -> str:
+        """How a worker that has ended did (its connection closed here): ``signal 9``, ``exit status 7``."""
+        worker.process.join(1.0)
+        code = worker.process.exitcode
+        how = f"signal {-code}" if code is not None and code < 0 else f"exit status {code}"
+        if code == 255:
+            # also what multiprocessing reports when the forkserver has died: the worker may still run its
+            # script, which must not write outputs after its job has failed; stopped here
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(worker.process.pid, signal.SIGKILL)
+            how += ", or its forkserver ended"
+        worker.conn.close()
+        return how
+
+    def _receive(self, worker: _Worker) -> None:
+        """Read what a busy worker has sent: its acknowledgement, its job's outcome, or that it has ended."""
+        try:
+            while worker.conn.poll():
+                message = worker.conn.recv()
+                if message == STARTED:
+                    worker.job.started = True
+                    continue
+                self._finish(worker, message)
+                return
+        except (EOFError, OSError):
+            pass
+        else:
+            if worker.process.is_alive():  # only the acknowledgement so far
+                return
+        self._finish(worker, None)
 
     def _dispatch(self) -> None:
         while not self._closed:
@@ -206,11 +254,7 @@ class Pool:
                 worker = waits[ready]
                 if worker not in self._busy:
                     continue  # both its connection and its sentinel were ready
-                try:
-                    outcome = worker.conn.recv() if worker.conn.poll() else None
-                except (EOFError, OSError):
-                    outcome = None
-                self._finish(worker, outcome)
+                self._receive(worker)
 
     def shutdown(self, kill: bool = False) -> None:
         """Stop the workers: ask idle ones to end (``kill``: end every one at once)."""
@@ -220,7 +264,7 @@ class Pool:
         if self._thread is not None:
             self._wake_w.send(None)
         for w in [*self._idle, *self._busy]:
-            if kill or w.task is not None:
+            if kill or w.job is not None:
                 w.process.kill()
             else:
                 try:
