@@ -4,10 +4,12 @@ truncated artifacts, and the human-data reader."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
 import stat
+import tempfile
 
 import duckdb
 import numpy as np
@@ -15,6 +17,7 @@ import pandas as pd
 import polars as pl
 import pyarrow.parquet as pq
 import pytest
+from matplotlib.figure import Figure
 
 from dipbalance.core.bands import band_centers
 from dipbalance.core.errors import ArtifactError, ConfigError
@@ -35,6 +38,7 @@ from dipbalance.io import (
     write_table,
     write_trial,
 )
+from dipbalance.plots.style import save_figure
 
 
 @pytest.fixture(scope="module")
@@ -212,6 +216,76 @@ def test_atomic_path_never_sets_the_umask(tmp_path, monkeypatch):
         with atomic_path(tmp_path / f"f{i}.txt") as tmp:
             tmp.write_text("x")
     assert {stat.S_IMODE(p.stat().st_mode) for p in tmp_path.glob("f*.txt")} == {0o666 & ~mask}
+
+
+def _full_disk(code: int, written: int = 1000):
+    """A writer that fills the file system: ``written`` bytes of the file, then ``OSError(code)``."""
+
+    def write(_data, where, *args, **kwargs):
+        with open(where, "wb") as f:
+            f.write(b"x" * written)
+        raise OSError(code, os.strerror(code))
+
+    return write
+
+
+def _no_space_line(path, reason: str = "no space left on device") -> str:
+    return (
+        f"cannot write artifact {path}: {reason}; nothing partial was kept. "
+        "Free space on its file system and rerun the workflow."
+    )
+
+
+@pytest.mark.parametrize(
+    "code, reason",
+    [(errno.ENOSPC, "no space left on device"), (errno.EDQUOT, "disk quota exceeded, no space left for this user")],
+)
+def test_a_full_file_system_is_one_line_naming_the_file_and_leaves_nothing_partial(
+    tmp_path, monkeypatch, trial_columns, code, reason
+):
+    """The trial writer (pyarrow) and the table writer fail half-way through a file with ENOSPC (or a quota's
+    EDQUOT): one ArtifactError naming the file, the temporary file removed, a previous complete file kept."""
+    path = tmp_path / "trial_00.parquet"
+    write_trial(path, trial_columns, META)
+    before = path.read_bytes()
+    monkeypatch.setattr(pq, "write_table", _full_disk(code))
+    for write in (lambda: write_trial(path, trial_columns, META), lambda: write_table(pd.DataFrame({"a": [1]}), path)):
+        with pytest.raises(ArtifactError) as e:
+            write()
+        assert str(e.value) == _no_space_line(path, reason) and e.value.__suppress_context__
+        assert path.read_bytes() == before and not _leftovers(tmp_path)
+
+
+def test_a_full_file_system_when_the_temporary_file_is_created_or_by_a_text_writer(tmp_path, monkeypatch):
+    """ENOSPC from creating the temporary file (no inode left) or from Python's own write: the same line;
+    any other OSError passes as it is."""
+    target = tmp_path / "x.json"
+
+    def no_inode(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with monkeypatch.context() as m:
+        m.setattr(tempfile, "mkstemp", no_inode)
+        with pytest.raises(ArtifactError, match="^cannot write artifact .*x.json: no space left on device;"):
+            write_json(target, {"a": 1})
+    with pytest.raises(ArtifactError) as e:
+        with atomic_path(target) as tmp:
+            tmp.write_text("partial")
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert str(e.value) == _no_space_line(target) and not target.exists() and not _leftovers(tmp_path)
+    with pytest.raises(PermissionError):
+        with atomic_path(target) as tmp:
+            raise PermissionError(errno.EACCES, "Permission denied")
+    assert not _leftovers(tmp_path)
+
+
+def test_a_full_file_system_while_a_figure_is_drawn(tmp_path, monkeypatch):
+    fig = Figure()
+    fig.add_subplot().plot([0, 1])
+    monkeypatch.setattr(Figure, "savefig", lambda self, where, **kw: _full_disk(errno.ENOSPC)(None, where))
+    with pytest.raises(ArtifactError) as e:
+        save_figure(fig, [tmp_path / "fig.png"])
+    assert str(e.value) == _no_space_line(tmp_path / "fig.png") and not list(tmp_path.iterdir())
 
 
 def test_truncated_parquet_raises_artifact_error(tmp_path, trial_columns):

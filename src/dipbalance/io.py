@@ -1,7 +1,8 @@
 """Artifacts: atomic writes, JSON, Parquet (pyarrow) and human data.
 
 Every writer goes through a temporary file in the target directory followed by
-``os.replace``, so an interrupted job never leaves a file that looks complete.
+``os.replace``, so an interrupted job never leaves a file that looks complete, and a
+full file system is one line naming the file (:func:`atomic_path`).
 Trial time series are stored as float32 (7 significant digits; ``t`` as
 float64) with BYTE_STREAM_SPLIT encoding and zstd compression, about 2.2 MB for
 a 50-s, 1-kHz trial; every Parquet file carries its metadata as JSON under the
@@ -23,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .core.errors import ArtifactError, ConfigError
+from .core.errors import ArtifactError, ConfigError, writing_artifact
 
 __all__ = [
     "META_KEY",
@@ -57,17 +58,25 @@ _UMASK = _process_umask()
 
 @contextlib.contextmanager
 def atomic_path(path) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success rename it to ``path``."""
+    """Yield a temporary path next to ``path``; on success rename it to ``path``.
+
+    On any failure the temporary file is removed and ``path`` is left as it was; a full file system (while
+    the body writes, or when the temporary file is created) is one-line
+    :class:`~dipbalance.core.errors.ArtifactError` naming ``path``
+    (:func:`~dipbalance.core.errors.writing_artifact`) instead of the writer's ``OSError``.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = None
     try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the file the usual permissions
-        os.replace(tmp, path)
+        with writing_artifact(path):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            os.close(fd)
+            yield Path(tmp)
+            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the file the usual permissions
+            os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
 
 

@@ -20,6 +20,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
 
+from ..core.errors import writing_artifact
+
 __all__ = [
     "DEFAULT_STYLE",
     "FREQ_LABEL",
@@ -166,7 +168,8 @@ def save_figure(fig: Figure, paths: Iterable) -> None:
     Each file is drawn into a temporary file ``.<stem>.tmp.<token><suffix>`` in
     the target directory and renamed onto the target with :func:`os.replace`;
     if drawing fails, the temporary file is removed and an existing target is
-    left as it was. All suffixes are checked before anything is written. PDF
+    left as it was (a full file system: one-line ``ArtifactError`` naming the
+    file, :func:`~dipbalance.core.errors.writing_artifact`). All suffixes are checked before anything is written. PDF
     and SVG carry no creation date and SVG ids are stable, so reruns give
     identical files.
 
@@ -181,6 +184,8 @@ def save_figure(fig: Figure, paths: Iterable) -> None:
     ------
     ValueError
         A suffix that is not a matplotlib output format.
+    ~dipbalance.core.errors.ArtifactError
+        The file system of a path is full.
     """
     targets = [(Path(p), _format_of(Path(p))) for p in paths]
     if type(fig.canvas) is FigureCanvasBase:  # a bare Figure: render with Agg, whatever pyplot's backend
@@ -189,8 +194,8 @@ def save_figure(fig: Figure, paths: Iterable) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.stem}.tmp.{os.getpid()}-{secrets.token_hex(4)}{path.suffix}")
         try:
-            with rc_context(_SAVE_RC):
+            with writing_artifact(path), rc_context(_SAVE_RC):
                 fig.savefig(tmp, format=fmt, metadata=_NO_DATE.get(fmt))
-            os.replace(tmp, path)
+                os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
