@@ -60,12 +60,14 @@ def study_sets(study: Path) -> list[dict]:
     return out
 
 
-def _analyse(kind: str, trial_paths: list[str], gains: str, analysis: dict, out: Path) -> None:
+def _analyse(kind: str, trial_paths: list[str], gains: str, seed: int, analysis: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     if kind == "filter":
-        analyse_set(trial_paths, gains, analysis, out / "bands.parquet", out / "summary.parquet")
+        analyse_set(trial_paths, gains, seed, analysis, out / "bands.parquet", out / "summary.parquet")
     else:
-        analyse_set_spectral(trial_paths, gains, analysis, out / "spectral_trials.parquet", out / "spectral.parquet")
+        analyse_set_spectral(
+            trial_paths, gains, seed, analysis, out / "spectral_trials.parquet", out / "spectral.parquet"
+        )
 
 
 def pool_floor(sets: list[dict], sim: dict, analysis: dict, work: Path, cores: int) -> dict:
@@ -99,7 +101,8 @@ def pool_floor(sets: list[dict], sim: dict, analysis: dict, work: Path, cores: i
                     for kind in ("filter", "spectral"):
                         if s[kind]:
                             out = work / "ip" / kind / pset
-                            pending[pool.submit(_analyse, kind, paths, str(s["gains"]), analysis, out)] = None
+                            job = (kind, paths, str(s["gains"]), sim["base_seed"], analysis, out)
+                            pending[pool.submit(_analyse, *job)] = None
     wall = time.perf_counter() - t0
     return {
         "wall_s": wall,

@@ -12,6 +12,7 @@ from dipbalance.io import write_json, write_trial
 from dipbalance.pipeline.analysis import analyse_set
 
 FS, DURATION, N_TRIALS = 1000.0, 50.0, 20
+SEED = 20211201  # the base seed every trial file records
 ANALYSIS = {
     "f_min": 0.5,
     "f_max": 7.9,
@@ -52,7 +53,7 @@ def _write_set(tmp_path, ip_by_trial, com_z):
         write_trial(
             p,
             {"t": t, "cop": cop, "theta_f": th, "com_z": np.full_like(t, com_z[k])},
-            {**PSET, "trial": k, "fs": FS, "status": "ok"},
+            {**PSET, "trial": k, "base_seed": SEED, "fs": FS, "status": "ok"},
         )
         paths.append(p)
     write_json(tmp_path / "gains.json", {**PSET, "body": BODY.as_dict(), "status": "ok"})
@@ -62,7 +63,7 @@ def _write_set(tmp_path, ip_by_trial, com_z):
 def _run(tmp_path, ip_by_trial, com_z, **settings):
     paths = _write_set(tmp_path, ip_by_trial, com_z)
     analyse_set(
-        paths, tmp_path / "gains.json", {**ANALYSIS, **settings}, tmp_path / "b.parquet", tmp_path / "s.parquet"
+        paths, tmp_path / "gains.json", SEED, {**ANALYSIS, **settings}, tmp_path / "b.parquet", tmp_path / "s.parquet"
     )
     return pd.read_parquet(tmp_path / "b.parquet"), pd.read_parquet(tmp_path / "s.parquet")
 
@@ -114,9 +115,9 @@ def test_failed_trial_marks_the_set(tmp_path):
     write_trial(
         paths[3],
         {"t": np.empty(0), "cop": np.empty(0), "theta_f": np.empty(0), "com_z": np.empty(0)},
-        {**PSET, "trial": 3, "fs": FS, "status": "failed", "message": "diverged at t = 1 s"},
+        {**PSET, "trial": 3, "base_seed": SEED, "fs": FS, "status": "failed", "message": "diverged at t = 1 s"},
     )
-    analyse_set(paths, tmp_path / "gains.json", ANALYSIS, tmp_path / "b.parquet", tmp_path / "s.parquet")
+    analyse_set(paths, tmp_path / "gains.json", SEED, ANALYSIS, tmp_path / "b.parquet", tmp_path / "s.parquet")
     bands, summary = pd.read_parquet(tmp_path / "b.parquet"), pd.read_parquet(tmp_path / "s.parquet")
     assert len(bands) == 0
     assert summary["status"].str.contains("failed \\(1 of 20 trials\\): diverged at t = 1 s").all()

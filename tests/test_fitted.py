@@ -109,6 +109,9 @@ def test_body_spec_takes_mass_and_height_or_a_body_model():
 
 
 # ============================================================================ post-stroke best-fit sets
+REC_PSET = "paretic/alpha=1e+06_beta=1_sigma_r=1"
+
+
 def _synthetic_trial(path, k, z_ip, fs=1000.0, duration=20.0, status="ok"):
     """A trial whose CoP is z_ip x theta_F plus independent noise, theta_F = -fx / fz: IP = z_ip in every band."""
     rng = np.random.default_rng(100 + k)
@@ -118,7 +121,7 @@ def _synthetic_trial(path, k, z_ip, fs=1000.0, duration=20.0, status="ok"):
     fx -= fx.mean()
     theta = -fx / fz
     cop = z_ip * theta + rng.normal(0, 1e-6, n)
-    meta = {"pset": "paretic/alpha=1e+06_beta=1_sigma_r=1", "trial": k, "fs": fs, "status": status}
+    meta = {"pset": REC_PSET, "trial": k, "base_seed": SIM["base_seed"], "fs": fs, "status": status}
     cols = {"t": np.arange(n) / fs, "fx": fx, "fz": fz, "cop": cop} if status == "ok" else {}
     write_trial(path, cols, meta)
 
@@ -135,7 +138,7 @@ def test_recording_estimator_on_simulated_trials_recovers_a_known_slope(tmp_path
         _synthetic_trial(paths[-1], k, z_ip, status="ok" if k < 3 else "failed")
     est = RecordingSettings()
     body = GroupBody.from_config({"mass_kg": 86.0, "height_m": height}, None, est.com_height_factor)
-    t = simulated_recording_ip("paretic", paths, est, body, tmp_path / "sim.parquet")
+    t = simulated_recording_ip("paretic", paths, REC_PSET, SIM["base_seed"], est, body, tmp_path / "sim.parquet")
     ok = t[t["status"] == "ok"]
     assert len(ok) == 3 * len(est.centers()) and t[t["status"] != "ok"]["ip_ratio"].isna().all()
     # the slope over the ratio's denominator 0.56 x height. The CoP noise (SD 1e-6 m against z_ip theta_F,

@@ -34,6 +34,7 @@ __all__ = [
     "json_safe",
     "write_trial",
     "read_trial_columns",
+    "read_trial_metadata",
     "read_metadata",
     "write_table",
     "read_table",
@@ -143,6 +144,32 @@ def read_metadata(path) -> dict:
         return json.loads(meta[META_KEY]) if META_KEY in meta else {}
     except (OSError, ValueError) as e:  # pyarrow raises ArrowInvalid (a ValueError) on bad files
         raise ArtifactError(corrupt_message(path, e)) from None
+
+
+def read_trial_metadata(paths, pset: str, base_seed: int) -> list[dict]:
+    """The metadata of a set's trial files, ``paths[k]`` being trial ``k`` of the set ``pset`` simulated under
+    ``base_seed``, as a job that reads a set's trials lists them.
+
+    Every trial file records its set, trial and base seed (``dipbalance.pipeline.trials.trial_metadata``). A
+    file that records another set, trial or base seed (copied or moved from another set's directory, from
+    another run or study) is complete Parquet, so nothing else would notice that its data are not the set's:
+    :class:`~dipbalance.core.errors.ArtifactError` naming the file, what it records and what the job expects.
+    """
+    metas = [read_metadata(p) for p in paths]
+    for k, (path, meta) in enumerate(zip(paths, metas)):
+        want = {"pset": pset, "trial": k, "base_seed": int(base_seed)}
+        got = {key: meta.get(key) for key in want}
+        if got != want:
+            recorded = _trial_origin(got) if any(v is not None for v in got.values()) else "no set, trial or seed"
+            raise ArtifactError(
+                f"trial file {path} records {recorded}, but this job reads {_trial_origin(want)} there: it was "
+                f"copied or moved from elsewhere. Delete it and rerun the workflow to recreate it."
+            )
+    return metas
+
+
+def _trial_origin(o: Mapping) -> str:
+    return f"trial {o['trial']} of set {o['pset']} (base seed {o['base_seed']})"
 
 
 def read_trial_columns(path, names) -> dict[str, np.ndarray]:

@@ -15,6 +15,7 @@ rule ip:
         runtime=20,
     params:
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window com_height outlier_sd confidence"),
+        simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
         code=code("ip.py"),
     # --set-threads ip=N filters N bands at a time on N cores (the same result)
     script:
@@ -91,6 +92,7 @@ rule spectral:
             "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min"
             " spectral.f_max com_height confidence",
         ),
+        simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
         code=code("spectral.py"),
     script:
         "../scripts/spectral.py"

@@ -114,6 +114,7 @@ rule estimator_bias:
             " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max com_height",
         ),
         figures=keys("figures", "style"),
+        simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
         code=code("estimator_bias.py"),
     script:
         "../scripts/estimator_bias.py"

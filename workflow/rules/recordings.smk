@@ -56,6 +56,7 @@ if RECORDINGS:
             recordings=keys("recordings", "estimator"),
             body=lambda w: recording_body(w.group),
             body_spec=lambda w: recording_body_spec(w.group),
+            simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
             code=code("recording_sim.py"),
         script:
             "../scripts/recording_sim.py"

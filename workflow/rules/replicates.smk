@@ -25,6 +25,7 @@ rule simulate_replicate:
         "../scripts/simulate.py"
 
 
+# the seed its trial files must record: that of the path, as for simulate_replicate
 use rule ip as ip_replicate with:
     input:
         trials=replicate_trial_files,
@@ -34,3 +35,5 @@ use rule ip as ip_replicate with:
         summary="results/replicates/seed={seed}/ip/{pset}/summary.parquet",
     log:
         "logs/replicates/seed={seed}/ip/{pset}.log",
+    params:
+        simulation=lambda w: {"base_seed": int(w.seed)},

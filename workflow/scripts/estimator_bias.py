@@ -9,6 +9,7 @@ with job_log(snakemake):
     run_estimator_bias(
         list(snakemake.input.trials),
         list(snakemake.input.gains),
+        snakemake.params.simulation["base_seed"],
         snakemake.params.analysis,
         snakemake.params.figures,
         o.table,

@@ -4,8 +4,6 @@ from dipbalance_workflow.script import job_log
 
 from dipbalance.pipeline.analysis import analyse_set
 
-o = snakemake.output
+i, p, o = snakemake.input, snakemake.params, snakemake.output
 with job_log(snakemake):
-    analyse_set(
-        snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis, o.bands, o.summary, snakemake.threads
-    )
+    analyse_set(i.trials, i.gains, p.simulation["base_seed"], p.analysis, o.bands, o.summary, snakemake.threads)

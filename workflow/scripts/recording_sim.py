@@ -9,5 +9,12 @@ p = snakemake.params
 with job_log(snakemake):
     trials = list(snakemake.input.trials)
     run_recording_sim(
-        snakemake.wildcards.group, trials, p.recordings["estimator"], p.body["body"], p.body_spec, snakemake.output[0]
+        snakemake.wildcards.group,
+        trials,
+        snakemake.input.gains,
+        p.simulation["base_seed"],
+        p.recordings["estimator"],
+        p.body["body"],
+        p.body_spec,
+        snakemake.output[0],
     )

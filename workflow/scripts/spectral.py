@@ -4,6 +4,6 @@ from dipbalance_workflow.script import job_log
 
 from dipbalance.pipeline.spectral import analyse_set_spectral
 
-o = snakemake.output
+i, p, o = snakemake.input, snakemake.params, snakemake.output
 with job_log(snakemake):
-    analyse_set_spectral(snakemake.input.trials, snakemake.input.gains, snakemake.params.analysis, o.trials, o.summary)
+    analyse_set_spectral(i.trials, i.gains, p.simulation["base_seed"], p.analysis, o.trials, o.summary)

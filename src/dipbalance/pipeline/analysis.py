@@ -15,7 +15,7 @@ from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams
 from ..core.stats import band_stats, compare_curve
 from ..core.study import PSET_COLUMNS
-from ..io import read_human_curve, read_json, read_metadata, read_table, read_trial_columns, write_table
+from ..io import read_human_curve, read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 
 __all__ = [
     "BAND_COLUMNS",
@@ -42,9 +42,13 @@ SUMMARY_STATS = [
 ]
 
 
-def analyse_set(trial_paths: Sequence, gains_path, settings: Mapping, out_bands, out_summary, workers: int = 1) -> None:
+def analyse_set(
+    trial_paths: Sequence, gains_path, base_seed: int, settings: Mapping, out_bands, out_summary, workers: int = 1
+) -> None:
     """Band-wise IP of every trial of one set, and per-band statistics (eqs. 9-10).
 
+    ``trial_paths[k]``: trial ``k`` of the set of ``gains_path``, simulated under ``base_seed``; a file that
+    records another set, trial or seed is refused (:func:`~dipbalance.io.read_trial_metadata`).
     ``settings``: the config's ``analysis`` mapping (band layout, filter,
     window, ``com_height`` = ``upright`` | ``trial_mean``, ``outlier_sd``,
     ``confidence``). Writes ``bands.parquet`` (one row per trial x band,
@@ -55,7 +59,7 @@ def analyse_set(trial_paths: Sequence, gains_path, settings: Mapping, out_bands,
     g = read_json(gains_path)
     base = {k: g[k] for k in PSET_COLUMNS}
     centers = IPSettings.from_config(settings).centers()
-    metas = [read_metadata(p) for p in trial_paths]
+    metas = read_trial_metadata(trial_paths, g["pset"], base_seed)
     failed = [m for m in metas if m.get("status") != "ok"]
     if failed:
         bands, summary = _failed_tables(base, centers, failed, len(metas))

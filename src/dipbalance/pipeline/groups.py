@@ -46,9 +46,9 @@ from ..io import (
     read_human_curve,
     read_human_subjects,
     read_json,
-    read_metadata,
     read_table,
     read_trial_columns,
+    read_trial_metadata,
     write_json,
     write_table,
 )
@@ -270,20 +270,25 @@ def run_subject_fits(
 def run_estimator_bias(
     trial_paths: Sequence,
     gains_paths: Sequence,
+    base_seed: int,
     analysis: Mapping,
     figures: Mapping,
     out_csv,
     fig_outputs: Sequence,
     workers: int = 1,
 ) -> pd.DataFrame:
-    """Rule ``estimator_bias``: :func:`set_bias` of every set in ``gains_paths`` on its trials among
-    ``trial_paths`` (matched by the trials' ``pset`` metadata; failed trials are left out and counted in
-    ``status``) -> :data:`BIAS_COLUMNS` and the figure."""
-    metas = {str(p): read_metadata(p) for p in trial_paths}
+    """Rule ``estimator_bias``: :func:`set_bias` of every set in ``gains_paths`` on its trials (``trial_paths``:
+    the trials 0, 1, ... of each set in turn, as many for every set, simulated under ``base_seed``; another set's,
+    trial's or seed's file is refused, :func:`~dipbalance.io.read_trial_metadata`; failed trials are left out
+    and counted in ``status``) -> :data:`BIAS_COLUMNS` and the figure."""
+    n, rest = divmod(len(trial_paths), max(len(gains_paths), 1))
+    if rest:
+        raise ValueError(f"{len(trial_paths)} trial files for {len(gains_paths)} sets: as many for every set expected")
     frames = []
-    for gp in gains_paths:
+    for i, gp in enumerate(gains_paths):
         g = read_json(gp)
-        mine = [p for p, m in metas.items() if m.get("pset") == g["pset"]]
+        mine = list(trial_paths[i * n : (i + 1) * n])
+        metas = dict(zip(mine, read_trial_metadata(mine, g["pset"], base_seed)))
         ok = [p for p in mine if metas[p].get("status") == "ok"]
         if not ok:
             continue

@@ -19,7 +19,7 @@ import pandas as pd
 from ..core.errors import RecordingError
 from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
 from ..fit.recordings import FitSettings, GroupBody, fit_group, fit_subjects, fitted_curve, recording_model
-from ..io import read_metadata, read_table, read_trial_columns, write_table
+from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 from ..recordings_io import (
     Record,
     RecordEntry,
@@ -161,9 +161,9 @@ def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit
 SIMULATED_COLUMNS = ["group", "pset", "trial", "f_hz", "ip_ratio", "excluded", "status"]
 
 
-def _trial_ratio(path, estimator: RecordingSettings, com: float):
-    """``(metadata, f, ip_ratio)`` of one simulated trial (``f, ip_ratio`` None for a failed trial)."""
-    meta = read_metadata(path)
+def _trial_ratio(path, meta: Mapping, estimator: RecordingSettings, com: float):
+    """``(meta, f, ip_ratio)`` of one simulated trial, ``meta`` its metadata (``f, ip_ratio`` None for a failed
+    trial)."""
     if meta.get("status") != "ok":
         return meta, None, None
     c = read_trial_columns(path, ("fx", "fz", "cop"))
@@ -173,15 +173,19 @@ def _trial_ratio(path, estimator: RecordingSettings, com: float):
     return meta, f, ratio
 
 
-def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: RecordingSettings, body: GroupBody, out):
+def simulated_recording_ip(
+    group: str, trial_paths: Sequence, pset: str, base_seed: int, estimator: RecordingSettings, body: GroupBody, out
+):
     """Rule ``recording_sim``: the recording estimator (``estimator``: bands, detrend, trimming, slope, as for
-    the group's records) on every simulated trial of the group's fitted set (``fitted/recording-<group>``),
+    the group's records) on every simulated trial of the group's fitted set (``fitted/recording-<group>``:
+    ``trial_paths[k]`` its trial ``k``, parameter-set id ``pset``, simulated under ``base_seed``; another set's,
+    trial's or seed's file is refused, :func:`~dipbalance.io.read_trial_metadata`),
     divided by the CoM height of the group's fit (:class:`~dipbalance.fit.recordings.GroupBody`), and the 3-SD
     rule of the group curve over the trials (``excluded``). What differs from the records: the trials' own rate
     and length (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the model has one), no
     noise of a force plate. A failed trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
-    done = [_trial_ratio(p, estimator, body.com_height) for p in trial_paths]
-    metas = [m for m, _, _ in done]
+    metas = read_trial_metadata(trial_paths, pset, base_seed)
+    done = [_trial_ratio(p, m, estimator, body.com_height) for p, m in zip(trial_paths, metas)]
     f = next((fk for _, fk, _ in done if fk is not None), estimator.centers())
     R = np.asarray([np.full(len(f), np.nan) if r is None else r for _, _, r in done]).reshape(len(done), len(f))
     excluded = group_curve(R).excluded if np.isfinite(R).any() else np.ones(R.shape, dtype=bool)
@@ -203,12 +207,16 @@ def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: Recordi
     return table
 
 
-def run_recording_sim(group: str, trial_paths: Sequence, estimator: Mapping, body, body_spec, out) -> pd.DataFrame:
-    """Rule ``recording_sim``: :func:`simulated_recording_ip` with the settings ``recordings.estimator`` and
-    the group's ``body`` (``{mass_kg, height_m}``, or a body model name with its entry ``body_spec``)."""
+def run_recording_sim(
+    group: str, trial_paths: Sequence, gains_path, base_seed: int, estimator: Mapping, body, body_spec, out
+) -> pd.DataFrame:
+    """Rule ``recording_sim``: :func:`simulated_recording_ip` of the trials of the set of ``gains_path`` with the
+    settings ``recordings.estimator`` and the group's ``body`` (``{mass_kg, height_m}``, or a body model name
+    with its entry ``body_spec``)."""
     est = RecordingSettings.from_config(estimator)
     group_body = GroupBody.from_config(body, body_spec, est.com_height_factor)
-    return simulated_recording_ip(group, trial_paths, est, group_body, out)
+    pset = read_json(gains_path)["pset"]
+    return simulated_recording_ip(group, trial_paths, pset, base_seed, est, group_body, out)
 
 
 def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir=".") -> pd.DataFrame:

@@ -13,7 +13,7 @@ from ..core.model import BodyParams
 from ..core.spectral import spectral_ip
 from ..core.stats import band_stats
 from ..core.study import PSET_COLUMNS
-from ..io import read_json, read_metadata, read_table, read_trial_columns, write_table
+from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 from .analysis import RATIO_STATS, _common_rate, _failed_tables, _heights, ratio_stats
 
 __all__ = ["SPECTRAL_STATS", "analyse_set_spectral", "build_spectral_table"]
@@ -29,9 +29,13 @@ SPECTRAL_STATS = [
 ]
 
 
-def analyse_set_spectral(trial_paths: Sequence, gains_path, analysis: Mapping, out_trials, out_summary) -> None:
+def analyse_set_spectral(
+    trial_paths: Sequence, gains_path, base_seed: int, analysis: Mapping, out_trials, out_summary
+) -> None:
     """Co-spectral IP (:mod:`dipbalance.core.spectral`) of every trial of one set, and per bin.
 
+    ``trial_paths[k]``: trial ``k`` of the set of ``gains_path``, simulated under ``base_seed``
+    (:func:`~dipbalance.io.read_trial_metadata` refuses another set's, trial's or seed's file).
     Writes ``spectral_trials.parquet`` (one row per trial x bin: ``ip_m``, ``ip_ratio``) and
     ``spectral.parquet`` (one row per bin, :data:`SPECTRAL_STATS`): the IP of the trial-averaged
     cross-spectra (``*_pooled``) and the mean, SD, CI and t-test against 1 of the per-trial values,
@@ -41,7 +45,7 @@ def analyse_set_spectral(trial_paths: Sequence, gains_path, analysis: Mapping, o
     base = {k: g[k] for k in PSET_COLUMNS}
     settings = SpectralSettings.from_config(analysis["spectral"])
     bins = settings.bins()
-    metas = [read_metadata(p) for p in trial_paths]
+    metas = read_trial_metadata(trial_paths, g["pset"], base_seed)
     failed = [m for m in metas if m.get("status") != "ok"]
     if failed:
         trials, summary = _failed_tables(base, bins, failed, len(metas), SPECTRAL_STATS, "f_hz")
