@@ -4,19 +4,22 @@ from __future__ import annotations
 
 import copy
 import os
-import re
-import shutil
 import signal
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from workflow_helpers import copy_project, env, load_tiny, snakemake, write_config
+from workflow_helpers import (
+    TRIAL_TEMPORARY,
+    check_readable,
+    copy_project,
+    copy_run,
+    interrupt,
+    load_tiny,
+    snakemake,
+    write_config,
+)
 
 pytestmark = pytest.mark.workflow  # runs Snakemake (make test-fast deselects these)
 
@@ -25,7 +28,6 @@ TABLES = "results/tables/human_comparison.csv"
 # so the interrupts below are timed by Snakemake's progress lines, not by the clock
 REF_TRIALS = 10
 N_SETS = 5
-PROGRESS = re.compile(r"^(\d+) of (\d+) steps \(")
 # jobs in flight at once in an interrupted run (its --cores, 2 at the most here): a resumed run may redo at
 # most these
 IN_FLIGHT = 2
@@ -50,12 +52,6 @@ def _trials(wd: Path) -> dict[Path, int]:
     return {p: p.stat().st_mtime_ns for p in (wd / "results").rglob("trial_*.parquet")}
 
 
-def _copy_run(src: Path, dest: Path) -> Path:
-    """A copy of a finished run: workflow, library snapshot, results and Snakemake's records."""
-    shutil.copytree(src, dest, symlinks=True)
-    return dest
-
-
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """An uninterrupted run of the tiny study (tables only) with --cores 2."""
@@ -65,72 +61,9 @@ def reference(tmp_path_factory):
     return wd, cfgfile
 
 
-def _sim_entries(wd: Path) -> set[str]:
-    out = set()
-    for body in os.scandir(wd / "results/sim"):
-        for pset in os.scandir(body.path):
-            out.update(f"{pset.path}/{e.name}" for e in os.scandir(pset.path))
-    return out
-
-
-def _interrupt(
-    wd: Path, cfgfile: Path, sig: int, cores: int, after_steps: int, at_new_file: bool = False, wait: float = 30
-) -> str:
-    """Start the run, send ``sig`` as soon as Snakemake reports ``after_steps`` finished jobs (its main
-    thread is then inside its job bookkeeping, where a signal is most likely to hurt) or, with
-    ``at_new_file``, as soon as a file appears in results/sim after that (a trial job has just started
-    writing), and wait for it to exit. Returns its output."""
-    cmd = [sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", str(cores), TABLES]
-    # default SIGINT handling, as under a terminal's Ctrl-C: a shell that starts the suite in the
-    # background (no job control) passes SIGINT on as ignored, and Python then installs no handler
-    proc = subprocess.Popen(
-        cmd,
-        cwd=wd,
-        env=env(wd),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    lines: list[str] = []
-    for line in proc.stderr:
-        lines.append(line)
-        m = PROGRESS.match(line)
-        if m and int(m.group(1)) >= after_steps:
-            break
-    else:
-        proc.wait()
-        pytest.fail(f"the run ended before {after_steps} jobs were done:\n{''.join(lines[-40:])}")
-    drain = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
-    drain.start()
-    if at_new_file:
-        seen, deadline = _sim_entries(wd), time.monotonic() + 5
-        while not (_sim_entries(wd) - seen) and time.monotonic() < deadline:
-            pass
-    proc.send_signal(sig)
-    # One Ctrl-C can be lost: while Snakemake's main thread runs an asyncio loop (asyncio.run), the
-    # first SIGINT only cancels that loop's task, and a task that finishes first swallows it. A user
-    # presses Ctrl-C again; so does the test, up to five times, while the run is still going.
-    for _ in range(5 if sig == signal.SIGINT else 0):
-        try:
-            proc.wait(timeout=3.0)
-            break
-        except subprocess.TimeoutExpired:
-            proc.send_signal(sig)
-    try:
-        proc.wait(timeout=wait)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        shutil.rmtree(wd / ".snakemake/locks", ignore_errors=True)
-        pytest.fail(
-            f"snakemake did not exit within {wait:g} s of {signal.Signals(sig).name} (killed). With "
-            f"Snakemake 9.27 this is its SIGTERM handler (JobScheduler.exit_gracefully) waiting for the "
-            f"scheduler lock that the interrupted main thread holds.\n{''.join(lines[-20:])}"
-        )
-    drain.join(timeout=10)
-    assert proc.returncode != 0, "the interrupted run reported success"
-    return "".join(lines)
+def _interrupt(wd: Path, cfgfile: Path, sig: int, cores: int, after_steps: int, at_new_file: bool = False) -> str:
+    """The run of the tables with ``--cores cores``, interrupted with ``sig`` (workflow_helpers.interrupt)."""
+    return interrupt(wd, ["--configfile", str(cfgfile), "--cores", str(cores), TABLES], sig, after_steps, at_new_file)
 
 
 def _check_interrupted(wd: Path, killed: bool = False) -> dict[Path, int]:
@@ -139,13 +72,7 @@ def _check_interrupted(wd: Path, killed: bool = False) -> dict[Path, int]:
     done = _trials(wd)
     assert 0 < len(done) < N_SETS * REF_TRIALS, "the interrupt came too late to test anything"
     assert not (wd / TABLES).exists()
-    for p in done:  # nothing that exists is partial
-        pq.read_table(p)
-    stray = [p for p in (wd / "results").rglob(".*") if p.is_file()]
-    if killed:
-        assert all(re.fullmatch(r"\.trial_\d+\.parquet\.\w+\.tmp", p.name) for p in stray), stray
-    else:
-        assert not stray, f"temporary files left behind: {stray}"
+    check_readable(wd, TRIAL_TEMPORARY if killed else None)  # nothing that exists is partial
     return done
 
 
@@ -210,7 +137,7 @@ def test_sigkill_leaves_no_partial_trial(reference, tmp_path):
 
 def test_more_trials_leave_existing_trials_untouched(reference, tmp_path):
     ref, _ = reference
-    wd = _copy_run(ref, tmp_path / "wf")
+    wd = copy_run(ref, tmp_path / "wf")
     before = _trials(wd)
     cfgfile = write_config(wd, _cfg(trials=REF_TRIALS + 1))
     snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", TABLES)
@@ -265,7 +192,7 @@ def test_diverging_set_fails_only_its_jobs_with_keep_going(tmp_path):
 
 def test_corrupted_artifact_is_named_with_what_to_do(reference, tmp_path):
     ref, _ = reference
-    wd = _copy_run(ref, tmp_path / "wf")
+    wd = copy_run(ref, tmp_path / "wf")
     victim = sorted((wd / "results/sim").rglob("trial_01.parquet"))[0]
     data = victim.read_bytes()
     victim.write_bytes(data[: len(data) // 3])

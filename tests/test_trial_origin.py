@@ -105,7 +105,7 @@ def test_every_stage_that_reads_trials_refuses_a_replaced_file_naming_both(study
     a = SETS["A"].id
     assert str(e.value) == (
         f"trial file {trials[1]} records {records}, but this job reads trial 1 of set {a} (base seed {SEED}) "
-        f"there: it was copied or moved from elsewhere. Delete it and rerun the workflow to recreate it."
+        f"there: it was copied or moved from elsewhere. Delete it and rerun this job, which simulates it again."
     )
     assert not list(out.iterdir())  # nothing written
 

@@ -163,7 +163,7 @@ def read_trial_metadata(paths, pset: str, base_seed: int) -> list[dict]:
             recorded = _trial_origin(got) if any(v is not None for v in got.values()) else "no set, trial or seed"
             raise ArtifactError(
                 f"trial file {path} records {recorded}, but this job reads {_trial_origin(want)} there: it was "
-                f"copied or moved from elsewhere. Delete it and rerun the workflow to recreate it."
+                f"copied or moved from elsewhere. Delete it and rerun this job, which simulates it again."
             )
     return metas
 
