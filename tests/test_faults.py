@@ -80,28 +80,50 @@ def _trials(wd: Path) -> list[Path]:
     return sorted((wd / "results/sim").rglob("trial_*.parquet"))
 
 
-def _session(sid: int) -> dict[int, str]:
-    """{pid: command line} of the processes of session ``sid`` that have not ended (a zombie has)."""
-    out = {}
+def _process_tree(root: int) -> dict[int, tuple[int, str, str]]:
+    """{pid: (parent, start time, command line)} of process ``root`` and every process descending from it."""
+    procs = {}
     for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            cmdline = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except (OSError, IndexError):
-            continue  # ended while being read
-        if int(fields[3]) == sid and fields[0] not in ("Z", "X"):
-            out[int(d.name)] = cmdline
-    return out
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                cmdline = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except (OSError, IndexError):
+                continue  # ended while being read
+            procs[int(d.name)] = (int(fields[1]), fields[19], cmdline)
+    tree, grew = {root}, True
+    while grew:
+        new = {pid for pid, (parent, _, _) in procs.items() if parent in tree} - tree
+        tree, grew = tree | new, bool(new)
+    return {pid: procs[pid] for pid in tree if pid in procs}
 
 
-def _left_after(sid: int, seconds: float) -> dict[int, str]:
-    """The processes of session ``sid`` still running ``seconds`` from now (or as soon as there are none)."""
+def _running(pid: int, started: str) -> bool:
+    """Whether the process ``pid`` that started at ``started`` (clock ticks after boot) has not ended."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return fields[19] == started and fields[0] not in ("Z", "X")
+
+
+def _left_after(procs: dict[int, tuple[int, str, str]], seconds: float) -> dict[int, str]:
+    """Those of ``procs`` still running ``seconds`` from now (or as soon as none is)."""
     t_end = time.monotonic() + seconds
-    while (left := _session(sid)) and time.monotonic() < t_end:
+    while True:
+        left = {pid: cmd for pid, (_, started, cmd) in procs.items() if _running(pid, started)}
+        if not left or time.monotonic() > t_end:
+            return left
         time.sleep(0.05)
-    return left
+
+
+def _wait_for_pid(pid_file: Path, proc: subprocess.Popen, lines: list[str]) -> int:
+    """The pid in ``pid_file`` once the fault module has written it (a job of ``proc`` is held)."""
+    t_end = time.monotonic() + TIMEOUT
+    while not pid_file.exists():
+        assert proc.poll() is None and time.monotonic() < t_end, "".join(lines[-40:])
+        time.sleep(0.02)
+    return int(pid_file.read_text())
 
 
 # ---------------------------------------------------------------- SIGKILL
@@ -112,21 +134,35 @@ def _left_after(sid: int, seconds: float) -> dict[int, str]:
     ids=["group-first-trials", "group-mid-trials", "group-last-trials", "snakemake-alone-mid-trials"],
 )
 def test_sigkill_during_the_trials_leaves_no_process_and_no_partial_artifact(reference, tmp_path, after, group):
-    """Sent as a trial job creates its file, ``after`` jobs into the run. The kill of the process group takes
-    every process at once; the kill of Snakemake alone leaves its workers and forkserver to notice (they must
-    not write outputs that nobody records)."""
+    """``after`` jobs into the run, the next trial job to write is held inside the Parquet writer, and then the
+    kill is sent: a worker is mid-job. The kill of the process group takes every process at once; the kill of
+    Snakemake alone leaves its workers and forkserver to notice (a worker must not write an output that nobody
+    records)."""
     wd, cfgfile = tiny_project(tmp_path / "wf", TRIALS)
+    faults_dir = tmp_path / "faults"
+    faults_dir.mkdir()
+    arm = faults_dir / "arm"
+    faults = _with_faults(
+        wd, faults_dir, DIPBALANCE_FAULT_HOLD=r"/\.trial_\d+\.parquet\.", DIPBALANCE_FAULT_ARM=str(arm)
+    )
     seen: dict = {}
 
-    def before(proc):  # Snakemake's session (its pid) and what runs in it as the signal is sent
-        seen.update(sid=proc.pid, ran=_session(proc.pid))
+    def before(proc):  # the held worker, and what runs under Snakemake as the signal is sent
+        arm.touch()
+        try:
+            seen.update(held=_wait_for_pid(faults_dir / "held.pid", proc, []), ran=_process_tree(proc.pid))
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGKILL)  # no run left behind
+            raise
+        seen["pid"] = proc.pid
 
-    out = interrupt(
-        wd, _args(cfgfile), signal.SIGKILL, after, at_new_file=True, session=True, group=group, before=before
-    )
-    warm = [pid for pid, cmd in seen["ran"].items() if "multiprocessing.forkserver" in cmd]
-    assert len(warm) >= 2, f"no forkserver and worker ran: {seen['ran']}"  # the forkserver and a worker at least
-    left = _left_after(seen["sid"], 5.0)
+    args = _args(cfgfile, *PRELOAD)
+    out = interrupt(wd, args, signal.SIGKILL, after, group=group, before=before, env_extra=faults, wait=TIMEOUT)
+    ran = seen["ran"]
+    forkserver = [pid for pid, (parent, _, cmd) in ran.items() if parent == seen["pid"] and "forkserver" in cmd]
+    workers = [pid for pid, (parent, _, _) in ran.items() if parent in forkserver]
+    assert len(forkserver) == 1 and seen["held"] in workers, ran
+    left = _left_after(ran, 5.0)
     assert not left, f"left 5 s after SIGKILL: {left}"
     assert 0 < len(_trials(wd)) < N_SETS * TRIALS, "the kill came too late to test anything"
     assert not (wd / TABLES).exists(), out[-2000:]
@@ -195,11 +231,7 @@ def _held(proc: subprocess.Popen, faults_dir: Path) -> tuple[int, list[str]]:
     lines so far and to come, read on a thread of their own)."""
     lines: list[str] = []
     threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
-    pid_file, t_end = faults_dir / "held.pid", time.monotonic() + TIMEOUT
-    while not pid_file.exists():
-        assert proc.poll() is None and time.monotonic() < t_end, "".join(lines[-40:])
-        time.sleep(0.02)
-    return int(pid_file.read_text()), lines
+    return _wait_for_pid(faults_dir / "held.pid", proc, lines), lines
 
 
 @pytest.mark.faults

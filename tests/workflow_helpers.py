@@ -167,14 +167,15 @@ def interrupt(
     session: bool = False,
     group: bool = False,
     before: Callable[[subprocess.Popen], None] | None = None,
+    env_extra: dict | None = None,
 ) -> str:
     """Start ``snakemake ARGS``, send ``sig`` as soon as Snakemake reports ``after_steps`` finished jobs (its main
     thread is then inside its job bookkeeping, where a signal is most likely to hurt) or, with ``at_new_file``,
     as soon as a file appears in results/sim after that (a trial job has just started writing), and wait for it
     to exit. ``session``: Snakemake runs in a session of its own (:func:`start`); ``group``: there, and ``sig``
     goes to its whole process group (the warm workers and their forkserver too); ``before(proc)`` is called just
-    before the signal. Returns its output."""
-    proc = start(wd, *args, session=session or group)
+    before the signal; ``env_extra``: more of its environment. Returns its output."""
+    proc = start(wd, *args, env_extra=env_extra, session=session or group)
     lines: list[str] = []
     for line in proc.stderr:
         lines.append(line)

@@ -9,6 +9,8 @@ path (``results/sim/<set>/.trial_NN.parquet.<token>.tmp``) matches a regular exp
 - ``DIPBALANCE_FAULT_HOLD=<regex>``: before it writes, the worker writes its process id to
   ``$DIPBALANCE_FAULT_DIR/held.pid`` and waits until ``$DIPBALANCE_FAULT_DIR/release`` exists (or it is killed,
   or 300 s have passed): a job held in the middle, for the test to kill its worker or to start another run.
+  With ``DIPBALANCE_FAULT_ARM=<file>`` only one write is held, the first to match once that file exists (the
+  worker that renames it away).
 
 Without these variables it changes nothing.
 """
@@ -26,7 +28,18 @@ import pyarrow.parquet as pq
 _ENOSPC = os.environ.get("DIPBALANCE_FAULT_ENOSPC")
 _HOLD = os.environ.get("DIPBALANCE_FAULT_HOLD")
 _DIR = Path(os.environ.get("DIPBALANCE_FAULT_DIR", "."))
+_ARM = os.environ.get("DIPBALANCE_FAULT_ARM")
 _write_table = pq.write_table
+
+
+def _armed() -> bool:
+    if not _ARM:
+        return True
+    try:
+        os.rename(_ARM, f"{_ARM}.taken")  # one worker only wins
+    except FileNotFoundError:
+        return False
+    return True
 
 
 def _hold() -> None:
@@ -42,7 +55,7 @@ def _hold() -> None:
 def write_table(table, where, *args, **kwargs):
     """pyarrow.parquet.write_table, with the faults of the module docstring."""
     path = str(where)
-    if _HOLD and re.search(_HOLD, path):
+    if _HOLD and re.search(_HOLD, path) and _armed():
         _hold()
     _write_table(table, where, *args, **kwargs)
     if _ENOSPC and re.search(_ENOSPC, path):
