@@ -5,7 +5,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 CORES ?= all
 
-.PHONY: reproduce test test-fast test-reruns test-slurm bench lint lock
+.PHONY: reproduce test test-fast test-reruns test-faults test-slurm bench lint lock
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
 PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c workflow/engine/pyproject.toml
@@ -41,9 +41,10 @@ reproduce: $(STAMP)
 	@echo "Tables:   results/tables/   (ip_summary, human_comparison, claims, spectral_summary, group_fits, subject_fits, estimator_bias, delay_effect)"
 	@echo "Report:   results/report/reproduction.md and results/report.html"
 
-# make test: the whole suite but the exhaustive rerun matrix; it lists its 15 slowest tests at the end.
+# make test: the whole suite but the exhaustive rerun matrix and the fault suite; it lists its 15 slowest tests
+# at the end.
 test: $(STAMP)
-	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns"
+	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns and not faults"
 
 # The default study with its claim sets simulated again under REPLICATE_SEEDS (report.replicate_seeds):
 # the report then gives each claim's share of seeds with the same outcome and the SD across seeds.
@@ -61,6 +62,12 @@ test-fast: $(STAMP)
 # Every config key and every library module of the tiny study against a real dry run (several minutes).
 test-reruns: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_contract.py
+
+# The fault suite (tests/test_faults.py, README "When something goes wrong"): Snakemake killed at three points of
+# the trial phase, a full disk (injected, which make test runs too; a small tmpfs, as root), two runs in one
+# directory, a worker killed mid-job, a trial file of another set or seed; each on a small study, a few minutes.
+test-faults: $(STAMP)
+	PATH="$(BIN):$$PATH" python -m pytest tests/test_faults.py
 
 # The SLURM profile on a throw-away one-node cluster on this machine (root; installs slurm-wlm, munge).
 test-slurm: $(SLURM_STAMP)
