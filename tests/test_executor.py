@@ -7,6 +7,7 @@ system's (process ids, parents, signals, pidfds) and what a script was written t
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import queue
@@ -607,6 +608,31 @@ def test_an_expected_error_is_one_line_and_exit_status_1(tmp_path, capsys, error
         "rule simulate (pset=table1/alpha=1e6, trial=03): key 'x': value 3 is not allowed\n"
     )
     assert (tmp_path / "logs" / "job.log").read_text() == "error: key 'x': value 3 is not allowed\n"
+
+
+class _Writes(io.RawIOBase):
+    """A raw stream that records each write, as the system calls on Snakemake's stderr pipe."""
+
+    def __init__(self):
+        self.calls: list[bytes] = []
+
+    def writable(self):
+        return True
+
+    def write(self, b):
+        self.calls.append(bytes(b))
+        return len(b)
+
+
+def test_an_expected_errors_line_is_one_write_to_an_unbuffered_stderr(tmp_path, monkeypatch):
+    """Jobs in warm workers share Snakemake's stderr; under PYTHONUNBUFFERED every write is a system call of its
+    own, so a line written in two pieces runs into another job's line written at the same time: one write."""
+    raw = _Writes()
+    monkeypatch.setattr(sys, "stderr", io.TextIOWrapper(raw, write_through=True))  # as python -u makes it
+    with pytest.raises(SystemExit):
+        with job_log(_job(tmp_path, pset="a", trial="05")):
+            raise ArtifactError("cannot write artifact x: no space left on device")
+    assert raw.calls == [b"rule simulate (pset=a, trial=05): cannot write artifact x: no space left on device\n"]
 
 
 def test_an_unexpected_exception_is_raised_again_with_its_traceback_in_the_log(tmp_path, capsys):

@@ -53,7 +53,10 @@ def job_log(snakemake) -> Iterator:
             print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
         except EXPECTED as e:
             print(f"error: {e}", file=log)
-            print(f"{job_name(snakemake)}: {e}", file=terminal)
+            # one write, so that the lines of jobs that fail at once (warm workers share Snakemake's stderr) do
+            # not run into each other where stderr is unbuffered (PYTHONUNBUFFERED): print writes the end apart
+            terminal.write(f"{job_name(snakemake)}: {e}\n")
+            terminal.flush()
             raise SystemExit(1) from None
         except Exception:
             traceback.print_exc(file=log)  # the log has the traceback too, not only the terminal
