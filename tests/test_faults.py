@@ -12,7 +12,7 @@ its tables) run by a real Snakemake, and the rerun against an uninterrupted run 
 - a worker killed mid-job: that job fails in one line naming the rule and wildcards, the others finish under
   ``--keep-going``, the rerun completes;
 - a trial file replaced by another set's or another seed's: the job that reads it refuses it in one line naming
-  both, and after the file is deleted the rerun completes.
+  both; the file deleted, the job asked for again (``--forcerun`` one of its outputs) completes the study.
 
 Faults inside the workers come from ``tests/fault_modules/dipbalance_faults.py`` (``--warm-preload``)."""
 
@@ -226,12 +226,13 @@ def test_a_small_file_system_that_fills_during_the_trial_writes(reference, tmp_p
 
 
 # ---------------------------------------------------------------- a held job: a second run, a killed worker
-def _held(proc: subprocess.Popen, faults_dir: Path) -> tuple[int, list[str]]:
+def _held(proc: subprocess.Popen, faults_dir: Path) -> tuple[int, list[str], threading.Thread]:
     """Wait until a job of ``proc`` is held (the fault module's held.pid): (the worker's pid, the run's stderr
-    lines so far and to come, read on a thread of their own)."""
+    lines so far and to come, the thread that reads them)."""
     lines: list[str] = []
-    threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True).start()
-    return _wait_for_pid(faults_dir / "held.pid", proc, lines), lines
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    return _wait_for_pid(faults_dir / "held.pid", proc, lines), lines, reader
 
 
 @pytest.mark.faults
@@ -244,7 +245,7 @@ def test_a_second_run_in_the_same_directory_stops_at_once_and_the_first_finishes
     faults = _with_faults(wd, faults_dir, DIPBALANCE_FAULT_HOLD=rf"{re.escape(VICTIM)}/\.trial_03\.parquet\.")
     first = start(wd, *_args(cfgfile, *PRELOAD), env_extra=faults)
     try:
-        _, lines = _held(first, faults_dir)
+        _, lines, _ = _held(first, faults_dir)
         second = snakemake(wd, *_args(cfgfile), check=False, timeout=TIMEOUT)
         assert first.poll() is None  # it stopped while the first was still running
         out = second.stdout + second.stderr
@@ -265,12 +266,12 @@ def test_a_worker_killed_mid_job_fails_that_job_alone_in_one_line(reference, tmp
     faults = _with_faults(wd, DIPBALANCE_FAULT_HOLD=rf"{re.escape(VICTIM)}/\.trial_03\.parquet\.")
     proc = start(wd, *_args(cfgfile, "--keep-going", *PRELOAD), env_extra=faults)
     try:
-        pid, lines = _held(proc, wd)
+        pid, lines, reader = _held(proc, wd)
         os.kill(pid, signal.SIGKILL)
         assert proc.wait(timeout=TIMEOUT) != 0
     finally:
         proc.kill()
-    time.sleep(0.5)  # the last lines
+    reader.join(timeout=10)  # the last lines
     out = "".join(lines)
     worker = [ln.strip() for ln in out.splitlines() if "its worker process" in ln]
     assert worker == [f"message: rule simulate (pset={VICTIM}, trial=03): its worker process {pid} ended (signal 9)"]
