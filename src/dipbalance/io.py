@@ -1,7 +1,8 @@
 """Artifacts: atomic writes, JSON, Parquet (pyarrow) and human data.
 
 Every writer goes through a temporary file in the target directory followed by
-``os.replace``, so an interrupted job never leaves a file that looks complete.
+``os.replace``, so an interrupted job never leaves a file that looks complete, and a
+full file system is one line naming the file (:func:`atomic_path`).
 Trial time series are stored as float32 (7 significant digits; ``t`` as
 float64) with BYTE_STREAM_SPLIT encoding and zstd compression, about 2.2 MB for
 a 50-s, 1-kHz trial; every Parquet file carries its metadata as JSON under the
@@ -23,7 +24,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .core.errors import ArtifactError, ConfigError
+from .core.errors import ArtifactError, ConfigError, writing_artifact
 
 __all__ = [
     "META_KEY",
@@ -33,6 +34,7 @@ __all__ = [
     "json_safe",
     "write_trial",
     "read_trial_columns",
+    "read_trial_metadata",
     "read_metadata",
     "write_table",
     "read_table",
@@ -57,17 +59,25 @@ _UMASK = _process_umask()
 
 @contextlib.contextmanager
 def atomic_path(path) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success rename it to ``path``."""
+    """Yield a temporary path next to ``path``; on success rename it to ``path``.
+
+    On any failure the temporary file is removed and ``path`` is left as it was; a full file system (while
+    the body writes, or when the temporary file is created) is one-line
+    :class:`~dipbalance.core.errors.ArtifactError` naming ``path``
+    (:func:`~dipbalance.core.errors.writing_artifact`) instead of the writer's ``OSError``.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = None
     try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the file the usual permissions
-        os.replace(tmp, path)
+        with writing_artifact(path):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            os.close(fd)
+            yield Path(tmp)
+            os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the file the usual permissions
+            os.replace(tmp, path)
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
 
 
@@ -134,6 +144,32 @@ def read_metadata(path) -> dict:
         return json.loads(meta[META_KEY]) if META_KEY in meta else {}
     except (OSError, ValueError) as e:  # pyarrow raises ArrowInvalid (a ValueError) on bad files
         raise ArtifactError(corrupt_message(path, e)) from None
+
+
+def read_trial_metadata(paths, pset: str, base_seed: int) -> list[dict]:
+    """The metadata of a set's trial files, ``paths[k]`` being trial ``k`` of the set ``pset`` simulated under
+    ``base_seed``, as a job that reads a set's trials lists them.
+
+    Every trial file records its set, trial and base seed (``dipbalance.pipeline.trials.trial_metadata``). A
+    file that records another set, trial or base seed (copied or moved from another set's directory, from
+    another run or study) is complete Parquet, so nothing else would notice that its data are not the set's:
+    :class:`~dipbalance.core.errors.ArtifactError` naming the file, what it records and what the job expects.
+    """
+    metas = [read_metadata(p) for p in paths]
+    for k, (path, meta) in enumerate(zip(paths, metas)):
+        want = {"pset": pset, "trial": k, "base_seed": int(base_seed)}
+        got = {key: meta.get(key) for key in want}
+        if got != want:
+            recorded = _trial_origin(got) if any(v is not None for v in got.values()) else "no set, trial or seed"
+            raise ArtifactError(
+                f"trial file {path} records {recorded}, but this job reads {_trial_origin(want)} there: it was "
+                f"copied or moved from elsewhere. Delete it and rerun this job, which simulates it again."
+            )
+    return metas
+
+
+def _trial_origin(o: Mapping) -> str:
+    return f"trial {o['trial']} of set {o['pset']} (base seed {o['base_seed']})"
 
 
 def read_trial_columns(path, names) -> dict[str, np.ndarray]:

@@ -32,7 +32,9 @@ EXPECTED = (ArtifactError, ConfigError, RecordingError, SimulationError)
 
 
 def job_name(snakemake) -> str:
-    """``rule simulate (pset=..., trial=03)``: the rule and its wildcards."""
+    """``rule simulate (pset=..., trial=03)``: the rule and its wildcards, which begin each one-line failure of
+    a job: a script's expected error (:func:`job_log`) and a job whose warm worker died
+    (``snakemake_executor_plugin_warm``)."""
     wildcards = ", ".join(f"{k}={v}" for k, v in snakemake.wildcards.items())
     return f"rule {snakemake.rule}" + (f" ({wildcards})" if wildcards else "")
 
@@ -51,7 +53,10 @@ def job_log(snakemake) -> Iterator:
             print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
         except EXPECTED as e:
             print(f"error: {e}", file=log)
-            print(f"{job_name(snakemake)}: {e}", file=terminal)
+            # one write, so that the lines of jobs that fail at once (warm workers share Snakemake's stderr) do
+            # not run into each other where stderr is unbuffered (PYTHONUNBUFFERED): print writes the end apart
+            terminal.write(f"{job_name(snakemake)}: {e}\n")
+            terminal.flush()
             raise SystemExit(1) from None
         except Exception:
             traceback.print_exc(file=log)  # the log has the traceback too, not only the terminal
