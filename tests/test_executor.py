@@ -22,7 +22,7 @@ import types
 from pathlib import Path
 
 import pytest
-from dipbalance_workflow.script import job_log, job_name
+from dipbalance_workflow.script import ERRORS_ENV, job_log, job_name, logged_error
 from snakemake.iocontainers import Log, Wildcards
 from snakemake_executor_plugin_warm import rule_script, script_imports
 from snakemake_executor_plugin_warm._env import ENV
@@ -547,18 +547,27 @@ def test_job_name_names_the_rule_and_its_wildcards(tmp_path):
 
 
 @pytest.mark.parametrize("error", [ArtifactError, ConfigError, RecordingError, SimulationError])
-def test_an_expected_error_is_one_line_and_exit_status_1(tmp_path, capsys, error):
+@pytest.mark.parametrize("by_logger", [False, True], ids=["terminal", "logger"])
+def test_an_expected_error_is_one_line_and_exit_status_1(tmp_path, capsys, monkeypatch, error, by_logger):
+    """The terminal gets one line (unless a logger plugin prints it from the log: ERRORS_ENV), the log the
+    traceback and then the same message as its last line, which logged_error reads back."""
+    if by_logger:
+        monkeypatch.setenv(ERRORS_ENV, "logger")
+    else:
+        monkeypatch.delenv(ERRORS_ENV, raising=False)
     job = _job(tmp_path, pset="table1/alpha=1e6", trial="03")
     stderr = sys.stderr
     with pytest.raises(SystemExit) as e:
         with job_log(job):
-            raise error("key 'x': value 3 is not allowed")
+            raise error("key 'x': value 3\nis not allowed")
     assert e.value.code == 1 and e.value.__suppress_context__  # no traceback of the error
     assert sys.stderr is stderr
-    assert capsys.readouterr().err == (
-        "rule simulate (pset=table1/alpha=1e6, trial=03): key 'x': value 3 is not allowed\n"
-    )
-    assert (tmp_path / "logs" / "job.log").read_text() == "error: key 'x': value 3 is not allowed\n"
+    line = "rule simulate (pset=table1/alpha=1e6, trial=03): key 'x': value 3 is not allowed\n"
+    assert capsys.readouterr().err == ("" if by_logger else line)
+    log = (tmp_path / "logs" / "job.log").read_text()
+    assert log.startswith("Traceback (most recent call last)") and f"{error.__name__}: key 'x': value 3\n" in log
+    assert log.endswith("\nerror: key 'x': value 3 is not allowed\n")
+    assert logged_error([tmp_path / "logs" / "job.log"]) == "key 'x': value 3 is not allowed"
 
 
 def test_an_unexpected_exception_is_raised_again_with_its_traceback_in_the_log(tmp_path, capsys):
@@ -910,7 +919,10 @@ def test_job_log_reports_as_the_scripts_expect_under_either_executor(tmp_path, e
     else:  # both scripts exited with status 1
         assert out.count("returned non-zero exit status 1") == 2
     logs = tmp_path / "logs"
-    assert (logs / "bad.log").read_text() == "error: key 'x': value 3 is not allowed\n"
+    bad = (logs / "bad.log").read_text()
+    assert bad.startswith("Traceback (most recent call last)") and bad.endswith(
+        "\nerror: key 'x': value 3 is not allowed\n"
+    )
     bug = (logs / "bug.log").read_text()
     assert bug.startswith("Traceback (most recent call last)") and bug.endswith("KeyError: 'boom'\n")
     assert re.fullmatch(r"cpu_s: \d+\.\d{4}\n", (logs / "ok.log").read_text())

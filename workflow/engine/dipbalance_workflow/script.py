@@ -1,4 +1,4 @@
-"""What every rule script runs its one library call under: the job's log and its errors.
+"""What every rule script runs under: the job's log and its errors.
 
 .. code-block:: python
 
@@ -7,9 +7,12 @@
 
 The job's messages (its stderr) go to its log (``log:`` of the rule). An expected failure (a corrupted
 artifact, a bad config value or recording, a diverged simulation: the library's own exceptions,
-:mod:`dipbalance.core.errors`) is written as one line to the log and to the terminal, naming the rule and
-its wildcards, and the job exits with status 1; any other exception (a bug) is re-raised with its traceback,
-which the log gets too. A job that succeeds ends its log with ``cpu_s: <CPU time of the call>`` (``make bench``
+:mod:`dipbalance.core.errors`) ends the log with its traceback and the line ``error: <message>``
+(:func:`logged_error` reads it back), is one line on the terminal naming the rule and its wildcards
+(:func:`job_label`), and the job exits with status 1; any other exception (a bug) is re-raised with its
+traceback, which the log gets too. The terminal's line is left to the logger plugin when it reports job errors
+itself (``snakemake_logger_plugin_progress`` sets :data:`ERRORS_ENV`): it prints the same line, from the log, in
+its place on the console. A job that succeeds ends its log with ``cpu_s: <CPU time of the call>`` (``make bench``
 sums them). The same under Snakemake's own executor (a new interpreter per job) and in a warm worker
 (``snakemake_executor_plugin_warm``), where stderr is restored after the job.
 """
@@ -17,24 +20,52 @@ sums them). The same under Snakemake's own executor (a new interpreter per job) 
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from dipbalance.core.errors import ArtifactError, ConfigError, RecordingError, SimulationError
 
-__all__ = ["EXPECTED", "job_log", "job_name"]
+__all__ = ["ERRORS_ENV", "EXPECTED", "job_label", "job_log", "job_name", "logged_error", "one_line"]
 
-#: The library's expected failures: reported in one line, without a traceback.
+#: The library's expected failures: reported in one line, their traceback in the job's log only.
 EXPECTED = (ArtifactError, ConfigError, RecordingError, SimulationError)
+#: Set (to ``logger``) by a logger plugin that prints a failed job's line itself, from the job's log.
+ERRORS_ENV = "DIPBALANCE_JOB_ERRORS"
+#: How the log's last entry of an expected failure begins.
+ERROR_PREFIX = "error: "
+
+
+def job_label(rule: str, wildcards: Mapping) -> str:
+    """``rule simulate (pset=..., trial=03)``: a rule and its wildcards."""
+    named = ", ".join(f"{k}={v}" for k, v in wildcards.items())
+    return f"rule {rule}" + (f" ({named})" if named else "")
 
 
 def job_name(snakemake) -> str:
-    """``rule simulate (pset=..., trial=03)``: the rule and its wildcards."""
-    wildcards = ", ".join(f"{k}={v}" for k, v in snakemake.wildcards.items())
-    return f"rule {snakemake.rule}" + (f" ({wildcards})" if wildcards else "")
+    """:func:`job_label` of a job's ``snakemake`` object."""
+    return job_label(snakemake.rule, snakemake.wildcards)
+
+
+def one_line(error: BaseException) -> str:
+    """An error's message on one line (the library's messages are one line; a longer one is joined)."""
+    return " ".join(str(error).split("\n"))
+
+
+def logged_error(logs: Iterable) -> str | None:
+    """The message of the expected failure that ended one of the logs ``logs`` (paths): their last line, when
+    it is ``error: <message>``; else None (a success, a bug, a log that was not written)."""
+    for path in logs:
+        try:
+            lines = Path(path).read_text(errors="replace").rstrip("\n").rsplit("\n", 1)
+        except OSError:
+            continue
+        if lines[-1].startswith(ERROR_PREFIX):
+            return lines[-1][len(ERROR_PREFIX) :]
+    return None
 
 
 @contextlib.contextmanager
@@ -50,8 +81,10 @@ def job_log(snakemake) -> Iterator:
             yield log
             print(f"cpu_s: {time.process_time() - t0:.4f}", file=log)
         except EXPECTED as e:
-            print(f"error: {e}", file=log)
-            print(f"{job_name(snakemake)}: {e}", file=terminal)
+            traceback.print_exc(file=log)
+            print(f"{ERROR_PREFIX}{one_line(e)}", file=log)
+            if os.environ.get(ERRORS_ENV) != "logger":
+                print(f"{job_name(snakemake)}: {one_line(e)}", file=terminal)
             raise SystemExit(1) from None
         except Exception:
             traceback.print_exc(file=log)  # the log has the traceback too, not only the terminal
