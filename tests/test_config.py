@@ -154,7 +154,7 @@ def test_snakemake_stops_before_any_job_with_the_message(tmp_path):
     r = snakemake(wd, "--configfile", str(write_config(wd, cfg)), "--cores", "1", check=False)
     assert r.returncode != 0
     out = r.stdout + r.stderr
-    assert "Invalid config: config key simulation.trials: value 1 is not allowed" in out
+    assert any(ln.startswith("config key simulation.trials: value 1 is not allowed") for ln in out.splitlines())
     assert not (wd / "results").exists()
 
 

@@ -109,10 +109,10 @@ def _manifest_and_glob(r):
 @pytest.mark.parametrize(
     "edit, pattern",
     [
-        (_missing_manifest, r"recordings\.groups\.paretic\.files: manifest .*no_such\.csv: cannot be read"),
+        (_missing_manifest, r"^manifest .*no_such\.csv: cannot be read"),
         (
             _misnamed_column,
-            r"recordings\.groups\.paretic\.columns: recording .*stroke_0\.parquet has no column \['paretic COP \(m\)'\]"
+            r"^recording .*stroke_0\.parquet: no column \['paretic COP \(m\)'\]"
             r"; columns found: \['time \(s\)'",
         ),
         (_unknown_reference, r"recordings\.comparison\.reference: value \"control\" is not a recordings group"),
@@ -136,12 +136,12 @@ def _manifest_copy(tmp_path, rows: str):
 def test_missing_record_and_missing_height_are_named(tmp_path):
     rec = ROOT / "config/recordings/poststroke/poststroke/stroke_0.parquet"
     for rows, pattern in (
-        (f"S,0,{tmp_path}/gone.parquet,1.7\n", r"recording .*gone\.parquet \(subject 'S'\) does not exist"),
-        (f"S,0,{rec},\n", r"m\.csv: row 2 \(subject 'S'\) has height_m ''"),
+        (f"S,0,{tmp_path}/gone.parquet,1.7\n", r"^recording .*gone\.parquet: does not exist \(subject 'S'\)"),
+        (f"S,0,{rec},\n", r"^manifest .*m\.csv: row 2 \(subject 'S'\) has height_m ''"),
     ):
         m = _manifest_copy(tmp_path, rows)
         cfg = _with(lambda r, m=m: r["groups"]["paretic"]["files"].update(manifest=str(m)))
-        with pytest.raises(ConfigError, match=r"recordings\.groups\.paretic\.files: .*" + pattern):
+        with pytest.raises(ConfigError, match=pattern):
             _check(cfg)
 
 

@@ -12,10 +12,9 @@ from dipbalance_workflow.digest import script_code, use_import_cache
 from dipbalance_workflow.keys import ConfigKeys
 from dipbalance_workflow.keys import keys as config_keys
 
-try:
-    STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
-except ConfigError as err:
-    raise WorkflowError(f"Invalid config: {err}") from None
+# a mistake raises ConfigError, whose one line (key or file, value, what is allowed) is all the console shows
+# (snakemake_logger_plugin_progress)
+STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
 # the validated config (numbers given as text converted, defaults filled in) for everything below;
 # in place, because workflow.config is the same object
 config.clear()
@@ -91,7 +90,7 @@ def _fitted_sets():
 try:
     FITTED = _fitted_sets()
 except ValueError as err:  # a name that cannot be part of a set id (fitted_set_id)
-    raise WorkflowError(f"Invalid config: {err}") from None
+    raise ConfigError(str(err)) from None
 PSET_PATTERN = r"[A-Za-z0-9_\-]+/alpha=[^/]+"  # a parameter-set id (dipbalance.core.study.pset_id)
 FITTED_PATTERN = "|".join(re.escape(n) for n in FITTED) or "(?!)"  # exactly the fitted sets' ids
 

@@ -655,22 +655,20 @@ def _check_recording_files(key: str, g: Mapping, base_dir: Path) -> None:
     try:
         entries = entries_from_config(g["files"], base_dir)
     except RecordingError as e:
-        raise ConfigError(f"config key {key}.files: {e}") from None
+        raise ConfigError(str(e)) from None
     want = [g["time"], *(c[k] for c in g["columns"].values() for k in ("fap", "fvert", "cop") if k in c)]
     for e in entries:
         if not Path(e.path).is_file():
-            raise ConfigError(f"config key {key}.files: recording {e.path} (subject {e.subject!r}) does not exist")
+            raise ConfigError(f"recording {e.path}: does not exist (subject {e.subject!r})")
         if g["format"] == "c3d":
             continue
         try:
             found = column_names(e.path, g["format"])
         except RecordingError as err:
-            raise ConfigError(f"config key {key}.format: {err}") from None
+            raise ConfigError(str(err)) from None
         missing = [c for c in want if c not in found]
         if missing:
-            raise ConfigError(
-                f"config key {key}.columns: recording {e.path} has no column {missing}; columns found: {found}"
-            )
+            raise ConfigError(f"recording {e.path}: no column {missing}; columns found: {found}")
 
 
 def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path) -> None:
