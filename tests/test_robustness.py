@@ -80,7 +80,10 @@ def _interrupt(
     thread is then inside its job bookkeeping, where a signal is most likely to hurt) or, with
     ``at_new_file``, as soon as a file appears in results/sim after that (a trial job has just started
     writing), and wait for it to exit. Returns its output."""
+    # Snakemake's own console: its progress lines are written by the thread that logs them, inside the bookkeeping
+    # (a logger plugin's, such as the profile's, come from a queue a moment later, when the next job may be running)
     cmd = [sys.executable, "-m", "snakemake", "--configfile", str(cfgfile), "--cores", str(cores), TABLES]
+    cmd += ["--logger-progress-console", "snakemake"]
     # default SIGINT handling, as under a terminal's Ctrl-C: a shell that starts the suite in the
     # background (no job control) passes SIGINT on as ignored, and Python then installs no handler
     proc = subprocess.Popen(
@@ -252,10 +255,10 @@ def test_diverging_set_fails_only_its_jobs_with_keep_going(tmp_path):
     r = snakemake(wd, "--configfile", str(cfgfile), "--cores", "2", "--keep-going", TABLES, check=False)
     assert r.returncode != 0
     log = (wd / f"logs/simulate/{BROKEN}/trial_00.log").read_text()
-    assert f"set {BROKEN}, trial 0" in log and "angle bound" in log and "Traceback" not in log
-    # the job ran in Snakemake's process: its error reaches Snakemake's report, which names the job
+    assert f"set {BROKEN}, trial 0" in log and "angle bound" in log and log.startswith("Traceback")
+    # the job's one line, its traceback in its log only
     out = r.stdout + r.stderr
-    assert f"set {BROKEN}, trial 0" in out and "angle bound" in out
+    assert f"set {BROKEN}, trial 0" in out and "angle bound" in out and "Traceback" not in out
     assert not list((wd / "results/sim").rglob(".*.tmp")), "a failed trial left a temporary file"
     assert not (wd / f"results/sim/{BROKEN}/trial_00.parquet").exists()
     for pset_dir in (wd / "results/ip").glob("*/*"):
@@ -277,4 +280,4 @@ def test_corrupted_artifact_is_named_with_what_to_do(reference, tmp_path):
     rel = os.path.relpath(victim, wd)
     assert f"cannot read artifact {rel}" in out and "delete it and rerun" in out
     logs = "".join(p.read_text() for p in (wd / "logs/ip").rglob("*.log"))
-    assert "Traceback" not in logs and "delete it and rerun" in logs
+    assert "Traceback" in logs and "delete it and rerun" in logs and "Traceback" not in out

@@ -6,6 +6,7 @@
 # account, status command) are not set here: give them on the command line.
 executor: slurm
 jobs: 50                    # SLURM jobs queued or running at once
+logger: [progress]          # as in profiles/default: the progress in one line, errors in one line
 rerun-incomplete: true      # after an interruption, redo what was running instead of stopping
 printshellcmds: false
 scheduler: greedy           # as in profiles/default: the ILP scheduler is slow with thousands of jobs
