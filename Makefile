@@ -33,13 +33,14 @@ $(SLURM_STAMP): environment-slurm.lock $(PKG_SOURCES)
 .PHONY: slurm-env
 slurm-env: $(SLURM_STAMP)
 
+# The profile's logger shows the progress in one line; the closing summary names every output group of the study,
+# read from its rules (python -m dipbalance_workflow outputs).
+REPORT_HTML := results/report.html
 reproduce: $(STAMP)
 	PATH="$(BIN):$$PATH" snakemake --cores $(CORES)
-	PATH="$(BIN):$$PATH" snakemake --cores 1 --report results/report.html
+	PATH="$(BIN):$$PATH" snakemake --cores 1 --report $(REPORT_HTML)
 	@echo ""
-	@echo "Figures:  results/figures/  (fig4, fig5, fig6, figA1, fit_grid, tornado, fig_groups, fig_subjects, fig_estimator_bias, delay_effect; PNG and PDF)"
-	@echo "Tables:   results/tables/   (ip_summary, human_comparison, claims, spectral_summary, group_fits, subject_fits, estimator_bias, delay_effect)"
-	@echo "Report:   results/report/reproduction.md and results/report.html"
+	@PATH="$(BIN):$$PATH" python -m dipbalance_workflow outputs --html $(REPORT_HTML)
 
 # make test: the whole suite but the exhaustive rerun matrix; it lists its 15 slowest tests at the end.
 test: $(STAMP)

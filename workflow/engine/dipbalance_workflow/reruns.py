@@ -23,7 +23,7 @@ from pathlib import Path
 from .digest import module_closure, script_imports
 from .keys import ConfigKeys
 
-__all__ = ["Study", "load_study", "leaf_paths", "key_holds", "parse_jobs", "parse_rulegraph", "describe"]
+__all__ = ["Study", "load_rules", "load_study", "leaf_paths", "key_holds", "parse_jobs", "parse_rulegraph", "describe"]
 
 
 def leaf_paths(config: Mapping, prefix: str = "") -> list[str]:
@@ -138,7 +138,7 @@ def _snakemake(workdir: Path, configfile: Path, *args: str) -> str:
     return r.stdout + r.stderr
 
 
-def _load_rules(workdir: Path, configfile: Path):
+def load_rules(workdir: Path, configfile: Path):
     """The parsed workflow (its validated config and rules), through Snakemake's API."""
     from snakemake.api import SnakemakeApi
     from snakemake.settings.enums import Quietness
@@ -172,7 +172,7 @@ def _job_paths(rule, wildcards: dict) -> set[str]:
 def load_study(workdir, configfile) -> Study:
     """The :class:`Study` of ``configfile`` run by the workflow in ``workdir`` (its Snakefile)."""
     workdir, configfile = Path(workdir).resolve(), Path(configfile).resolve()
-    config, rules = _load_rules(workdir, configfile)
+    config, rules = load_rules(workdir, configfile)
     by_name = {r.name: r for r in rules if r.name != "all"}
     jobs = parse_jobs(_snakemake(workdir, configfile, "-n", "-F"))
     paths: dict[str, dict[tuple, set[str]]] = {name: {} for name in by_name}
