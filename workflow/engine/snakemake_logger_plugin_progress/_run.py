@@ -87,8 +87,8 @@ class Run:
         todo = sum(max(k - self.finished[r], 0) * mean[r] for r, k in self.planned.items())
         in_flight = [(now - j.started, mean.get(j.rule, mean_all)) for j in self.running.values()]
         todo -= sum(min(spent, m) for spent, m in in_flight)
-        rate = (now - self.start) / (sum(self.spent.values()) + sum(spent for spent, _ in in_flight))
-        return max(todo, 0.0) * rate
+        job_time = sum(self.spent.values()) + sum(spent for spent, _ in in_flight)
+        return max(todo, 0.0) * (now - self.start) / job_time if job_time > 0 else None
 
     def line(self, now: float) -> str:
         """``12 of 40 steps (30%) done · running simulate ×2 · 0:00:14 elapsed · about 30 s left``."""
