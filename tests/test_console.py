@@ -97,18 +97,25 @@ def test_a_plain_line_is_due_every_five_percent_and_when_a_rule_starts():
     assert [x for x in due if x] == [("start", 0)] + [("done", j) for j in range(50, 999, 50)] + [("start b", 999)]
 
 
-def test_the_line_names_the_running_rules_in_stage_order_and_ends_with_the_time_left():
+def test_no_time_left_while_most_jobs_to_do_are_of_rules_with_no_finished_job():
+    """A 2-s fit done and 4 trials to do, none finished: no estimate (their cost is unknown); once one has, 3 to
+    do at its 1 s, less the 0.5 s each running one has spent, at the wall time per job second so far (3.5 s over
+    3 s done + 1 s running): 2 s x 0.875 = 1.75 s."""
     run = Run(start=0.0)
-    run.plan({"gains": 1, "simulate": 4, "total": 5}, 0.0)
-    run.started(0, _job("gains", 0.0))
+    run.plan({"fit": 1, "simulate": 4, "total": 5}, 0.0)
+    run.started(0, _job("fit", 0.0))
     run.ended(0, 2.0)
     run.done = 1
-    for j in (1, 2):
-        run.started(j, _job("simulate", 2.0))
-    # at 2.5 s: 4 simulate jobs at the mean job time so far (2 s), less the 0.5 s each running one has spent, at
-    # the wall time per job second so far, 2.5 s / (2 s + 2 x 0.5 s): 7 s x 0.833 = 5.8 s
-    line = run.line(2.5)
-    assert line == "1 of 5 steps (20%) done · running simulate ×2 · 0:00:02 elapsed · about 6 s left", line
+    run.started(1, _job("simulate", 2.0))
+    assert run.left(2.5) is None
+    assert run.line(2.5).endswith(" · 0:00:02 elapsed · estimating the time left")
+    run.ended(1, 3.0)
+    run.done = 2
+    for j in (2, 3):
+        run.started(j, _job("simulate", 3.0))
+    assert run.left(3.5) == pytest.approx(1.75, rel=1e-12)
+    line = run.line(3.5)
+    assert line == "2 of 5 steps (40%) done · running simulate ×2 · 0:00:03 elapsed · about 2 s left", line
     assert PROGRESS.match(line)
 
 

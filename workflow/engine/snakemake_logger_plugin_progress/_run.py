@@ -73,18 +73,22 @@ class Run:
         return job
 
     def left(self, now: float) -> float | None:
-        """Seconds until the last job ends, or None before any job has finished.
+        """Seconds until the last job ends; None while most of the jobs to do belong to rules none of whose jobs
+        has finished (their cost is not known yet: the first jobs of a study, fits, can take far longer than the
+        many trials after them).
 
         Each rule's jobs still to do cost the mean time of its finished jobs (of all finished jobs for a rule
         none of whose jobs has finished), less what its running jobs have already spent; job time turns into
         wall time at the rate the run has had so far (wall time over the job time spent), which holds the
         parallelism of ``--cores``."""
         n = sum(self.finished.values())
-        if not n:
+        to_do = {r: max(k - self.finished[r], 0) for r, k in self.planned.items()}
+        unknown = sum(k for r, k in to_do.items() if not self.finished[r])
+        if not n or 2 * unknown > sum(to_do.values()):
             return None
         mean_all = sum(self.spent.values()) / n
         mean = {r: self.spent[r] / self.finished[r] if self.finished[r] else mean_all for r in self.planned}
-        todo = sum(max(k - self.finished[r], 0) * mean[r] for r, k in self.planned.items())
+        todo = sum(k * mean[r] for r, k in to_do.items())
         in_flight = [(now - j.started, mean.get(j.rule, mean_all)) for j in self.running.values()]
         todo -= sum(min(spent, m) for spent, m in in_flight)
         job_time = sum(self.spent.values()) + sum(spent for spent, _ in in_flight)
