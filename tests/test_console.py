@@ -21,7 +21,6 @@ import struct
 import subprocess
 import sys
 import termios
-import textwrap
 import time
 from pathlib import Path
 
@@ -468,4 +467,4 @@ def test_the_summary_counts_the_files_not_made_yet_and_wraps_long_groups():
     assert text.splitlines()[-1] == f"Not made yet: 1 of these {len(files)} files, such as {files[3]}."
     assert max(len(ln) for ln in text.splitlines()[:-1]) <= 90
     assert _named_files(text) == set(files) | {p for p in groups["Per set, fit and group"]}
-    assert textwrap.dedent(text).startswith("Outputs of the study:\n")
+    assert text.startswith("Outputs of the study:\n")
