@@ -174,7 +174,12 @@ def interrupt(
     as soon as a file appears in results/sim after that (a trial job has just started writing), and wait for it
     to exit. ``session``: Snakemake runs in a session of its own (:func:`start`); ``group``: there, and ``sig``
     goes to its whole process group (the warm workers and their forkserver too); ``before(proc)`` is called just
-    before the signal; ``env_extra``: more of its environment. Returns its output."""
+    before the signal; ``env_extra``: more of its environment. Returns its output.
+
+    Snakemake's own console is used: its progress lines are written by the thread that logs them, inside the
+    bookkeeping (a logger plugin's, such as the profile's, come from a queue a moment later, when the next job may
+    be running)."""
+    args = [*args, "--logger-progress-console", "snakemake"]
     proc = start(wd, *args, env_extra=env_extra, session=session or group)
     lines: list[str] = []
     for line in proc.stderr:
