@@ -17,6 +17,9 @@ Modules are imported on demand (``from dipbalance.core.ip import estimate_ip``):
 - :mod:`~dipbalance.core.delay` -- feedback delay and sensory noise (beyond the paper)
 - :mod:`~dipbalance.core.stability` -- stability of the delayed feedback loop
 - :mod:`~dipbalance.core.inference` -- equivalence, multiplicity, effect sizes and power
+- :mod:`~dipbalance.core.reliability` -- test-retest reliability: ICC(A,1), ICC(C,1), their bootstrap intervals,
+  Spearman-Brown, SEM, MDC
+- :mod:`~dipbalance.core.sway` -- centre-of-pressure sway measures (mean CoP velocity)
 - :mod:`~dipbalance.core.study` -- parameter sets and their ids
 - :mod:`~dipbalance.core.errors` -- the exceptions
 
