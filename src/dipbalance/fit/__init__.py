@@ -25,7 +25,9 @@ The fits on it:
   recordings, within-person and between-group comparisons;
 - :mod:`dipbalance.fit.poststroke` -- the post-stroke study's group curves, simulated confirmations and
   comparisons;
-- :mod:`dipbalance.fit.delay` -- the feedback-delay and sensory-noise study and its refit.
+- :mod:`dipbalance.fit.delay` -- the feedback-delay and sensory-noise study and its refit;
+- :mod:`dipbalance.fit.reliability` -- the test-retest reliability of recorded IP curves (per band, whole curve,
+  trial length), of the mean CoP velocity and of each record's fitted parameters.
 
 Pure functions and frozen settings: data in, tables and dicts out; no files.
 """

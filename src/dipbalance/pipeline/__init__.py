@@ -21,5 +21,7 @@ the text of :mod:`dipbalance.report`, and writes its outputs through
 - :mod:`~dipbalance.pipeline.delay` -- rules ``delay_closed_form``, ``delay_effect``, ``fig_delay``, ``delay_report``
 - :mod:`~dipbalance.pipeline.recordings` -- rules ``recording_ip``, ``recording_fit``, ``recording_sim``
 - :mod:`~dipbalance.pipeline.poststroke` -- rules ``poststroke_tables``, ``fig_poststroke``, ``poststroke_report``
+- :mod:`~dipbalance.pipeline.reliability` -- rules ``reliability_records``, ``reliability_fits``,
+  ``reliability_tables``, ``fig_reliability``, ``reliability_report``
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
 """

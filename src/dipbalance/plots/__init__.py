@@ -26,6 +26,8 @@ third-party libraries (numpy, scipy, matplotlib without pyplot). Modules are imp
 
 :mod:`~dipbalance.plots.recordings` -- the post-stroke study (beyond the paper): ``plot_poststroke``
 
+:mod:`~dipbalance.plots.reliability` -- the test-retest reliability of the IP (beyond the paper): ``plot_reliability``
+
 :mod:`~dipbalance.plots.style` -- shared presentation and output
     - ``save_figure(fig, paths)`` -- atomic write, format from the suffix
     - ``figure_texts(fig)`` -- every text string of a figure (for tests and checks)

@@ -10,6 +10,7 @@ Modules are imported on demand (``from dipbalance.report.reproduction import ren
 - :mod:`~dipbalance.report.groups` -- section "Younger and older adults" (group and subject fits, estimator bias)
 - :mod:`~dipbalance.report.delay` -- section on the feedback delay and sensory noise
 - :mod:`~dipbalance.report.poststroke` -- section on the post-stroke recordings
+- :mod:`~dipbalance.report.reliability` -- section on the test-retest reliability of the IP
 
 Numbers are written by :func:`dipbalance.formatting.format_number`; the paper's numbers come from
 ``claims/paper.json`` (:mod:`dipbalance.claims.paper`). Imports :mod:`dipbalance.claims`,

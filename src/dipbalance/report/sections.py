@@ -1,7 +1,7 @@
 """The sections that other stages write for the reproduction report, by name: their titles and levels.
 
-Rules ``groups_report``, ``delay_report`` and ``poststroke_report`` each write one section on its own
-(``results/report/<name>.md``, :meth:`~dipbalance.report.markdown.Section.markdown`); rule
+Rules ``groups_report``, ``delay_report``, ``poststroke_report`` and ``reliability_report`` each write one
+section on its own (``results/report/<name>.md``, :meth:`~dipbalance.report.markdown.Section.markdown`); rule
 ``reproduction`` composes them into its report. The title and heading level of each are defined here
 once, used by the module that renders the section and by :func:`section_from_markdown`, which takes a
 written section back by its name (no title is read from the text).
@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from .markdown import Section
 
-__all__ = ["GROUPS", "DELAY", "POSTSTROKE", "STAGE_SECTIONS", "section_from_markdown"]
+__all__ = ["GROUPS", "DELAY", "POSTSTROKE", "RELIABILITY", "STAGE_SECTIONS", "section_from_markdown"]
 
 #: (title, heading level of the section's own file) of each section.
 GROUPS = ("Younger and older adults", 1)
 DELAY = ("Beyond the paper: neural transmission delay and sensory noise", 2)
 POSTSTROKE = ("Post-stroke balance from force-plate recordings", 1)
+RELIABILITY = ("Test-retest reliability of the intersection point", 1)
 #: ``{name: (title, level)}``; a section's name is its file's (``results/report/<name>.md``).
-STAGE_SECTIONS = {"groups": GROUPS, "delay": DELAY, "poststroke": POSTSTROKE}
+STAGE_SECTIONS = {"groups": GROUPS, "delay": DELAY, "poststroke": POSTSTROKE, "reliability": RELIABILITY}
 
 
 def section_from_markdown(name: str, text: str) -> Section:
