@@ -20,6 +20,7 @@ include: "workflow/rules/replicates.smk"
 include: "workflow/rules/delay.smk"
 include: "workflow/rules/groups.smk"
 include: "workflow/rules/recordings.smk"
+include: "workflow/rules/reliability.smk"
 include: "workflow/rules/report.smk"  # after the stages whose report sections it reads
 include: "workflow/rules/workarounds.smk"
 

@@ -200,6 +200,14 @@ recordings:
     n_boot: 2000
     seed: 22
     confidence: 0.95
+  reliability:                # test-retest reliability of the IP of one group's repeated trials, each leg on its own
+    enabled: true
+    group: controls           # 22 subjects x 3 trials
+    trial_lengths: [10, 20, 30, 45, 60]   # s, the first seconds of each trial
+    n_boot: 2000              # bootstrap replicates over subjects
+    seed: 2021
+    confidence: 0.95
+    targets: [0.7, 0.8, 0.9]  # reliabilities whose trials needed (Spearman-Brown) are reported
   groups:
     paretic:                  # the paretic leg of 12 people after stroke (one trial each)
       files: {manifest: config/recordings/poststroke/poststroke.csv}

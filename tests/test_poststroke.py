@@ -247,7 +247,7 @@ def test_tiny_study_poststroke_artifacts(tiny_study):
     names = list(cfg["recordings"]["groups"])
     ip = read_table(wd / "results/tables/recording_ip.csv")
     assert list(ip.columns) == stage.IP_COLUMNS and list(ip["group"].unique()) == names
-    assert ip.groupby("group")["record"].nunique().to_dict() == {"paretic": 3, "nonparetic": 3, "controls": 3}
+    assert ip.groupby("group")["record"].nunique().to_dict() == {"paretic": 3, "nonparetic": 3, "controls": 6}
     assert set(ip.loc[ip.group == "controls", "leg"]) == {"dominant", "non-dominant"}
     for g in names:
         assert (wd / f"results/recordings/{g}/ip_trials.parquet").is_file()

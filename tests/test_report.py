@@ -55,7 +55,7 @@ def test_a_stage_section_is_taken_back_by_its_name(name):
 def test_template_blocks():
     text = "<!-- what this file is,\nover two lines -->\n\n<!-- a -->\nline {x}\n\n<!-- b -->\none\n\ntwo\n"
     assert parse_blocks(text) == {"a": "line {x}", "b": "one\n\ntwo"}
-    assert set(TEMPLATES) == {"reproduction", "groups", "delay", "poststroke"}
+    assert set(TEMPLATES) == {"reproduction", "groups", "delay", "poststroke", "reliability"}
     assert all(b.strip() for blocks in TEMPLATES.values() for b in blocks.values())
     with pytest.raises(KeyError):
         fill("delay", "intro", alpha="1")  # beta and sigma_r are missing

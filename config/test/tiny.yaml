@@ -87,6 +87,8 @@ recordings:
     n_boot: 20
     seed: 22
   comparison: {n_boot: 200, seed: 22, confidence: 0.95, paired: [paretic, nonparetic], reference: controls}
+  reliability: {enabled: true, group: controls, trial_lengths: [10, 60], n_boot: 200, seed: 2021, confidence: 0.95,
+                targets: [0.7, 0.8, 0.9]}
   groups:
     paretic:
       files: {manifest: config/test/recordings_poststroke.csv}
@@ -112,4 +114,4 @@ recordings:
         dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
         non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}
       body: table1       # a body model name: its lumped parameters and upright CoM height
-      source: "dos Santos et al. (2017) PeerJ 5:e3626 (3 records)"
+      source: "dos Santos et al. (2017) PeerJ 5:e3626 (3 subjects x 2 trials)"

@@ -438,7 +438,8 @@ properties:
     description: >-
       Optional. Force-plate recordings in: named groups of records, each leg-record's IP ratio per band
       (recordings.estimator), the three-parameter (beta, sigma_r, omega) fit of each group's and each subject's curve
-      (recordings.fit) and the comparisons between groups (recordings.comparison). Omitted: no such study.
+      (recordings.fit), the comparisons between groups (recordings.comparison) and the test-retest reliability of one
+      group (recordings.reliability). Omitted: no such study.
     type: object
     additionalProperties: false
     required: [groups]
@@ -520,6 +521,34 @@ properties:
           n_boot: {type: integer, minimum: 100, default: 2000}
           seed: {type: integer, minimum: 0, default: 22}
           confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+      reliability:
+        description: >-
+          test-retest reliability of the IP of one group's repeated trials, each leg on its own
+          (dipbalance.fit.reliability): ICC(A,1), ICC(C,1) per band and of the whole curve at each trial length, SEM,
+          MDC95, trials needed, the mean CoP velocity's and each record's fitted parameters'
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          enabled: {type: boolean, default: true, description: "false: no reliability study"}
+          group: {type: string, minLength: 1, default: controls, description: "a recordings group with 2 or more trials per subject"}
+          trial_lengths:
+            description: seconds cut from the start of every trial (each at most the shortest record's length)
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0}
+            default: [10, 20, 30, 45, 60]
+          n_boot: {type: integer, minimum: 100, default: 2000, description: "bootstrap replicates over subjects"}
+          seed: {type: integer, minimum: 0, default: 2021}
+          confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+          targets:
+            description: reliabilities for which the trials needed (Spearman-Brown) are reported
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1}
+            default: [0.7, 0.8, 0.9]
       groups:
         type: object
         minProperties: 1

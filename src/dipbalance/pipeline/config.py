@@ -37,6 +37,7 @@ __all__ = [
     "Study",
     "check_config",
     "check_recordings",
+    "check_reliability",
     "load_schema",
     "normalise_config",
     "plain",
@@ -703,6 +704,32 @@ def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path) -> None:
         _check_recording_files(key, g, base_dir)
 
 
+def check_reliability(rec: Mapping, base_dir: Path) -> None:
+    """``recordings.reliability`` (when enabled): its group is a recordings group with at least 2 subjects that
+    have every one of the group's trials, and at least 2 trials."""
+    rel = rec["reliability"]
+    if not rel["enabled"]:
+        return
+    groups, name = rec["groups"], rel["group"]
+    if name not in groups:
+        raise ConfigError(
+            f"config key recordings.reliability.group: value {show_value(name)} is not a recordings group; "
+            f"allowed: {', '.join(groups)} (or recordings.reliability.enabled: false for no reliability study)"
+        )
+    entries = entries_from_config(groups[name]["files"], base_dir)
+    trials = sorted({str(e.trial) for e in entries})
+    by_subject: dict = {}
+    for e in entries:
+        by_subject.setdefault(e.subject, set()).add(str(e.trial))
+    complete = [s for s, t in by_subject.items() if t == set(trials)]
+    if len(trials) < 2 or len(complete) < 2:
+        raise ConfigError(
+            f"config key recordings.reliability.group: group {show_value(name)} has {len(complete)} subjects with "
+            f"every one of its trials ({', '.join(trials)}); allowed: a group with at least 2 subjects with 2 or "
+            "more trials each"
+        )
+
+
 def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     """Validate ``config`` and return the :class:`Study` it defines.
 
@@ -750,4 +777,5 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     config["human_data"] = human_groups(config, Path(base_dir), centers)
     if config.get("recordings"):
         check_recordings(config["recordings"], config["body_models"], Path(base_dir))
+        check_reliability(config["recordings"], Path(base_dir))
     return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config)
