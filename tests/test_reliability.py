@@ -33,6 +33,7 @@ from dipbalance.fit.engine import FitProblem
 from dipbalance.fit.model import FitGrid
 from dipbalance.fit.recordings import PARAMS, SCORING, FitSettings, GroupBody, fit_curve, recording_model
 from dipbalance.fit.reliability import (
+    FIT_COLUMNS,
     LegRecord,
     ReliabilitySettings,
     record_fits,
@@ -205,7 +206,7 @@ def test_record_fits_match_closed_form_curves_and_are_the_group_fit_of_each_curv
     for i, (b, s, o) in enumerate(truth):
         ratio = model.ratio(b, [s], o)[0]
         rows += [
-            {"estimator": "bandpass", "length_s": 60.0, "record": f"r{i}", "subject": f"S{i}", "trial": 0,
+            {"estimator": "bandpass", "length_s": 60.0, "group": "g", "record": f"r{i}", "subject": f"S{i}", "trial": 0,
              "leg": "left", "f_hz": fk, "ip_ratio": v}
             for fk, v in zip(f, ratio)
         ]  # fmt: skip
@@ -232,8 +233,8 @@ def _known_icc_tables(n: int, rho: float, seed: int) -> pd.DataFrame:
             for j in range(3):
                 for b, f in enumerate((1.0, 2.0)):
                     v = 0.5 + s[i, b] + rng.normal()
-                    rows.append(dict(estimator="e", length_s=length, record=f"r{i}_{j}", subject=f"S{i:03d}", trial=j,
-                                     leg="left", f_hz=f, ip_ratio=v))  # fmt: skip
+                    ids = dict(group="g", record=f"r{i}_{j}", subject=f"S{i:03d}", trial=j, leg="left")
+                    rows.append(dict(estimator="e", length_s=length, **ids, f_hz=f, ip_ratio=v))
     rows += [dict(rows[0], subject="lone", record="lone", trial=t) for t in (0, 1)]
     rows += [dict(rows[0], subject="gap", record=f"g{t}", trial=t, ip_ratio=(0.5, np.nan, 0.5)[t]) for t in (0, 1, 2)]
     return pd.DataFrame(rows)
@@ -243,9 +244,8 @@ def test_tables_estimate_a_known_icc_with_the_same_subjects_at_every_length():
     n, rho = 400, 0.6
     curves = _known_icc_tables(n, rho, 12)
     sway = curves[curves["f_hz"] == 1.0].rename(columns={"ip_ratio": "cop_velocity"}).drop(columns=["f_hz"])
-    fits = pd.DataFrame(columns=["estimator", "length_s", "record", "subject", "trial", "leg", "beta", "sigma_r",
-                                 "omega", "rmse", "at_bound"])  # fmt: skip
-    s = ReliabilitySettings("g", (10.0, 60.0), 200, 1, 0.95, (0.7, 0.8))
+    fits = pd.DataFrame(columns=FIT_COLUMNS)
+    s = ReliabilitySettings((10.0, 60.0), 200, 1, 0.95, (0.7, 0.8))
     t = reliability_tables(curves, sway, fits, s)
     bands, curve = t["bands"], t["curve"]
     assert (bands["n_subjects"] == n).all() and (bands["n_trials"] == 3).all() and len(bands) == 4
@@ -280,7 +280,7 @@ def test_shortest_length_is_the_first_from_which_every_longer_length_reaches_the
 # ============================================================================ stages and bad input
 def _leg(n_samples: int) -> LegRecord:
     z = np.zeros(n_samples)
-    return LegRecord("x/rec.parquet", "rec", "S1", "0", "left", 100.0, 1.7, z, z + 700.0, z)
+    return LegRecord("x/rec.parquet", "g", "rec", "S1", "0", "left", 100.0, 1.7, z, z + 700.0, z)
 
 
 def test_a_trial_length_longer_than_a_record_is_one_line_naming_the_file():

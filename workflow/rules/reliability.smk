@@ -8,9 +8,10 @@ RELIABILITY = RECORDINGS["reliability"] if RECORDINGS and RECORDINGS["reliabilit
 if RELIABILITY:
     REL_GROUP = RELIABILITY["group"]
     REL_DIR = f"results/recordings/{REL_GROUP}"
-    # what every reliability stage after the records reads of recordings.reliability (all but enabled)
-    REL_KEYS = "reliability.group reliability.trial_lengths reliability.n_boot reliability.seed"
-    REL_KEYS += " reliability.confidence reliability.targets"
+    # what the tables and the report read of recordings.reliability (not the group: theirs is in the tables)
+    REL_KEYS = (
+        "reliability.trial_lengths reliability.n_boot reliability.seed reliability.confidence reliability.targets"
+    )
     REL_TABLES = ["results/tables/reliability.csv", "results/tables/reliability_curve.csv"]
     # the legs of the records' curves (dipbalance.pipeline.recordings.leg_signals): the group's, or their sum; one
     # fit job per leg, so that the fits, the longest step, share the cores

@@ -50,7 +50,7 @@ __all__ = [
     "shortest_length",
 ]
 
-RECORD = ["record", "subject", "trial", "leg"]
+RECORD = ["group", "record", "subject", "trial", "leg"]
 #: Columns of the per-record tables: IP ratio per band, CoP velocity, fitted parameters.
 CURVE_COLUMNS = ["estimator", "length_s", *RECORD, "f_hz", "ip_ratio"]
 SWAY_COLUMNS = ["length_s", *RECORD, "cop_velocity"]
@@ -65,6 +65,7 @@ class LegRecord:
     :func:`dipbalance.core.recordings.record_ip_ratio`, and what identifies it."""
 
     path: str
+    group: str
     record: str
     subject: str
     trial: str
@@ -100,10 +101,10 @@ def trial_lengths(values) -> tuple:
 
 @dataclass(frozen=True)
 class ReliabilitySettings:
-    """Config ``recordings.reliability``: the group, the trial lengths (s, ascending), the bootstrap's size and
-    seed, the intervals' level and the reliabilities whose trials needed are reported."""
+    """Config ``recordings.reliability`` as the tables read it: the trial lengths (s, ascending), the bootstrap's
+    size and seed, the intervals' level and the reliabilities whose trials needed are reported (the group is the
+    records', named in every table)."""
 
-    group: str
     trial_lengths: tuple
     n_boot: int
     seed: int
@@ -113,7 +114,6 @@ class ReliabilitySettings:
     @classmethod
     def from_config(cls, rel: Mapping) -> ReliabilitySettings:
         return cls(
-            str(rel["group"]),
             trial_lengths(rel["trial_lengths"]),
             int(rel["n_boot"]),
             int(rel["seed"]),
@@ -123,7 +123,7 @@ class ReliabilitySettings:
 
 
 def _ids(leg: LegRecord) -> dict:
-    return {"record": leg.record, "subject": leg.subject, "trial": leg.trial, "leg": leg.leg}
+    return {k: getattr(leg, k) for k in RECORD}
 
 
 def length_curves(name: str, legs: Sequence[LegRecord], estimator: RecordingSettings, lengths) -> pd.DataFrame:
@@ -137,7 +137,7 @@ def length_curves(name: str, legs: Sequence[LegRecord], estimator: RecordingSett
                 f, ratio = record_ip_ratio(cut.fap, cut.fvert, cut.cop, cut.fs, cut.height_m, estimator)
             except RecordingError as err:
                 raise RecordingError(f"recording {leg.path}, leg {leg.leg!r}, first {length:g} s: {err}") from None
-            head = {"estimator": name, "length_s": float(length), **_ids(leg)}
+            head = {"estimator": name, "length_s": float(length), **_ids(leg)}  # CURVE_COLUMNS' order
             rows += [{**head, "f_hz": float(fk), "ip_ratio": float(v)} for fk, v in zip(f, ratio)]
     return pd.DataFrame(rows, columns=CURVE_COLUMNS)
 
@@ -232,7 +232,7 @@ def _measure_rows(table: pd.DataFrame, measure: str, head: dict, s: ReliabilityS
     rows = []
     for j, length in enumerate(sorted(table["length_s"].unique())):
         r = reliability(y[j], idx, s.confidence)
-        row = {"measure": measure, **head, "length_s": float(length), "n_subjects": r.n, "n_trials": r.k}
+        row = {**head, "measure": measure, "length_s": float(length), "n_subjects": r.n, "n_trials": r.k}
         row |= {**_values(r), **_needed(r.icc_a1, s.targets)}
         row["n_at_bound"] = 0 if bound is None else int(bound.str.split(",").map(lambda b: measure in b).sum())
         rows.append(row)
@@ -248,14 +248,14 @@ def reliability_tables(
     its lower limit, ``trials_<target>_lo``), ``measures`` (per measure, leg and length: the CoP velocity and
     each fitted parameter, with the number of records whose parameter is at a bound)."""
     bands, curve, measures = [], [], []
-    for (est, leg), block in curves.groupby(["estimator", "leg"], sort=False):
-        b, c = _curve_rows(block, {"estimator": est, "leg": leg}, settings)
+    for (group, est, leg), block in curves.groupby(["group", "estimator", "leg"], sort=False):
+        b, c = _curve_rows(block, {"group": group, "estimator": est, "leg": leg}, settings)
         bands, curve = bands + b, curve + c
-    for leg, block in sway.groupby("leg", sort=False):
-        measures += _measure_rows(block, COP_VELOCITY, {"estimator": "none", "leg": leg}, settings)
-    for (est, leg), block in fits.groupby(["estimator", "leg"], sort=False):
+    for (group, leg), block in sway.groupby(["group", "leg"], sort=False):
+        measures += _measure_rows(block, COP_VELOCITY, {"group": group, "estimator": "none", "leg": leg}, settings)
+    for (group, est, leg), block in fits.groupby(["group", "estimator", "leg"], sort=False):
         for p in PARAMS:
-            head = {"estimator": est, "leg": leg}
+            head = {"group": group, "estimator": est, "leg": leg}
             measures += _measure_rows(block, p, head, settings, block["at_bound"].fillna("").astype(str))
     return {"bands": pd.DataFrame(bands), "curve": pd.DataFrame(curve), "measures": pd.DataFrame(measures)}
 

@@ -46,9 +46,9 @@ __all__ = [
 TABLES = {"bands": "reliability.csv", "curve": "reliability_curve.csv", "measures": "reliability_measures.csv"}
 
 
-def _leg_record(r: Record, leg: str, fap, fvert, cop) -> LegRecord:
+def _leg_record(group: str, r: Record, leg: str, fap, fvert, cop) -> LegRecord:
     e = r.entry
-    return LegRecord(str(e.path), Path(e.path).stem, e.subject, e.trial, leg, r.fs, e.height_m, fap, fvert, cop)
+    return LegRecord(str(e.path), group, Path(e.path).stem, e.subject, e.trial, leg, r.fs, e.height_m, fap, fvert, cop)
 
 
 def run_reliability_records(
@@ -65,10 +65,10 @@ def run_reliability_records(
     for est_name, est in estimators.items():
         settings = RecordingSettings.from_config(est)
         # each analysed leg of every record, or the legs' sum (settings.legs)
-        legs = [_leg_record(r, *s) for r in records for s in leg_signals(r, group.legs, settings)]
+        legs = [_leg_record(name, r, *s) for r in records for s in leg_signals(r, group.legs, settings)]
         parts.append(length_curves(est_name, legs, settings, lengths))
     curves = pd.concat(parts, ignore_index=True)
-    sway = cop_velocities([_leg_record(r, leg, *r.legs[leg]) for r in records for leg in group.legs], lengths)
+    sway = cop_velocities([_leg_record(name, r, leg, *r.legs[leg]) for r in records for leg in group.legs], lengths)
     write_table(curves, out_curves, metadata={"group": name, "estimators": dict(estimators)})
     write_table(sway, out_sway, metadata={"group": name})
     return curves, sway

@@ -103,11 +103,11 @@ def reliability_markdown(
     bands: pd.DataFrame, curve: pd.DataFrame, measures: pd.DataFrame, settings: ReliabilitySettings, source: str
 ) -> str:
     """The section as Markdown (first line its ``#`` title): the study tables, the settings they were made
-    with (``recordings.reliability``) and the group's ``source``."""
+    with (``recordings.reliability``) and the source of their group."""
     intro = fill(
         "reliability",
         "intro",
-        group=settings.group,
+        group=", ".join(dict.fromkeys(curve["group"].astype(str))),
         source=source,
         n_subjects=int(curve["n_subjects"].min()),
         n_trials=int(curve["n_trials"].min()),
