@@ -264,6 +264,13 @@ def test_tables_estimate_a_known_icc_with_the_same_subjects_at_every_length():
     np.testing.assert_allclose(m["icc_a1_lo"], b1["icc_a1_lo"], rtol=1e-12)
 
 
+def test_tables_of_fewer_than_two_complete_subjects_are_one_error_naming_the_leg():
+    curves = _known_icc_tables(1, 0.5, 13)  # one complete subject, one without trial 2, one with a NaN
+    s = ReliabilitySettings((10.0, 60.0), 100, 1, 0.95, (0.8,))
+    with pytest.raises(RecordingError, match="reliability of group g, estimator e, leg left: 1 subjects with every"):
+        reliability_tables(curves, curves.iloc[:0], pd.DataFrame(columns=FIT_COLUMNS), s)
+
+
 def test_shortest_length_is_the_first_from_which_every_longer_length_reaches_the_target():
     curve = pd.DataFrame(
         {

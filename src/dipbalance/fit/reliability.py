@@ -160,7 +160,7 @@ def record_fits(curves: pd.DataFrame, body: GroupBody, settings: FitSettings, le
     (:func:`~dipbalance.fit.recordings.at_bound`): :data:`FIT_COLUMNS`."""
     rows = []
     for name, d in curves[curves["length_s"] == float(length)].groupby("estimator", sort=False):
-        wide = d.pivot_table(index=RECORD, columns="f_hz", values="ip_ratio", sort=True)
+        wide = d.pivot(index=RECORD, columns="f_hz", values="ip_ratio").sort_index()
         model = recording_model(body, settings.alpha, wide.columns.to_numpy(float))
         problem = FitProblem(model, settings.grid, wide.to_numpy(float), SCORING)
         search, cells = grid_search(problem), problem.grid_curves()
@@ -199,7 +199,11 @@ def _curve_rows(block: pd.DataFrame, head: dict, s: ReliabilitySettings) -> tupl
     """Per-band and whole-curve rows of one estimator and leg."""
     y, subjects = _complete(block, "ip_ratio", ["length_s", "f_hz"])  # (lengths, bands, n, k)
     if len(subjects) < 2:
-        raise ValueError(f"reliability of {head}: {len(subjects)} subjects with every trial; at least 2 needed")
+        where = ", ".join(f"{k} {v}" for k, v in head.items())
+        raise RecordingError(
+            f"reliability of {where}: {len(subjects)} subjects with every trial finite in every band at every length; "
+            "at least 2 needed"
+        )
     idx = bootstrap_indices(len(subjects), s.n_boot, s.seed)
     freqs, bands, curve = sorted(block["f_hz"].unique()), [], []
     for j, length in enumerate(sorted(block["length_s"].unique())):
