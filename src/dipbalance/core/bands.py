@@ -1,7 +1,8 @@
 """Frequency layouts and estimator settings: the analysis bands (0.2-Hz bands, 0.5-7.9 Hz) and the
 band-pass estimator's settings (:class:`IPSettings`, :mod:`dipbalance.core.ip`), the comparison windows,
 the bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectral`) and those of the
-recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`).
+recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`), with the length a
+record needs for it (:meth:`RecordingSettings.check_length`) and the source's MATLAB trimming it rests on.
 
 numpy only: the workflow validates the config with these at every start, before any job runs, and
 importing scipy.signal would lengthen each start (docs/speed.md).
@@ -13,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from .errors import RecordingError
 
 __all__ = [
     "band_centers",
@@ -26,6 +29,8 @@ __all__ = [
     "SOURCE_BANDS",
     "DETRENDS",
     "LEGS",
+    "matlab_round",
+    "matlab_trim",
 ]
 
 #: IP from the co-spectrum: principal eigenvector (total least squares) or regression of CoP on theta_F.
@@ -126,6 +131,23 @@ class IPSettings:
         return cls(**{f.name: analysis[f.name] for f in fields(cls)})
 
 
+def matlab_round(x: float) -> int:
+    """MATLAB's ``round``: halves away from zero (Python's ``round`` goes to even)."""
+    return int(np.sign(x) * np.floor(abs(x) + 0.5))
+
+
+def matlab_trim(n: int, fraction: float) -> slice:
+    """The 0-based slice of MATLAB's ``i0:(N - i0)`` (1-based, inclusive), ``i0 = round(fraction N)``.
+
+    ``i0 = 0`` (MATLAB would fail on index 0) keeps the whole record. ``N = 100, fraction = 0.06``:
+    ``i0 = 6``, MATLAB samples 6 ... 94, i.e. ``slice(5, 94)`` (89 samples).
+    """
+    i0 = matlab_round(fraction * n)
+    if i0 == 0:
+        return slice(0, n)
+    return slice(i0 - 1, n - i0)
+
+
 ESTIMATORS = ("bandpass", "cospectral")
 SLOPES = ("regression", "principal_axis")
 DETRENDS = ("none", "mean", "linear")
@@ -196,6 +218,28 @@ class RecordingSettings:
     def centers(self) -> np.ndarray:
         """Band centres (Hz)."""
         return self.bands.centers()
+
+    def filter_padlen(self) -> int:
+        """``filtfilt``'s pad length for the bands' Butterworth band-pass of order ``N``, whose ``b`` and ``a``
+        have ``2 N + 1`` coefficients each: MATLAB's ``3 (2 N + 1 - 1)`` or scipy's default ``3 (2 N + 1)``."""
+        n_coef = 2 * self.bands.filter_order + 1
+        return 3 * (n_coef - 1) if self.padlen == "matlab" else 3 * n_coef
+
+    def check_length(self, n: int, fs: float) -> None:
+        """Raise :class:`~dipbalance.core.errors.RecordingError` unless a record of ``n`` samples at ``fs`` Hz
+        keeps ``min_cycles`` cycles of the lowest band's lower edge after trimming (:func:`matlab_trim`) and is
+        longer than the filter's pad (:meth:`filter_padlen`): the band-pass estimator's requirement, checked by
+        the estimator and, from the record's length and rate alone, before any job runs."""
+        kept = matlab_trim(n, self.trim_fraction)
+        n_kept = kept.stop - kept.start
+        f_low = float(self.centers()[0]) - self.bands.bandwidth / 2
+        need = int(np.ceil(self.min_cycles * fs / f_low))
+        pad = self.filter_padlen()
+        if n <= pad or n_kept < need:
+            raise RecordingError(
+                f"{n} samples ({n / fs:g} s at {fs:g} Hz) keep {n_kept} after trimming; the lowest band "
+                f"({f_low:g} Hz) needs at least {need} ({self.min_cycles:g} cycles) and the filter more than {pad}"
+            )
 
     @classmethod
     def from_config(cls, section: Mapping) -> RecordingSettings:

@@ -34,8 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from .bands import DETRENDS, ESTIMATORS, LEGS, SLOPES, SOURCE_BANDS, RecordingSettings
-from .errors import RecordingError
+from .bands import DETRENDS, ESTIMATORS, LEGS, SLOPES, SOURCE_BANDS, RecordingSettings, matlab_round, matlab_trim
 from .ip import principal_slope_ip, window
 from .spectral import cross_spectra, ip_from_cross_spectra
 
@@ -77,23 +76,6 @@ def sum_legs(fap: Sequence, fvert: Sequence, cop: Sequence) -> tuple[np.ndarray,
     return fap.sum(axis=0), net_fz, (fz * cp).sum(axis=0) / net_fz
 
 
-def matlab_round(x: float) -> int:
-    """MATLAB's ``round``: halves away from zero (Python's ``round`` goes to even)."""
-    return int(np.sign(x) * np.floor(abs(x) + 0.5))
-
-
-def matlab_trim(n: int, fraction: float) -> slice:
-    """The 0-based slice of MATLAB's ``i0:(N - i0)`` (1-based, inclusive), ``i0 = round(fraction N)``.
-
-    ``i0 = 0`` (MATLAB would fail on index 0) keeps the whole record. ``N = 100, fraction = 0.06``:
-    ``i0 = 6``, MATLAB samples 6 ... 94, i.e. ``slice(5, 94)`` (89 samples).
-    """
-    i0 = matlab_round(fraction * n)
-    if i0 == 0:
-        return slice(0, n)
-    return slice(i0 - 1, n - i0)
-
-
 def matlab_padlen(b: np.ndarray, a: np.ndarray) -> int:
     """Pad length of MATLAB's ``filtfilt``: ``3 (max(len a, len b) - 1)``."""
     return 3 * (max(len(a), len(b)) - 1)
@@ -122,18 +104,6 @@ def prepare(fap, fvert, cop, settings: RecordingSettings = RecordingSettings()) 
     return y[0], y[1]
 
 
-def _check_length(n: int, fs: float, settings: RecordingSettings, pad: int) -> None:
-    kept = matlab_trim(n, settings.trim_fraction)
-    n_kept = kept.stop - kept.start
-    f_low = float(settings.centers()[0]) - settings.bands.bandwidth / 2
-    need = int(np.ceil(settings.min_cycles * fs / f_low))
-    if n <= pad or n_kept < need:
-        raise RecordingError(
-            f"{n} samples ({n / fs:g} s at {fs:g} Hz) keep {n_kept} after trimming; the lowest band "
-            f"({f_low:g} Hz) needs at least {need} ({settings.min_cycles:g} cycles) and the filter more than {pad}"
-        )
-
-
 def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: RecordingSettings = RecordingSettings()):
     """IP height (m) per band of one prepared record (steps 3-5, before the CoM normalisation).
 
@@ -156,7 +126,7 @@ def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: Recor
         b, a = bandpass_ba(float(fc), settings.bands.bandwidth, settings.bands.filter_order, fs)
         pad = matlab_padlen(b, a) if settings.padlen == "matlab" else 3 * max(len(a), len(b))
         if i == 0:
-            _check_length(n, fs, settings, pad)
+            settings.check_length(n, fs)
         yf = filtfilt(b, a, y, axis=-1, padtype="odd", padlen=pad)[:, keep]
         yf = yf - yf.mean(axis=-1, keepdims=True)
         c_tt, c_pp, c_tp = (yf[0] @ yf[0]), (yf[1] @ yf[1]), (yf[0] @ yf[1])
