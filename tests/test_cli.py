@@ -41,12 +41,36 @@ def test_parquet_prints_metadata_schema_and_summary(tmp_path):
     assert "metadata:" not in _inspect(tmp_path / "plain.parquet")
 
 
+def test_text_categorical_and_boolean_columns_are_summarised_as_text(tmp_path):
+    """A text column that holds digits (a recording's ``trial``: "0", "1", "2") is text by its Parquet type: its
+    distinct values and the most frequent, not a min, mean and max; so are categorical and boolean columns."""
+    frame = pd.DataFrame(
+        {
+            "trial": ["0", "1", "0", "2", "0", None],
+            "leg": pd.Categorical(["dominant", "non-dominant"] * 3),
+            "excluded": [False, False, True, False, False, False],
+            "ip_ratio": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+        }
+    )
+    write_table(frame, tmp_path / "t.parquet")
+    out = _inspect(tmp_path / "t.parquet")
+    assert " ".join(_summary_line(out, "trial")) == 'trial text: 3 distinct; most frequent "0" (3 of 6); 1 empty'
+    assert " ".join(_summary_line(out, "leg")) == 'leg categorical: 2 distinct; most frequent "dominant" (3 of 6)'
+    assert " ".join(_summary_line(out, "excluded")) == "excluded boolean: 2 distinct; most frequent false (5 of 6)"
+    assert _summary_line(out, "ip_ratio")[1:] == ["1", "3.5", "6"]
+    # in a CSV file, the column types pandas reads: text and booleans as text
+    frame.to_csv(tmp_path / "t.csv", index=False)
+    out = _inspect(tmp_path / "t.csv")
+    assert " ".join(_summary_line(out, "leg")) == 'leg text: 2 distinct; most frequent "dominant" (3 of 6)'
+    assert " ".join(_summary_line(out, "excluded")) == "excluded boolean: 2 distinct; most frequent false (5 of 6)"
+
+
 def test_csv_table_prints_columns_and_summary(tmp_path):
     FRAME.to_csv(tmp_path / "t.csv", index=False)
     out = _inspect(tmp_path / "t.csv")
     assert "rows: 3" in out and "ip_ratio: float64" in out
     assert _summary_line(out, "f_center_hz")[1:] == ["0.5", "0.7", "0.9"]
-    assert "(non-numeric)" in " ".join(_summary_line(out, "pset"))
+    assert " ".join(_summary_line(out, "pset")) == 'pset text: 3 distinct; most frequent "a" (1 of 3)'
     # a human-data file: '#' lines are comments
     (tmp_path / "h.csv").write_text("# source\nf_center_hz,ip_ratio\n0.5,1.5\n0.7,1.2\n")
     assert "rows: 2" in _inspect(tmp_path / "h.csv")

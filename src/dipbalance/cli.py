@@ -1,7 +1,9 @@
 """Command line: ``python -m dipbalance inspect PATH``.
 
 ``inspect`` prints an artifact's metadata, schema and a per-column summary: a Parquet file (by its
-magic bytes), a CSV table or a JSON record (by the name's ending).
+magic bytes), a CSV table or a JSON record (by the name's ending). A number column is summarised by its
+min, mean and max; a text, categorical or boolean column (by its Parquet type, or its pandas type in a CSV
+file, never by whether its values read as numbers) by its distinct values and the most frequent one.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from .core.errors import ArtifactError, SimulationError
@@ -21,14 +24,33 @@ from .io import corrupt_message, read_json, read_metadata
 PARQUET_MAGIC = b"PAR1"
 
 
+def _text_summary(values) -> str:
+    """``distinct values; the most frequent (its count of all)`` of a text, categorical or boolean column (ties:
+    the first in sorted order); empty cells are counted apart."""
+    v = np.asarray(values, dtype=object)
+    present = np.array([x is not None and x == x for x in v], dtype=bool)  # x != x: NaN, pandas' empty cell
+    if not present.any():
+        return "(empty)"
+    names, counts = np.unique(
+        [json.dumps(x.item() if hasattr(x, "item") else x) for x in v[present]], return_counts=True
+    )
+    k = int(np.argmax(counts))
+    empty = f"; {int((~present).sum())} empty" if not present.all() else ""
+    return f"{len(names)} distinct; most frequent {names[k]} ({counts[k]} of {len(v)}){empty}"
+
+
 def _print_columns(columns, out) -> None:
-    """``name, min, mean, max`` of each ``(name, values)``; text columns say so."""
+    """``name, min, mean, max`` of each ``(name, values, kind)``; a column of kind ``text``, ``categorical`` or
+    ``boolean`` by :func:`_text_summary` instead."""
     print(f"{'column':<20}{'min':>14}{'mean':>14}{'max':>14}", file=out)
-    for name, values in columns:
+    for name, values, kind in columns:
+        if kind != "number":
+            print(f"{name:<20}  {kind}: {_text_summary(values)}", file=out)
+            continue
         try:
             v = np.asarray(values).astype(float)
         except (TypeError, ValueError):
-            print(f"{name:<20}{'(non-numeric)':>42}", file=out)
+            print(f"{name:<20}  {'(non-numeric)'}", file=out)
             continue
         if v.size == 0 or not np.any(np.isfinite(v)):
             print(f"{name:<20}{'(empty)':>42}", file=out)
@@ -36,9 +58,26 @@ def _print_columns(columns, out) -> None:
         print(f"{name:<20}{np.nanmin(v):>14.6g}{np.nanmean(v):>14.6g}{np.nanmax(v):>14.6g}", file=out)
 
 
+def _arrow_kind(t: pa.DataType) -> str:
+    if pa.types.is_dictionary(t):
+        return "categorical"
+    if pa.types.is_boolean(t):
+        return "boolean"
+    if pa.types.is_string(t) or pa.types.is_large_string(t):
+        return "text"
+    return "number"
+
+
+def _pandas_kind(dtype) -> str:
+    """The kind of a pandas column by its dtype: ``category``, bool (``b``), object or string (``O``), else number."""
+    if str(dtype) == "category":
+        return "categorical"
+    return {"b": "boolean", "O": "text"}.get(dtype.kind, "number")
+
+
 def inspect_parquet(path, out=sys.stdout) -> None:
     """Print metadata, schema and a short summary (rows, duration, per-column
-    min/mean/max) of a parquet artifact."""
+    summary: :func:`_print_columns`) of a parquet artifact."""
     meta = read_metadata(path)
     try:
         table = pq.read_table(path)
@@ -56,7 +95,8 @@ def inspect_parquet(path, out=sys.stdout) -> None:
     print("schema:", file=out)
     for field in table.schema:
         print(f"  {field.name}: {field.type}", file=out)
-    _print_columns(((n, table.column(n).to_numpy(zero_copy_only=False)) for n in table.column_names), out)
+    columns = ((f.name, table.column(f.name).to_numpy(zero_copy_only=False), _arrow_kind(f.type)) for f in table.schema)
+    _print_columns(columns, out)
 
 
 def inspect_csv(path, out=sys.stdout) -> None:
@@ -73,7 +113,7 @@ def inspect_csv(path, out=sys.stdout) -> None:
     print("columns:", file=out)
     for name, dtype in df.dtypes.items():
         print(f"  {name}: {dtype}", file=out)
-    _print_columns(df.items(), out)
+    _print_columns(((n, v.to_numpy(), _pandas_kind(v.dtype)) for n, v in df.items()), out)
 
 
 def inspect_json(path, out=sys.stdout) -> None:
