@@ -172,6 +172,7 @@ delay_study:
 # each subject's curve, and the comparisons (results/tables/poststroke_*.csv, results/figures/fig_poststroke.*,
 # results/report/poststroke.md). The estimator and fit settings below are the source's (also the schema defaults).
 recordings:
+  on_bad_record: error        # a bad record stops the run before any job | skip: left out, listed
   estimator:
     estimator: bandpass       # bandpass (the source's filter method) | cospectral
     bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}   # 11 bands

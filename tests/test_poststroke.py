@@ -137,7 +137,7 @@ def test_missing_record_and_missing_height_are_named(tmp_path):
     rec = ROOT / "config/recordings/poststroke/poststroke/stroke_0.parquet"
     for rows, pattern in (
         (f"S,0,{tmp_path}/gone.parquet,1.7\n", r"recording .*gone\.parquet \(subject 'S'\) does not exist"),
-        (f"S,0,{rec},\n", r"m\.csv: row 2 \(subject 'S'\) has height_m ''"),
+        (f"S,0,{rec},\n", r"m\.csv: line 2 \(subject 'S'\) has height_m ''"),
     ):
         m = _manifest_copy(tmp_path, rows)
         cfg = _with(lambda r, m=m: r["groups"]["paretic"]["files"].update(manifest=str(m)))
@@ -162,13 +162,14 @@ def test_a_glob_of_the_raw_text_files_gives_the_ip_of_the_parquet_copies(tmp_pat
 
     spec = _check(_with(to_glob))["recordings"]
     settings = RecordingSettings.from_config(spec["estimator"])
-    text = stage.run_recording_ip("paretic", spec["groups"]["paretic"], spec["estimator"], tmp_path / "a.parquet", ROOT)
+    text = stage.run_recording_ip("paretic", spec["groups"]["paretic"], spec, tmp_path / "a.parquet", None, ROOT)
     assert set(text["subject"]) == {"Stroke 3"}
     full = stage.RecordingGroup(
         "paretic",
         str(ROOT / "config/recordings/poststroke/poststroke.csv"),
-        stage.RecordingGroup.from_config("p", _check(TINY)["recordings"]["groups"]["paretic"]).source,
+        stage.RecordingGroup.from_config("p", _check(TINY)["recordings"]["groups"]["paretic"], spec).source,
         ("paretic",),
+        "error",
     )
     ref = stage.group_ip_trials(full, settings, tmp_path / "c.parquet")
     np.testing.assert_array_equal(text["ip_ratio"], ref[ref["subject"] == "Stroke 3"]["ip_ratio"])
@@ -279,4 +280,9 @@ def test_tiny_study_poststroke_artifacts(tiny_study):
     assert (cmp.loc[cmp.comparison == "paired", "n_pairs"] == 3).all() and len(cmp) == 9
     section = (wd / "results/report/poststroke.md").read_text()
     assert section.splitlines()[0] in (wd / "results/report/reproduction.md").read_text()
+    # no record is bad: the skipped tables hold their header only, and the report no such subsection
+    header = ",".join(stage.SKIPPED_COLUMNS) + "\n"
+    assert (wd / "results/tables/recording_skipped.csv").read_text() == header
+    assert all((wd / f"results/recordings/{g}/skipped.csv").read_text() == header for g in names)
+    assert "Records left out" not in section
     assert (wd / "results/figures/fig_poststroke.png").stat().st_size > 10_000

@@ -80,11 +80,11 @@ def test_file_name_pattern(tmp_path):
         r"Control (?P<subject>\d+) trial (?P<trial>\d+)\.txt",
         heights,
         "Control {subject}",
-    )
+    ).entries
     assert (got[0].subject, got[0].trial, got[0].height_m) == ("Control 4", "0", 1.6)
     with pytest.raises(RecordingError, match="has no height"):
         entries_from_pattern([tmp_path / "Stroke 3.txt"], r"Stroke (?P<subject>\d+)\.txt", {}, "Stroke {subject}")
-    with pytest.raises(RecordingError, match="does not match the pattern"):
+    with pytest.raises(RecordingError, match=r"Stroke 3\.txt: no file name matches the pattern 'Control"):
         entries_from_pattern([tmp_path / "Stroke 3.txt"], r"Control (?P<subject>\d+)\.txt", heights)
 
 
@@ -110,22 +110,26 @@ def test_comma_separated_text(tmp_path):
 @pytest.mark.parametrize(
     "edit,match",
     [
-        (lambda c: c.pop("paretic CPap (m)"), r"no column \['paretic CPap \(m\)'\]; columns found: \['time \(s\)'"),
+        (
+            lambda c: c.pop("paretic CPap (m)"),
+            r"bad\.txt has no column \['paretic CPap \(m\)'\] in its header \(line 1\); columns found: \['time \(s\)'",
+        ),
         (
             lambda c: c["time (s)"].__setitem__(50, c["time (s)"][49]),
-            r"time does not increase at row 51 \(0\.49 s then 0\.49 s\)",
+            r"bad\.txt: line 52: time does not increase \(0\.49 s then 0\.49 s\)",
         ),
         (
             lambda c: c["time (s)"].__setitem__(slice(100, None), c["time (s)"][100:] + 0.005),
-            r"non-uniform time at row 101 \(t = 1\.005 s",
+            r"bad\.txt: line 102 \(t = 1\.005 s\): time step 0\.015 s \(from 0\.99 s\), the record's median step "
+            r"0\.01 s: non-uniform time",
         ),
         (
             lambda c: c["non-paretic Fap (N)"].__setitem__(10, np.nan),
-            r"non-paretic Fap \(N\) is nan in row 11 \(t = 0\.1 s\)",
+            r"bad\.txt: line 12 \(t = 0\.1 s\): non-paretic Fap \(N\) is 'nan'; finite numbers required",
         ),
         (
             lambda c: c["paretic Fvert (N)"].__setitem__(200, -1.0),
-            r"leg 'paretic' vertical force -1 N <= 0 in row 201 \(t = 2 s\)",
+            r"bad\.txt: line 202 \(t = 2 s\): leg 'paretic' vertical force -1 N <= 0: the foot is off its plate",
         ),
     ],
 )
@@ -155,7 +159,7 @@ def test_bad_parquet_and_height(tmp_path):
 def test_manifest_without_height(tmp_path):
     m = tmp_path / "m.csv"
     m.write_text("subject,trial,path,height_m\nA,0,a.txt,1.7\nB,0,b.txt,\n")
-    with pytest.raises(RecordingError, match=r"m.csv: row 3 \(subject 'B'\) has height_m ''"):
+    with pytest.raises(RecordingError, match=r"m.csv: line 3 \(subject 'B'\) has height_m ''"):
         read_manifest(m)
     m.write_text("subject,trial,file\nA,0,a.txt\n")
     with pytest.raises(RecordingError, match=r"columns \['subject', 'trial', 'file'\]; required"):

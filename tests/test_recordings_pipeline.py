@@ -22,7 +22,7 @@ from dipbalance.recordings_io import write_record_parquet as write_parquet
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "config/recordings/poststroke/poststroke.csv"
 SOURCE = RecordingSource("parquet", POSTSTROKE_LEGS)
-PARETIC = stage.RecordingGroup("paretic", str(MANIFEST), SOURCE, ("paretic",))
+PARETIC = stage.RecordingGroup("paretic", str(MANIFEST), SOURCE, ("paretic",), "error")
 SMALL = FitGrid(beta=(0.1, 0.3, 0.7, 1.6), sigma_r=(0.5, 0.9, 2.0), omega=(-0.9, 0.0, 0.9))
 
 
@@ -49,7 +49,7 @@ def test_ip_trials_table(paretic):
 
 
 def test_sum_of_legs(tmp_path):
-    both = stage.RecordingGroup("both", str(MANIFEST), SOURCE, ("paretic", "non-paretic"))
+    both = stage.RecordingGroup("both", str(MANIFEST), SOURCE, ("paretic", "non-paretic"), "error")
     df = stage.group_ip_trials(both, RecordingSettings(legs="sum"), tmp_path / "ip.parquet")
     assert set(df["leg"]) == {"sum"} and len(df) == 12 * 11
     e = read_manifest(MANIFEST)[0]
@@ -63,7 +63,7 @@ def test_too_short_record_names_its_file(tmp_path):
     cols = read_columns(ROOT / "config/recordings/poststroke/poststroke/stroke_0.parquet", "parquet")
     write_parquet(tmp_path / "short.parquet", {k: v[:500] for k, v in cols.items()}, {"source": "test"})
     (tmp_path / "m.csv").write_text("subject,trial,path,height_m\nS,0,short.parquet,1.7\n")
-    g = stage.RecordingGroup("x", str(tmp_path / "m.csv"), SOURCE, ("paretic",))
+    g = stage.RecordingGroup("x", str(tmp_path / "m.csv"), SOURCE, ("paretic",), "error")
     with pytest.raises(RecordingError, match=r"short.parquet, leg 'paretic': 500 samples .* lowest band"):
         stage.group_ip_trials(g, RecordingSettings(), tmp_path / "ip.parquet")
 

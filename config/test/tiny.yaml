@@ -67,6 +67,7 @@ delay_study:
   simulate: margins
   refit: {beta: [0.2, 0.3, 1.0], sigma_r: [0.5, 0.9, 1.5]}
 recordings:
+  on_bad_record: error
   estimator:
     estimator: bandpass
     bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}

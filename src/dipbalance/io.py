@@ -38,6 +38,7 @@ __all__ = [
     "read_table",
     "read_human_curve",
     "read_human_subjects",
+    "read_csv_rows",
     "corrupt_message",
 ]
 
@@ -172,7 +173,7 @@ def read_table(path):
 FREQ_COLUMNS = ("f_center_hz", "f_hz")
 
 
-def _read_csv_rows(path, key) -> tuple[list[str], list[list[str]], list[int]]:
+def read_csv_rows(path, key) -> tuple[list[str], list[list[str]], list[int]]:
     """Header, data rows and each data row's line in the file (1-based, as an editor numbers them;
     ``#`` comment lines and blank lines are skipped but counted)."""
     try:
@@ -261,7 +262,7 @@ def read_human_curve(path, freqs, what: str = "bands", key: str | None = None) -
     the csv module and numpy: the workflow checks the file before any job runs.
     """
     key = _file_key(path, key, "human_data")
-    header, body, lines = _read_csv_rows(path, key)
+    header, body, lines = read_csv_rows(path, key)
     cols = _columns(header, key, ["ip_ratio"])
     v, f = _numbers(body, cols, key, lines, header).T
     if len(body) != len(freqs):
@@ -304,7 +305,7 @@ def read_human_subjects(path, freqs, as_frame: bool = True, key: str | None = No
     analysed.
     """
     key = _file_key(path, key, "human_data subjects")
-    header, body, lines = _read_csv_rows(path, key)
+    header, body, lines = read_csv_rows(path, key)
     cols = _columns(header, key, ["subject", "trial", "ip_ratio"])
     a = _numbers(body, cols, key, lines, header, allow_nan=(2,))
     if len(a) == 0:

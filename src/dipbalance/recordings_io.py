@@ -7,21 +7,30 @@ force ``Fvert`` (N) and the anterior-posterior centre of pressure ``CPap`` (m) a
 Where the columns are is a :class:`RecordingSource`: a column name per quantity and leg (text and
 Parquet), or a force platform per leg (C3D, read with ``ezc3d``, which computes the centre of
 pressure from the platform's forces, moments and origin). Every problem raises
-:class:`~dipbalance.core.errors.RecordingError` naming the file and the row or time:
-a missing column (with the columns found), a non-increasing or non-uniform time column, a NaN or
-infinite sample, a leg's ``Fvert <= 0`` (a foot off its plate), mixed rates in a group, a subject
-without a height, an unreadable file.
+:class:`~dipbalance.core.errors.RecordingError` naming the file, the sample (in a text file the line an
+editor shows, the header being line 1; in Parquet the row, in C3D the frame) with its time, the value and
+what is allowed: an empty file or a header without data, a missing column (with the columns found), text
+where a number belongs, a NaN or infinite sample, a time that does not increase or is not uniform (against
+the record's median step), a leg's ``Fvert <= 0`` (a foot off its plate), mixed rates in a group, a subject
+without a height or with one that is not a height in metres (:func:`implausible`), an unreadable file.
+
+The config check looks at every record before any job runs (:func:`check_record`); a
+:class:`RecordCheckCache` keeps what each file's check found, keyed by the file's size and modification time,
+so that a start reads only the files that changed. A group's files are :func:`group_files`: its records,
+and the files its glob matches that are not records (a name the pattern does not match, the heights file).
 """
 
 from __future__ import annotations
 
-import csv
 import fnmatch
+import hashlib
 import json
+import math
 import re
 import struct
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
+from functools import cached_property
 from pathlib import Path
 
 import ezc3d
@@ -30,8 +39,8 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from .core.errors import RecordingError
-from .io import META_KEY, atomic_path, json_safe
+from .core.errors import ConfigError, RecordingError
+from .io import META_KEY, atomic_path, json_safe, read_csv_rows, write_json
 
 __all__ = [
     "FORMATS",
@@ -40,18 +49,28 @@ __all__ = [
     "RecordingSource",
     "RecordEntry",
     "Record",
+    "RecordSummary",
+    "Heights",
+    "GroupFiles",
+    "RecordCheckCache",
     "POSTSTROKE_LEGS",
     "CONTROLS_LEGS",
+    "PLAUSIBLE",
+    "implausible",
     "read_columns",
     "read_record",
+    "check_record",
     "read_manifest",
     "read_heights",
     "entries_from_pattern",
     "check_rates",
     "glob_files",
+    "group_files",
+    "on_bad_record",
     "write_record_parquet",
     "convert_text_to_parquet",
     "column_names",
+    "check_columns",
     "source_from_config",
     "entries_from_config",
 ]
@@ -124,12 +143,14 @@ CONTROLS_LEGS = _legs("dominant", "non-dominant")
 
 @dataclass(frozen=True)
 class RecordEntry:
-    """One record of a group: its file, subject, trial and the subject's height (m)."""
+    """One record of a group: its file, subject, trial and the subject's height (m), and where the height
+    was read (``height_from``: the manifest or heights file and its line; for messages)."""
 
     path: str
     subject: str
     trial: str
     height_m: float
+    height_from: str = ""
 
 
 @dataclass(frozen=True)
@@ -150,6 +171,35 @@ class Record:
     legs: dict
 
 
+@dataclass(frozen=True)
+class RecordSummary:
+    """What the check of one record found (:func:`check_record`): its entry, its samples and rate (Hz)."""
+
+    entry: RecordEntry
+    n: int
+    fs: float
+
+
+#: Plausible values of a person's height and mass: what the value must be, its range and unit, and the units
+#: (with their factor to the right one) that a value outside the range may have been given in.
+PLAUSIBLE = {
+    "height": ("a height in metres", (0.5, 2.5), "m", (("cm", 0.01), ("mm", 0.001), ("feet", 0.3048))),
+    "mass": ("a mass in kg", (10.0, 250.0), "kg", (("g", 0.001), ("lb", 0.45359237))),
+}
+
+
+def implausible(kind: str, value: float) -> str | None:
+    """Why ``value`` is not a person's height (m) or mass (kg) (``kind``: :data:`PLAUSIBLE`), naming the unit
+    it may be in; None if it is one. ``implausible("height", 162)`` is ``"is not a height in metres
+    (0.5-2.5 m): a height in cm?"``."""
+    what, (lo, hi), unit, others = PLAUSIBLE[kind]
+    x = float(value)
+    if math.isfinite(x) and lo <= x <= hi:
+        return None
+    guess = next((u for u, factor in others if lo <= x * factor <= hi), None)
+    return f"is not {what} ({lo:g}-{hi:g} {unit})" + (f": a {kind} in {guess}?" if guess else "")
+
+
 def _text_delimiter(path: Path) -> str:
     try:
         with open(path, newline="") as f:
@@ -159,34 +209,135 @@ def _text_delimiter(path: Path) -> str:
     return "\t" if "\t" in head else ","
 
 
-def read_columns(path, fmt: str, names: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class _Where:
+    """How one record's messages name a sample: in a text file the line an editor shows (the header is line 1,
+    blank lines count; pyarrow skips them) and the cell as written there; in Parquet the row, in C3D the frame;
+    with the sample's time where it is known. Only messages use it, so reading the lines again costs nothing
+    for a good record."""
+
+    path: Path
+    fmt: str
+    t: np.ndarray | None = None
+    time: str | None = None
+
+    @cached_property
+    def _lines(self) -> list[tuple[int, str]]:
+        with open(self.path, newline="") as f:
+            numbered = [(k, line.rstrip("\r\n")) for k, line in enumerate(f, start=1)]
+        return [(k, line) for k, line in numbered[1:] if line]
+
+    def at(self, i: int, time: bool = True) -> str:
+        """``"line 1502 (t = 15.01 s)"`` for data row ``i`` (0-based); without the time if ``time`` is false."""
+        place = (
+            f"line {self._lines[i][0]}" if self.fmt == "text" else f"{'frame' if self.fmt == 'c3d' else 'row'} {i + 1}"
+        )
+        if not time or self.t is None or not np.isfinite(self.t[i]):
+            return place
+        return f"{place} (t = {self.t[i]:g} s)"
+
+    def value(self, i: int, column: str, x) -> str:
+        """Sample ``x`` of column ``column`` in data row ``i``: as written in a text file, else the number."""
+        if self.fmt != "text":
+            return f"{x:g}" if isinstance(x, float) else repr(x)
+        cells = self._lines[i][1].split(_text_delimiter(self.path))
+        k = column_names(self.path, "text").index(column)
+        return repr(cells[k].strip()) if k < len(cells) else "missing"
+
+
+def _is_empty(path: Path) -> bool:
+    """Whether a text file holds nothing but white space (the first kilobyte decides: a header is shorter)."""
+    with open(path, "rb") as f:
+        return not f.read(1024).strip()
+
+
+def _empty(path: Path) -> RecordingError:
+    return RecordingError(f"recording {path}: the file is empty; a record needs a header line and one line per sample")
+
+
+def check_columns(path, fmt: str, want: Sequence[str], found: Sequence[str]) -> None:
+    """The error naming the columns of ``want`` that a recording does not have (``found``: its columns)."""
+    missing = [c for c in want if c not in found]
+    if missing:
+        where = " in its header (line 1)" if fmt == "text" else ""
+        raise RecordingError(f"recording {path} has no column {missing}{where}; columns found: {list(found)}")
+
+
+def _read_table(path: Path, fmt: str, as_text: bool = False) -> pa.Table:
+    """The file as an Arrow table (text: every column as strings if ``as_text``)."""
+    try:
+        if fmt != "text":
+            return pq.read_table(path)
+        if _is_empty(path):
+            raise _empty(path)
+        delimiter = _text_delimiter(path)
+        convert = pacsv.ConvertOptions()
+        if as_text:
+            names = column_names(path, fmt)
+            convert = pacsv.ConvertOptions(column_types={n: pa.string() for n in names}, strings_can_be_null=True)
+        return pacsv.read_csv(path, parse_options=pacsv.ParseOptions(delimiter=delimiter), convert_options=convert)
+    except pa.ArrowInvalid as e:
+        if "conversion error" in str(e) and not as_text:  # text where pyarrow's first block had numbers
+            return _read_table(path, fmt, as_text=True)
+        raise RecordingError(f"recording {path}: cannot be read as {fmt}: {e}") from None
+    except (OSError, pa.ArrowException) as e:
+        raise RecordingError(f"recording {path}: cannot be read as {fmt}: {e}") from None
+
+
+def _numbers(values: list) -> np.ndarray:
+    return np.array([np.nan if v is None else float(v) for v in values], dtype=np.float64)
+
+
+def _is_number(v) -> bool:
+    try:
+        float(v)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _as_numbers(path: Path, fmt: str, table: pa.Table, column: str, time: str | None) -> np.ndarray:
+    """A column as float64; one that does not hold numbers is an error naming its first cell that is not one (in
+    an empty column its first cell), with the line and the time of column ``time``."""
+    col = table.column(column)
+    if pa.types.is_floating(col.type) or pa.types.is_integer(col.type):
+        return col.to_numpy(zero_copy_only=False).astype(np.float64)
+    values = col.to_pylist()
+    bad = next((k for k, v in enumerate(values) if v is not None and not _is_number(v)), None)
+    if bad is None and not pa.types.is_null(col.type):  # numbers read as text, because another column holds text
+        return _numbers(values)
+    i = bad or 0
+    t = None
+    if time and time != column and time in table.column_names:
+        tv = table.column(time).to_pylist()
+        t = _numbers([v if _is_number(v) else None for v in tv])
+    where = _Where(path, fmt, t)
+    raise RecordingError(
+        f"recording {path}: {where.at(i)}: {column} is {where.value(i, column, values[i])}, not a number; "
+        "numbers required"
+    )
+
+
+def read_columns(path, fmt: str, names: Sequence[str] | None = None, time: str | None = None) -> dict[str, np.ndarray]:
     """All (or ``names``) columns of a text or Parquet recording as float64 arrays, in file order.
 
     Text: one header line, tab- or comma-separated (the header decides), numbers parsed with
-    correct rounding (pyarrow), so a float64 Parquet copy is bit-identical to the parsed text.
+    correct rounding (pyarrow), so a float64 Parquet copy is bit-identical to the parsed text. An empty file,
+    a header without data, a missing column or a cell that is not a number is a :class:`RecordingError`
+    naming the file (and the line, with the time of the column ``time`` where it is read).
     """
     path = Path(path)
-    try:
-        if fmt == "text":
-            opts = pacsv.ParseOptions(delimiter=_text_delimiter(path))
-            table = pacsv.read_csv(path, parse_options=opts)
-        else:
-            table = pq.read_table(path)
-    except (OSError, pa.ArrowException) as e:
-        raise RecordingError(f"recording {path}: cannot be read as {fmt}: {e}") from None
+    table = _read_table(path, fmt)
     found = [c.strip() for c in table.column_names]
     table = table.rename_columns(found)
+    if table.num_rows == 0:
+        what = "line 1 is its header and no data line follows" if fmt == "text" else "it has 0 rows"
+        raise RecordingError(
+            f"recording {path}: {what}; a record needs one {'line' if fmt == 'text' else 'row'} per sample"
+        )
     want = list(found if names is None else names)
-    missing = [c for c in want if c not in found]
-    if missing:
-        raise RecordingError(f"recording {path}: no column {missing}; columns found: {found}")
-    out = {}
-    for c in want:
-        col = table.column(c)
-        if not (pa.types.is_floating(col.type) or pa.types.is_integer(col.type)):
-            raise RecordingError(f"recording {path}: column {c!r} is {col.type}, not numbers")
-        out[c] = col.to_numpy(zero_copy_only=False).astype(np.float64)
-    return out
+    check_columns(path, fmt, want, found)
+    return {c: _as_numbers(path, fmt, table, c, time) for c in want}
 
 
 #: The C3D header's last-frame word when the file has more frames than 16 bits count (kept elsewhere then).
@@ -248,69 +399,150 @@ def _first(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0])
 
 
-def _check_time(path: Path, t: np.ndarray) -> float:
-    """The rate of a strictly increasing, uniform time column (s); rows count from 1 after the header."""
+def _check_time(where: _Where, t: np.ndarray) -> float:
+    """The rate (Hz) of a strictly increasing, uniform time column (s): every step within 0.1 % of the median
+    step (the mean would be pulled by a gap); the rate is that of the mean step, exact for a uniform record."""
+    path = where.path
     if len(t) < 2:
         raise RecordingError(f"recording {path}: {len(t)} sample(s); a record needs a time series")
-    dt = np.diff(t)
     if np.any(~np.isfinite(t)):
         i = _first(~np.isfinite(t))
-        raise RecordingError(f"recording {path}: time is {float(t[i])} in row {i + 1}; finite times required")
+        shown = where.value(i, where.time, t[i]) if where.fmt == "text" and where.time else f"{t[i]:g}"
+        raise RecordingError(f"recording {path}: {where.at(i, time=False)}: time is {shown}; finite times required")
+    dt = np.diff(t)
     if np.any(dt <= 0):
         i = _first(dt <= 0) + 1
         raise RecordingError(
-            f"recording {path}: time does not increase at row {i + 1} ({t[i - 1]:g} s then {t[i]:g} s)"
+            f"recording {path}: {where.at(i, time=False)}: time does not increase ({t[i - 1]:g} s then {t[i]:g} s); "
+            "times must increase strictly"
         )
-    step = (t[-1] - t[0]) / (len(t) - 1)
-    off = np.abs(dt - step) > 1e-3 * step
+    median = float(np.median(dt))
+    off = np.abs(dt - median) > 1e-3 * median
     if np.any(off):
         i = _first(off) + 1
         raise RecordingError(
-            f"recording {path}: non-uniform time at row {i + 1} (t = {t[i]:g} s: step {dt[i - 1]:g} s, "
-            f"the record's mean step {step:g} s); resample it first"
+            f"recording {path}: {where.at(i)}: time step {dt[i - 1]:g} s (from {t[i - 1]:g} s), the record's "
+            f"median step {median:g} s: non-uniform time; resample it first"
         )
-    return float(np.round(1.0 / step, 6))
+    return float(np.round((len(t) - 1) / (t[-1] - t[0]), 6))
 
 
-def _check_legs(path: Path, t, legs: Mapping, columns: Mapping) -> None:
+def _check_legs(where: _Where, legs: Mapping, columns: Mapping) -> None:
+    """Every sample of every leg finite, and each leg's ``Fvert > 0``."""
+    path = where.path
     for name, (fap, fvert, cop) in legs.items():
         for label, x in zip(columns[name], (fap, fvert, cop)):
-            if len(x) != len(t):
-                raise RecordingError(f"recording {path}: {label} has {len(x)} samples, time has {len(t)}")
             if not np.all(np.isfinite(x)):
                 i = _first(~np.isfinite(x))
-                raise RecordingError(f"recording {path}: {label} is {float(x[i])} in row {i + 1} (t = {t[i]:g} s)")
+                shown = where.value(i, label, x[i])
+                raise RecordingError(f"recording {path}: {where.at(i)}: {label} is {shown}; finite numbers required")
         if np.any(fvert <= 0):
             i = _first(fvert <= 0)
             raise RecordingError(
-                f"recording {path}: leg {name!r} vertical force {fvert[i]:g} N <= 0 in row {i + 1} "
-                f"(t = {t[i]:g} s): the foot is off its plate; a leg's Fvert must stay > 0"
+                f"recording {path}: {where.at(i)}: leg {name!r} vertical force {fvert[i]:g} N <= 0: the foot is off "
+                "its plate; a leg's Fvert must stay > 0"
             )
+
+
+def _read_legs(path: Path, source: RecordingSource) -> tuple[float, dict]:
+    """``(rate, {leg: (fap, fvert, cop)})`` of a record, checked (time, finite samples, ``Fvert > 0``)."""
+    if source.format == "c3d":
+        fs, legs = _c3d_legs(path, source.legs)
+        labels = {n: (f"{n} Fap", f"{n} Fvert", f"{n} CPap") for n in legs}
+        t = np.arange(len(next(iter(legs.values()))[0])) / fs
+        where = _Where(path, "c3d", t)
+        _check_time(where, t)
+    else:
+        labels = {n: (c.fap, c.fvert, c.cop) for n, c in source.legs.items()}
+        names = [source.time, *[c for v in labels.values() for c in v]]
+        cols = read_columns(path, source.format, names, time=source.time)
+        where = _Where(path, source.format, cols[source.time], source.time)
+        fs = _check_time(where, cols[source.time])
+        legs = {n: tuple(cols[c] for c in v) for n, v in labels.items()}
+    _check_legs(where, legs, labels)
+    return fs, legs
+
+
+def _check_height(entry: RecordEntry) -> None:
+    why = implausible("height", entry.height_m)
+    if why:
+        where = f" ({entry.height_from})" if entry.height_from else ""
+        raise RecordingError(
+            f"recording {entry.path}: subject {entry.subject!r} has height {entry.height_m:g}{where}, which {why}"
+        )
 
 
 def read_record(entry: RecordEntry, source: RecordingSource) -> Record:
     """Read and check one record (:class:`Record`); every problem is one :class:`RecordingError`."""
-    path = Path(entry.path)
-    if not (np.isfinite(entry.height_m) and entry.height_m > 0):
-        raise RecordingError(f"recording {path}: subject {entry.subject!r} has height {entry.height_m!r}; need > 0 m")
-    if source.format == "c3d":
-        fs, legs = _c3d_legs(path, source.legs)
-        t = np.arange(len(next(iter(legs.values()))[0])) / fs
-        labels = {n: (f"{n} Fap", f"{n} Fvert", f"{n} CPap") for n in legs}
-    else:
-        labels = {n: (c.fap, c.fvert, c.cop) for n, c in source.legs.items()}
-        cols = read_columns(path, source.format, [source.time, *[c for v in labels.values() for c in v]])
-        t = cols[source.time]
-        fs = _check_time(path, t)
-        legs = {n: tuple(cols[c] for c in v) for n, v in labels.items()}
-    if source.format == "c3d":
-        _check_time(path, t)
-    _check_legs(path, t, legs, labels)
+    _check_height(entry)
+    fs, legs = _read_legs(Path(entry.path), source)
     return Record(entry=entry, fs=fs, legs=legs)
 
 
-def check_rates(group: str, records: Iterable[Record]) -> float:
-    """The one sampling rate of a group's records; mixed rates are an error naming them."""
+class RecordCheckCache:
+    """What the check of each record's file found (its samples and rate, or its problem), kept between runs in
+    the JSON file ``path`` (none: in memory), keyed by the file's path, size and modification time and by the
+    columns read: a start reads only the files that changed. :meth:`save` writes the entries used since the
+    file was loaded (so it never keeps a stale one)."""
+
+    def __init__(self, path=None):
+        self.path, self.used, self.loaded = (Path(path) if path else None), {}, {}
+        if self.path is not None:
+            try:
+                loaded = json.loads(self.path.read_text())
+                self.loaded = loaded if isinstance(loaded, dict) else {}
+            except (OSError, ValueError):
+                pass  # none yet, or unreadable: every record is read
+
+    @staticmethod
+    def _key(path: Path, source: RecordingSource) -> str:
+        st = path.stat()
+        what = [str(path), st.st_size, st.st_mtime_ns, source.format, source.time]
+        what.append({k: asdict(v) for k, v in source.legs.items()})
+        return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()
+
+    def summary(self, path, source: RecordingSource) -> tuple[int, float]:
+        """``(samples, rate)`` of the record ``path`` read with ``source`` (:func:`read_record`'s checks of the
+        file); its problem, if it has one, as the :class:`RecordingError` its check raised."""
+        path = Path(path)
+        try:
+            key = self._key(path, source)
+        except OSError:
+            key = None  # not there: the check says so
+        hit = self.used.get(key) or self.loaded.get(key)
+        if not isinstance(hit, dict) or not ({"n", "fs"} <= set(hit) or "problem" in hit):
+            try:
+                fs, legs = _read_legs(path, source)
+                hit = {"n": len(next(iter(legs.values()))[0]), "fs": fs}
+            except RecordingError as e:
+                hit = {"problem": str(e)}
+        if key is not None:
+            self.used[key] = hit
+        if "problem" in hit:
+            raise RecordingError(hit["problem"])
+        return int(hit["n"]), float(hit["fs"])
+
+    def save(self) -> None:
+        if self.path is None or self.used == self.loaded:
+            return
+        try:
+            write_json(self.path, self.used)
+        except OSError:
+            pass  # a read-only project: the next start reads the records again
+
+
+def check_record(entry: RecordEntry, source: RecordingSource, cache: RecordCheckCache | None = None) -> RecordSummary:
+    """The checks of :func:`read_record` (height, columns, samples, time, ``Fvert``) of one record, without keeping
+    its data, through ``cache`` (a :class:`RecordCheckCache`) if given: its samples and rate, or the
+    :class:`RecordingError` that :func:`read_record` would raise."""
+    _check_height(entry)
+    n, fs = (cache or RecordCheckCache()).summary(entry.path, source)
+    return RecordSummary(entry, n, fs)
+
+
+def check_rates(group: str, records: Iterable) -> float:
+    """The one sampling rate of a group's records (:class:`Record` or :class:`RecordSummary`); mixed rates are an
+    error naming them."""
     rates: dict[float, list[str]] = {}
     for r in records:
         rates.setdefault(r.fs, []).append(Path(r.entry.path).name)
@@ -323,42 +555,59 @@ def check_rates(group: str, records: Iterable[Record]) -> float:
 
 
 def read_manifest(path) -> list[RecordEntry]:
-    """A manifest CSV with columns ``subject, trial, path, height_m`` (paths relative to the manifest)."""
+    """A manifest CSV with columns ``subject, trial, path, height_m`` (paths relative to the manifest; ``#`` lines
+    are comments); a height that is not a number is an error naming the manifest's line."""
     path = Path(path)
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(line for line in f if not line.lstrip().startswith("#")))
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise RecordingError(f"manifest {path}: cannot be read as CSV: {e}") from None
+        header, rows, lines = read_csv_rows(path, f"manifest {path}")
+    except ConfigError as e:
+        raise RecordingError(str(e)) from None
     need = ["subject", "trial", "path", "height_m"]
-    found = list(rows[0].keys()) if rows else []
-    if not rows or not set(need) <= set(found):
-        raise RecordingError(f"manifest {path}: columns {found}; required: {need} and one row per record")
+    if not rows or not set(need) <= set(header):
+        raise RecordingError(f"manifest {path}: columns {header}; required: {need} and one row per record")
     out = []
-    for i, r in enumerate(rows, start=2):
+    for line, cells in zip(lines, rows):
+        r = dict(zip(header, cells))
         try:
-            h = float(r["height_m"])
-        except (TypeError, ValueError):
+            h = float(r.get("height_m", ""))
+        except ValueError:
             h = float("nan")
-        if not (np.isfinite(h) and h > 0):
+        if not math.isfinite(h):
             raise RecordingError(
-                f"manifest {path}: row {i} (subject {r['subject']!r}) has height_m {r['height_m']!r}; "
-                "a height > 0 m is required"
+                f"manifest {path}: line {line} (subject {r.get('subject', '')!r}) has height_m "
+                f"{r.get('height_m', '')!r}; a height in metres is required"
             )
-        out.append(RecordEntry(str(path.parent / r["path"]), r["subject"].strip(), r["trial"].strip(), h))
+        where = f"manifest {path}, line {line}"
+        out.append(
+            RecordEntry(str(path.parent / r["path"].strip()), r["subject"].strip(), r["trial"].strip(), h, where)
+        )
     return out
 
 
-def read_heights(path) -> dict[str, float]:
+class Heights(dict):
+    """Subject heights (m) by label, as read from a heights file (:func:`read_heights`), with the file
+    (``path``) and the line of each label (``lines``)."""
+
+    def __init__(self, values: Mapping, path: str = "", lines: Mapping | None = None):
+        super().__init__(values)
+        self.path, self.lines = path, dict(lines or {})
+
+    def source(self, label: str) -> str:
+        """Where the height of ``label`` was read, for messages."""
+        return f"heights {self.path}, line {self.lines[label]}" if label in self.lines else ""
+
+
+def read_heights(path) -> Heights:
     """Subject heights from a two-column text file (``label<TAB>height_m`` per line; a label may repeat,
     once per record, with the same height)."""
     path = Path(path)
     out: dict[str, float] = {}
+    lines: dict[str, int] = {}
     try:
-        lines = path.read_text().splitlines()
+        text = path.read_text().splitlines()
     except (OSError, UnicodeDecodeError) as e:
         raise RecordingError(f"heights {path}: cannot be read: {e}") from None
-    for i, line in enumerate(lines, start=1):
+    for i, line in enumerate(text, start=1):
         if not line.strip():
             continue
         label, _, value = line.rpartition("\t")
@@ -369,28 +618,44 @@ def read_heights(path) -> dict[str, float]:
         if out.get(label.strip(), h) != h:
             raise RecordingError(f"heights {path}: line {i}: {label!r} has heights {out[label.strip()]} and {h}")
         out[label.strip()] = h
-    return out
+        lines.setdefault(label.strip(), i)
+    return Heights(out, str(path), lines)
+
+
+@dataclass(frozen=True)
+class GroupFiles:
+    """A group's records (``entries``), and the files its glob matched that are not records (``ignored``:
+    ``(file, why)``, e.g. a name the pattern does not match, the heights file)."""
+
+    entries: tuple = ()
+    ignored: tuple = ()
 
 
 def entries_from_pattern(
     paths: Iterable, pattern: str, heights: Mapping[str, float], subject_label: str = "{subject}"
-) -> list[RecordEntry]:
+) -> GroupFiles:
     """Records named by a file-name pattern: ``pattern`` a regular expression with the groups
     ``subject`` and (optionally) ``trial`` matched against each file name; the height is
-    ``heights[subject_label.format(subject=...)]``."""
+    ``heights[subject_label.format(subject=...)]``. A name the pattern does not match is not a record
+    (:attr:`GroupFiles.ignored`); none matching, or a subject without a height, is an error."""
     rx = re.compile(pattern)
-    out = []
-    for p in sorted(map(Path, paths), key=lambda p: _natural(p.name)):
+    out, ignored = [], []
+    paths = sorted(map(Path, paths), key=lambda p: _natural(p.name))
+    for p in paths:
         m = rx.fullmatch(p.name)
         if m is None:
-            raise RecordingError(f"recording {p}: file name does not match the pattern {pattern!r}")
-        subject = m["subject"]
+            ignored.append((str(p), f"name does not match the pattern '{pattern}'"))
+            continue
         trial = m.groupdict().get("trial") or "0"
-        label = subject_label.format(subject=subject)
+        label = subject_label.format(subject=m["subject"])
         if label not in heights:
             raise RecordingError(f"recording {p}: subject {label!r} has no height (heights given for {len(heights)})")
-        out.append(RecordEntry(str(p), label, trial, float(heights[label])))
-    return out
+        where = heights.source(label) if isinstance(heights, Heights) else ""
+        out.append(RecordEntry(str(p), label, trial, float(heights[label]), where))
+    if not out:
+        names = ", ".join(p.name for p in paths[:3]) + (" ..." if len(paths) > 3 else "")
+        raise RecordingError(f"recording files {names}: no file name matches the pattern '{pattern}'")
+    return GroupFiles(tuple(out), tuple(ignored))
 
 
 def _natural(name: str) -> list:
@@ -431,6 +696,8 @@ def column_names(path, fmt: str) -> list[str]:
     try:
         if fmt == "parquet":
             return [c.strip() for c in pq.read_schema(path).names]
+        if _is_empty(path):
+            raise _empty(path)
         with open(path, newline="") as f:
             head = f.readline()
     except (OSError, UnicodeDecodeError, pa.ArrowException) as e:
@@ -448,15 +715,44 @@ def source_from_config(fmt: str, columns: Mapping, time: str) -> RecordingSource
     )
 
 
-def entries_from_config(files: Mapping, base_dir=".") -> list[RecordEntry]:
-    """The records of a config group's ``files``: ``{manifest}`` (a CSV, :func:`read_manifest`) or
-    ``{glob, pattern, heights, subject_label}`` (files matched by ``glob``, named by ``pattern``,
-    heights from the ``heights`` file: :func:`entries_from_pattern`); paths relative to ``base_dir``."""
+def _same_file(a, b) -> bool:
+    """Whether two paths name one file (compared by name first: resolving every path would cost more)."""
+    if Path(a).name != Path(b).name:
+        return False
+    try:
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False
+
+
+def group_files(files: Mapping, base_dir=".") -> GroupFiles:
+    """The files of a config group's ``files``: ``{manifest}`` (a CSV, :func:`read_manifest`) or
+    ``{glob, pattern, heights, subject_label}`` (files matched by ``glob``, named by ``pattern``, heights from the
+    ``heights`` file: :func:`entries_from_pattern`); paths relative to ``base_dir``. The heights or manifest file
+    itself, where the glob or the manifest names it, is not a record (:attr:`GroupFiles.ignored`)."""
     base = Path(base_dir)
     if "manifest" in files:
-        return read_manifest(base / files["manifest"])
+        own = base / files["manifest"]
+        entries = read_manifest(own)
+        itself = tuple((e.path, "the manifest") for e in entries if _same_file(e.path, own))
+        return GroupFiles(tuple(e for e in entries if not _same_file(e.path, own)), itself)
+    own = base / files["heights"]
     folder, _, glob = str(base / files["glob"]).rpartition("/")
     paths = glob_files(folder, glob)
-    if not paths:
-        raise RecordingError(f"recordings glob {files['glob']!r}: no file matches in {folder}")
-    return entries_from_pattern(paths, files["pattern"], read_heights(base / files["heights"]), files["subject_label"])
+    records = [p for p in paths if not _same_file(p, own)]
+    if not records:
+        only = f" but the heights file {own}" if paths else ""
+        raise RecordingError(f"recordings glob {files['glob']!r}: no file matches in {folder}{only}")
+    found = entries_from_pattern(records, files["pattern"], read_heights(own), files["subject_label"])
+    heights = tuple((str(p), "the heights file") for p in paths if p not in records)
+    return GroupFiles(found.entries, heights + found.ignored)
+
+
+def on_bad_record(spec: Mapping, section: str) -> str:
+    """A recordings group's ``on_bad_record``: its own, else the section's (``recordings.on_bad_record``)."""
+    return spec.get("on_bad_record", section)
+
+
+def entries_from_config(files: Mapping, base_dir=".") -> list[RecordEntry]:
+    """The records of a config group's ``files`` (:func:`group_files`)."""
+    return list(group_files(files, base_dir).entries)

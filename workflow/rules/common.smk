@@ -1,5 +1,6 @@
 # Config validation, the rules' helpers and input functions. No science here.
 import re
+import sys
 from pathlib import Path
 
 from snakemake.io import is_flagged
@@ -7,15 +8,23 @@ from snakemake.io import is_flagged
 from dipbalance.core.errors import ConfigError
 from dipbalance.core.study import PSet, fitted_set_id, parse_pset_id
 from dipbalance.pipeline.config import check_config
-from dipbalance.recordings_io import entries_from_config
+from dipbalance.recordings_io import RecordCheckCache, entries_from_config
 from dipbalance_workflow.digest import script_code, use_import_cache
 from dipbalance_workflow.keys import ConfigKeys
 from dipbalance_workflow.keys import keys as config_keys
 
+# what each record's check found, kept by file size and modification time (kept when Snakemake exits)
+RECORD_CACHE = RecordCheckCache(".snakemake/dipbalance/recordings.json")
 try:
-    STUDY = check_config(config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml")
+    STUDY = check_config(
+        config, Path(workflow.basedir) / "workflow/schemas/config.schema.yaml", record_cache=RECORD_CACHE
+    )
 except ConfigError as err:
     raise WorkflowError(f"Invalid config: {err}") from None
+finally:
+    RECORD_CACHE.save()
+for note in STUDY.notices:  # records skipped (on_bad_record: skip), files a glob matched that are not records
+    print(f"Note: {note}", file=sys.stderr)
 # the validated config (numbers given as text converted, defaults filled in) for everything below;
 # in place, because workflow.config is the same object
 config.clear()
@@ -206,7 +215,7 @@ def replicate_bands(wildcards=None):
 
 
 # Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).
-RECORDING_FIELDS = ("files", "format", "time", "columns")  # what rule recording_ip reads of a group
+RECORDING_FIELDS = ("files", "format", "time", "columns", "on_bad_record")  # what rule recording_ip reads of a group
 
 
 def recording_files(name):

@@ -1,5 +1,5 @@
 # Beyond the paper: force-plate recordings in (config recordings). Per group: each leg-record's IP ratio
-# per band, then the three-parameter (beta, sigma_r, omega) fit of the group's and each subject's curve; then the
+# per band (and the records left out under on_bad_record: skip), then the three-parameter (beta, sigma_r, omega) fit of the group's and each subject's curve; then the
 # study tables with the comparisons between groups, the figure and the report section (the post-stroke study).
 # No science here (dipbalance.pipeline.recordings, dipbalance.pipeline.poststroke).
 if RECORDINGS:
@@ -8,13 +8,14 @@ if RECORDINGS:
         input:
             lambda w: recording_files(w.group),
         output:
-            "results/recordings/{group}/ip_trials.parquet",
+            ip="results/recordings/{group}/ip_trials.parquet",
+            skipped="results/recordings/{group}/skipped.csv",
         log:
             "logs/recordings/{group}/ip.log",
         wildcard_constraints:
             group=r"[A-Za-z0-9_\-]+",
         params:
-            recordings=keys("recordings", "estimator"),
+            recordings=keys("recordings", "estimator on_bad_record"),
             group=lambda w: recording_spec(w.group),
             code=code("recording_ip.py"),
         script:
@@ -66,6 +67,7 @@ if RECORDINGS:
             fits=recording_outputs("fit.csv"),
             subjects=recording_outputs("subject_fits.csv"),
             simulated=recording_outputs("simulated.parquet"),
+            skipped=recording_outputs("skipped.csv"),
         output:
             ip=report(
                 "results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"
@@ -77,6 +79,7 @@ if RECORDINGS:
             ),
             subjects="results/tables/poststroke_subject_fits.csv",
             comparisons="results/tables/poststroke_comparisons.csv",
+            skipped="results/tables/recording_skipped.csv",
         log:
             "logs/recordings/tables.log",
         params:
@@ -108,6 +111,7 @@ if RECORDINGS:
             fits="results/tables/poststroke_fits.csv",
             subjects="results/tables/poststroke_subject_fits.csv",
             comparisons="results/tables/poststroke_comparisons.csv",
+            skipped="results/tables/recording_skipped.csv",
         output:
             "results/report/poststroke.md",
         log:

@@ -128,6 +128,10 @@ $defs:
               height_m: {$ref: "#/$defs/posnum"}
           - {type: string, minLength: 1}
       source: {type: string, minLength: 1}
+      on_bad_record:
+        enum: [error, skip]
+        description: "a bad record of this group (recordings.on_bad_record where omitted): error stops the run before
+          any job, naming the file, line, time and value; skip leaves it out and lists it in results/tables/recording_skipped.csv"
   ascending:
     type: array
     minItems: 1
@@ -443,6 +447,11 @@ properties:
     additionalProperties: false
     required: [groups]
     properties:
+      on_bad_record:
+        enum: [error, skip]
+        default: error
+        description: "a bad record (any group that does not set its own): error stops the run before any job, naming
+          the file, line, time and value; skip leaves it out and lists it in results/tables/recording_skipped.csv"
       estimator:
         description: the recording estimator (dipbalance.core.recordings.RecordingSettings); defaults are the post-stroke analysis'
         type: object

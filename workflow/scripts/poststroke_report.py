@@ -7,4 +7,5 @@ from dipbalance.pipeline.poststroke import write_poststroke_report
 p, i = snakemake.params, snakemake.input
 with job_log(snakemake):
     sources = {g: v["source"] for g, v in p.sources.items()}
-    write_poststroke_report(i.fits, i.subjects, i.comparisons, sources, p.recordings["comparison"], snakemake.output[0])
+    cmp = p.recordings["comparison"]
+    write_poststroke_report(i.fits, i.subjects, i.comparisons, i.skipped, sources, cmp, snakemake.output[0])

@@ -6,7 +6,14 @@ from dipbalance.pipeline.poststroke import poststroke_tables
 
 p, i, o = snakemake.params, snakemake.input, snakemake.output
 with job_log(snakemake):
-    out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons")}
+    out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons", "skipped")}
     poststroke_tables(
-        p.names, list(i.ip), list(i.fits), list(i.subjects), p.recordings["comparison"], out, list(i.simulated)
+        p.names,
+        list(i.ip),
+        list(i.fits),
+        list(i.subjects),
+        p.recordings["comparison"],
+        out,
+        list(i.simulated),
+        list(i.skipped),
     )

@@ -31,7 +31,19 @@ from ..core.bands import RecordingSettings, SpectralSettings, band_centers, wind
 from ..core.errors import ConfigError, RecordingError
 from ..core.study import PSet, expand_sweeps
 from ..io import read_human_curve, read_human_subjects
-from ..recordings_io import column_names, entries_from_config
+from ..recordings_io import (
+    GroupFiles,
+    RecordCheckCache,
+    RecordSummary,
+    check_columns,
+    check_rates,
+    check_record,
+    column_names,
+    group_files,
+    implausible,
+    on_bad_record,
+    source_from_config,
+)
 
 __all__ = [
     "Study",
@@ -66,11 +78,15 @@ class Study:
         integer), integral floats in integer-only keys made ``int``, and every
         omitted optional key that has a schema ``default`` filled in (the whole
         ``report`` section, for instance). The input config is never modified.
+    notices : tuple of str
+        What the check left out and says so, one line each: recordings skipped (``on_bad_record: skip``) and
+        files a recordings glob matched that are not records.
     """
 
     psets: tuple[PSet, ...]
     centers: tuple[float, ...]
     config: dict = field(default_factory=dict, compare=False, repr=False)
+    notices: tuple[str, ...] = field(default=(), compare=False)
 
     def by_id(self) -> dict[str, PSet]:
         return {p.id: p for p in self.psets}
@@ -650,34 +666,94 @@ def _check_human_file(key: str, path: Path, freqs, subjects: bool = False, what:
         read_human_curve(path, freqs, what, key=key)
 
 
-def _check_recording_files(key: str, g: Mapping, base_dir: Path) -> None:
-    """Every record of a recording group exists and (text, Parquet) has the time and leg columns."""
+def _group_files(key: str, g: Mapping, base_dir: Path) -> GroupFiles:
+    """A recording group's files; a manifest, glob or heights problem, or a record that does not exist, is the
+    group's error."""
     try:
-        entries = entries_from_config(g["files"], base_dir)
+        files = group_files(g["files"], base_dir)
     except RecordingError as e:
         raise ConfigError(f"config key {key}.files: {e}") from None
-    want = [g["time"], *(c[k] for c in g["columns"].values() for k in ("fap", "fvert", "cop") if k in c)]
-    for e in entries:
+    for e in files.entries:
         if not Path(e.path).is_file():
             raise ConfigError(f"config key {key}.files: recording {e.path} (subject {e.subject!r}) does not exist")
-        if g["format"] == "c3d":
-            continue
+    return files
+
+
+def _record_problem(g: Mapping, entry, settings: RecordingSettings, cache) -> tuple[str, str, RecordSummary | None]:
+    """``(key, problem, summary)`` of one record: the config key a problem is under (``columns`` for a missing
+    column) and the problem, or ``""`` and what the check found: a missing column from the header alone, then the
+    full check (:func:`~dipbalance.recordings_io.check_record`) and the length the band-pass estimator needs."""
+    want = [g["time"], *(c[k] for c in g["columns"].values() for k in ("fap", "fvert", "cop") if k in c)]
+    if g["format"] != "c3d":
         try:
-            found = column_names(e.path, g["format"])
+            found = column_names(entry.path, g["format"])
         except RecordingError as err:
-            raise ConfigError(f"config key {key}.format: {err}") from None
-        missing = [c for c in want if c not in found]
-        if missing:
-            raise ConfigError(
-                f"config key {key}.columns: recording {e.path} has no column {missing}; columns found: {found}"
-            )
-
-
-def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path) -> None:
-    """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
-    body models, and every group's files (exist, with their columns) before any job runs."""
+            return "files", str(err), None
+        try:
+            check_columns(entry.path, g["format"], want, found)
+        except RecordingError as err:
+            return "columns", str(err), None
     try:
-        RecordingSettings.from_config(rec["estimator"])
+        summary = check_record(entry, source_from_config(g["format"], g["columns"], g["time"]), cache)
+    except RecordingError as err:
+        return "files", str(err), None
+    try:
+        if settings.estimator == "bandpass":
+            settings.check_length(summary.n, summary.fs)
+    except RecordingError as err:
+        return "files", f"recording {entry.path}: {err}", None
+    return "files", "", summary
+
+
+def _check_recording_files(name: str, g: Mapping, base_dir: Path, settings: RecordingSettings, cache) -> list[str]:
+    """Every record of the recording group ``name`` exists and passes the record checks before any job runs; a
+    bad record is the group's error, or with ``on_bad_record: skip`` a notice (the record is left out). Returns
+    the notices: the skipped records, and the files the group's glob matched that are not records."""
+    key = f"recordings.groups.{name}"
+    files = _group_files(key, g, base_dir)
+    notices = []
+    if files.ignored:
+        listed = "; ".join(f"{f} ({why})" for f, why in files.ignored)
+        notices.append(f"recordings group {name!r}: not records, left out: {listed}")
+    good, bad = [], []
+    for e in files.entries:
+        sub, problem, summary = _record_problem(g, e, settings, cache)
+        if problem:
+            bad.append((sub, problem))
+        else:
+            good.append(summary)
+    if bad and g["on_bad_record"] == "error":
+        sub, problem = bad[0]
+        raise ConfigError(f"config key {key}.{sub}: {problem} (on_bad_record: skip leaves such a record out)")
+    if not good:
+        raise ConfigError(
+            f"config key {key}.files: every record of the group is bad ({len(bad)}); the first: {bad[0][1]}"
+        )
+    notices += [f"recordings group {name!r}: left out (on_bad_record: skip): {problem}" for _, problem in bad]
+    try:
+        check_rates(name, good)
+    except RecordingError as err:
+        raise ConfigError(f"config key {key}.files: {err}") from None
+    return notices
+
+
+def _check_body(key: str, body) -> None:
+    """A group's own ``{mass_kg, height_m}``: a person's mass in kg and height in metres."""
+    if isinstance(body, Mapping):
+        for kind, name in (("mass", "mass_kg"), ("height", "height_m")):
+            why = implausible(kind, body[name])
+            if why:
+                raise ConfigError(f"config key {key}.body.{name}: value {show_value(body[name])} {why}")
+
+
+def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path, cache: RecordCheckCache | None = None) -> list[str]:
+    """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
+    body models and plausible body masses and heights, and every record of every group before any job runs (it
+    exists, its columns, samples, time, vertical forces, length and height:
+    :func:`~dipbalance.recordings_io.check_record`, through ``cache``), under the group's ``on_bad_record`` (or the
+    section's). Returns the notices (records skipped, files that are not records)."""
+    try:
+        settings = RecordingSettings.from_config(rec["estimator"])
     except ValueError as e:
         raise ConfigError(f"config key {str(e).replace('recordings.', 'recordings.estimator.', 1)}") from None
     for name in ("beta", "sigma_r", "omega"):
@@ -696,14 +772,19 @@ def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path) -> None:
                     f"config key recordings.comparison.{key}: value {show_value(n)} is not a recordings group; "
                     f"allowed: {', '.join(groups)} (or null for no such comparison)"
                 )
+    notices = []
+    cache = cache if cache is not None else RecordCheckCache()
     for name, g in groups.items():
         key = f"recordings.groups.{name}"
         if isinstance(g["body"], str) and g["body"] not in bodies:
             raise _body_model_error(f"{key}.body", g["body"], bodies)
-        _check_recording_files(key, g, base_dir)
+        _check_body(key, g["body"])
+        policy = {"on_bad_record": on_bad_record(g, rec["on_bad_record"])}
+        notices += _check_recording_files(name, {**g, **policy}, base_dir, settings, cache)
+    return notices
 
 
-def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
+def check_config(config: Mapping, schema_path, base_dir=".", record_cache: RecordCheckCache | None = None) -> Study:
     """Validate ``config`` and return the :class:`Study` it defines.
 
     ``config`` is not modified; :attr:`Study.config` is the normalised config
@@ -722,7 +803,10 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
         must lie in (0, fs/2); the record must hold at least 4 cycles of the
         lowest band edge), comparison windows (ordered, each containing >= 2
         bands), unknown body models, fit grids with min >= max, replicate seeds
-        equal to simulation.base_seed, duplicate sets, and the human-data file.
+        equal to simulation.base_seed, duplicate sets, the human-data file, and
+        the recordings (:func:`check_recordings`; ``record_cache``, a
+        :class:`~dipbalance.recordings_io.RecordCheckCache`, keeps what each
+        record's check found between starts).
     """
     schema = load_schema(schema_path)
     config = normalise_config(config, schema)
@@ -748,6 +832,7 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     _check_feedback(config)
     psets = expand_sweeps(config["sweeps"], bodies)
     config["human_data"] = human_groups(config, Path(base_dir), centers)
+    notices = []
     if config.get("recordings"):
-        check_recordings(config["recordings"], config["body_models"], Path(base_dir))
-    return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config)
+        notices = check_recordings(config["recordings"], config["body_models"], Path(base_dir), record_cache)
+    return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config, notices=tuple(notices))

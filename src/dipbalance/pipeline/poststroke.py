@@ -17,6 +17,7 @@ from ..io import atomic_path, read_table, write_table
 from ..plots.recordings import plot_poststroke
 from ..plots.style import save_figure
 from ..report.poststroke import poststroke_markdown
+from .recordings import SKIPPED_COLUMNS
 
 __all__ = [
     "poststroke_tables",
@@ -33,16 +34,20 @@ def poststroke_tables(
     cmp: Mapping,
     out: Mapping,
     simulated_paths: Sequence = (),
+    skipped_paths: Sequence = (),
 ) -> dict:
     """Rule ``poststroke_tables``: the groups' ``ip_trials``, fits and subject fits (in the order of ``names``)
     concatenated into ``out["ip"]``, ``out["fits"]`` (with :func:`with_simulated_rmse` of the groups'
-    ``simulated.parquet`` in ``simulated_paths``), ``out["subjects"]``, and :func:`comparisons` into
+    ``simulated.parquet`` in ``simulated_paths``), ``out["subjects"]``, the records each group left out
+    (``skipped.csv`` in ``skipped_paths``) into ``out["skipped"]``, and :func:`comparisons` into
     ``out["comparisons"]`` (CSV)."""
     tables = {
         "ip": pd.concat([read_table(p) for p in ip_paths], ignore_index=True),
         "fits": pd.concat([read_table(p) for p in fit_paths], ignore_index=True),
         "subjects": pd.concat([read_table(p) for p in subject_paths], ignore_index=True),
     }
+    if skipped_paths:
+        tables["skipped"] = _concat_skipped([read_table(p) for p in skipped_paths])
     if simulated_paths:
         sim = pd.concat([read_table(p) for p in simulated_paths], ignore_index=True)
         tables["fits"] = with_simulated_rmse(tables["fits"], tables["ip"], sim)
@@ -53,6 +58,12 @@ def poststroke_tables(
     for key, t in tables.items():
         write_table(t, out[key])
     return tables
+
+
+def _concat_skipped(parts: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """The groups' skipped records in one table (its columns also when no group skipped any)."""
+    rows = [t for t in parts if len(t)]
+    return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=SKIPPED_COLUMNS)
 
 
 def poststroke_figure(
@@ -73,11 +84,14 @@ def poststroke_figure(
 
 
 # ============================================================================ report
-def write_poststroke_report(fits_csv, subjects_csv, comparisons_csv, sources: Mapping, cmp: Mapping, out) -> str:
-    """Rule ``poststroke_report``: :func:`dipbalance.report.poststroke.poststroke_markdown` of the tables ->
-    ``results/report/poststroke.md``."""
+def write_poststroke_report(
+    fits_csv, subjects_csv, comparisons_csv, skipped_csv, sources: Mapping, cmp: Mapping, out
+) -> str:
+    """Rule ``poststroke_report``: :func:`dipbalance.report.poststroke.poststroke_markdown` of the tables (the
+    records left out: ``skipped_csv``) -> ``results/report/poststroke.md``."""
     cmp_table = pd.read_csv(comparisons_csv) if _has_rows(comparisons_csv) else pd.DataFrame()
-    text = poststroke_markdown(read_table(fits_csv), read_table(subjects_csv), cmp_table, sources, cmp["confidence"])
+    fits, subjects, skipped = (read_table(p) for p in (fits_csv, subjects_csv, skipped_csv))
+    text = poststroke_markdown(fits, subjects, cmp_table, sources, cmp["confidence"], skipped)
     with atomic_path(out) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

@@ -1,5 +1,6 @@
-"""Recording stages: the per-leg IP of a group's force-plate recordings (``ip_trials.parquet``) and the
-three-parameter fits of the group's and each subject's curve (the post-stroke study).
+"""Recording stages: the per-leg IP of a group's force-plate recordings (``ip_trials.parquet``, with the records
+left out under ``on_bad_record: skip`` and why in ``skipped.csv``) and the three-parameter fits of the group's and
+each subject's curve (the post-stroke study).
 
 The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`,
 :class:`~dipbalance.fit.recordings.GroupBody`, :class:`~dipbalance.fit.recordings.FitSettings`, each with
@@ -26,7 +27,7 @@ from ..recordings_io import (
     RecordingSource,
     check_rates,
     entries_from_config,
-    read_manifest,
+    on_bad_record,
     read_record,
     source_from_config,
 )
@@ -36,6 +37,7 @@ __all__ = [
     "simulated_recording_ip",
     "run_recording_sim",
     "IP_COLUMNS",
+    "SKIPPED_COLUMNS",
     "RecordingGroup",
     "leg_signals",
     "group_ip_trials",
@@ -45,6 +47,8 @@ __all__ = [
 
 #: Columns of ``ip_trials.parquet`` (one row per leg-record and band).
 IP_COLUMNS = ["group", "record", "subject", "trial", "leg", "estimator", "f_hz", "ip_ratio", "excluded"]
+#: Columns of ``skipped.csv`` (one row per record left out under ``on_bad_record: skip``, with the reason).
+SKIPPED_COLUMNS = ["group", "record", "subject", "trial", "path", "reason"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +66,8 @@ class RecordingGroup:
     legs : tuple of str
         The legs of each record that belong to the group (the controls pool both legs); with
         ``RecordingSettings.legs = "sum"`` they are summed into one foot force, leg ``"sum"``.
+    on_bad_record : {"error", "skip"}
+        A record that cannot be analysed stops the group (``error``) or is left out and listed (``skip``).
     entries : tuple of RecordEntry
         The records, when not read from ``manifest`` (a config's glob and file-name pattern).
     """
@@ -70,20 +76,24 @@ class RecordingGroup:
     manifest: str
     source: RecordingSource
     legs: tuple
+    on_bad_record: str
     entries: tuple = ()
 
     @classmethod
-    def from_config(cls, name: str, spec: Mapping, base_dir=".") -> RecordingGroup:
-        """A validated ``recordings.groups.<name>`` mapping: its files, format, time column and the legs
-        of its column map (paths relative to ``base_dir``)."""
+    def from_config(cls, name: str, spec: Mapping, section: Mapping, base_dir=".") -> RecordingGroup:
+        """A validated ``recordings.groups.<name>`` mapping: its files, format, time column, the legs of its
+        column map and its ``on_bad_record`` (else that of ``section``, the ``recordings`` section); paths
+        relative to ``base_dir``."""
         files = spec["files"]
         entries = () if "manifest" in files else tuple(entries_from_config(files, base_dir))
         manifest = str(Path(base_dir) / files["manifest"]) if "manifest" in files else ""
         source = source_from_config(spec["format"], spec["columns"], spec["time"])
-        return cls(name, manifest, source, tuple(spec["columns"]), entries)
+        policy = on_bad_record(spec, section["on_bad_record"])
+        return cls(name, manifest, source, tuple(spec["columns"]), policy, entries)
 
     def records(self) -> list[RecordEntry]:
-        return list(self.entries) if self.entries else read_manifest(self.manifest)
+        """The group's records: ``entries``, or those of ``manifest`` (as the config check reads them)."""
+        return list(self.entries) if self.entries else entries_from_config({"manifest": self.manifest})
 
 
 def leg_signals(record: Record, legs: Sequence[str], settings: RecordingSettings) -> list[tuple]:
@@ -114,23 +124,55 @@ def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) 
     return rows, curves
 
 
-def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out) -> pd.DataFrame:
-    """Read every record of ``group``, estimate each leg-record's IP ratio per band, flag the records
-    the group curve excludes (3 SD, :func:`~dipbalance.core.recordings.group_curve`), write ``out``
-    (:data:`IP_COLUMNS`) and return it."""
-    records = [read_record(e, group.source) for e in group.records()]
-    check_rates(group.name, records)
-    rows, curves = [], []
-    for r in records:
-        rr, cc = _record_rows(group.name, r, group.legs, settings)
+def _skipped_row(group: str, entry: RecordEntry, reason: str) -> dict:
+    return dict(
+        group=group,
+        record=Path(entry.path).stem,
+        subject=entry.subject,
+        trial=entry.trial,
+        path=entry.path,
+        reason=reason,
+    )
+
+
+def _analysed(group: RecordingGroup, settings: RecordingSettings) -> tuple[list[dict], list, list[dict]]:
+    """``(rows, curves, skipped)``: the IP rows and curves of the group's records that can be analysed, and the
+    skipped ones' rows (:data:`SKIPPED_COLUMNS`). A record whose reading or estimate raises
+    :class:`RecordingError` stops the group, or with ``on_bad_record: skip`` is left out with the error as its
+    reason."""
+    records, rows, curves, skipped = [], [], [], []
+    for e in group.records():
+        try:
+            r = read_record(e, group.source)
+            rr, cc = _record_rows(group.name, r, group.legs, settings)
+        except RecordingError as err:
+            if group.on_bad_record != "skip":
+                raise
+            skipped.append(_skipped_row(group.name, e, str(err)))
+            continue
+        records.append(r)
         rows += rr
         curves += cc
+    if not records:
+        raise RecordingError(f"recordings group {group.name!r}: every record is bad ({len(skipped)} skipped)")
+    check_rates(group.name, records)
+    return rows, curves, skipped
+
+
+def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out, skipped_out=None) -> pd.DataFrame:
+    """Read every record of ``group``, estimate each leg-record's IP ratio per band, flag the records
+    the group curve excludes (3 SD, :func:`~dipbalance.core.recordings.group_curve`), write ``out``
+    (:data:`IP_COLUMNS`) and return it; the records left out (``on_bad_record: skip``) and why go to
+    ``skipped_out`` (:data:`SKIPPED_COLUMNS`), if given."""
+    rows, curves, skipped = _analysed(group, settings)
     excluded = group_curve(np.array(curves)).excluded.ravel()
     df = pd.DataFrame(rows)
     df["estimator"] = settings.estimator
     df["excluded"] = excluded
     df = df[IP_COLUMNS]
     write_table(df, out, metadata={"settings": asdict(settings), "group": group.name})
+    if skipped_out is not None:
+        write_table(pd.DataFrame(skipped, columns=SKIPPED_COLUMNS), skipped_out)
     return df
 
 
@@ -211,9 +253,12 @@ def run_recording_sim(group: str, trial_paths: Sequence, estimator: Mapping, bod
     return simulated_recording_ip(group, trial_paths, est, group_body, out)
 
 
-def run_recording_ip(name: str, spec: Mapping, estimator: Mapping, out, base_dir=".") -> pd.DataFrame:
+def run_recording_ip(name: str, spec: Mapping, recordings: Mapping, out, skipped_out, base_dir=".") -> pd.DataFrame:
     """Rule ``recording_ip``: :func:`group_ip_trials` of the config group ``spec`` (``recordings.groups.<name>``)
-    with the settings ``recordings.estimator``."""
+    with the settings ``recordings.estimator`` and ``recordings.on_bad_record`` (``recordings``)."""
     return group_ip_trials(
-        RecordingGroup.from_config(name, spec, base_dir), RecordingSettings.from_config(estimator), out
+        RecordingGroup.from_config(name, spec, recordings, base_dir),
+        RecordingSettings.from_config(recordings["estimator"]),
+        out,
+        skipped_out,
     )

@@ -1,6 +1,6 @@
 """Section "Post-stroke balance from force-plate recordings" (``results/report/poststroke.md``): the study
-tables (``poststroke_fits.csv``, ``poststroke_subject_fits.csv``, ``poststroke_comparisons.csv``) in,
-Markdown out; no files. The prose is ``templates/poststroke.md``."""
+tables (``poststroke_fits.csv``, ``poststroke_subject_fits.csv``, ``poststroke_comparisons.csv``,
+``recording_skipped.csv``) in, Markdown out; no files. The prose is ``templates/poststroke.md``."""
 
 from __future__ import annotations
 
@@ -77,9 +77,22 @@ def _comparison_lines(cmp: pd.DataFrame, level: float) -> list[str]:
     ]
 
 
-def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float) -> str:
+def _skipped_lines(skipped: pd.DataFrame | None) -> list[str]:
+    """The records left out (``on_bad_record: skip``): their count, and per group each with its reason; nothing if
+    none was."""
+    if skipped is None or not len(skipped):
+        return []
+    lines = ["### Records left out", "", fill("poststroke", "skipped", n=len(skipped)), ""]
+    for g, rows in skipped.groupby("group", sort=False):
+        lines.append(f"- {g}: {len(rows)} record{'s' if len(rows) != 1 else ''} left out")
+        lines += [f"  - {r['path']}: {r['reason']}" for r in rows.to_dict("records")]
+    return [*lines, ""]
+
+
+def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float, skipped=None) -> str:
     """The section "Post-stroke balance from force-plate recordings" as Markdown (first line its ``#`` title):
-    ``sources`` maps each group to its source, ``level`` is the comparisons' confidence."""
+    ``sources`` maps each group to its source, ``level`` is the comparisons' confidence, ``skipped`` the records
+    left out (``recording_skipped.csv``; a subsection listing them if there are any)."""
     lines = [
         fill("poststroke", "intro"),
         "",
@@ -96,5 +109,6 @@ def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, lev
     ]
     if len(cmp):
         lines += ["### Comparisons of the per-subject parameters", "", *_comparison_lines(cmp, level), ""]
+    lines += _skipped_lines(skipped)
     title, heading = POSTSTROKE
     return Section(title, "\n".join([*lines, fill("poststroke", "caveats"), ""]), heading).markdown()
