@@ -187,7 +187,8 @@ def _check_full_disk(r: subprocess.CompletedProcess, wd: Path) -> list[str]:
     lines = [ln for ln in out.splitlines() if "no space left" in ln]
     assert lines and all(NO_SPACE_LINE.fullmatch(ln) for ln in lines), lines
     named = [NO_SPACE_LINE.fullmatch(ln).group(3) for ln in lines]
-    assert len(set(named)) == len(named) == out.count("Error in rule "), out[-3000:]
+    failed = re.search(r"^failed: (\d+) jobs?: ", out, re.M)
+    assert failed and len(set(named)) == len(named) == int(failed.group(1)), out[-3000:]
     assert "Traceback" not in out and "OSError" not in out
     assert not any((wd / p).exists() for p in named)
     check_readable(wd)  # and no temporary file is left

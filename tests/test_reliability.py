@@ -304,9 +304,9 @@ def test_records_stage_gives_the_recording_stage_ip_at_full_length(tmp_path):
     spec = rec["groups"]["controls"]
     estimators = {"bandpass": rec["estimator"]}
     curves, sway = stage.run_reliability_records(
-        "controls", spec, estimators, rec["reliability"], tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
+        "controls", spec, estimators, rec, tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
     )
-    ref = recordings_stage.run_recording_ip("controls", spec, rec["estimator"], tmp_path / "ip.parquet", ROOT)
+    ref = recordings_stage.run_recording_ip("controls", spec, rec, tmp_path / "ip.parquet", None, ROOT)
     full = curves[curves["length_s"] == 60.0].sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
     ref = ref.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
     assert list(full["record"]) == list(ref["record"]) and list(full["leg"]) == list(ref["leg"])

@@ -26,7 +26,7 @@ if RELIABILITY:
         log:
             f"logs/recordings/{REL_GROUP}/reliability_records.log",
         params:
-            recordings=keys("recordings", "estimator reliability.group reliability.trial_lengths"),
+            recordings=keys("recordings", "estimator on_bad_record reliability.group reliability.trial_lengths"),
             group=recording_spec(REL_GROUP),
             code=code("reliability_records.py"),
         script:

@@ -10,4 +10,4 @@ with job_log(snakemake):
     rec = p.recordings
     estimators = {rec["estimator"]["estimator"]: rec["estimator"]}  # {name: settings} of each estimator studied
     group = rec["reliability"]["group"]
-    run_reliability_records(group, p.group, estimators, rec["reliability"], o.curves, o.sway)
+    run_reliability_records(group, p.group, estimators, rec, o.curves, o.sway)

@@ -29,9 +29,9 @@ from ..fit.reliability import (
 from ..io import atomic_path, read_table, write_table
 from ..plots.reliability import plot_reliability
 from ..plots.style import save_figure
-from ..recordings_io import Record, check_rates, read_record
+from ..recordings_io import Record
 from ..report.reliability import reliability_markdown
-from .recordings import RecordingGroup, leg_signals
+from .recordings import RecordingGroup, leg_signals, readable_records
 
 __all__ = [
     "TABLES",
@@ -52,15 +52,16 @@ def _leg_record(group: str, r: Record, leg: str, fap, fvert, cop) -> LegRecord:
 
 
 def run_reliability_records(
-    name: str, spec: Mapping, estimators: Mapping[str, Mapping], rel: Mapping, out_curves, out_sway, base_dir="."
+    name: str, spec: Mapping, estimators: Mapping[str, Mapping], recordings: Mapping, out_curves, out_sway, base_dir="."
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Rule ``reliability_records``: the group ``name`` (``recordings.groups.<name>`` ``spec``) cut to each trial
-    length of ``rel`` (``recordings.reliability``: its ``trial_lengths``); each estimator's IP ratio per
-    leg-record and band -> ``out_curves``, the mean CoP velocity of each leg (each on its own) -> ``out_sway``."""
-    group = RecordingGroup.from_config(name, spec, base_dir)
-    lengths = trial_lengths(rel["trial_lengths"])
-    records = [read_record(e, group.source) for e in group.records()]
-    check_rates(group.name, records)
+    length of ``recordings.reliability.trial_lengths``; each estimator's IP ratio per leg-record and band ->
+    ``out_curves``, the mean CoP velocity of each leg (each on its own) -> ``out_sway``. A record that cannot be
+    read stops the study or, under the group's ``on_bad_record: skip``, is left out (as rule ``recording_ip``
+    leaves it out)."""
+    group = RecordingGroup.from_config(name, spec, recordings, base_dir)
+    lengths = trial_lengths(recordings["reliability"]["trial_lengths"])
+    records = readable_records(group)
     parts = []
     for est_name, est in estimators.items():
         settings = RecordingSettings.from_config(est)
