@@ -254,7 +254,8 @@ def test_skip_leaves_the_record_out_lists_it_and_the_rest_is_unchanged(tmp_path,
 def test_the_group_setting_overrides_the_section(tmp_path):
     folder = _bad_group(tmp_path, KINDS[1][1])
     assert len(_check(_config(folder, on_bad_record="skip")).notices) == 1  # section: error
-    with pytest.raises(ConfigError, match=r"^recording \S*/bad/rec_1\.txt: line 1000 .*\(on_bad_record: skip leaves such a record out\)$"):
+    skip = r"\(on_bad_record: skip leaves such a record out\)$"
+    with pytest.raises(ConfigError, match=r"^recording \S*/bad/rec_1\.txt: line 1000 .*" + skip):
         _check(_skipping(_config(folder, on_bad_record="error")))
 
 
@@ -333,7 +334,9 @@ def test_a_glob_that_matches_the_heights_file_skips_it_with_one_notice(tmp_path)
 def test_a_glob_that_matches_only_the_heights_file_is_an_error(tmp_path):
     folder = _write_group(tmp_path / "g", records=())
     with pytest.raises(
-        ConfigError, match=r"^config key recordings\.groups\.g\.files\.glob: recordings glob .*: no file matches in .* but the heights"
+        ConfigError,
+        match=r"^config key recordings\.groups\.g\.files\.glob: recordings glob .*: no file matches in .* but the "
+        r"heights",
     ):
         _check(_config(folder, glob="*.txt"))
 
