@@ -275,8 +275,9 @@ def test_a_worker_killed_mid_job_fails_that_job_alone_in_one_line(reference, tmp
     reader.join(timeout=10)  # the last lines
     out = "".join(lines)
     worker = [ln.strip() for ln in out.splitlines() if "its worker process" in ln]
-    assert worker == [f"message: rule simulate (pset={VICTIM}, trial=03): its worker process {pid} ended (signal 9)"]
-    assert out.count("Error in rule ") == 1
+    job, log = f"rule simulate (pset={VICTIM}, trial=03)", f"logs/simulate/{VICTIM}/trial_03.log"
+    assert worker == [f"{job}: its worker process {pid} ended (signal 9) (log: {log})"]
+    assert re.search(r"^failed: 1 job: rule simulate ", out, re.M), out[-3000:]
     victim = wd / f"results/sim/{VICTIM}/trial_03.parquet"
     assert not victim.exists() and len(_trials(wd)) == N_SETS * TRIALS - 1
     summaries = sorted((wd / "results/ip").rglob("summary.parquet"))

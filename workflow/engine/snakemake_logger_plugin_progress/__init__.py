@@ -222,7 +222,10 @@ class LogHandler(LogHandlerBase):
             return
         self._flush_held()
         where = f" (log: {', '.join(logs)})" if logs else ""
-        self.console.print(f"{label}: {getattr(record, 'rule_msg', None) or 'failed'}{where}", "error")
+        text = getattr(record, "rule_msg", None) or "failed"
+        # an executor's message may name the job already (the warm executor's "rule r (w): its worker ...")
+        line = text if text.startswith(f"{label}: ") else f"{label}: {text}"
+        self.console.print(f"{line}{where}", "error")
 
     def _error(self, record) -> None:
         """An exception Snakemake reports: the library's expected errors as their message alone; in this
