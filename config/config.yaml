@@ -47,36 +47,37 @@ analysis:
     window_s: 5.12      # s, Hann window of each Welch segment (512 samples at 100 Hz)
     overlap: 0.5
     nfft_factor: 2      # nfft = 2 x window
-    method: tls         # tls: principal eigenvector of Re G_yy (the source's) | regression: Re G_thetaP / G_thetatheta
+    estimator: cpsd_pca # principal eigenvector of Re G_yy (the source's) | cpsd_geom (Re G_thetaP / G_thetatheta) | cpsd_sdratio
     f_min: 0.45         # Hz: the 77 bins 0.488 ... 7.910 Hz of the human data
     f_max: 7.95
 
 comparison:
   low_window: [1.2, 2.6]    # Hz, bands strictly inside: 1.3 ... 2.5 (N = 7)
   high_window: [3.0, 8.0]   # Hz, bands strictly inside: 3.1 ... 7.9 (N = 25)
-  human_group: boehm2019_young   # the human_data group of the paper's comparisons (a filter-method curve)
+  human_group: boehm2019_young   # the human_data group of the paper's comparisons (a bpf_pca curve)
   sign: sim_minus_human     # sim_minus_human (authors' code; the signs the paper reports) | human_minus_sim (paper's formula)
   ci_method: t              # t: t_{N-1} SD / sqrt(N) | normal: 1.96 SD / sqrt(N) (authors' code)
   confidence: 0.95
 
-# Human IP/CoM curves, one group each; comparisons and fits use the estimator that made the curve.
+# Human IP/CoM curves, one group each; comparisons and fits use the estimator (IP definition) that made the curve:
+# bpf_pca (the filter method of eqs. 9-10) or analysis.spectral.estimator.
 human_data:
   boehm2019_young:          # the curve of the paper's Fig. 4 (its comparisons and claims)
     file: config/human/boehm2019_young.csv
-    estimator: filter
+    estimator: bpf_pca
     body_model: table1
     source: "Boehm WL, Nichols KM, Gruben KG (2019), J Biomech 83:305-309; as shown in Shiozawa et al. (2021) Fig. 4a"
   dossantos2017_young:      # 65 younger adults x 3 trials
     file: config/human/dossantos2017_young.csv
     subjects: config/human/dossantos2017_young_trials.csv
-    estimator: spectral
+    estimator: cpsd_pca
     body_model: dossantos2017_young
     com_height: 0.9408      # m, 0.56 x mean body height, as the source normalised
     source: "dos Santos et al. (2017) PeerJ 5:e3626; curves as published by Shiozawa et al. (2024) J Neurophysiol, doi 10.1152/jn.00161.2024"
   dossantos2017_old:        # 38 older adults x 3 trials
     file: config/human/dossantos2017_old.csv
     subjects: config/human/dossantos2017_old_trials.csv
-    estimator: spectral
+    estimator: cpsd_pca
     body_model: dossantos2017_old
     com_height: 0.8792      # m, 0.56 x mean body height
     source: "dos Santos et al. (2017) PeerJ 5:e3626; curves as published by Shiozawa et al. (2024) J Neurophysiol, doi 10.1152/jn.00161.2024"
@@ -173,17 +174,17 @@ delay_study:
 # results/report/poststroke.md). The estimator and fit settings below are the source's (also the schema defaults).
 recordings:
   estimator:
-    estimator: bandpass       # bandpass (the source's filter method) | cospectral
+    estimator: bpf_geom       # the source's cov / var of each band-passed record | bpf_pca | cpsd_geom | cpsd_pca | cpsd_sdratio
     bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}   # 11 bands
     padlen: matlab            # filtfilt pad 3 (max(len a, len b) - 1), as MATLAB | scipy (3 max(len a, len b))
     detrend: mean             # of theta_F and CoP: mean | none | linear
     demean_fx: true           # Fx made zero-mean before theta_F = -Fx / Fz
     trim_fraction: 0.06       # after filtering keep samples i0 ... N - i0 (1-based), i0 = round(0.06 N)
-    slope: regression         # cov(theta_F, CoP) / var(theta_F) | principal_axis (eq. 10)
     com_height_factor: 0.56   # IP divided by 0.56 x the subject's height
     legs: each                # each leg on its own (the source) | sum: one whole-body foot force
     min_cycles: 5.0           # a record keeps >= 5 cycles of its lowest band edge after trimming
-    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls, f_min: 0.45, f_max: 7.95}  # cospectral
+    min_gof: null             # null: no masking | e.g. 0.8: a frequency whose goodness of fit is below it is excluded
+    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, f_min: 0.45, f_max: 7.95}  # the cpsd_* estimators
   fit:                        # the source's grid: 32 x 36 x 21 = 24,192 cells (alpha = 1e6, Q = I4)
     alpha: 1.0e+6
     beta: [0.01, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6, 1.7, 1.8,

@@ -564,3 +564,82 @@ def test_every_report_key_and_default_is_documented():
 
 def json_default(v):
     return "[]" if v == [] else str(v)
+
+
+# ---------------------------------------------------------------- the six IP definitions as estimator names
+SIX = '"cpsd_gain", "cpsd_sdratio", "cpsd_geom", "cpsd_pca", "bpf_geom", "bpf_pca"'
+
+
+@pytest.mark.parametrize(
+    "key,value,msg",
+    [
+        (
+            "human_data.boehm2019_young.estimator",
+            "filter",
+            f'config key human_data.boehm2019_young.estimator: value "filter" is not allowed: must be one of {SIX}',
+        ),
+        (
+            "recordings.estimator.estimator",
+            "bandpass",
+            f'config key recordings.estimator.estimator: value "bandpass" is not allowed: must be one of {SIX}',
+        ),
+        (
+            "analysis.spectral.estimator",
+            "tls",
+            'config key analysis.spectral.estimator: value "tls" is not allowed: must be one of "cpsd_gain", '
+            '"cpsd_sdratio", "cpsd_geom", "cpsd_pca"',
+        ),
+        (
+            "recordings.estimator.estimator",
+            "cpsd_gain",
+            'config key recordings.estimator.estimator: value "cpsd_gain" has no closed form in this model, which '
+            "every recording group's fit needs (its |G_thetaP| needs the quadrature spectrum Im G_thetaP, and the "
+            "curve model's noise components are co-spectra (Re, App. 4))",
+        ),
+        (
+            "analysis.spectral.estimator",
+            "cpsd_gain",
+            'config key analysis.spectral.estimator: value "cpsd_gain" has no closed form in this model, which rule '
+            "estimator_bias needs (its |G_thetaP| needs the quadrature spectrum Im G_thetaP, and the curve model's "
+            "noise components are co-spectra (Re, App. 4))",
+        ),
+        (
+            "human_data.dossantos2017_old.estimator",
+            "cpsd_geom",
+            'config key human_data.dossantos2017_old.estimator: value "cpsd_geom" is not an estimator the study\'s '
+            "simulated sets are analysed with, which the group's fitted set needs; allowed: 'bpf_pca' (rule ip, "
+            'eqs. 9-10) or analysis.spectral.estimator = "cpsd_pca"',
+        ),
+        (
+            "comparison.human_group",
+            "dossantos2017_old",
+            'config key comparison.human_group: value "dossantos2017_old" is not a human_data group made with '
+            "estimator bpf_pca (the filter method of eqs. 9-10); allowed: ['boehm2019_young']",
+        ),
+        (
+            "recordings.estimator.min_gof",
+            1.5,
+            "config key recordings.estimator.min_gof: value 1.5 is not allowed: must be <= 1",
+        ),
+    ],
+)
+def test_estimator_names_are_the_six_definitions(key, value, msg):
+    """A bad estimator name is one line naming the key, the value and the definitions allowed there; a
+    definition without a closed form, or one the simulated sets are not analysed with, says why."""
+    with pytest.raises(ConfigError) as e:
+        check(_set(copy.deepcopy(DEFAULT), key, value))
+    assert str(e.value) == msg
+
+
+def test_masking_threshold_needs_a_goodness_of_fit():
+    cfg = _set(copy.deepcopy(DEFAULT), "recordings.estimator.estimator", "cpsd_sdratio")
+    _set(cfg, "recordings.estimator.min_gof", 0.8)
+    with pytest.raises(ConfigError) as e:
+        check(cfg)
+    assert str(e.value) == (
+        "config key recordings.estimator.min_gof: 0.8 needs a goodness of fit, and estimator 'cpsd_sdratio' has "
+        "none (rikasd/zIP_methods defines none for it); allowed with it: null"
+    )
+    ok = check(_set(copy.deepcopy(DEFAULT), "recordings.estimator.min_gof", 0.8)).config
+    assert ok["recordings"]["estimator"]["min_gof"] == 0.8
+    assert check(DEFAULT).config["recordings"]["estimator"]["min_gof"] is None  # off by default

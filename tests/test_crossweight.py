@@ -79,7 +79,7 @@ def test_set_ids_gain_omega_only_when_nonzero():
 
 
 def test_pointwise_regression_against_python_control():
-    """The post-stroke study's closed form (fit.groups.pointwise_ip, regression) with omega: Re S_12 / S_11,
+    """The post-stroke study's closed form (fit.model.pointwise_ip, bpf_geom) with omega: Re S_12 / S_11,
     S = H diag(sigma_r^2, 1) H^* with H from python-control's state-space response."""
     K = design(BODY, 1e6, 0.4, omega=0.4).K
     A, B = linearize(BODY)
@@ -92,7 +92,7 @@ def test_pointwise_regression_against_python_control():
         H = np.asarray(sys(2j * np.pi * fk))
         S = H @ np.diag([sr**2, 1.0]) @ H.conj().T
         ref.append(S[0, 1].real / S[0, 0].real)
-    np.testing.assert_allclose(pointwise_ip(BODY, K, f, sr, method="regression"), ref, rtol=1e-10)
+    np.testing.assert_allclose(pointwise_ip(BODY, K, f, sr, "bpf_geom"), ref, rtol=1e-10)
 
 
 MC_TRIALS, MC_T, FS, SR, SIGMA2 = 24, 50.0, 1000.0, 0.9, 10.0

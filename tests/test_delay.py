@@ -497,7 +497,7 @@ def test_refit_at_zero_delay_is_the_grid_fit(K):
     body = BodyParams()
     settings = GridFitSettings(1e6, FitGrid(betas, sig), Scoring("from_f_min", f_min=1.1), 1.0, False)
     g = fit_grid(
-        body_problem(body, ModelSettings(FS, ips, None, None), settings, human, Layout(w, "tls")), cfg["comparison"]
+        body_problem(body, ModelSettings(FS, ips, None, None), settings, human, Layout(w, "bpf_pca")), cfg["comparison"]
     )
     loops = LoopCache(body, 1e6, None, w, FS)
 

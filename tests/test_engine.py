@@ -40,7 +40,7 @@ EPS = np.finfo(float).eps
 
 @pytest.fixture(scope="module")
 def layout():
-    return Layout.filter(FS, BANDS)
+    return Layout.band_weighted(FS, BANDS)
 
 
 @pytest.fixture(scope="module")
@@ -210,9 +210,9 @@ def test_refit_replicates_is_one_search_per_curve(model):
 
 
 def test_band_weights_of_the_layout_are_the_closed_forms():
-    """Layout.filter is the band-weighted layout of core.closed_form (the weights and the principal axis)."""
-    lay = Layout.filter(FS, BANDS)
+    """Layout.band_weighted is the band-weighted layout of core.closed_form (the weights and the principal axis)."""
+    lay = Layout.band_weighted(FS, BANDS)
     w = band_weights(FS, BANDS)
     np.testing.assert_array_equal(lay.weights.W, w.W)
     np.testing.assert_array_equal(lay.f, w.centers)
-    assert lay.method == "tls"
+    assert lay.estimator == "bpf_pca"

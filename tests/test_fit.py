@@ -49,7 +49,7 @@ def _settings(betas, sigmas, refine=False) -> GridFitSettings:
 
 
 def _problem(body, betas, sigmas, human, weights):
-    return fit.body_problem(body, MODEL, _settings(betas, sigmas), human, Layout(weights, "tls"))
+    return fit.body_problem(body, MODEL, _settings(betas, sigmas), human, Layout(weights, "bpf_pca"))
 
 
 def _sensitivity(body, human, sigma_r, rel, refit_grid=None):
@@ -90,7 +90,7 @@ def test_grid_equals_ip_band_weighted(which, request, weights):
     body = request.getfixturevalue(which)
     betas, sigmas = [0.2, 1.0], [0.0, 0.9, math.inf]
     G = (
-        CurveModel(body, LQR(1e6), Layout(weights, "tls")).curves(FitGrid(betas, sigmas)).ratio
+        CurveModel(body, LQR(1e6), Layout(weights, "bpf_pca")).curves(FitGrid(betas, sigmas)).ratio
         * body.com_height_upright
     )
     assert G.shape == (2, 3, len(SETTINGS.centers()))
@@ -104,7 +104,7 @@ def test_grid_equals_ip_band_weighted_unaligned_grid(table1):
     st = IPSettings(f_min=1.0, f_max=3.0, f_step=0.5, bandwidth=0.3)
     w = band_weights(FS, st, df=0.003, f_span=1.0)
     assert w.f.size == sum(np.arange(max(0.003, fc - 1.0), fc + 1.0, 0.003).size for fc in st.centers())
-    m = CurveModel(table1, LQR(1e4, (2.0, 1.0, 1.0, 1.0)), Layout(w, "tls"))
+    m = CurveModel(table1, LQR(1e4, (2.0, 1.0, 1.0, 1.0)), Layout(w, "bpf_pca"))
     K = design(table1, 1e4, 0.5, [2.0, 1.0, 1.0, 1.0]).K
     ref = ip_band_weighted(table1, K, 1.3, FS, st, weights=band_weights(FS, st, df=0.003, f_span=1.0))
     np.testing.assert_allclose(m.ratio(0.5, [1.3])[0] * table1.com_height_upright, ref, rtol=1e-9, atol=0)

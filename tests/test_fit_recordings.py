@@ -81,7 +81,7 @@ def test_vectorised_cells_match_single_design(curves, beta, sigma_r, omega):
     g = SOURCE_GRID
     i, j, k = g.beta.index(beta), g.sigma_r.index(sigma_r), g.omega.index(omega)
     K = design(BODY, 1e6, beta, omega=omega).K  # python-control's LQR, one design
-    ref = pointwise_ip(BODY, K, F, sigma_r, method="regression") / COM
+    ref = pointwise_ip(BODY, K, F, sigma_r, "bpf_geom") / COM
     np.testing.assert_allclose(curves.ratio[i, j, k], ref, rtol=1e-5)
 
 

@@ -15,12 +15,13 @@ from workflow_helpers import ROOT
 
 from dipbalance.core.bands import SpectralSettings
 from dipbalance.core.closed_form import co_spectrum, ip_closed_form, noise_components, welch_weights
+from dipbalance.core.definitions import ip_fit
 from dipbalance.core.ip import IPSettings, principal_slope_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import BodyParams
 from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
-from dipbalance.core.spectral import cross_spectra, ip_from_cross_spectra
+from dipbalance.core.spectral import cross_spectra
 from dipbalance.fit.bias import estimate_vs_closed_form, jackknife_pooled, mc_vs_closed_form, set_bias
 from dipbalance.fit.controller import LQR
 from dipbalance.fit.engine import FitProblem
@@ -44,7 +45,7 @@ from dipbalance.report.groups import groups_markdown
 
 FS = 1000.0
 BINS = SpectralSettings().bins()
-SPECTRAL_DEFAULTS = dataclasses.asdict(SpectralSettings())  # the schema's defaults too (test_config)
+SPECTRAL_DEFAULTS = {**dataclasses.asdict(SpectralSettings()), "estimator": "cpsd_pca"}  # the schema's (test_config)
 BETAS = np.geomspace(0.1, 2.0, 12)
 SIGMAS = np.geomspace(0.3, 3.0, 12)
 
@@ -56,7 +57,7 @@ def body():
 
 @pytest.fixture(scope="module")
 def pointwise(body):
-    return CurveModel(body, LQR(1e6), Layout.pointwise(BINS, "tls"))
+    return CurveModel(body, LQR(1e6), Layout.pointwise(BINS, "cpsd_pca"))
 
 
 def _fit(model, curves, refine=True, scoring=None):
@@ -76,18 +77,26 @@ def test_pointwise_model_is_the_closed_form_at_the_bins(body, pointwise, sigma_r
     np.testing.assert_allclose(pointwise.ratio(0.3, [sigma_r])[0] * body.com_height_upright, want, rtol=1e-10)
     np.testing.assert_allclose(pointwise_ip(body, K, BINS, sigma_r), want, rtol=1e-10)
     S = co_spectrum(body, K, BINS, sigma_r)  # regression of CoP on theta_F: S_12 / S_11
-    np.testing.assert_allclose(pointwise_ip(body, K, BINS, sigma_r, "regression"), S[:, 0, 1] / S[:, 0, 0], rtol=1e-10)
+    np.testing.assert_allclose(pointwise_ip(body, K, BINS, sigma_r, "cpsd_geom"), S[:, 0, 1] / S[:, 0, 0], rtol=1e-10)
+    # sd ratio: sqrt(S_22 / S_11); the gain |S_12| / S_11 needs the quadrature spectrum, which the model lacks
+    np.testing.assert_allclose(
+        pointwise_ip(body, K, BINS, sigma_r, "cpsd_sdratio"), np.sqrt(S[:, 1, 1] / S[:, 0, 0]), rtol=1e-10
+    )
+    with pytest.raises(ValueError, match="'cpsd_gain' has no closed form in this model: its .G_thetaP. needs"):
+        pointwise_ip(body, K, BINS, sigma_r, "cpsd_gain")
 
 
 def test_curve_model_divides_by_the_group_height(body):
     ips, ss = IPSettings(), SpectralSettings()
     model = ModelSettings(FS, ips, ss, None)
-    a = curve_model(_group(body, "spectral"), 1e6, model)
-    b = curve_model(_group(body, "spectral", 0.9), 1e6, model)
+    a = curve_model(_group(body, "cpsd_pca"), 1e6, model)
+    b = curve_model(_group(body, "cpsd_pca", 0.9), 1e6, model)
     np.testing.assert_allclose(b.ratio(0.3, [0.9]) * 0.9, a.ratio(0.3, [0.9]) * body.com_height_upright, rtol=1e-12)
-    f = curve_model(_group(body, "filter"), 1e6, model)
+    f = curve_model(_group(body, "bpf_pca"), 1e6, model)
     assert np.allclose(f.f, ips.centers()) and np.allclose(a.f, BINS)
-    with pytest.raises(ValueError, match="estimator"):
+    assert f.layout.estimator == "bpf_pca" and a.layout.estimator == "cpsd_pca"
+    assert np.allclose(curve_model(_group(body, "bpf_geom"), 1e6, model).f, ips.centers())
+    with pytest.raises(ValueError, match=r"estimator: 'wavelet' is not one of \['cpsd_gain'"):
         curve_model(_group(body, "wavelet"), 1e6, model)
 
 
@@ -96,7 +105,7 @@ def test_spectral_curve_model_is_the_welch_expectation(body):
     integrated against the squared DTFT of the Hann segment window (|W(f - nu)|^2 + |W(f + nu)|^2 on nu > 0),
     here a direct DFT sum on a finer grid than the library's; its IP is the principal axis (eqs. 9-10)."""
     ss = SpectralSettings()
-    m = curve_model(_group(body, "spectral"), 1e6, ModelSettings(FS, IPSettings(), ss, None))
+    m = curve_model(_group(body, "cpsd_pca"), 1e6, ModelSettings(FS, IPSettings(), ss, None))
     K = design(body, 1e6, 0.3).K
     nper = ss.segment()[0]
     w = np.hanning(nper + 1)[:-1]  # periodic Hann, scipy.signal.welch's
@@ -230,7 +239,7 @@ def test_spectral_estimator_matches_pointwise_closed_form(body, mc):
     f, G = cross_spectra(theta, cop, FS, SpectralSettings())
     cf = pointwise_ip(body, K, f, MC_SR)
     hi = f >= 1.0
-    per_trial = mc_vs_closed_form(ip_from_cross_spectra(G), cf)
+    per_trial = mc_vs_closed_form(ip_fit("cpsd_pca", G).ip, cf)
     pooled = estimate_vs_closed_form(*jackknife_pooled(G), len(G), cf)
     for name, d in (("per trial", per_trial), ("pooled", pooled)):
         z = d["z"][hi]
@@ -248,10 +257,12 @@ def test_welch_kernel_closed_form_takes_the_low_bins_leakage(body, mc):
     f, G = cross_spectra(theta, cop, FS, ss)
     low = f < 1.0
     cf_pt = pointwise_ip(body, K, f, MC_SR)
-    cf_w = ip_from_noise_components(*noise_components(body, K, welch_weights(f, ss.fs, ss.segment()[0])), [MC_SR])[0]
+    cf_w = ip_from_noise_components(
+        *noise_components(body, K, welch_weights(f, ss.fs, ss.segment()[0])), [MC_SR], "cpsd_pca"
+    )[0]
     assert np.all((cf_w / cf_pt - 1)[low] > 0.003) and np.all((cf_w / cf_pt - 1)[low] < 0.03)
     assert np.allclose(cf_w[f > 3.0], cf_pt[f > 3.0], rtol=0.003)  # a flat curve: no leakage to speak of
-    d = mc_vs_closed_form(ip_from_cross_spectra(G), cf_w)
+    d = mc_vs_closed_form(ip_fit("cpsd_pca", G).ip, cf_w)
     assert np.all(np.abs(d["z"][low]) < 3)
 
 
@@ -276,9 +287,10 @@ def test_set_bias_has_every_estimator(body, mc):
         "spectral": {**SPECTRAL_DEFAULTS, "f_min": 0.45, "f_max": 2.0},
     }
     df = set_bias(g, cop[:6], theta[:6], FS, analysis)
-    assert set(df["estimator"]) == {"filter_hamming", "filter_hann", "spectral", "spectral_pooled"}
+    series = set(zip(df["estimator"], df["variant"]))
+    assert series == {("bpf_pca", "hamming"), ("bpf_pca", "hann"), ("cpsd_pca", "per_trial"), ("cpsd_pca", "pooled")}
     assert set(df["closed_form"]) == {"band_weighted", "pointwise", "welch_kernel"}
-    assert (df.loc[df["estimator"] == "filter_hann", "f_hz"].to_numpy() == IPSettings(f_max=1.9).centers()).all()
+    assert (df.loc[df["variant"] == "hann", "f_hz"].to_numpy() == IPSettings(f_max=1.9).centers()).all()
     assert (df["n_trials"] == 6).all() and np.isfinite(df["z"]).all()
     fig = plot_estimator_bias(df.assign(pset="table1/x"), {"formats": ["png"]}, (0.45, 1.0))
     assert isinstance(fig, Figure)
@@ -286,17 +298,17 @@ def test_set_bias_has_every_estimator(body, mc):
 
 # ----------------------------------------------------------------------------- pipeline stages
 GROUPS = {
-    "boehm2019_young": {"file": "config/human/boehm2019_young.csv", "estimator": "filter", "body_model": "table1"},
+    "boehm2019_young": {"file": "config/human/boehm2019_young.csv", "estimator": "bpf_pca", "body_model": "table1"},
     "dossantos2017_young": {
         "file": "config/human/dossantos2017_young.csv",
-        "estimator": "spectral",
+        "estimator": "cpsd_pca",
         "subjects": "config/human/dossantos2017_young_trials.csv",
         "body_model": "table1",
         "com_height": 0.9408,
     },
     "dossantos2017_old": {
         "file": "config/human/dossantos2017_old.csv",
-        "estimator": "spectral",
+        "estimator": "cpsd_pca",
         "subjects": "config/human/dossantos2017_old_trials.csv",
         "body_model": "table1",
         "com_height": 0.8792,
@@ -334,7 +346,7 @@ def test_group_and_subject_stages(tmp_path):
         )
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
         # the scored bins: the 38 bands (77 bins) from fit.rmse_f_min = 1.1 Hz on: 35 (0.5-0.9 Hz left out) and 70
-        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (35 if g["estimator"] == "filter" else 70)
+        assert read_json(tmp_path / f"{name}.json")["n_bins"] == (35 if g["estimator"] == "bpf_pca" else 70)
         assert len(read_table(tmp_path / f"{name}.parquet")) == 64
         sc = read_json(tmp_path / f"{name}.json")["scorings"]
         assert list(sc) == ["all_bins", "from_f_min", "inverse_se2", "log_residuals"]
@@ -349,7 +361,7 @@ def test_group_and_subject_stages(tmp_path):
     for name, o in zip(GROUPS, opts):
         c = o["curves"]
         h = o["com_height_m"] / o["body_com_height_m"]
-        col = "f_center_hz" if o["estimator"] == "filter" else "f_hz"
+        col = "f_center_hz" if o["estimator"] == "bpf_pca" else "f_hz"
         m = np.asarray(c["model"]) * h
         df = pd.DataFrame(
             {
@@ -420,7 +432,7 @@ def test_figures_take_data_and_return_figures():
             {
                 "group": "g",
                 "body_model": "b",
-                "estimator": "filter",
+                "estimator": "bpf_pca",
                 "beta": 0.3,
                 "sigma_r": 0.9,
                 "rmse": 0.1,

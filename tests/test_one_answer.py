@@ -27,7 +27,7 @@ def _config(user_csv, **fit) -> dict:
     raw = yaml.safe_load((ROOT / "config/config.yaml").read_text())
     raw["human_data"]["my_curve"] = {
         "file": str(user_csv),
-        "estimator": "filter",
+        "estimator": "bpf_pca",
         "body_model": "table1",
         "source": "x",
     }

@@ -23,6 +23,7 @@ from dipbalance.core.recordings import (
     matlab_padlen,
     matlab_round,
     matlab_trim,
+    record_ip,
     record_ip_ratio,
     sum_legs,
 )
@@ -90,18 +91,27 @@ def test_known_slope_monte_carlo():
     assert np.all(np.abs(mean - z / (0.56 * h)) < 4 * se), (mean, se)
 
 
-def test_exact_proportional_cop_both_slopes_and_cospectral():
+def test_exact_proportional_cop_every_definition():
+    """CoP = 1.1 theta_F exactly: every definition reads 1.1 m in every band or bin with a perfect fit (goodness
+    of fit 1; none for cpsd_sdratio)."""
     rng = np.random.default_rng(3)
     fap, fvert, cop = _synthetic(rng, 6000, 1.1, noise=0.0, fz_sd=0.0)
     for st in (
         RecordingSettings(),
-        RecordingSettings(slope="principal_axis"),
+        RecordingSettings(estimator="bpf_pca"),
         RecordingSettings(bands=replace(SOURCE_BANDS, window="hann")),
     ):
-        np.testing.assert_allclose(record_ip_ratio(fap, fvert, cop, FS, 1.0, st)[1], 1.1 / 0.56, rtol=1e-8)
-    f, ip = record_ip_ratio(fap, fvert, cop, FS, 1.0, RecordingSettings(estimator="cospectral"))
-    assert len(f) > 10
-    np.testing.assert_allclose(ip, 1.1 / 0.56, rtol=1e-6)
+        r = record_ip(fap, fvert, cop, FS, 1.0, st)
+        np.testing.assert_allclose(r.ip_ratio, 1.1 / 0.56, rtol=1e-8)
+        np.testing.assert_allclose(r.gof, 1.0, rtol=1e-8)
+    for est in ("cpsd_gain", "cpsd_sdratio", "cpsd_geom", "cpsd_pca"):
+        r = record_ip(fap, fvert, cop, FS, 1.0, RecordingSettings(estimator=est))
+        assert len(r.f) > 10 and not r.masked.any()
+        np.testing.assert_allclose(r.ip_ratio, 1.1 / 0.56, rtol=1e-6)
+        if est == "cpsd_sdratio":
+            assert np.isnan(r.gof).all()
+        else:
+            np.testing.assert_allclose(r.gof, 1.0, rtol=1e-6)
 
 
 def test_matlab_round_and_trim_by_hand():
@@ -174,19 +184,23 @@ def test_too_short_record_is_rejected():
 
 
 def test_settings_validated():
-    with pytest.raises(ValueError, match="slope"):
-        RecordingSettings(slope="tls")
+    with pytest.raises(ValueError, match=r"recordings.estimator: 'tls' is not one of \['cpsd_gain', 'cpsd_sdratio'"):
+        RecordingSettings(estimator="tls")
     with pytest.raises(ValueError, match="trim_fraction"):
         RecordingSettings(trim_fraction=0.6)
+    with pytest.raises(ValueError, match=r"recordings.min_gof: 1.5; allowed: null or 0 < value <= 1"):
+        RecordingSettings(min_gof=1.5)
+    with pytest.raises(ValueError, match="recordings.min_gof: 0.8 needs a goodness of fit"):
+        RecordingSettings(estimator="cpsd_sdratio", min_gof=0.8)
     assert len(RecordingSettings().centers()) == 11
 
 
 def test_settings_from_config_nested():
     # the nested settings take every field (IPSettings/SpectralSettings.from_config: the schema's defaults)
     bands = {"f_min": 0.5, "f_max": 2.0, "f_step": 0.5, "bandwidth": 0.4, "filter_order": 2, "window": "none"}
-    spectral = {**dataclasses.asdict(SpectralSettings()), "method": "regression"}
-    spec = {"slope": "principal_axis", "bands": bands, "spectral": spectral}
+    spectral = {**dataclasses.asdict(SpectralSettings()), "window_s": 2.56}
+    spec = {"estimator": "bpf_pca", "bands": bands, "spectral": spectral, "min_gof": 0.8}
     st = RecordingSettings.from_config(spec)
-    assert st.slope == "principal_axis" and st.centers().tolist() == [0.5, 1.0, 1.5, 2.0]
-    assert st.bands.bandwidth == 0.4 and st.spectral.method == "regression"
+    assert st.estimator == "bpf_pca" and st.centers().tolist() == [0.5, 1.0, 1.5, 2.0]
+    assert st.bands.bandwidth == 0.4 and st.spectral.window_s == 2.56 and st.min_gof == 0.8
     assert RecordingSettings.from_config({}) == RecordingSettings()

@@ -1,6 +1,7 @@
 """Tests of dipbalance.pipeline.recordings by direct calls on the shipped post-stroke recordings: the
 ip_trials table against the estimator called on each record, the exclusion flags against the group
-curve, the sum of legs, a too-short record named with its file, and the fit tables."""
+curve, the masking of a low goodness of fit, the sum of legs, a too-short record named with its file, and
+the fit tables."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pandas as pd
 import pytest
 
 from dipbalance.core.errors import RecordingError
-from dipbalance.core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
+from dipbalance.core.recordings import RecordingSettings, group_curve, record_ip, record_ip_ratio, sum_legs
 from dipbalance.fit.model import FitGrid
 from dipbalance.fit.recordings import PARAMS, FitSettings, GroupBody
 from dipbalance.io import read_metadata
@@ -35,17 +36,44 @@ def paretic(tmp_path_factory):
 def test_ip_trials_table(paretic):
     out, df = paretic
     assert list(df.columns) == stage.IP_COLUMNS and len(df) == 12 * 11
-    assert set(df["estimator"]) == {"bandpass"} and set(df["leg"]) == {"paretic"}
+    assert set(df["estimator"]) == {"bpf_geom"} and set(df["leg"]) == {"paretic"}
     assert read_metadata(out)["group"] == "paretic"
     entries = read_manifest(MANIFEST)
     rec = read_record(entries[5], SOURCE)
-    f, ip = record_ip_ratio(*rec.legs["paretic"], rec.fs, entries[5].height_m)
+    r = record_ip(*rec.legs["paretic"], rec.fs, entries[5].height_m)
     got = df[df["record"] == "stroke_5"]
-    np.testing.assert_array_equal(got["f_hz"], f)
-    np.testing.assert_array_equal(got["ip_ratio"], ip)
+    np.testing.assert_array_equal(got["f_hz"], r.f)
+    np.testing.assert_array_equal(got["ip_ratio"], r.ip_ratio)
+    np.testing.assert_array_equal(got["gof"], r.gof)
+    assert not df["masked"].any()  # no threshold by default
     wide = df.pivot(index="record", columns="f_hz", values="ip_ratio").loc[[f"stroke_{i}" for i in range(12)]]
     flags = df.pivot(index="record", columns="f_hz", values="excluded").loc[wide.index]
     np.testing.assert_array_equal(flags.to_numpy(bool), group_curve(wide.to_numpy()).excluded)
+
+
+def test_masking_a_low_goodness_of_fit(paretic, tmp_path):
+    """min_gof: a value whose goodness of fit is below it is masked, excluded, left out of the 3-SD rule of the
+    rest and of the fit, which counts it (n_masked); the goodness of fit and IP are those of the unmasked table."""
+    _, plain = paretic
+    threshold = float(plain["gof"].quantile(0.2))
+    out = tmp_path / "ip.parquet"
+    df = stage.group_ip_trials(PARETIC, RecordingSettings(min_gof=threshold), out)
+    np.testing.assert_array_equal(df["ip_ratio"], plain["ip_ratio"])
+    np.testing.assert_array_equal(df["masked"], plain["gof"] < threshold)
+    assert 0 < df["masked"].sum() < len(df) and (df["excluded"] >= df["masked"]).all()
+    kept = df.assign(ip_ratio=df["ip_ratio"].where(~df["masked"]))
+    wide = kept.pivot(index="record", columns="f_hz", values="ip_ratio").loc[[f"stroke_{i}" for i in range(12)]]
+    flags = df.pivot(index="record", columns="f_hz", values="excluded").loc[wide.index]
+    np.testing.assert_array_equal(flags.to_numpy(bool), group_curve(wide.to_numpy()).excluded)
+    body = GroupBody.from_config({"mass_kg": 86.0, "height_m": 1.69}, None, 0.56)
+    paths = [tmp_path / n for n in ("fit.csv", "subjects.csv", "curve.parquet")]
+    row = stage.run_recording_fit(out, body, FitSettings(1e6, SMALL, 5, 22), *paths)
+    assert row["n_masked"] == int(df["masked"].sum()) and row["estimator"] == "bpf_geom"
+    subj = pd.read_csv(paths[1]).set_index("subject")
+    left = (~df["masked"]).groupby(df["subject"]).any()  # one record per subject here
+    assert np.isfinite(row["rmse"]) and left.any() and not left.all()
+    assert np.isfinite(subj.loc[left[left].index, "rmse"]).all()
+    assert (subj.loc[left[~left].index, "at_bound"] == "no value left to fit").all()
 
 
 def test_sum_of_legs(tmp_path):
@@ -75,6 +103,7 @@ def test_fit_tables(paretic, tmp_path):
     row = stage.run_recording_fit(out, body, FitSettings(1e6, SMALL, 20, 22), *paths)
     table = pd.read_csv(tmp_path / "fit.csv")
     assert len(table) == 1 and table["group"][0] == "paretic" and row["n_subjects"] == 12
+    assert table["estimator"][0] == "bpf_geom" and table["n_masked"][0] == 0
     for p in PARAMS:
         assert {p, f"{p}_grid", f"{p}_lo", f"{p}_hi", f"{p}_boot_lo", f"{p}_boot_hi"} <= set(table.columns)
         assert row[f"{p}_lo"] <= row[f"{p}_grid"] <= row[f"{p}_hi"]

@@ -250,7 +250,7 @@ def test_sensitivity_section_names_the_largest_shifts():
 def _group_fits() -> pd.DataFrame:
     return pd.DataFrame(
         [
-            {"group": g, "estimator": "filter", "body_model": "table1", "com_height_m": 0.97, "alpha": 1e6}
+            {"group": g, "estimator": "bpf_pca", "body_model": "table1", "com_height_m": 0.97, "alpha": 1e6}
             | {"scoring": "from_f_min", "beta": b, "sigma_r": 0.6, "rmse": 0.07, "n_bins": 35, "at_bound": ""}
             | {"sim_rmse": 0.08, "sim_n_trials": 40, "sim_status": "ok", "beta_near_min": b, "beta_near_max": b}
             | {"sigma_r_near_min": 0.5, "sigma_r_near_max": 0.7}

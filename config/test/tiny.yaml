@@ -11,20 +11,20 @@ simulation: {fs: 1000, duration: 10.0, trials: 3, base_seed: 7, sigma2: 10.0, an
 controller: {Q: [1.0, 1.0, 1.0, 1.0]}
 analysis: {f_min: 0.5, f_max: 7.9, f_step: 0.2, bandwidth: 0.2, filter_order: 2, window: hamming,
            com_height: upright, outlier_sd: null, confidence: 0.95,
-           spectral: {enabled: true, fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls,
+           spectral: {enabled: true, fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, estimator: cpsd_pca,
                       f_min: 0.45, f_max: 7.95}}
 comparison: {low_window: [1.2, 2.6], high_window: [3.0, 8.0], human_group: boehm2019_young, sign: sim_minus_human,
              ci_method: t, confidence: 0.95}
 human_data:
   boehm2019_young:
     file: config/human/boehm2019_young.csv
-    estimator: filter
+    estimator: bpf_pca
     body_model: table1
     source: "Boehm WL, Nichols KM, Gruben KG (2019), J Biomech 83:305-309; as shown in Shiozawa et al. (2021) Fig. 4a"
   dossantos2017_old:
     file: config/human/dossantos2017_old.csv
     subjects: config/human/dossantos2017_old_trials.csv
-    estimator: spectral
+    estimator: cpsd_pca
     body_model: table1
     com_height: 0.8792
     source: "dos Santos et al. (2017) PeerJ 5:e3626; curves as published by Shiozawa et al. (2024) J Neurophysiol"
@@ -68,17 +68,17 @@ delay_study:
   refit: {beta: [0.2, 0.3, 1.0], sigma_r: [0.5, 0.9, 1.5]}
 recordings:
   estimator:
-    estimator: bandpass
+    estimator: bpf_geom
     bands: {f_min: 1.0, f_max: 6.0, f_step: 0.5, bandwidth: 0.5, filter_order: 2, window: none}
     padlen: matlab
     detrend: mean
     demean_fx: true
     trim_fraction: 0.06
-    slope: regression
     com_height_factor: 0.56
     legs: each
     min_cycles: 5.0
-    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, method: tls, f_min: 0.45, f_max: 7.95}
+    min_gof: null
+    spectral: {fs: 100.0, window_s: 5.12, overlap: 0.5, nfft_factor: 2, f_min: 0.45, f_max: 7.95}
   fit:
     alpha: 1.0e+6
     beta: [0.1, 0.3, 0.7, 1.6, 3.0]

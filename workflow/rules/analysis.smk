@@ -88,7 +88,7 @@ rule spectral:
     params:
         analysis=keys(
             "analysis",
-            "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min"
+            "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.estimator spectral.f_min"
             " spectral.f_max com_height confidence",
         ),
         code=code("spectral.py"),

@@ -184,10 +184,10 @@ def group_optimum_files(names):
 
 
 def group_confirm_files(names):
-    """Per group, the summary of its fitted set (fitted/group-<group>): the filter estimator's summary.parquet
-    or the co-spectral spectral.parquet, as the group's curve was made."""
-    kinds = {"filter": "summary", "spectral": "spectral"}
-    return [f"results/ip/{fitted_set_id('group', g)}/{kinds[HUMAN_GROUPS[g]['estimator']]}.parquet" for g in names]
+    """Per group, the summary of its fitted set (fitted/group-<group>): rule ip's summary.parquet (bpf_pca) or
+    rule spectral's spectral.parquet (analysis.spectral.estimator), as the group's curve was made."""
+    kinds = ["summary" if HUMAN_GROUPS[g]["estimator"] == "bpf_pca" else "spectral" for g in names]
+    return [f"results/ip/{fitted_set_id('group', g)}/{k}.parquet" for g, k in zip(names, kinds)]
 
 
 # True replicates (rules/replicates.smk): the configured sets under extra base seeds.

@@ -28,7 +28,7 @@ rule group_fit:
         analysis=keys(
             "analysis",
             "f_min f_max f_step bandwidth filter_order window"
-            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.f_min spectral.f_max",
         ),
         group=lambda w: group_spec(w.group),
         body_spec=lambda w: group_body(w.group),
@@ -79,7 +79,7 @@ if SUBJECT_GROUPS:
             analysis=keys(
                 "analysis",
                 "f_min f_max f_step bandwidth filter_order window"
-                " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max",
+                " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.f_min spectral.f_max",
             ),
             figures=keys("figures", "style"),
             names=SUBJECT_GROUPS,
@@ -111,7 +111,8 @@ rule estimator_bias:
         analysis=keys(
             "analysis",
             "f_min f_max f_step bandwidth filter_order window"
-            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min spectral.f_max com_height",
+            " spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.estimator spectral.f_min"
+            " spectral.f_max com_height",
         ),
         figures=keys("figures", "style"),
         code=code("estimator_bias.py"),

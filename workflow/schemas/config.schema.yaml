@@ -11,10 +11,12 @@ $defs:
     additionalProperties: false
     required: [file, estimator, body_model, source]
     properties:
-      file: {type: string, minLength: 1, description: "CSV with f_center_hz (filter) or f_hz (spectral) and ip_ratio"}
+      file: {type: string, minLength: 1, description: "CSV with f_center_hz (bpf_*) or f_hz (cpsd_*) and ip_ratio"}
       estimator:
-        description: the estimator that made the curve; comparisons and fits use the same one
-        enum: [filter, spectral]
+        description: >-
+          the IP definition that made the curve (dipbalance.core.definitions); comparisons and fits use the same
+          one: bpf_pca (the filter method of eqs. 9-10) or analysis.spectral.estimator
+        enum: [cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca, bpf_geom, bpf_pca]
       body_model: {type: string, minLength: 1, description: "a key of body_models: the group's lumped parameters"}
       com_height:
         description: CoM height (m) that the source divided IP heights by; default the body model's upright CoM height
@@ -217,7 +219,7 @@ properties:
       spectral:
         description: >-
           Optional. The co-spectral IP estimator (Welch cross-spectra of theta_F and CoP), computed for every set
-          when enabled, and for the human groups whose estimator is spectral.
+          when enabled, and for the human groups whose estimator is a cpsd_* definition.
         type: object
         additionalProperties: false
         default: {}
@@ -227,7 +229,10 @@ properties:
           window_s: {type: number, exclusiveMinimum: 0, default: 5.12, description: "s, Welch segment (Hann)"}
           overlap: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5}
           nfft_factor: {type: integer, minimum: 1, default: 2, description: "FFT length / segment length"}
-          method: {enum: [tls, regression], default: tls}
+          estimator:
+            description: "the cross-spectral IP definition (dipbalance.core.definitions) of the simulated sets' tables"
+            enum: [cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca]
+            default: cpsd_pca
           f_min: {type: number, minimum: 0, default: 0.45, description: "Hz, lowest bin kept"}
           f_max: {type: number, exclusiveMinimum: 0, default: 7.95, description: "Hz, highest bin kept"}
   comparison:
@@ -243,13 +248,13 @@ properties:
       human_group:
         description: >-
           the human_data group the paper's comparisons, Fig. 4, the (table1, authors_code) fit and the report use;
-          its estimator must be filter. Default: the only group, or boehm2019_young.
+          its estimator must be bpf_pca. Default: the only group, or boehm2019_young.
         type: string
         minLength: 1
   human_data:
     description: >-
       Human IP/CoM curves: named groups (each with its file, the estimator that made its curve, its body
-      model and source), or one CSV path (a single filter-method group named after the file's stem).
+      model and source), or one CSV path (a single bpf_pca group named after the file's stem).
     oneOf:
       - {type: string, minLength: 1}
       - type: object
@@ -449,7 +454,10 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          estimator: {enum: [bandpass, cospectral], default: bandpass}
+          estimator:
+            description: the IP definition (dipbalance.core.definitions); bpf_geom is the post-stroke source's
+            enum: [cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca, bpf_geom, bpf_pca]
+            default: bpf_geom
           bands:
             type: object
             additionalProperties: false
@@ -465,10 +473,18 @@ properties:
           detrend: {enum: [mean, none, linear], default: mean}
           demean_fx: {type: boolean, default: true}
           trim_fraction: {type: number, minimum: 0, exclusiveMaximum: 0.5, default: 0.06}
-          slope: {enum: [regression, principal_axis], default: regression}
           com_height_factor: {type: number, exclusiveMinimum: 0, default: 0.56}
           legs: {enum: [each, sum], default: each}
           min_cycles: {type: number, exclusiveMinimum: 0, default: 5.0}
+          min_gof:
+            description: >-
+              a leg-record's frequency whose goodness of fit is below this is masked (excluded from the group curve
+              and the fits); null: none (0.8 with bpf_pca: the variance-accounted-for rule attributed to the
+              post-stroke study)
+            oneOf:
+              - {type: "null"}
+              - {type: number, exclusiveMinimum: 0, maximum: 1}
+            default: null
           spectral:
             type: object
             additionalProperties: false
@@ -478,7 +494,6 @@ properties:
               window_s: {type: number, exclusiveMinimum: 0, default: 5.12}
               overlap: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.5}
               nfft_factor: {type: integer, minimum: 1, default: 2}
-              method: {enum: [tls, regression], default: tls}
               f_min: {type: number, minimum: 0, default: 0.45}
               f_max: {type: number, exclusiveMinimum: 0, default: 7.95}
       fit:

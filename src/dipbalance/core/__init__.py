@@ -12,6 +12,7 @@ Modules are imported on demand (``from dipbalance.core.ip import estimate_ip``):
 - :mod:`~dipbalance.core.closed_form` -- frequency-domain IP (App. 1 and 4)
 - :mod:`~dipbalance.core.stats` -- band statistics and comparison with human data
 - :mod:`~dipbalance.core.spectral` -- co-spectral intersection-point estimator
+- :mod:`~dipbalance.core.definitions` -- the field's six IP definitions (``cpsd_*``, ``bpf_*``), their goodness of fit
 - :mod:`~dipbalance.core.recordings` -- intersection point of force-plate recordings (the post-stroke estimator)
 - :mod:`~dipbalance.core.anthropometry` -- lumped bodies from a person's mass and height (de Leva 1996)
 - :mod:`~dipbalance.core.delay` -- feedback delay and sensory noise (beyond the paper)

@@ -1,7 +1,8 @@
 """Frequency layouts and estimator settings: the analysis bands (0.2-Hz bands, 0.5-7.9 Hz) and the
 band-pass estimator's settings (:class:`IPSettings`, :mod:`dipbalance.core.ip`), the comparison windows,
-the bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectral`) and those of the
-recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`).
+the bins and settings of the co-spectral estimator (:mod:`dipbalance.core.spectral`), those of the
+recording estimator (:class:`RecordingSettings`, :mod:`dipbalance.core.recordings`), and the names of the
+field's six IP definitions (:data:`DEFINITIONS`, computed by :mod:`dipbalance.core.definitions`).
 
 numpy only: the workflow validates the config with these at every start, before any job runs, and
 importing scipy.signal would lengthen each start (docs/speed.md).
@@ -20,16 +21,38 @@ __all__ = [
     "IPSettings",
     "SpectralSettings",
     "RecordingSettings",
-    "METHODS",
-    "ESTIMATORS",
-    "SLOPES",
+    "DEFINITIONS",
+    "CROSS_SPECTRAL",
+    "BAND_PASS",
+    "NO_CLOSED_FORM",
+    "check_definition",
     "SOURCE_BANDS",
     "DETRENDS",
     "LEGS",
 ]
 
-#: IP from the co-spectrum: principal eigenvector (total least squares) or regression of CoP on theta_F.
-METHODS = ("tls", "regression")
+#: The field's six IP definitions (Sugimoto-Dimitrova et al., submitted; rikasd/zIP_methods,
+#: ``zIP/getZIPfromData.m``), each computed with its goodness of fit by :mod:`dipbalance.core.definitions`:
+#: four from the cross-spectral matrix of ``[theta_F, CoP]``, two from its band-passed signals.
+DEFINITIONS = ("cpsd_gain", "cpsd_sdratio", "cpsd_geom", "cpsd_pca", "bpf_geom", "bpf_pca")
+CROSS_SPECTRAL = DEFINITIONS[:4]
+BAND_PASS = DEFINITIONS[4:]
+#: Definitions whose expectation has no closed form in this project's curve model, and why
+#: (:class:`dipbalance.fit.model.Layout` raises it; the config check names it before any job runs).
+NO_CLOSED_FORM = {
+    "cpsd_gain": (
+        "its |G_thetaP| needs the quadrature spectrum Im G_thetaP, and the curve model's noise components are "
+        "co-spectra (Re, App. 4)"
+    ),
+}
+
+
+def check_definition(value, key: str, allowed=DEFINITIONS) -> str:
+    """``value`` if it is one of ``allowed`` (default the six :data:`DEFINITIONS`), else ValueError naming
+    ``key``, the value and the allowed names."""
+    if value not in allowed:
+        raise ValueError(f"{key}: {value!r} is not one of {list(allowed)}")
+    return value
 
 
 def band_centers(f_min: float = 0.5, f_max: float = 7.9, f_step: float = 0.2) -> np.ndarray:
@@ -61,17 +84,19 @@ class SpectralSettings:
         Fraction of a segment shared with the next; 0.5.
     nfft_factor : int
         FFT length as a multiple of the segment length (zero padding); 2.
-    method : {"tls", "regression"}
-        Principal eigenvector of ``Re G_yy`` or ``Re G_thetaP / G_thetatheta``.
     f_min, f_max : float
-        Bins kept (Hz): 0.45-7.95 keeps the 77 bins 0.488 ... 7.910 Hz of the human data.
+        Bins kept (Hz): 0.45-7.95 keeps the 77 bins 0.488 ... 7.910 Hz of the human data (at 100 Hz the
+        first five bins, 0-0.39 Hz, are dropped, as rikasd/zIP_methods does).
+
+    Which of the four cross-spectral definitions reads the IP from these spectra is not a field: it is
+    config ``analysis.spectral.estimator`` for the simulated sets, a human group's ``estimator`` for its fit,
+    ``recordings.estimator.estimator`` for recordings.
     """
 
     fs: float = 100.0
     window_s: float = 5.12
     overlap: float = 0.5
     nfft_factor: int = 2
-    method: str = "tls"
     f_min: float = 0.45
     f_max: float = 7.95
 
@@ -126,8 +151,6 @@ class IPSettings:
         return cls(**{f.name: analysis[f.name] for f in fields(cls)})
 
 
-ESTIMATORS = ("bandpass", "cospectral")
-SLOPES = ("regression", "principal_axis")
 DETRENDS = ("none", "mean", "linear")
 LEGS = ("each", "sum")
 #: The bands of the post-stroke analysis: 1.0 ... 6.0 Hz by 0.5, 0.5 Hz wide, order 2, rectangular window.
@@ -140,8 +163,11 @@ class RecordingSettings:
 
     Attributes
     ----------
-    estimator : {"bandpass", "cospectral"}
-        Band-pass filter method (steps 1-5 of the module docstring) or the co-spectral estimator.
+    estimator : str
+        One of the six :data:`DEFINITIONS`: ``bpf_geom`` (the source's, cov(theta_F, CoP) / var(theta_F) of each
+        band-passed record) or ``bpf_pca`` (the principal axis, eq. 10) on the band-pass filter of
+        :mod:`dipbalance.core.recordings`, or a ``cpsd_*`` definition on the co-spectral estimator's spectra
+        (:mod:`dipbalance.core.spectral` with ``spectral``).
     bands : IPSettings
         Band centres ``f_min ... f_max`` by ``f_step`` (1.0 ... 6.0 by 0.5 Hz, 11 bands), ``bandwidth``
         (0.5 Hz), ``filter_order`` (2, passed to ``scipy.signal.butter``) and the ``window`` over the
@@ -154,8 +180,6 @@ class RecordingSettings:
         Remove the mean of ``Fx`` before ``theta_F = -Fx / Fz``: True.
     trim_fraction : float
         ``i0 = round(trim_fraction N)`` samples dropped at each end after filtering: 0.06.
-    slope : {"regression", "principal_axis"}
-        IP from ``cov(theta_F, CoP) / var(theta_F)`` or from the principal axis (eq. 10).
     com_height_factor : float
         CoM height = factor x subject height: 0.56.
     legs : {"each", "sum"}
@@ -163,25 +187,29 @@ class RecordingSettings:
     min_cycles : float
         A record must keep at least this many cycles of its lowest band's lower edge after trimming.
     spectral : SpectralSettings
-        Settings of the co-spectral estimator (its ``method`` follows ``slope``).
+        Settings of the co-spectral estimator (the ``cpsd_*`` definitions).
+    min_gof : float or None
+        A leg-record's frequency whose goodness of fit (the definition's, :mod:`dipbalance.core.definitions`)
+        is below this is masked (excluded from the group curve and the fits); None: nothing is masked (the
+        default; 0.8 with ``bpf_pca`` is the variance-accounted-for rule attributed to the post-stroke study, which
+        its public code does not apply).
     """
 
-    estimator: str = "bandpass"
+    estimator: str = "bpf_geom"
     bands: IPSettings = field(default_factory=lambda: SOURCE_BANDS)
     padlen: str = "matlab"
     detrend: str = "mean"
     demean_fx: bool = True
     trim_fraction: float = 0.06
-    slope: str = "regression"
     com_height_factor: float = 0.56
     legs: str = "each"
     min_cycles: float = 5.0
     spectral: SpectralSettings = field(default_factory=SpectralSettings)
+    min_gof: float | None = None
 
     def __post_init__(self):
         for name, allowed in (
-            ("estimator", ESTIMATORS),
-            ("slope", SLOPES),
+            ("estimator", DEFINITIONS),
             ("detrend", DETRENDS),
             ("legs", LEGS),
             ("padlen", ("matlab", "scipy")),
@@ -192,6 +220,13 @@ class RecordingSettings:
             raise ValueError(f"recordings.trim_fraction: {self.trim_fraction!r}; allowed: 0 <= value < 0.5")
         if not (0 < self.bands.bandwidth / 2 < self.bands.f_min):
             raise ValueError(f"recordings.bands.bandwidth: {self.bands.bandwidth!r}; allowed: 0 < bandwidth < 2 f_min")
+        if self.min_gof is not None and not (0 < self.min_gof <= 1):
+            raise ValueError(f"recordings.min_gof: {self.min_gof!r}; allowed: null or 0 < value <= 1")
+        if self.min_gof is not None and self.estimator == "cpsd_sdratio":
+            raise ValueError(
+                f"recordings.min_gof: {self.min_gof!r} needs a goodness of fit, and estimator 'cpsd_sdratio' has "
+                "none (rikasd/zIP_methods defines none for it); allowed with it: null"
+            )
 
     def centers(self) -> np.ndarray:
         """Band centres (Hz)."""

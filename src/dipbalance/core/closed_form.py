@@ -45,6 +45,7 @@ __all__ = [
     "window_kernel",
     "welch_weights",
     "noise_components",
+    "cospectrum",
     "ip_from_components",
     "ip_band_weighted",
     "ip_band_weighted_discrete",
@@ -277,24 +278,29 @@ def _input_components(weights: BandWeights, H: np.ndarray) -> tuple[np.ndarray, 
     return _band_integral(weights, P[..., 0]), _band_integral(weights, P[..., 1])
 
 
+def cospectrum(A: np.ndarray, B: np.ndarray, sigma_rs) -> np.ndarray:
+    """The co-spectrum ``S = sigma_r^2 A + B`` of :func:`noise_components` per sigma_r, shape
+    ``(n_sigma, n_bands, 2, 2)``; ``sigma_r = inf`` (ankle noise only) gives ``S = A``."""
+    s = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
+    inf = np.isinf(s)
+    a = np.where(inf, 1.0, np.where(inf, 0.0, s) ** 2)[:, None, None, None]
+    b = np.where(inf, 0.0, 1.0)[:, None, None, None]
+    return a * A[None] + b * B[None]
+
+
 def ip_from_components(A: np.ndarray, B: np.ndarray, sigma_rs) -> np.ndarray:
     """IP height (m) per sigma_r and band from ``S = sigma_r^2 A + B`` (eq. 10 / App. 4).
 
     ``y1 = -F_x`` is proportional to theta_F and ``y2 = tau1`` to the CoP (both
     divided by ``m g``, which cancels in the slope), so the IP is
-    :func:`dipbalance.ip.principal_slope_ip` of ``(S_22, S_11, S_12)``.
-    ``sigma_r = inf`` (ankle noise only) uses ``S = A``.
+    :func:`dipbalance.ip.principal_slope_ip` of ``(S_22, S_11, S_12)`` of :func:`cospectrum`
+    (the ``bpf_pca`` / ``cpsd_pca`` rule of :mod:`dipbalance.core.definitions`).
 
     Returns
     -------
     ndarray, shape (n_sigma, n_bands)
     """
-    s = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
-    inf = np.isinf(s)
-    a = np.where(inf, 1.0, np.where(inf, 0.0, s) ** 2)[:, None, None, None]
-    b = np.where(inf, 0.0, 1.0)[:, None, None, None]
-    S = a * A[None] + b * B[None]
-    return principal_slope_ip(S[..., 1, 1], S[..., 0, 0], S[..., 0, 1])
+    return _ip_from_y_cov(cospectrum(A, B, sigma_rs))
 
 
 def ip_band_weighted_discrete(

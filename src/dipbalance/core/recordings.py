@@ -15,34 +15,38 @@ pressure ``CPap`` (every step a field of :class:`RecordingSettings`):
    ``3 (max(len a, len b) - 1)`` (:func:`matlab_padlen`; scipy's default is ``3 max(len a, len b)``);
 4. of the filtered signals, samples ``i0 ... N - i0`` kept (1-based, inclusive, as MATLAB indexes),
    ``i0 = round(trim_fraction N)`` (MATLAB's round, half away from zero; :func:`matlab_trim`);
-5. the IP height from the band's covariance: the regression slope ``cov(theta_F, CoP) / var(theta_F)``
-   (``slope = "regression"``, the source) or the principal axis of eq. (10) (``"principal_axis"``, the
-   paper), divided by the CoM height ``com_height_factor x height`` (0.56 x the subject's height).
+5. the IP height and its goodness of fit from the band's scatter matrix (:func:`bandpass_covariances`) by
+   the ``estimator``'s definition (:mod:`dipbalance.core.definitions`): ``bpf_geom``, the regression slope
+   ``cov(theta_F, CoP) / var(theta_F)`` with ``r^2`` (the source: its estimator is ``bpf_geom`` per record), or
+   ``bpf_pca``, the principal axis of eq. (10) with its variance accounted for; divided by the CoM height
+   ``com_height_factor x height`` (0.56 x the subject's height).
+
+A ``cpsd_*`` estimator reads the IP from :func:`dipbalance.core.spectral.cross_spectra` of the same prepared
+``theta_F`` and CoP instead of steps 3-4. With ``min_gof`` a frequency whose goodness of fit is below it is
+masked (:func:`dipbalance.core.definitions.low_fit`; off by default).
 
 A group's curve (:func:`group_curve`): per frequency, records more than 3 SD from the mean are
-excluded once, then the mean and SD (``ddof = 1``, MATLAB's ``std``) of the rest.
-
-The other estimator (``estimator = "cospectral"``) is :mod:`dipbalance.core.spectral` on the same
-``theta_F`` and CoP. Legs can also be summed into one whole-body foot force (:func:`sum_legs`).
+excluded once, then the mean and SD (``ddof = 1``, MATLAB's ``std``) of the rest. Legs can also be summed
+into one whole-body foot force (:func:`sum_legs`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from .bands import DETRENDS, ESTIMATORS, LEGS, SLOPES, SOURCE_BANDS, RecordingSettings
+from .bands import BAND_PASS, DEFINITIONS, DETRENDS, LEGS, SOURCE_BANDS, RecordingSettings
+from .definitions import as_matrix, ip_fit, low_fit
 from .errors import RecordingError
-from .ip import principal_slope_ip, window
-from .spectral import cross_spectra, ip_from_cross_spectra
+from .ip import window
+from .spectral import cross_spectra
 
 __all__ = [
     "RecordingSettings",
-    "ESTIMATORS",
-    "SLOPES",
+    "DEFINITIONS",
     "SOURCE_BANDS",
     "DETRENDS",
     "LEGS",
@@ -53,7 +57,9 @@ __all__ = [
     "matlab_padlen",
     "bandpass_ba",
     "prepare",
-    "bandpass_ip",
+    "bandpass_covariances",
+    "RecordIP",
+    "record_ip",
     "record_ip_ratio",
     "GroupCurve",
     "group_curve",
@@ -134,8 +140,12 @@ def _check_length(n: int, fs: float, settings: RecordingSettings, pad: int) -> N
         )
 
 
-def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: RecordingSettings = RecordingSettings()):
-    """IP height (m) per band of one prepared record (steps 3-5, before the CoM normalisation).
+def bandpass_covariances(
+    theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: RecordingSettings = RecordingSettings()
+) -> np.ndarray:
+    """Scatter matrix of the band-passed ``y = [theta_F, CoP]`` per band of one prepared record (steps 3-4):
+    each band's filtered signals, trimmed and centred, ``sum_t y_i(t) y_j(t)``; the ``bpf_*`` definitions of
+    :mod:`dipbalance.core.definitions` read the IP from it.
 
     Parameters
     ----------
@@ -146,12 +156,12 @@ def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: Recor
 
     Returns
     -------
-    ndarray, shape (n_bands,)
+    ndarray, shape (n_bands, 2, 2)
     """
     y = np.stack([np.asarray(theta_f, dtype=float), np.asarray(cop, dtype=float)])
     n = y.shape[-1]
     keep = matlab_trim(n, settings.trim_fraction)
-    out = np.empty(len(settings.centers()))
+    c = np.empty((len(settings.centers()), 3))
     for i, fc in enumerate(settings.centers()):
         b, a = bandpass_ba(float(fc), settings.bands.bandwidth, settings.bands.filter_order, fs)
         pad = matlab_padlen(b, a) if settings.padlen == "matlab" else 3 * max(len(a), len(b))
@@ -159,29 +169,50 @@ def bandpass_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: Recor
             _check_length(n, fs, settings, pad)
         yf = filtfilt(b, a, y, axis=-1, padtype="odd", padlen=pad)[:, keep]
         yf = yf - yf.mean(axis=-1, keepdims=True)
-        c_tt, c_pp, c_tp = (yf[0] @ yf[0]), (yf[1] @ yf[1]), (yf[0] @ yf[1])
-        out[i] = c_tp / c_tt if settings.slope == "regression" else principal_slope_ip(c_pp, c_tt, c_tp)
-    return out
+        c[i] = (yf[0] @ yf[0]), (yf[1] @ yf[1]), (yf[0] @ yf[1])
+    return as_matrix(c[:, 0], c[:, 1], c[:, 2])
+
+
+@dataclass(frozen=True)
+class RecordIP:
+    """One leg-record's estimate (:func:`record_ip`).
+
+    Attributes
+    ----------
+    f : ndarray
+        Band centres (``bpf_*``) or the kept bins of the co-spectral estimator (``cpsd_*``), Hz.
+    ip_ratio : ndarray
+        IP height divided by ``com_height_factor x height_m``.
+    gof : ndarray
+        The definition's goodness of fit (NaN for ``cpsd_sdratio``).
+    masked : ndarray of bool
+        Goodness of fit below ``min_gof`` (all False without a threshold).
+    """
+
+    f: np.ndarray
+    ip_ratio: np.ndarray
+    gof: np.ndarray
+    masked: np.ndarray
+
+
+def record_ip(fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings()):
+    """IP height / CoM height of one leg-record (or a summed record) per band or bin by the definition
+    ``settings.estimator``, with its goodness of fit and the frequencies ``settings.min_gof`` masks."""
+    com = settings.com_height_factor * float(height_m)
+    theta, cp = prepare(fap, fvert, cop, settings)
+    if settings.estimator in BAND_PASS:
+        f, M = settings.centers(), bandpass_covariances(theta, cp, fs, settings)
+    else:
+        f, G = cross_spectra(theta, cp, fs, settings.spectral)
+        M = G[0]
+    fit = ip_fit(settings.estimator, M)
+    return RecordIP(f, fit.ip / com, fit.gof, low_fit(fit.gof, settings.min_gof))
 
 
 def record_ip_ratio(fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings()):
-    """IP height / CoM height of one leg-record (or a summed record) per band or bin.
-
-    Returns
-    -------
-    f : ndarray
-        Band centres (``bandpass``) or the kept bins of the co-spectral estimator (Hz).
-    ip_ratio : ndarray
-        IP height divided by ``com_height_factor x height_m``.
-    """
-    com = settings.com_height_factor * float(height_m)
-    theta, cp = prepare(fap, fvert, cop, settings)
-    if settings.estimator == "bandpass":
-        return settings.centers(), bandpass_ip(theta, cp, fs, settings) / com
-    method = "regression" if settings.slope == "regression" else "tls"
-    sp = replace(settings.spectral, method=method)
-    f, G = cross_spectra(theta, cp, fs, sp)
-    return f, ip_from_cross_spectra(G[0], method) / com
+    """``(f, ip_ratio)`` of :func:`record_ip`: the frequencies and the IP height / CoM height alone."""
+    r = record_ip(fap, fvert, cop, fs, height_m, settings)
+    return r.f, r.ip_ratio
 
 
 @dataclass(frozen=True)

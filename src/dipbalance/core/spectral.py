@@ -10,9 +10,10 @@ spectral density of ``y = [theta_F, CoP]``:
 3. Welch cross-power spectral density ``G_yy(f)`` with ``scipy.signal.csd``: Hann window of
    ``window_s`` (5.12 s), ``overlap`` (50 %), ``nfft = nfft_factor x window`` (2x), linear detrend
    per segment, one-sided;
-4. IP per bin from ``Re G_yy(f)``: the principal eigenvector (total least squares, ``method="tls"``,
-   the source's choice) or the regression of CoP on theta_F, ``Re G_thetaP / G_thetatheta``
-   (``method="regression"``).
+4. IP per bin from ``G_yy(f)`` by one of the four cross-spectral definitions of
+   :mod:`dipbalance.core.definitions` (``cpsd_gain``, ``cpsd_sdratio``, ``cpsd_geom``: the regression
+   ``Re G_thetaP / G_thetatheta``; ``cpsd_pca``: the principal eigenvector of ``Re G_yy``, the source's
+   choice and the default), each with its goodness of fit.
 
 The spectra of a set's trials can be averaged before step 4 (:func:`spectral_ip` returns both the
 per-trial and the pooled estimate). The closed-form counterpart is the pointwise
@@ -26,16 +27,14 @@ from fractions import Fraction
 import numpy as np
 from scipy.signal import csd, resample_poly
 
-from .bands import METHODS, SpectralSettings
-from .ip import principal_slope_ip
+from .bands import CROSS_SPECTRAL, SpectralSettings, check_definition
+from .definitions import Estimate, estimate
 
 __all__ = [
     "SpectralSettings",
-    "METHODS",
     "linear_detrend",
     "resample",
     "cross_spectra",
-    "ip_from_cross_spectra",
     "spectral_ip",
 ]
 
@@ -102,30 +101,23 @@ def cross_spectra(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: Spe
     return f[keep], G
 
 
-def ip_from_cross_spectra(G: np.ndarray, method: str = "tls") -> np.ndarray:
-    """IP height (m) per bin from ``G`` (``[..., 2, 2]``, ``y = [theta_F, CoP]``), step 4.
-
-    ``"tls"``: ``v_CoP / v_theta`` of the principal eigenvector of ``Re G``
-    (:func:`dipbalance.core.ip.principal_slope_ip`); ``"regression"``: ``Re G_thetaP / G_thetatheta``.
-    """
-    R = np.real(G)
-    if method == "tls":
-        return principal_slope_ip(R[..., 1, 1], R[..., 0, 0], R[..., 0, 1])
-    if method == "regression":
-        return R[..., 0, 1] / R[..., 0, 0]
-    raise ValueError(f"analysis.spectral.method: {method!r} is not one of {list(METHODS)}")
-
-
-def spectral_ip(theta_f: np.ndarray, cop: np.ndarray, fs: float, settings: SpectralSettings = SpectralSettings()):
-    """Co-spectral IP of every trial and of the set (spectra averaged over trials).
+def spectral_ip(
+    theta_f: np.ndarray,
+    cop: np.ndarray,
+    fs: float,
+    settings: SpectralSettings = SpectralSettings(),
+    estimator: str = "cpsd_pca",
+) -> tuple[np.ndarray, Estimate]:
+    """Co-spectral IP of every trial and of the set (spectra averaged over trials) by the cross-spectral
+    definition ``estimator`` (:data:`~dipbalance.core.bands.CROSS_SPECTRAL`), with its goodness of fit.
 
     Returns
     -------
     f : ndarray, shape (n_bins,)
-    ip_trials : ndarray, shape (n_trials, n_bins)
-        IP height (m) of each trial's own spectra.
-    ip_pooled : ndarray, shape (n_bins,)
-        IP height (m) of the trial-averaged spectra.
+    estimate : Estimate
+        ``records``: IP height (m) and goodness of fit of each trial's own spectra, ``(n_trials, n_bins)``;
+        ``pooled``: of the trial-averaged spectra, ``(n_bins,)``.
     """
+    check_definition(estimator, "analysis.spectral.estimator", CROSS_SPECTRAL)
     f, G = cross_spectra(theta_f, cop, fs, settings)
-    return f, ip_from_cross_spectra(G, settings.method), ip_from_cross_spectra(G.mean(axis=0), settings.method)
+    return f, estimate(estimator, G)

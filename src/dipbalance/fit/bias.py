@@ -3,11 +3,11 @@
 - :func:`mc_vs_closed_form`, :func:`estimate_vs_closed_form` -- a Monte Carlo mean (or any estimate with
   its SE) against the closed form per frequency: bias, relative bias, z;
 - :func:`jackknife_pooled` -- the IP of the trial-averaged cross-spectra and its jackknife SE;
-- :func:`set_bias` -- every estimator on one set's trials (rule estimator_bias): the filter method with a
-  Hamming and a Hann window against the band-weighted closed form, the co-spectral method per trial and
-  pooled against the pointwise closed form at its bins and against the closed form weighted by the Welch
-  window's kernel (the estimator's leakage);
-- :func:`window_summary` -- the bias over a frequency window per set and estimator.
+- :func:`set_bias` -- every estimator on one set's trials (rule estimator_bias): the filter method
+  (``bpf_pca``) with a Hamming and a Hann window (``variant``) against the band-weighted closed form, the
+  co-spectral definition of ``analysis.spectral.estimator`` per trial and pooled against the pointwise closed
+  form at its bins and against the closed form weighted by the Welch window's kernel (the estimator's leakage);
+- :func:`window_summary` -- the bias over a frequency window per set, estimator and variant.
 """
 
 from __future__ import annotations
@@ -20,14 +20,16 @@ import pandas as pd
 
 from ..core.bands import SpectralSettings
 from ..core.closed_form import welch_weights
+from ..core.definitions import ip_fit, pool
 from ..core.ip import IPSettings, estimate_ip
 from ..core.model import BodyParams
-from ..core.spectral import cross_spectra, ip_from_cross_spectra
+from ..core.spectral import cross_spectra
 from ..core.study import PSET_COLUMNS
 from .model import Layout
 
 __all__ = [
     "BIAS_COLUMNS",
+    "VARIANTS",
     "estimate_vs_closed_form",
     "mc_vs_closed_form",
     "jackknife_pooled",
@@ -35,10 +37,14 @@ __all__ = [
     "window_summary",
 ]
 
+#: How a definition was run (``variant`` of ``estimator_bias.csv``): the window over the record of the
+#: filter method, or the per-trial and pooled spectra of a cross-spectral definition.
+VARIANTS = ("hamming", "hann", "per_trial", "pooled")
 #: Columns of ``results/tables/estimator_bias.csv`` (IP in metres; ``bias_ratio``: bias / CoM height).
 BIAS_COLUMNS = [
     *PSET_COLUMNS,
     "estimator",
+    "variant",
     "closed_form",
     "f_hz",
     "n_trials",
@@ -82,21 +88,23 @@ def mc_vs_closed_form(ip_trials, closed_form) -> dict:
     return estimate_vs_closed_form(np.nanmean(ip, axis=0), np.nanstd(ip, axis=0, ddof=1) / np.sqrt(n), n, closed_form)
 
 
-def jackknife_pooled(G: np.ndarray, method: str = "tls") -> tuple[np.ndarray, np.ndarray]:
-    """IP of the trial-averaged cross-spectra ``G`` (``(n_trials, n_f, 2, 2)``) and its jackknife SE
-    (leave one trial out)."""
+def jackknife_pooled(G: np.ndarray, estimator: str = "cpsd_pca") -> tuple[np.ndarray, np.ndarray]:
+    """IP of the trial-averaged cross-spectra ``G`` (``(n_trials, n_f, 2, 2)``) by the cross-spectral
+    definition ``estimator`` and its jackknife SE (leave one trial out)."""
     n = G.shape[0]
-    pooled = ip_from_cross_spectra(G.mean(axis=0), method)
-    loo = ip_from_cross_spectra((G.sum(axis=0)[None] - G) / (n - 1), method)
+    pooled = ip_fit(estimator, pool(estimator, G)).ip
+    loo = ip_fit(estimator, (G.sum(axis=0)[None] - G) / (n - 1)).ip
     se = np.sqrt((n - 1) / n * np.sum((loo - loo.mean(axis=0)) ** 2, axis=0))
     return pooled, se
 
 
-def _bias_frame(g: Mapping, estimator: str, kind: str, f, cmp: Mapping, height: float) -> pd.DataFrame:
+def _bias_frame(g: Mapping, series: tuple[str, str], kind: str, f, cmp: Mapping, height: float) -> pd.DataFrame:
+    """``series``: ``(estimator, variant)``."""
     return pd.DataFrame(
         {
             **{k: g[k] for k in PSET_COLUMNS},
-            "estimator": estimator,
+            "estimator": series[0],
+            "variant": series[1],
             "closed_form": kind,
             "f_hz": f,
             "n_trials": cmp["n_trials"],
@@ -119,35 +127,36 @@ def set_bias(
 ) -> pd.DataFrame:
     """Bias of each estimator on one set's trials (arrays ``(n_trials, n_samples)``; ``g``: the set's gains
     record, with its body and K) against its closed form (:class:`~dipbalance.fit.model.Layout`): the filter
-    method with a Hamming and a Hann window against the band-weighted closed form, the co-spectral method per
-    trial and pooled (jackknife SE) against the pointwise closed form at its bins and against the closed form
-    weighted by the Welch window's kernel (the estimator's leakage). ``analysis``: the config section."""
+    method (``bpf_pca``) with a Hamming and a Hann window against the band-weighted closed form, the
+    cross-spectral definition ``analysis.spectral.estimator`` per trial and pooled (jackknife SE) against the
+    pointwise closed form at its bins and against the closed form weighted by the Welch window's kernel (the
+    estimator's leakage). ``analysis``: the config section."""
     body, K, sr = BodyParams.from_dict(g["body"]), np.asarray(g["K"], dtype=float), float(g["sigma_r"])
     h = body.com_height_upright
     ips = IPSettings.from_config(analysis)
-    cf_band = Layout.filter(fs, ips).ip(body, K, sr)
+    cf_band = Layout.band_weighted(fs, ips, "bpf_pca").ip(body, K, sr)
     out = []
     for window in ("hamming", "hann"):
         ip = estimate_ip(cop, theta_f, fs, replace(ips, window=window), workers=workers)
         out.append(
-            _bias_frame(g, f"filter_{window}", "band_weighted", ips.centers(), mc_vs_closed_form(ip, cf_band), h)
+            _bias_frame(g, ("bpf_pca", window), "band_weighted", ips.centers(), mc_vs_closed_form(ip, cf_band), h)
         )
-    ss = SpectralSettings.from_config(analysis["spectral"])
+    ss, est = SpectralSettings.from_config(analysis["spectral"]), analysis["spectral"]["estimator"]
     f, G = cross_spectra(theta_f, cop, fs, ss)
-    per_trial, pooled = ip_from_cross_spectra(G, ss.method), jackknife_pooled(G, ss.method)
+    per_trial, pooled = ip_fit(est, G).ip, jackknife_pooled(G, est)
     layouts = (
-        ("pointwise", Layout.pointwise(f, ss.method)),
-        ("welch_kernel", Layout(welch_weights(f, ss.fs, ss.segment()[0]), ss.method)),
+        ("pointwise", Layout.pointwise(f, est)),
+        ("welch_kernel", Layout(welch_weights(f, ss.fs, ss.segment()[0]), est)),
     )
     for kind, layout in layouts:
         cf = layout.ip(body, K, sr)
-        out.append(_bias_frame(g, "spectral", kind, f, mc_vs_closed_form(per_trial, cf), h))
-        out.append(_bias_frame(g, "spectral_pooled", kind, f, estimate_vs_closed_form(*pooled, len(G), cf), h))
+        out.append(_bias_frame(g, (est, "per_trial"), kind, f, mc_vs_closed_form(per_trial, cf), h))
+        out.append(_bias_frame(g, (est, "pooled"), kind, f, estimate_vs_closed_form(*pooled, len(G), cf), h))
     return pd.concat(out, ignore_index=True)[BIAS_COLUMNS]
 
 
-def window_summary(bias: pd.DataFrame, lo: float, hi: float, keys=("pset", "estimator")) -> pd.DataFrame:
-    """Per set and estimator: the bias over the frequencies in ``[lo, hi]`` Hz (``n_freqs``; mean
+def window_summary(bias: pd.DataFrame, lo: float, hi: float, keys=("pset", "estimator", "variant")) -> pd.DataFrame:
+    """Per set, estimator and variant: the bias over the frequencies in ``[lo, hi]`` Hz (``n_freqs``; mean
     ``bias_m`` and ``rel_bias``; mean ``|rel_bias|``; the largest ``|z|``)."""
     sel = bias[(bias["f_hz"] >= lo - 1e-9) & (bias["f_hz"] <= hi + 1e-9)]
     g = sel.groupby(list(keys), sort=False)

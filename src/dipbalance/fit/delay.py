@@ -161,7 +161,7 @@ def delay_problem(loops: LoopCache, feedback: Feedback, human, grid: FitGrid, sc
     """The (beta, sigma_r) fit of the loop with ``feedback`` (delay, sensory noise) to ``human`` (IP / CoM per
     band of ``loops.weights``): the gains and loop components of ``loops`` (shared between the feedbacks of
     one body), IP / the body's upright CoM height, NaN where the delayed loop is unstable."""
-    model = CurveModel(loops.body, DelayedLQR(loops, feedback), Layout(loops.weights, "tls"), strict=False)
+    model = CurveModel(loops.body, DelayedLQR(loops, feedback), Layout(loops.weights, "bpf_pca"), strict=False)
     return FitProblem(model, grid, human, scoring)
 
 
@@ -306,7 +306,7 @@ def delay_closed_form(settings: DelaySettings, model: ModelSettings, comparison:
     do. Every cell's stability, closed form and refit (:data:`CLOSED_FORM_COLUMNS`), its closed-form curves
     (pointwise and band-weighted, ``kind``; :data:`CURVE_COLUMNS` and ``cell``) and the delay margins per
     beta, as three tables; ``human``: the human curve at the band centres of ``model.bands``."""
-    weights = Layout.filter(model.fs, model.bands).weights
+    weights = Layout.band_weighted(model.fs, model.bands).weights
     ctx = _Ctx(settings, model, weights, np.asarray(human, dtype=float), comparison)
     cells, margins = [], []
     for name in settings.study.body_models:

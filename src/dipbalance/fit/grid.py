@@ -152,7 +152,7 @@ def body_problem(body: BodyParams, model: ModelSettings, settings: GridFitSettin
     the analysis bands for records at ``model.fs`` (``layout``: precomputed, shared between bodies), IP /
     ``body.com_height_upright`` ("Comparison of Simulation and Human Experimental Results": constant CoM
     height), against the ``human`` curve at the band centres."""
-    layout = layout if layout is not None else Layout.filter(model.fs, model.bands)
+    layout = layout if layout is not None else Layout.band_weighted(model.fs, model.bands)
     cm = CurveModel(body, LQR(settings.alpha, model.Q), layout)
     return FitProblem(cm, settings.grid, human, settings.scoring)
 

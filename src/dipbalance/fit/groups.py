@@ -2,15 +2,17 @@
 subject's fit hinges on its scoring and its trials, and the two-sample test of the fitted parameters between
 groups.
 
-A group's curve is compared with the estimator that made it (config ``human_data.<group>.estimator``):
+A group's curve is compared with the estimator that made it (config ``human_data.<group>.estimator``, one of
+the definitions of :mod:`dipbalance.core.definitions` with a closed form,
+:meth:`~dipbalance.fit.model.Layout.for_estimator`):
 
-- ``filter`` (band-pass method of eqs. 9-10, Boehm 2019): the band-weighted closed form of App. 4
-  (:func:`dipbalance.core.closed_form.band_weights`) at the analysis band centres;
-- ``spectral`` (co-spectral method, dos Santos 2017 as processed by Shiozawa et al. 2024): the
-  closed form at the spectral bins weighted by the Hann window's spectral kernel at the Welch settings
-  (:func:`dipbalance.core.closed_form.welch_weights`: the expectation of a Welch estimate, with the
-  window's leakage; :func:`dipbalance.fit.model.pointwise_weights` is the co-spectrum at the bins themselves),
-  principal axis (``tls``) or regression (``regression``) as ``analysis.spectral.method``.
+- a ``bpf_*`` definition (``bpf_pca``: the band-pass method of eqs. 9-10, the paper's, and its Boehm 2019 curve):
+  the band-weighted closed form of App. 4 (:func:`dipbalance.core.closed_form.band_weights`) at the analysis
+  band centres;
+- a ``cpsd_*`` definition (``cpsd_pca``: the co-spectral method, dos Santos 2017 as processed by Shiozawa et al.
+  2024): the closed form at the spectral bins weighted by the Hann window's spectral kernel at the Welch
+  settings (:func:`dipbalance.core.closed_form.welch_weights`: the expectation of a Welch estimate, with the
+  window's leakage; :func:`dipbalance.fit.model.pointwise_weights` is the co-spectrum at the bins themselves).
 
 :func:`curve_model` is that closed form (:class:`~dipbalance.fit.model.CurveModel`) for the group's body
 model, divided by the group's CoM height (the height the source divided by; default the body model's
@@ -34,6 +36,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from ..core.bands import CROSS_SPECTRAL
 from ..core.model import BodyParams, body_from_config
 from ..core.study import pset_id
 from .controller import LQR
@@ -43,7 +46,6 @@ from .model import CurveModel, FitGrid, Layout, ModelSettings
 from .scoring import Scoring, effect_wording, group_effects, objective, rmse, scorings
 
 __all__ = [
-    "ESTIMATORS",
     "AMBIGUOUS_REL",
     "REFINEMENT",
     "HumanGroup",
@@ -67,8 +69,6 @@ __all__ = [
     "TEST_COLUMNS",
 ]
 
-#: Estimators a human group can name (config ``human_data.<group>.estimator``).
-ESTIMATORS = ("filter", "spectral")
 #: Columns of :func:`fit_curves`, in order.
 SUBJECT_COLUMNS = [
     "beta",
@@ -189,16 +189,11 @@ class GroupFitSettings:
 
 
 def curve_model(group: HumanGroup, alpha: float, model: ModelSettings) -> CurveModel:
-    """The :class:`~dipbalance.fit.model.CurveModel` of a group made with its estimator (``"filter"``:
-    band-weighted at the band centres of ``model.bands`` for records at ``model.fs`` Hz; ``"spectral"``: at
-    the bins of ``model.spectral``, weighted by its Welch window's kernel, with its method): LQR at ``alpha``
+    """The :class:`~dipbalance.fit.model.CurveModel` of a group made with its estimator (a ``bpf_*``
+    definition: band-weighted at the band centres of ``model.bands`` for records at ``model.fs`` Hz; a
+    ``cpsd_*`` one: at the bins of ``model.spectral``, weighted by its Welch window's kernel): LQR at ``alpha``
     with ``model.Q``, divided by the group's CoM height."""
-    if group.estimator == "filter":
-        layout = Layout.filter(model.fs, model.bands)
-    elif group.estimator == "spectral":
-        layout = Layout.spectral(model.spectral)
-    else:
-        raise ValueError(f"estimator {group.estimator!r} is not one of {list(ESTIMATORS)}")
+    layout = Layout.for_estimator(group.estimator, model.fs, model.bands, model.spectral)
     return CurveModel(group.body, LQR(alpha, model.Q), layout, group.com_height)
 
 
@@ -350,14 +345,14 @@ def scoring_variants(problem: FitProblem, sd, rmse_f_min: float) -> dict:
 
 def confirmation(summary: pd.DataFrame, opt: Mapping, com_height: str) -> dict:
     """The simulated optimum of a group fit (``opt``: its ``optimum.json``) from the set's ``summary.parquet``
-    (filter) or ``spectral.parquet`` (co-spectral: the mean of the per-trial values, as the human curves): its
-    IP / (the group's CoM height) per frequency (``f``, ``mean``, ``lo``, ``hi``), ``status``, ``n_trials``
-    and ``rmse`` against the human curve over the bins the fit scored. ``com_height``: config
+    (a ``bpf_*`` group) or ``spectral.parquet`` (a ``cpsd_*`` one: the mean of the per-trial values, as the
+    human curves): its IP / (the group's CoM height) per frequency (``f``, ``mean``, ``lo``, ``hi``), ``status``,
+    ``n_trials`` and ``rmse`` against the human curve over the bins the fit scored. ``com_height``: config
     ``analysis.com_height``, what the filter summary's IP/CoM was divided by (``upright`` or ``trial_mean``)."""
     col = "f_center_hz" if "f_center_hz" in summary.columns else "f_hz"
     df = summary.sort_values(col)
     status = str(df["status"].iloc[0])
-    if opt["estimator"] == "spectral":
+    if opt["estimator"] in CROSS_SPECTRAL:
         height = float(df["com_height_m"].mean())
     else:
         height = float(df["com_z_mean"].iloc[0]) if com_height == "trial_mean" else float(opt["body_com_height_m"])

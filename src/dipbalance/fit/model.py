@@ -2,10 +2,11 @@
 estimator that made the data, and the CoM height the IP is divided by.
 
 - :class:`Layout` -- where and how the estimator reads the IP: the band-weighted closed form at the
-  analysis band centres (the filter method of eqs. 9-10), the co-spectrum weighted by the Welch window's
-  kernel at the spectral bins (:func:`dipbalance.core.closed_form.welch_weights`), or the co-spectrum at
-  given frequencies (:func:`pointwise_weights`); the slope is the principal axis (``tls``, eq. 10) or the
-  regression ``S_theta,CoP / S_theta,theta`` (``regression``).
+  analysis band centres (the ``bpf_*`` definitions, e.g. the filter method of eqs. 9-10, ``bpf_pca``), the
+  co-spectrum weighted by the Welch window's kernel at the spectral bins (the ``cpsd_*`` ones;
+  :func:`dipbalance.core.closed_form.welch_weights`), or the co-spectrum at given frequencies
+  (:func:`pointwise_weights`); and the estimator's definition (:mod:`dipbalance.core.definitions`) applied to
+  that expected co-spectrum. ``cpsd_gain`` has none here (:data:`~dipbalance.core.bands.NO_CLOSED_FORM`).
 - :class:`FitGrid` -- the grid of a fit: beta and sigma_r, and omega for a cross-weighted controller.
 - :class:`CurveModel` -- IP / CoM height of one body and controller (:mod:`dipbalance.fit.controller`) on one
   layout. The two noise inputs are uncorrelated, so the band co-spectrum is ``S(sigma_r) = sigma_r^2 A + B``
@@ -23,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.bands import SpectralSettings
-from ..core.closed_form import BandWeights, band_weights, ip_from_components, noise_components, welch_weights
+from ..core.bands import BAND_PASS, CROSS_SPECTRAL, NO_CLOSED_FORM, SpectralSettings, check_definition
+from ..core.closed_form import BandWeights, band_weights, cospectrum, noise_components, welch_weights
+from ..core.definitions import ip_fit
 from ..core.ip import IPSettings
 from ..core.model import BodyParams
 from .controller import Controller
@@ -53,40 +55,43 @@ def pointwise_weights(f) -> BandWeights:
     return BandWeights(centers=f, f=f, W=np.eye(len(f)))
 
 
-def ip_from_noise_components(A: np.ndarray, B: np.ndarray, sigma_rs, method: str = "tls") -> np.ndarray:
-    """IP height (m) per sigma_r and frequency from ``S = sigma_r^2 A + B``.
-
-    ``"tls"``: principal axis (:func:`~dipbalance.core.closed_form.ip_from_components`, the filter
-    estimator and the co-spectral one by default); ``"regression"``: ``S_theta,CoP / S_theta,theta``,
-    the co-spectral estimator's alternative (:func:`dipbalance.core.spectral.ip_from_cross_spectra`).
+def ip_from_noise_components(A: np.ndarray, B: np.ndarray, sigma_rs, estimator: str = "bpf_pca") -> np.ndarray:
+    """IP height (m) per sigma_r and frequency from ``S = sigma_r^2 A + B``
+    (:func:`~dipbalance.core.closed_form.cospectrum`) by the definition ``estimator``
+    (:func:`dipbalance.core.definitions.ip_fit`): ``*_pca`` the principal axis (eq. 10), ``*_geom`` the
+    regression ``S_theta,CoP / S_theta,theta``, ``cpsd_sdratio`` ``sqrt(S_CoP,CoP / S_theta,theta)``.
 
     Returns
     -------
     ndarray, shape (n_sigma, n_f)
     """
-    if method == "tls":
-        return ip_from_components(A, B, sigma_rs)
-    if method != "regression":
-        raise ValueError(f"closed form of method {method!r}: only 'tls' and 'regression' are defined")
-    s = np.atleast_1d(np.asarray(sigma_rs, dtype=float))
-    inf = np.isinf(s)
-    a = np.where(inf, 1.0, np.where(inf, 0.0, s) ** 2)[:, None]
-    b = np.where(inf, 0.0, 1.0)[:, None]
-    return (a * A[None, :, 0, 1] + b * B[None, :, 0, 1]) / (a * A[None, :, 0, 0] + b * B[None, :, 0, 0])
+    return ip_fit(_with_closed_form(estimator), cospectrum(A, B, sigma_rs)).ip
 
 
-def pointwise_ip(body: BodyParams, K, f, sigma_r: float, method: str = "tls") -> np.ndarray:
-    """Closed-form IP height (m) at the frequencies ``f`` (the co-spectral estimator's expectation)."""
-    return Layout.pointwise(f, method).ip(body, K, sigma_r)
+def _with_closed_form(estimator: str) -> str:
+    check_definition(estimator, "estimator")
+    if estimator in NO_CLOSED_FORM:
+        raise ValueError(f"estimator {estimator!r} has no closed form in this model: {NO_CLOSED_FORM[estimator]}")
+    return estimator
+
+
+def pointwise_ip(body: BodyParams, K, f, sigma_r: float, estimator: str = "bpf_pca") -> np.ndarray:
+    """Closed-form IP height (m) at the frequencies ``f`` (the co-spectrum at ``f`` itself, no band or window
+    weighting) by the definition ``estimator``."""
+    return Layout.pointwise(f, estimator).ip(body, K, sigma_r)
 
 
 @dataclass(frozen=True, eq=False)
 class Layout:
-    """The estimator's layout: the frequency weights of its closed form and its slope (``tls`` or
-    ``regression``)."""
+    """The estimator's layout: the frequency weights of its closed form and its definition (one of the six of
+    :mod:`dipbalance.core.definitions` with a closed form in this model; ValueError naming the reason for
+    ``cpsd_gain``)."""
 
     weights: BandWeights
-    method: str
+    estimator: str
+
+    def __post_init__(self):
+        _with_closed_form(self.estimator)
 
     @property
     def f(self) -> np.ndarray:
@@ -94,22 +99,32 @@ class Layout:
 
     def ip(self, body: BodyParams, K, sigma_r: float) -> np.ndarray:
         """IP height (m) at the layout's frequencies of the loop ``u = -K x`` with noise ratio ``sigma_r``."""
-        return ip_from_noise_components(*noise_components(body, K, self.weights), [sigma_r], self.method)[0]
+        return ip_from_noise_components(*noise_components(body, K, self.weights), [sigma_r], self.estimator)[0]
 
     @classmethod
-    def filter(cls, fs: float, bands: IPSettings) -> Layout:
-        """The filter method: band-weighted at the band centres of ``bands`` for records at ``fs`` Hz."""
-        return cls(band_weights(fs, bands), "tls")
+    def band_weighted(cls, fs: float, bands: IPSettings, estimator: str = "bpf_pca") -> Layout:
+        """A band-pass definition: band-weighted at the band centres of ``bands`` for records at ``fs`` Hz
+        (default ``bpf_pca``, the filter method of eqs. 9-10)."""
+        return cls(band_weights(fs, bands), check_definition(estimator, "estimator", BAND_PASS))
 
     @classmethod
-    def spectral(cls, ss: SpectralSettings) -> Layout:
-        """The co-spectral method: at the bins of ``ss``, weighted by its Welch window's kernel, its slope."""
-        return cls(welch_weights(ss.bins(), ss.fs, ss.segment()[0]), ss.method)
+    def welch_kernel(cls, ss: SpectralSettings, estimator: str = "cpsd_pca") -> Layout:
+        """A cross-spectral definition: at the bins of ``ss``, weighted by its Welch window's kernel."""
+        weights = welch_weights(ss.bins(), ss.fs, ss.segment()[0])
+        return cls(weights, check_definition(estimator, "estimator", CROSS_SPECTRAL))
 
     @classmethod
-    def pointwise(cls, f, method: str) -> Layout:
+    def pointwise(cls, f, estimator: str) -> Layout:
         """The co-spectrum at the frequencies ``f`` themselves."""
-        return cls(pointwise_weights(f), method)
+        return cls(pointwise_weights(f), estimator)
+
+    @classmethod
+    def for_estimator(cls, estimator: str, fs: float, bands: IPSettings, spectral: SpectralSettings | None) -> Layout:
+        """The closed form of the data ``estimator`` made: :meth:`band_weighted` for a ``bpf_*`` definition
+        (``bands`` at ``fs`` Hz), :meth:`welch_kernel` for a ``cpsd_*`` one (``spectral``)."""
+        if check_definition(estimator, "estimator") in BAND_PASS:
+            return cls.band_weighted(fs, bands, estimator)
+        return cls.welch_kernel(spectral, estimator)
 
 
 @dataclass(frozen=True)
@@ -220,7 +235,7 @@ class CurveModel:
         c = self.components(beta, omega)
         if c is None:
             return np.full((np.size(sigma_rs), len(self.f)), np.nan)
-        return ip_from_noise_components(*c, sigma_rs, self.layout.method) / self.height
+        return ip_from_noise_components(*c, sigma_rs, self.layout.estimator) / self.height
 
     def curves(self, grid: FitGrid) -> GridCurves:
         """IP / CoM height of every cell of ``grid`` (cached per grid): the gains of all its designs at once

@@ -6,9 +6,11 @@ within-person and between-group comparisons of the fitted parameters.
 Model (:func:`recording_model`): the double inverted pendulum of the group's body, LQR with ``Q = I4`` and
 ``R = alpha [[beta, omega], [omega, 1/beta]]`` (alpha = 1e6; :class:`~dipbalance.fit.controller.LQR`, all
 designs in one batch), motor noise ``diag(sigma_r^2, 1)``; the IP ratio is the pointwise closed form at the
-band centres with the regression slope ``Re S(theta_F, CoP) / S(theta_F, theta_F)``
-(:func:`dipbalance.fit.model.pointwise_ip`, method ``regression``) divided by the group's CoM height
-(0.56 x mean height). The objective is the RMSE over the 11 bands against the group's mean curve.
+band centres (or bins) by the definition that made the curve (the ``estimator`` of its ``ip_trials``; the
+source's ``bpf_geom``: the regression slope ``Re S(theta_F, CoP) / S(theta_F, theta_F)``,
+:func:`dipbalance.fit.model.pointwise_ip`) divided by the group's CoM height (0.56 x mean height). The
+objective is the RMSE over the 11 bands against the group's mean curve (a masked value, its goodness of
+fit below ``recordings.estimator.min_gof``, is NaN and left out).
 
 The source's grid (:data:`SOURCE_GRID`): beta in {0.01, 0.05, 0.1, 0.2, ..., 3.0} (32), sigma_r in
 {0.01, 0.05, 0.1, 0.2, ..., 3.0, 5, 10, 15, 20} (36), omega in {-1.0, -0.9, ..., 1.0} (21):
@@ -124,17 +126,24 @@ class FitSettings:
         return cls(float(fit["alpha"]), grid, int(fit["n_boot"]), int(fit["seed"]))
 
 
-def recording_model(group: GroupBody, alpha: float, f_hz, Q=None) -> CurveModel:
-    """The closed-form IP ratio of the group's body (module docstring) at the frequencies ``f_hz``."""
-    layout = Layout.pointwise(f_hz, "regression")
+def recording_model(group: GroupBody, alpha: float, f_hz, Q=None, estimator: str = "bpf_geom") -> CurveModel:
+    """The closed-form IP ratio of the group's body (module docstring) at the frequencies ``f_hz`` by the
+    definition ``estimator``."""
+    layout = Layout.pointwise(f_hz, estimator)
     return CurveModel(group.body, LQR(alpha, Q, solver="batch"), layout, group.com_height, strict=False)
 
 
 def grid_curves(
-    body: BodyParams, f_hz, com_height: float, grid: FitGrid = SOURCE_GRID, alpha: float = SOURCE_ALPHA, Q=None
+    body: BodyParams,
+    f_hz,
+    com_height: float,
+    grid: FitGrid = SOURCE_GRID,
+    alpha: float = SOURCE_ALPHA,
+    Q=None,
+    estimator: str = "bpf_geom",
 ) -> GridCurves:
     """Closed-form IP ratio of every cell (module docstring), vectorised over the designs."""
-    return recording_model(GroupBody(body, com_height), alpha, f_hz, Q).curves(grid)
+    return recording_model(GroupBody(body, com_height), alpha, f_hz, Q, estimator).curves(grid)
 
 
 def profile_intervals(rmse: np.ndarray, grid: FitGrid, n_bins: int, level: float = 0.95) -> dict:
@@ -224,32 +233,48 @@ def fit_group(name: str, records, subjects, model: CurveModel, settings: FitSett
 
 
 def fit_subjects(name: str, records, index: pd.DataFrame, model: CurveModel, settings: FitSettings) -> pd.DataFrame:
-    """The same fit for each subject's curve (the mean of the subject's leg-records; ``index``: each record's
-    ``subject``, ``record``, ``leg``), the bootstrap over the subject's records where there is more than one:
-    one row per subject, in order of first appearance."""
+    """The same fit for each subject's curve (the mean of the subject's leg-records, NaN ones left out;
+    ``index``: each record's ``subject``, ``record``, ``leg``), the bootstrap over the subject's records where
+    there is more than one: one row per subject, in order of first appearance (a subject with no value left,
+    every one masked, has no parameters and ``at_bound`` says so)."""
     rows = []
     rng = np.random.default_rng(settings.seed)
     for subject, idx in index.groupby("subject", sort=False).groups.items():
         sub = records[np.asarray(idx)]
         labels = (index.loc[idx, "record"].astype(str) + "/" + index.loc[idx, "leg"].astype(str)).to_numpy()
         row = {"group": name, "subject": subject, "n_records": len(sub)}
-        row.update(fit_curve(_problem(model, settings, sub.mean(axis=0)), sub, labels, rng, settings.n_boot))
+        curve = _nanmean(sub)
+        if np.isfinite(curve).any():
+            row.update(fit_curve(_problem(model, settings, curve), sub, labels, rng, settings.n_boot))
+        else:  # every value masked (recordings.estimator.min_gof): nothing to fit
+            row["at_bound"] = "no value left to fit"
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _nanmean(records: np.ndarray) -> np.ndarray:
+    """Per frequency, the mean of the finite values (NaN where there is none)."""
+    finite = np.isfinite(records)
+    n = finite.sum(axis=0)
+    total = np.where(finite, records, 0.0).sum(axis=0)
+    return np.where(n > 0, total / np.maximum(n, 1), np.nan)
 
 
 #: Columns of a group's ``curve.parquet``: the fitted closed form on a fine grid and at the data's frequencies.
 CURVE_COLUMNS = ["group", "f_hz", "ip_ratio", "at_data"]
 
 
-def fitted_curve(name: str, fit_row: Mapping, f_data, group: GroupBody, alpha: float, n_fine: int = 200):
-    """The closed form of a group's refined fit (``beta, sigma_r, omega``) at ``n_fine`` frequencies across
-    the data's range and at the data's own frequencies (``at_data``): :data:`CURVE_COLUMNS`."""
+def fitted_curve(
+    name: str, fit_row: Mapping, f_data, group: GroupBody, alpha: float, n_fine: int = 200, estimator="bpf_geom"
+):
+    """The closed form (by the definition ``estimator``) of a group's refined fit (``beta, sigma_r, omega``) at
+    ``n_fine`` frequencies across the data's range and at the data's own frequencies (``at_data``):
+    :data:`CURVE_COLUMNS`."""
     f_data = np.asarray(f_data, dtype=float)
     fine = np.linspace(f_data.min(), f_data.max(), n_fine)
     parts = []
     for f, at in ((fine, False), (f_data, True)):
-        model = recording_model(group, alpha, f)
+        model = recording_model(group, alpha, f, estimator=estimator)
         if model.components(fit_row["beta"], fit_row["omega"]) is None:
             raise ValueError(f"no stabilising LQR for beta={fit_row['beta']!r}, omega={fit_row['omega']!r}")
         ratio = model.ratio(fit_row["beta"], [fit_row["sigma_r"]], fit_row["omega"])[0]

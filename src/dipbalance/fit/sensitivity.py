@@ -152,7 +152,7 @@ def sensitivity(body: BodyParams, model: ModelSettings, human, comparison: Mappi
         One row per (parameter, sign): :data:`SENSITIVITY_COLUMNS` (``d_* =
         perturbed - unperturbed``) and the refit columns.
     """
-    layout = Layout.filter(model.fs, model.bands)
+    layout = Layout.band_weighted(model.fs, model.bands)
     base = _evaluate(body_problem(body, model, settings.fit, human, layout), comparison, settings)
     rows = []
     for name, sign, v0, v, b in perturbations(body, settings.rel):

@@ -27,7 +27,7 @@ import jsonschema
 import numpy as np
 import yaml
 
-from ..core.bands import RecordingSettings, SpectralSettings, band_centers, window_mask
+from ..core.bands import BAND_PASS, NO_CLOSED_FORM, RecordingSettings, SpectralSettings, band_centers, window_mask
 from ..core.errors import ConfigError, RecordingError
 from ..core.study import PSet, expand_sweeps
 from ..io import read_human_curve, read_human_subjects
@@ -602,16 +602,16 @@ def _check_windows(comp: Mapping, centers) -> None:
 def human_groups(config: Mapping, base_dir: Path, centers) -> dict:
     """The ``human_data`` groups, checked (files, estimator, body model, frequency axis), as a mapping.
 
-    A single path is the group named after the file's stem, estimator ``filter``, body model
-    ``figures.body_model``. Also sets ``comparison.human_group`` when it is omitted (the only
-    group, or ``boehm2019_young``) and checks that it names a filter-method group.
+    A single path is the group named after the file's stem, estimator ``bpf_pca`` (the filter method of
+    eqs. 9-10), body model ``figures.body_model``. Also sets ``comparison.human_group`` when it is omitted
+    (the only group, or ``boehm2019_young``) and checks that it names a ``bpf_pca`` group.
     """
     hd = config["human_data"]
     if isinstance(hd, str):
         hd = {
             Path(hd).stem: {
                 "file": hd,
-                "estimator": "filter",
+                "estimator": "bpf_pca",
                 "body_model": config["figures"]["body_model"],
                 "source": f"{hd} (see the header of the file)",
             }
@@ -621,20 +621,53 @@ def human_groups(config: Mapping, base_dir: Path, centers) -> dict:
         key = f"human_data.{name}"
         if g["body_model"] not in config["body_models"]:
             raise _body_model_error(f"{key}.body_model", g["body_model"], config["body_models"])
-        freqs, what = (centers, "bands") if g["estimator"] == "filter" else (bins, "spectral bins")
+        _check_group_estimator(key, g["estimator"], config["analysis"]["spectral"]["estimator"])
+        freqs, what = (centers, "bands") if g["estimator"] in BAND_PASS else (bins, "spectral bins")
         for part in ("file", "subjects"):
             if part in g:
                 _check_human_file(f"{key}.{part}", base_dir / g[part], freqs, part == "subjects", what)
     comp = config["comparison"]
     chosen = comp.get("human_group") or (next(iter(hd)) if len(hd) == 1 else "boehm2019_young")
-    if chosen not in hd or hd[chosen]["estimator"] != "filter":
-        allowed = sorted(n for n, g in hd.items() if g["estimator"] == "filter")
+    if chosen not in hd or hd[chosen]["estimator"] != "bpf_pca":
+        allowed = sorted(n for n, g in hd.items() if g["estimator"] == "bpf_pca")
         raise ConfigError(
             f"config key comparison.human_group: value {show_value(chosen)} is not a human_data "
-            f"group made with the filter estimator; allowed: {allowed}"
+            f"group made with estimator bpf_pca (the filter method of eqs. 9-10); allowed: {allowed}"
         )
     comp["human_group"] = chosen
     return hd
+
+
+def _no_closed_form(key: str, estimator: str, what: str) -> ConfigError:
+    return ConfigError(
+        f"config key {key}: value {show_value(estimator)} has no closed form in this model, which {what} needs "
+        f"({NO_CLOSED_FORM[estimator]})"
+    )
+
+
+def _check_closed_forms(config: Mapping) -> None:
+    """The estimators the workflow compares with their closed form have one (:data:`NO_CLOSED_FORM`):
+    ``analysis.spectral.estimator`` (rule estimator_bias) and ``recordings.estimator.estimator`` (the fits)."""
+    keys = [("analysis.spectral.estimator", config["analysis"]["spectral"]["estimator"], "rule estimator_bias")]
+    if config.get("recordings"):
+        est = config["recordings"]["estimator"]["estimator"]
+        keys.append(("recordings.estimator.estimator", est, "every recording group's fit"))
+    for key, value, what in keys:
+        if value in NO_CLOSED_FORM:
+            raise _no_closed_form(key, value, what)
+
+
+def _check_group_estimator(key: str, estimator: str, spectral_estimator: str) -> None:
+    """A human group's estimator: one with a closed form (its fit), and the one the study's simulated sets are
+    analysed with (its fitted set's confirmation: rule ip's ``bpf_pca``, or ``analysis.spectral.estimator``)."""
+    if estimator in NO_CLOSED_FORM:
+        raise _no_closed_form(f"{key}.estimator", estimator, "the group's fit")
+    if estimator not in ("bpf_pca", spectral_estimator):
+        raise ConfigError(
+            f"config key {key}.estimator: value {show_value(estimator)} is not an estimator the study's simulated "
+            f"sets are analysed with, which the group's fitted set needs; allowed: 'bpf_pca' (rule ip, eqs. 9-10) "
+            f"or analysis.spectral.estimator = {show_value(spectral_estimator)}"
+        )
 
 
 def _check_human_file(key: str, path: Path, freqs, subjects: bool = False, what: str = "bands") -> None:
@@ -747,6 +780,7 @@ def check_config(config: Mapping, schema_path, base_dir=".") -> Study:
     _check_report(config)
     _check_feedback(config)
     psets = expand_sweeps(config["sweeps"], bodies)
+    _check_closed_forms(config)
     config["human_data"] = human_groups(config, Path(base_dir), centers)
     if config.get("recordings"):
         check_recordings(config["recordings"], config["body_models"], Path(base_dir))

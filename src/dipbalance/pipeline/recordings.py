@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import RecordingError
-from ..core.recordings import RecordingSettings, group_curve, record_ip_ratio, sum_legs
+from ..core.recordings import RecordingSettings, group_curve, record_ip, sum_legs
 from ..fit.recordings import FitSettings, GroupBody, fit_group, fit_subjects, fitted_curve, recording_model
 from ..io import read_metadata, read_table, read_trial_columns, write_table
 from ..recordings_io import (
@@ -43,8 +43,22 @@ __all__ = [
     "run_recording_fit",
 ]
 
-#: Columns of ``ip_trials.parquet`` (one row per leg-record and band).
-IP_COLUMNS = ["group", "record", "subject", "trial", "leg", "estimator", "f_hz", "ip_ratio", "excluded"]
+#: Columns of ``ip_trials.parquet`` (one row per leg-record and band): the estimator (one of the six definitions
+#: of :mod:`dipbalance.core.definitions`), its IP ratio and goodness of fit, ``masked`` (goodness of fit below
+#: ``recordings.estimator.min_gof``) and ``excluded`` (masked, or outside the group curve's 3-SD rule).
+IP_COLUMNS = [
+    "group",
+    "record",
+    "subject",
+    "trial",
+    "leg",
+    "estimator",
+    "f_hz",
+    "ip_ratio",
+    "gof",
+    "masked",
+    "excluded",
+]
 
 
 @dataclass(frozen=True)
@@ -102,21 +116,23 @@ def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) 
     e = record.entry
     for leg, fap, fvert, cop in leg_signals(record, legs, settings):
         try:
-            f, ip = record_ip_ratio(fap, fvert, cop, record.fs, e.height_m, settings)
+            r = record_ip(fap, fvert, cop, record.fs, e.height_m, settings)
         except RecordingError as err:
             raise RecordingError(f"recording {e.path}, leg {leg!r}: {err}") from None
-        curves.append(ip)
+        curves.append(np.where(r.masked, np.nan, r.ip_ratio))
         rec = Path(e.path).stem
         rows += [
             dict(group=group, record=rec, subject=e.subject, trial=e.trial, leg=leg, f_hz=float(fk), ip_ratio=float(v))
-            for fk, v in zip(f, ip)
+            | dict(gof=float(q), masked=bool(m))
+            for fk, v, q, m in zip(r.f, r.ip_ratio, r.gof, r.masked)
         ]
     return rows, curves
 
 
 def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out) -> pd.DataFrame:
-    """Read every record of ``group``, estimate each leg-record's IP ratio per band, flag the records
-    the group curve excludes (3 SD, :func:`~dipbalance.core.recordings.group_curve`), write ``out``
+    """Read every record of ``group``, estimate each leg-record's IP ratio and goodness of fit per band, flag
+    the masked values (goodness of fit below ``settings.min_gof``) and those the group curve excludes (masked,
+    or 3 SD, :func:`~dipbalance.core.recordings.group_curve` of the unmasked values), write ``out``
     (:data:`IP_COLUMNS`) and return it."""
     records = [read_record(e, group.source) for e in group.records()]
     check_rates(group.name, records)
@@ -135,8 +151,10 @@ def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out) -> 
 
 
 def _curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
-    """``(f, per-record curves, record index)`` of an ``ip_trials`` table."""
-    wide = df.pivot_table(index=["subject", "record", "leg"], columns="f_hz", values="ip_ratio", sort=True)
+    """``(f, per-record curves, record index)`` of an ``ip_trials`` table, the masked values NaN."""
+    values = df["ip_ratio"].where(~df["masked"].astype(bool))
+    wide = values.set_axis(pd.MultiIndex.from_frame(df[["subject", "record", "leg", "f_hz"]])).unstack("f_hz")
+    wide = wide.sort_index().sort_index(axis=1)
     return wide.columns.to_numpy(float), wide.to_numpy(float), wide.index.to_frame(index=False)
 
 
@@ -145,53 +163,64 @@ def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit
     (:func:`~dipbalance.fit.recordings.fit_group`, :func:`~dipbalance.fit.recordings.fit_subjects`: the group's
     body and CoM height, the subjects' masses not being in the data) -> ``out_fit`` (one row) and
     ``out_subjects``, and the fitted closed form (:func:`~dipbalance.fit.recordings.fitted_curve`) ->
-    ``out_curve``."""
+    ``out_curve``. The closed form is that of the table's ``estimator``; masked values are left out, and the
+    group's row counts them (``n_masked``)."""
     df = read_table(ip_trials)
     f, recs, index = _curves(df)
-    group = str(df["group"].iloc[0])
-    model = recording_model(body, settings.alpha, f)
-    row = fit_group(group, recs, index["subject"].to_numpy(), model, settings)
+    group, estimator = str(df["group"].iloc[0]), str(df["estimator"].iloc[0])
+    model = recording_model(body, settings.alpha, f, estimator=estimator)
+    row = {**fit_group(group, recs, index["subject"].to_numpy(), model, settings), "estimator": estimator}
+    row["n_masked"] = int(df["masked"].astype(bool).sum())
     write_table(pd.DataFrame([row]), out_fit)
     write_table(fit_subjects(group, recs, index, model, settings), out_subjects)
-    write_table(fitted_curve(group, row, np.unique(df["f_hz"].to_numpy(float)), body, settings.alpha), out_curve)
+    f_data = np.unique(df["f_hz"].to_numpy(float))
+    write_table(fitted_curve(group, row, f_data, body, settings.alpha, estimator=estimator), out_curve)
     return row
 
 
-#: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set.
-SIMULATED_COLUMNS = ["group", "pset", "trial", "f_hz", "ip_ratio", "excluded", "status"]
+#: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set (with its
+#: goodness of fit and the masking of ``recordings.estimator.min_gof``, as ``ip_trials.parquet``).
+SIMULATED_COLUMNS = ["group", "pset", "trial", "estimator", "f_hz", "ip_ratio", "gof", "masked", "excluded", "status"]
 
 
 def _trial_ratio(path, estimator: RecordingSettings, com: float):
-    """``(metadata, f, ip_ratio)`` of one simulated trial (``f, ip_ratio`` None for a failed trial)."""
+    """``(metadata, RecordIP)`` of one simulated trial (None for a failed trial)."""
     meta = read_metadata(path)
     if meta.get("status") != "ok":
-        return meta, None, None
+        return meta, None
     c = read_trial_columns(path, ("fx", "fz", "cop"))
     # the foot force (Fx, Fz) = (-Fap, Fvert), as the recordings' columns map it
     height = com / estimator.com_height_factor
-    f, ratio = record_ip_ratio(-c["fx"], c["fz"], c["cop"], float(meta["fs"]), height, estimator)
-    return meta, f, ratio
+    return meta, record_ip(-c["fx"], c["fz"], c["cop"], float(meta["fs"]), height, estimator)
 
 
 def simulated_recording_ip(group: str, trial_paths: Sequence, estimator: RecordingSettings, body: GroupBody, out):
-    """Rule ``recording_sim``: the recording estimator (``estimator``: bands, detrend, trimming, slope, as for
-    the group's records) on every simulated trial of the group's fitted set (``fitted/recording-<group>``),
-    divided by the CoM height of the group's fit (:class:`~dipbalance.fit.recordings.GroupBody`), and the 3-SD
-    rule of the group curve over the trials (``excluded``). What differs from the records: the trials' own rate
-    and length (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the model has one), no
-    noise of a force plate. A failed trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
+    """Rule ``recording_sim``: the recording estimator (``estimator``: its definition, bands, detrend, trimming,
+    masking, as for the group's records) on every simulated trial of the group's fitted set
+    (``fitted/recording-<group>``), divided by the CoM height of the group's fit
+    (:class:`~dipbalance.fit.recordings.GroupBody`), and the 3-SD rule of the group curve over the trials' unmasked
+    values (``excluded``). What differs from the records: the trials' own rate and length (``simulation.fs``,
+    ``simulation.duration``), both legs in one foot force (the model has one), no noise of a force plate. A failed
+    trial keeps rows with NaN and its status. Writes :data:`SIMULATED_COLUMNS`."""
     done = [_trial_ratio(p, estimator, body.com_height) for p in trial_paths]
-    metas = [m for m, _, _ in done]
-    f = next((fk for _, fk, _ in done if fk is not None), estimator.centers())
-    R = np.asarray([np.full(len(f), np.nan) if r is None else r for _, _, r in done]).reshape(len(done), len(f))
-    excluded = group_curve(R).excluded if np.isfinite(R).any() else np.ones(R.shape, dtype=bool)
+    metas = [m for m, _ in done]
+    f = next((r.f for _, r in done if r is not None), estimator.centers())
+    empty = np.full(len(f), np.nan)
+    R, Q = (np.asarray([empty if r is None else getattr(r, k) for _, r in done]) for k in ("ip_ratio", "gof"))
+    R, Q = R.reshape(len(done), len(f)), Q.reshape(len(done), len(f))
+    M = np.asarray([np.zeros(len(f), bool) if r is None else r.masked for _, r in done]).reshape(R.shape)
+    kept = np.where(M, np.nan, R)
+    excluded = group_curve(kept).excluded if np.isfinite(kept).any() else np.ones(R.shape, dtype=bool)
     rows = [
         {
             "group": group,
             "pset": str(m.get("pset", "")),
             "trial": int(m.get("trial", k)),
+            "estimator": estimator.estimator,
             "f_hz": float(f[j]),
             "ip_ratio": float(R[k, j]),
+            "gof": float(Q[k, j]),
+            "masked": bool(M[k, j]),
             "excluded": bool(excluded[k, j]),
             "status": str(m.get("status", "missing")),
         }

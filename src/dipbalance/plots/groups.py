@@ -20,15 +20,22 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .style import FREQ_LABEL, IP_LABEL, interval_errorbar, light_grid, new_figure, rc_params, style
 
-__all__ = ["plot_group_fits", "plot_subject_fits", "plot_estimator_bias", "ESTIMATOR_LABELS"]
+__all__ = ["plot_group_fits", "plot_subject_fits", "plot_estimator_bias", "VARIANT_LABELS", "series_label"]
 
-#: Legend names of the estimators of :func:`plot_estimator_bias`.
-ESTIMATOR_LABELS = {
-    "filter_hamming": "filter, Hamming (paper)",
-    "filter_hann": "filter, Hann",
-    "spectral": "co-spectral, per trial",
-    "spectral_pooled": "co-spectral, pooled spectra",
+#: How each variant of an estimator in ``estimator_bias.csv`` reads in a legend (in the table's order).
+VARIANT_LABELS = {
+    "hamming": "Hamming window (paper)",
+    "hann": "Hann window",
+    "per_trial": "per trial",
+    "pooled": "pooled spectra",
 }
+
+
+def series_label(estimator: str, variant: str) -> str:
+    """The legend name of one estimator and variant of ``estimator_bias.csv``, e.g. ``bpf_pca, Hann window``."""
+    return f"{estimator}, {VARIANT_LABELS.get(variant, variant)}"
+
+
 _LETTERS = "abcdefghijklmnopqrstuvwxyz"
 
 
@@ -305,25 +312,22 @@ def plot_estimator_bias(bias, figures: Mapping | None = None, window: Sequence[f
     Parameters
     ----------
     bias : pandas.DataFrame
-        ``results/tables/estimator_bias.csv``: ``pset``, ``estimator``, ``f_hz``, ``rel_bias``,
+        ``results/tables/estimator_bias.csv``: ``pset``, ``estimator``, ``variant``, ``f_hz``, ``rel_bias``,
         ``rel_se``, ``z``.
     """
     st = style(figures)
     psets = list(dict.fromkeys(bias["pset"].astype(str)))
-    ests = [e for e in ESTIMATOR_LABELS if e in set(bias["estimator"])] + [
-        e for e in dict.fromkeys(bias["estimator"]) if e not in ESTIMATOR_LABELS
-    ]
+    series = list(dict.fromkeys(zip(bias["estimator"], bias["variant"])))
     with rc_context(rc_params(st["font_size"])):
         fig = _figure(st, max(len(psets), 1.6), 1.9)
         axs = np.array(fig.subplots(2, max(len(psets), 1), sharex=True, squeeze=False))
         for j, pset in enumerate(psets):
-            for i, e in enumerate(ests):
-                r = bias[(bias["pset"].astype(str) == pset) & (bias["estimator"] == e)].sort_values("f_hz")
+            for i, (e, v) in enumerate(series):
+                sel = (bias["pset"].astype(str) == pset) & (bias["estimator"] == e) & (bias["variant"] == v)
+                r = bias[sel].sort_values("f_hz")
                 if r.empty:
                     continue
-                kw = dict(
-                    color=_color(i, st), marker="o", ms=st["marker_size"], lw=0.9, label=ESTIMATOR_LABELS.get(e, e)
-                )
+                kw = dict(color=_color(i, st), marker="o", ms=st["marker_size"], lw=0.9, label=series_label(e, v))
                 axs[0, j].errorbar(
                     r["f_hz"],
                     100 * r["rel_bias"],

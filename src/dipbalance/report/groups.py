@@ -13,7 +13,7 @@ import pandas as pd
 from ..fit.bias import window_summary
 from ..fit.scoring import mode_summary, scorings
 from ..formatting import NOT_AVAILABLE as NA
-from ..plots.groups import ESTIMATOR_LABELS
+from ..plots.groups import series_label
 from .markdown import Section
 from .sections import GROUPS
 from .templates import fill
@@ -204,10 +204,10 @@ def _test_lines(tests: pd.DataFrame) -> list[str]:
 
 
 def _window_freqs(low: pd.DataFrame) -> str:
-    """The frequencies of each estimator kind in the window, e.g. ``filter: 0.5-0.9 Hz (3)``."""
+    """The frequencies of each estimator in the window, e.g. ``bpf_pca: 0.5-0.9 Hz (3)``."""
     parts = {}
     for r in low.to_dict("records"):
-        kind = str(r["estimator"]).split("_")[0]
+        kind = str(r["estimator"])
         parts.setdefault(kind, f"{kind}: {r['f_min_hz']:.3g}–{r['f_max_hz']:.3g} Hz ({r['n_freqs']})")
     return "; ".join(parts.values())
 
@@ -218,7 +218,7 @@ def _kernel_lines(kernel: pd.DataFrame, window, label: str) -> list[str]:
         return []
     low = window_summary(kernel, *window)
     return [""] + [
-        f"- {r['pset']}, {ESTIMATOR_LABELS.get(r['estimator'], r['estimator'])} against the closed form weighted "
+        f"- {r['pset']}, {series_label(r['estimator'], r['variant'])} against the closed form weighted "
         f"by the Hann window's spectral kernel at the Welch settings (its leakage): mean relative bias at {label} "
         f"{100 * r['mean_rel_bias']:+.1f} % (mean abs. {100 * r['mean_abs_rel_bias']:.1f} %, max |bias|/SE "
         f"{r['max_abs_z']:.1f})."
@@ -227,26 +227,29 @@ def _kernel_lines(kernel: pd.DataFrame, window, label: str) -> list[str]:
 
 
 def _closer_lines(low: pd.DataFrame, label: str) -> list[str]:
-    """Per set: which of the filter (Hamming) and co-spectral estimators is closer to its closed form."""
+    """Per set: which of the filter method (``bpf_pca``, Hamming) and the cross-spectral definition (per trial)
+    is closer to its closed form."""
     out = []
     for pset, d in low.groupby("pset", sort=False):
-        m = d.set_index("estimator")["mean_abs_rel_bias"]
-        if {"filter_hamming", "spectral"} <= set(m.index):
-            fh, sp = m["filter_hamming"], m["spectral"]
-            closer, far = ("co-spectral", "filter (Hamming)") if sp < fh else ("filter (Hamming)", "co-spectral")
+        m = d.set_index(["estimator", "variant"])["mean_abs_rel_bias"]
+        spectral = [k for k in m.index if k[1] == "per_trial"]
+        if ("bpf_pca", "hamming") in m.index and spectral:
+            fh, sp = m[("bpf_pca", "hamming")], m[spectral[0]]
+            names = (series_label("bpf_pca", "hamming"), series_label(*spectral[0]))
+            closer, far = (names[1], names[0]) if sp < fh else names
             best, lo, hi = m.idxmin(), min(fh, sp), max(fh, sp)
             out.append(
                 f"- {pset}: at {label} the {closer} estimator is closer to its closed "
                 f"form: mean absolute relative bias {100 * lo:.1f} % against {100 * hi:.1f} % for the {far} "
                 f"one ({100 * (hi - lo):.1f} percentage points, × {hi / lo:.1f}); closest of all: "
-                f"{ESTIMATOR_LABELS.get(best, best)} ({100 * m[best]:.1f} %)."
+                f"{series_label(*best)} ({100 * m[best]:.1f} %)."
             )
     return out
 
 
 def _bias_table(bias: pd.DataFrame, window, label: str) -> list[str]:
     low = window_summary(bias, *window)
-    high = window_summary(bias, window[1], np.inf).set_index(["pset", "estimator"])["max_abs_z"]
+    high = window_summary(bias, window[1], np.inf).set_index(["pset", "estimator", "variant"])["max_abs_z"]
     intro = fill(
         "groups", "bias_intro", n_trials=int(bias["n_trials"].max()), window=label, frequencies=_window_freqs(low)
     )
@@ -259,9 +262,9 @@ def _bias_table(bias: pd.DataFrame, window, label: str) -> list[str]:
     ]
     for r in low.to_dict("records"):
         out.append(
-            f"| {r['pset']} | {ESTIMATOR_LABELS.get(r['estimator'], r['estimator'])} | "
+            f"| {r['pset']} | {series_label(r['estimator'], r['variant'])} | "
             f"{100 * r['mean_rel_bias']:+.1f} % | {100 * r['mean_abs_rel_bias']:.1f} % | {r['max_abs_z']:.1f} | "
-            f"{high.get((r['pset'], r['estimator']), np.nan):.1f} |"
+            f"{high.get((r['pset'], r['estimator'], r['variant']), np.nan):.1f} |"
         )
     return out + [""] + _closer_lines(low, label)
 

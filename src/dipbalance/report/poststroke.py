@@ -97,4 +97,7 @@ def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, lev
     if len(cmp):
         lines += ["### Comparisons of the per-subject parameters", "", *_comparison_lines(cmp, level), ""]
     title, heading = POSTSTROKE
-    return Section(title, "\n".join([*lines, fill("poststroke", "caveats"), ""]), heading).markdown()
+    names = dict.fromkeys(fits["estimator"].astype(str)) if "estimator" in fits else ["of `recordings.estimator`"]
+    estimator = ", ".join(names)
+    lines += [fill("poststroke", "caveats", estimator=estimator), ""]
+    return Section(title, "\n".join(lines), heading).markdown()
