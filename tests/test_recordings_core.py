@@ -25,6 +25,7 @@ from dipbalance.core.recordings import (
     matlab_trim,
     record_ip,
     record_ip_ratio,
+    record_ips,
     sum_legs,
 )
 
@@ -112,6 +113,22 @@ def test_exact_proportional_cop_every_definition():
             assert np.isnan(r.gof).all()
         else:
             np.testing.assert_allclose(r.gof, 1.0, rtol=1e-6)
+
+
+def test_all_six_at_once_are_each_on_its_own():
+    """record_ips computes the band matrices and the spectra once; each definition's result is record_ip's."""
+    rng = np.random.default_rng(8)
+    fap, fvert, cop = _synthetic(rng, 6000, 0.9)
+    st = RecordingSettings(min_gof=0.5)
+    every = record_ips(fap, fvert, cop, FS, 1.7, st)
+    assert list(every) == ["cpsd_gain", "cpsd_sdratio", "cpsd_geom", "cpsd_pca", "bpf_geom", "bpf_pca"]
+    for name, r in every.items():
+        one = record_ip(
+            fap, fvert, cop, FS, 1.7, replace(st, estimator=name, min_gof=None if "sdratio" in name else 0.5)
+        )
+        for k in ("f", "ip_ratio", "gof"):
+            np.testing.assert_array_equal(getattr(r, k), getattr(one, k))
+        np.testing.assert_array_equal(r.masked, r.gof < 0.5)
 
 
 def test_matlab_round_and_trim_by_hand():

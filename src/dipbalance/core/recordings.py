@@ -34,11 +34,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from .bands import BAND_PASS, DEFINITIONS, DETRENDS, LEGS, SOURCE_BANDS, RecordingSettings
+from .bands import BAND_PASS, CROSS_SPECTRAL, DEFINITIONS, DETRENDS, LEGS, SOURCE_BANDS, RecordingSettings
 from .definitions import as_matrix, ip_fit, low_fit
 from .errors import RecordingError
 from .ip import window
@@ -59,6 +60,7 @@ __all__ = [
     "prepare",
     "bandpass_covariances",
     "RecordIP",
+    "record_ips",
     "record_ip",
     "record_ip_ratio",
     "GroupCurve",
@@ -105,9 +107,14 @@ def matlab_padlen(b: np.ndarray, a: np.ndarray) -> int:
     return 3 * (max(len(a), len(b)) - 1)
 
 
+@lru_cache(maxsize=256)
 def bandpass_ba(fc: float, bandwidth: float, order: int, fs: float) -> tuple[np.ndarray, np.ndarray]:
-    """``butter(order, [fc - bw/2, fc + bw/2] / (fs/2))`` band-pass in (b, a) form, as the source."""
-    return butter(order, [(fc - bandwidth / 2) / (fs / 2), (fc + bandwidth / 2) / (fs / 2)], btype="bandpass")
+    """``butter(order, [fc - bw/2, fc + bw/2] / (fs/2))`` band-pass in (b, a) form, as the source; designed
+    once per band and rate (every record of a group shares them), read-only."""
+    b, a = butter(order, [(fc - bandwidth / 2) / (fs / 2), (fc + bandwidth / 2) / (fs / 2)], btype="bandpass")
+    b.setflags(write=False)
+    a.setflags(write=False)
+    return b, a
 
 
 def _detrend(x: np.ndarray, kind: str) -> np.ndarray:
@@ -195,18 +202,32 @@ class RecordIP:
     masked: np.ndarray
 
 
+def record_ips(
+    fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings(), estimators=None
+) -> dict[str, RecordIP]:
+    """:func:`record_ip` of one leg-record by each definition of ``estimators`` (default: the six), the band
+    scatter matrices and the cross-spectra computed once for all: ``{definition: RecordIP}``."""
+    estimators = tuple(DEFINITIONS if estimators is None else estimators)
+    com = settings.com_height_factor * float(height_m)
+    theta, cp = prepare(fap, fvert, cop, settings)
+    matrices = {}
+    if set(estimators) & set(BAND_PASS):
+        matrices["bpf"] = (settings.centers(), bandpass_covariances(theta, cp, fs, settings))
+    if set(estimators) & set(CROSS_SPECTRAL):
+        f, G = cross_spectra(theta, cp, fs, settings.spectral)
+        matrices["cpsd"] = (f, G[0])
+    out = {}
+    for name in estimators:
+        f, M = matrices["bpf" if name in BAND_PASS else "cpsd"]
+        fit = ip_fit(name, M)
+        out[name] = RecordIP(f, fit.ip / com, fit.gof, low_fit(fit.gof, settings.min_gof))
+    return out
+
+
 def record_ip(fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings()):
     """IP height / CoM height of one leg-record (or a summed record) per band or bin by the definition
     ``settings.estimator``, with its goodness of fit and the frequencies ``settings.min_gof`` masks."""
-    com = settings.com_height_factor * float(height_m)
-    theta, cp = prepare(fap, fvert, cop, settings)
-    if settings.estimator in BAND_PASS:
-        f, M = settings.centers(), bandpass_covariances(theta, cp, fs, settings)
-    else:
-        f, G = cross_spectra(theta, cp, fs, settings.spectral)
-        M = G[0]
-    fit = ip_fit(settings.estimator, M)
-    return RecordIP(f, fit.ip / com, fit.gof, low_fit(fit.gof, settings.min_gof))
+    return record_ips(fap, fvert, cop, fs, height_m, settings, (settings.estimator,))[settings.estimator]
 
 
 def record_ip_ratio(fap, fvert, cop, fs: float, height_m: float, settings: RecordingSettings = RecordingSettings()):
