@@ -79,12 +79,15 @@ def _enum(path: str) -> list:
 
 def edited(cfg: dict, path: str, bodies=()) -> dict:
     """``cfg`` with the leaf ``path`` given another value that the config check accepts (a number is
-    tried 5 % up, then down), or :class:`CannotEditAlone` with the reason."""
+    tried 5 % up, then down; an enum's other values in order), or :class:`CannotEditAlone` with the reason."""
     if path in NOT_ALONE:
         raise CannotEditAlone(NOT_ALONE[path])
     errors = []
-    for factor in (1.05, 0.95):
-        new = _edited(cfg, path, bodies, factor)
+    v = _get(cfg, path)
+    n_choices = len([c for c in _enum(path) if c != v and not isinstance(v, list)])
+    tries = [(1.05, k) for k in range(n_choices)] if n_choices else [(1.05, 0), (0.95, 0)]
+    for factor, choice in tries:
+        new = _edited(cfg, path, bodies, factor, choice)
         try:
             check_config(new, ROOT / "workflow/schemas/config.schema.yaml", ROOT)
             return new
@@ -93,18 +96,18 @@ def edited(cfg: dict, path: str, bodies=()) -> dict:
     raise CannotEditAlone("; ".join(dict.fromkeys(errors)))
 
 
-def _edited(cfg: dict, path: str, bodies, factor: float) -> dict:
+def _edited(cfg: dict, path: str, bodies, factor: float, choice: int = 0) -> dict:
     new = copy.deepcopy(cfg)
     v = _get(cfg, path)
     choices = [c for c in _enum(path) if c != v and not isinstance(v, list)]
     if choices:
-        out = choices[0]
+        out = choices[choice]
     elif path.endswith(".body_model") and isinstance(v, str):
         out = next(b for b in cfg["body_models"] if b != v)
     elif isinstance(v, bool):
         out = not v
     elif v is None:
-        out = 3.0  # analysis.outlier_sd
+        out = 3.0 if factor > 1 else 0.5  # analysis.outlier_sd; a fraction (recordings.estimator.min_gof)
     elif isinstance(v, int):
         out = v + 1
     elif isinstance(v, float):
