@@ -89,7 +89,7 @@ rule spectral:
     params:
         analysis=keys(
             "analysis",
-            "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.method spectral.f_min"
+            "spectral.fs spectral.window_s spectral.overlap spectral.nfft_factor spectral.estimator spectral.f_min"
             " spectral.f_max com_height confidence",
         ),
         simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
