@@ -206,7 +206,7 @@ def test_record_fits_match_closed_form_curves_and_are_the_group_fit_of_each_curv
     for i, (b, s, o) in enumerate(truth):
         ratio = model.ratio(b, [s], o)[0]
         rows += [
-            {"estimator": "bandpass", "length_s": 60.0, "group": "g", "record": f"r{i}", "subject": f"S{i}", "trial": 0,
+            {"estimator": "bpf_geom", "length_s": 60.0, "group": "g", "record": f"r{i}", "subject": f"S{i}", "trial": 0,
              "leg": "left", "f_hz": fk, "ip_ratio": v}
             for fk, v in zip(f, ratio)
         ]  # fmt: skip
@@ -302,7 +302,7 @@ def test_records_stage_gives_the_recording_stage_ip_at_full_length(tmp_path):
     cfg = check_config(copy.deepcopy(TINY), SCHEMA, ROOT).config
     rec = cfg["recordings"]
     spec = rec["groups"]["controls"]
-    estimators = {"bandpass": rec["estimator"]}
+    estimators = {"bpf_geom": rec["estimator"]}
     curves, sway = stage.run_reliability_records(
         "controls", spec, estimators, rec, tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
     )

@@ -111,4 +111,7 @@ def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, lev
         lines += ["### Comparisons of the per-subject parameters", "", *_comparison_lines(cmp, level), ""]
     lines += _skipped_lines(skipped)
     title, heading = POSTSTROKE
-    return Section(title, "\n".join([*lines, fill("poststroke", "caveats"), ""]), heading).markdown()
+    names = dict.fromkeys(fits["estimator"].astype(str)) if "estimator" in fits else ["of `recordings.estimator`"]
+    estimator = ", ".join(names)
+    lines += [fill("poststroke", "caveats", estimator=estimator), ""]
+    return Section(title, "\n".join(lines), heading).markdown()
