@@ -206,6 +206,7 @@ recordings:
     enabled: true
     group: controls           # 22 subjects x 3 trials
     trial_lengths: [10, 20, 30, 45, 60]   # s, the first seconds of each trial
+    definitions: [bpf_geom, bpf_pca, cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca]  # IP definitions studied
     n_boot: 2000              # bootstrap replicates over subjects
     seed: 2021
     confidence: 0.95

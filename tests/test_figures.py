@@ -548,3 +548,22 @@ def test_fig4_shows_the_human_spread_only_where_the_file_has_it():
     ys = band.get_paths()[0].vertices[:, 1]
     h = human.sort_values("f_center_hz")["ip_ratio"].to_numpy()
     assert ys.max() == pytest.approx((h + sd).max()) and ys.min() == pytest.approx((h - sd).min())
+
+
+def test_an_interval_that_misses_its_estimate_is_drawn_from_its_ends():
+    """A percentile interval need not contain its estimate: the bar spans [low, high] and the marker is at the
+    estimate; an interval that contains it is one errorbar as before."""
+    from dipbalance.plots.style import interval_errorbar, style
+
+    st = style({})
+    fig = Figure()
+    ax = fig.subplots()
+    interval_errorbar(ax, [1.0, 2.0], [0.5, 0.9], [0.4, 0.2], [0.6, 0.7], "k", st, marker="o")
+    (bars,) = [c for c in ax.containers]
+    segments = bars.lines[2][0].get_segments()
+    np.testing.assert_allclose([s[:, 1] for s in segments], [[0.4, 0.6], [0.2, 0.7]])
+    (markers,) = [ln for ln in ax.lines if ln.get_marker() == "o"]
+    np.testing.assert_allclose(markers.get_ydata(), [0.5, 0.9])
+    ax2 = fig.add_subplot(2, 1, 2)
+    interval_errorbar(ax2, [1.0], [0.5], [0.4], [0.6], "k", st, marker="o")
+    assert len(ax2.containers) == 1 and ax2.containers[0].lines[0].get_marker() == "o"

@@ -16,6 +16,7 @@ import pytest
 import yaml
 from workflow_helpers import ROOT
 
+from dipbalance.core.bands import SpectralSettings
 from dipbalance.core.errors import ConfigError, RecordingError
 from dipbalance.core.recordings import RecordingSettings
 from dipbalance.core.reliability import (
@@ -297,20 +298,27 @@ def test_a_trial_length_longer_than_a_record_is_one_line_naming_the_file():
 
 
 def test_records_stage_gives_the_recording_stage_ip_at_full_length(tmp_path):
-    """The reliability records' curves at 60 s (the records' full length) are the ip_trials of rule recording_ip
-    (an independent path: pipeline.recordings.group_ip_trials)."""
+    """The reliability records' curves at 60 s (the records' full length) are, for each definition studied, the
+    ip_trials of rule recording_ip with that definition (an independent path: pipeline.recordings.group_ip_trials)."""
     cfg = check_config(copy.deepcopy(TINY), SCHEMA, ROOT).config
     rec = cfg["recordings"]
+    rec["reliability"]["definitions"] = ["cpsd_gain", "bpf_pca", "cpsd_pca"]
     spec = rec["groups"]["controls"]
-    estimators = {"bpf_geom": rec["estimator"]}
     curves, sway = stage.run_reliability_records(
-        "controls", spec, estimators, rec, tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
+        "controls", spec, rec, tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
     )
-    ref = recordings_stage.run_recording_ip("controls", spec, rec, tmp_path / "ip.parquet", None, ROOT)
-    full = curves[curves["length_s"] == 60.0].sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
-    ref = ref.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
-    assert list(full["record"]) == list(ref["record"]) and list(full["leg"]) == list(ref["leg"])
-    np.testing.assert_allclose(full["ip_ratio"], ref["ip_ratio"], rtol=1e-12)
+    studied = [rec["estimator"]["estimator"], "cpsd_gain", "bpf_pca", "cpsd_pca"]
+    assert stage.studied_definitions(rec) == studied and list(dict.fromkeys(curves["estimator"])) == studied
+    for name in studied:
+        one = copy.deepcopy(rec)
+        one["estimator"]["estimator"] = name
+        ref = recordings_stage.run_recording_ip("controls", spec, one, tmp_path / f"{name}.parquet", None, ROOT)
+        full = curves[(curves["length_s"] == 60.0) & (curves["estimator"] == name)]
+        full = full.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
+        ref = ref.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
+        assert list(full["record"]) == list(ref["record"]) and list(full["leg"]) == list(ref["leg"]), name
+        np.testing.assert_allclose(full["f_hz"], ref["f_hz"], rtol=0, atol=0)
+        np.testing.assert_allclose(full["ip_ratio"], ref["ip_ratio"], rtol=1e-12, err_msg=name)
     assert set(curves["length_s"]) == {10.0, 60.0} and len(sway) == 6 * 2 * 2
     assert (sway["cop_velocity"] > 0).all()
     assert read_table(tmp_path / "c.parquet").shape == curves.shape
@@ -331,6 +339,8 @@ def _edited(edit) -> dict:
          r"3 subjects with every one of its trials \(0\); allowed: a group with at least 2 subjects with 2 or more"),
         (lambda r: r["reliability"].update(n_boot=10), r"recordings\.reliability\.n_boot"),
         (lambda r: r["reliability"].update(trial_lengths=[10, -5]), r"recordings\.reliability\.trial_lengths"),
+        (lambda r: r["reliability"].update(definitions=["bpf_geom", "tls"]), r"recordings\.reliability\.definitions"
+         r"\[1\]: value \"tls\" is not allowed: must be one of \"cpsd_gain\""),
     ],
 )  # fmt: skip
 def test_bad_reliability_config_is_one_error_naming_the_key(edit, pattern):
@@ -355,8 +365,14 @@ def test_tiny_study_reliability_artifacts(tiny_study):
     curve = read_table(wd / "results/tables/reliability_curve.csv")
     measures = read_table(wd / "results/tables/reliability_measures.csv")
     assert set(bands["leg"]) == {"dominant", "non-dominant"} and set(bands["length_s"]) == {10.0, 60.0}
-    assert (bands["n_subjects"] == 3).all() and (bands["n_trials"] == 2).all() and len(bands) == 2 * 2 * 11
-    assert len(curve) == 4 and set(measures["measure"]) == {"cop_velocity", "beta", "sigma_r", "omega"}
+    assert (bands["n_subjects"] == 3).all() and (bands["n_trials"] == 2).all()
+    # bpf_geom per band (11), cpsd_gain per kept bin of the co-spectral estimator; each leg and length
+    bins = SpectralSettings.from_config(cfg["recordings"]["estimator"]["spectral"]).bins()
+    assert (bands["estimator"] == "bpf_geom").sum() == 2 * 2 * 11 and (
+        bands["estimator"] == "cpsd_gain"
+    ).sum() == 2 * 2 * len(bins)
+    assert len(curve) == 2 * 4 and set(measures["measure"]) == {"cop_velocity", "beta", "sigma_r", "omega"}
+    assert set(measures.loc[measures["measure"] == "beta", "estimator"]) == {"bpf_geom"}  # the fits' definition
     # the tables are the library's on the stage's per-record artifacts
     d = wd / "results/recordings/controls"
     rel = ReliabilitySettings.from_config(check_config(cfg, SCHEMA, wd).config["recordings"]["reliability"])

@@ -88,8 +88,8 @@ recordings:
     n_boot: 20
     seed: 22
   comparison: {n_boot: 200, seed: 22, confidence: 0.95, paired: [paretic, nonparetic], reference: controls}
-  reliability: {enabled: true, group: controls, trial_lengths: [10, 60], n_boot: 200, seed: 2021, confidence: 0.95,
-                targets: [0.7, 0.8, 0.9]}
+  reliability: {enabled: true, group: controls, trial_lengths: [10, 60], definitions: [bpf_geom, cpsd_gain],
+                n_boot: 200, seed: 2021, confidence: 0.95, targets: [0.7, 0.8, 0.9]}
   groups:
     paretic:
       files: {manifest: config/test/recordings_poststroke.csv}

@@ -1,6 +1,6 @@
 # Beyond the paper: test-retest reliability of the IP of one recording group's repeated trials (config
 # recordings.reliability; off with enabled: false). The group's records cut to each trial length and analysed with
-# each estimator studied (the mapping built in scripts/reliability_records.py: today recordings.estimator), the mean
+# each IP definition studied (recordings.reliability.definitions, on the settings of recordings.estimator), the mean
 # CoP velocity of the same cuts; each leg-record's three-parameter fit; the ICC tables, the figure and the report
 # section. No science here (dipbalance.pipeline.reliability).
 RELIABILITY = RECORDINGS["reliability"] if RECORDINGS and RECORDINGS["reliability"]["enabled"] else None
@@ -26,7 +26,10 @@ if RELIABILITY:
         log:
             f"logs/recordings/{REL_GROUP}/reliability_records.log",
         params:
-            recordings=keys("recordings", "estimator on_bad_record reliability.group reliability.trial_lengths"),
+            recordings=keys(
+                "recordings",
+                "estimator on_bad_record reliability.group reliability.trial_lengths reliability.definitions",
+            ),
             group=recording_spec(REL_GROUP),
             code=code("reliability_records.py"),
         script:
@@ -42,7 +45,9 @@ if RELIABILITY:
         wildcard_constraints:
             leg="|".join(re.escape(leg) for leg in REL_LEGS),
         params:
-            recordings=keys("recordings", "fit estimator.com_height_factor reliability.trial_lengths"),
+            recordings=keys(
+                "recordings", "fit estimator.com_height_factor estimator.estimator reliability.trial_lengths"
+            ),
             body=recording_body(REL_GROUP),
             body_spec=recording_body_spec(REL_GROUP),
             code=code("reliability_fits.py"),

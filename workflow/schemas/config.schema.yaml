@@ -563,6 +563,15 @@ properties:
             uniqueItems: true
             items: {type: number, exclusiveMinimum: 0}
             default: [10, 20, 30, 45, 60]
+          definitions:
+            description: >-
+              the IP definitions whose reliability is studied (dipbalance.core.definitions), each on the settings of
+              recordings.estimator; the per-record fits use recordings.estimator.estimator alone (added if absent)
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items: {enum: [cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca, bpf_geom, bpf_pca]}
+            default: [bpf_geom, bpf_pca, cpsd_gain, cpsd_sdratio, cpsd_geom, cpsd_pca]
           n_boot: {type: integer, minimum: 100, default: 2000, description: "bootstrap replicates over subjects"}
           seed: {type: integer, minimum: 0, default: 2021}
           confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}

@@ -9,6 +9,4 @@ p, rec = snakemake.params, snakemake.params.recordings
 with job_log(snakemake):
     factor = rec["estimator"]["com_height_factor"]
     body = (p.body["body"], p.body_spec, factor)
-    run_reliability_fits(
-        snakemake.input.curves, snakemake.wildcards.leg, body, rec["fit"], rec["reliability"], snakemake.output[0]
-    )
+    run_reliability_fits(snakemake.input.curves, snakemake.wildcards.leg, body, rec, snakemake.output[0])

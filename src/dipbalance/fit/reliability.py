@@ -3,12 +3,12 @@
 3 trials x 2 legs), each leg on its own.
 
 - :func:`length_curves` -- each leg-record's IP ratio per band from its first ``L`` seconds, for each trial length
-  ``L`` (zIP_methods: one curve per trial, trials not pooled) and each estimator;
+  ``L`` (zIP_methods: one curve per trial, trials not pooled) and each IP definition studied;
 - :func:`cop_velocities` -- the mean CoP velocity (:func:`dipbalance.core.sway.mean_cop_velocity`) of the same
   cuts, the reference measure;
-- :func:`record_fits` -- the three-parameter (beta, sigma_r, omega) fit of each leg-record's own curve at the
-  longest trial length, on the recordings' engine (:mod:`dipbalance.fit.recordings`: its closed form, grid,
-  objective and Nelder-Mead refinement; a parameter at a bound flagged as there);
+- :func:`record_fits` -- the three-parameter (beta, sigma_r, omega) fit of each leg-record's own curve (of one
+  definition) at the longest trial length, on the recordings' engine (:mod:`dipbalance.fit.recordings`: its
+  closed form, grid, objective and Nelder-Mead refinement; a parameter at a bound flagged as there);
 - :func:`reliability_tables` -- per estimator, leg and trial length: ICC(A,1) and ICC(C,1) per band and of the
   whole curve with percentile bootstrap intervals over subjects, SEM and MDC95 per band, the trials needed
   (Spearman-Brown) for each target; the same for the scalar measures (the CoP velocity at each length, the
@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.errors import RecordingError
-from ..core.recordings import RecordingSettings, record_ip_ratio
+from ..core.recordings import RecordingSettings, record_ips
 from ..core.reliability import Reliability, bootstrap_indices, reliability, trials_needed
 from ..core.sway import mean_cop_velocity
 from .engine import FitProblem, grid_search, refine
@@ -126,19 +126,23 @@ def _ids(leg: LegRecord) -> dict:
     return {k: getattr(leg, k) for k in RECORD}
 
 
-def length_curves(name: str, legs: Sequence[LegRecord], estimator: RecordingSettings, lengths) -> pd.DataFrame:
-    """Estimator ``name`` (``estimator``) on the first ``L`` s of every leg-record, for each ``L`` of ``lengths``:
-    :data:`CURVE_COLUMNS`, one row per length, leg-record and band."""
+def length_curves(definitions: Sequence[str], legs: Sequence[LegRecord], settings: RecordingSettings, lengths):
+    """Each IP definition of ``definitions`` (:func:`~dipbalance.core.recordings.record_ips`, on ``settings``) on
+    the first ``L`` s of every leg-record, for each ``L`` of ``lengths``: :data:`CURVE_COLUMNS`, one row per
+    definition, length, leg-record and frequency."""
     rows = []
     for length in lengths:
         for leg in legs:
             cut = leg.first(length)
             try:
-                f, ratio = record_ip_ratio(cut.fap, cut.fvert, cut.cop, cut.fs, cut.height_m, estimator)
+                ips = record_ips(cut.fap, cut.fvert, cut.cop, cut.fs, cut.height_m, settings, definitions)
             except RecordingError as err:
                 raise RecordingError(f"recording {leg.path}, leg {leg.leg!r}, first {length:g} s: {err}") from None
-            head = {"estimator": name, "length_s": float(length), **_ids(leg)}  # CURVE_COLUMNS' order
-            rows += [{**head, "f_hz": float(fk), "ip_ratio": float(v)} for fk, v in zip(f, ratio)]
+            for name in definitions:
+                head = {"estimator": name, "length_s": float(length), **_ids(leg)}  # CURVE_COLUMNS' order
+                rows += [
+                    {**head, "f_hz": float(fk), "ip_ratio": float(v)} for fk, v in zip(ips[name].f, ips[name].ip_ratio)
+                ]
     return pd.DataFrame(rows, columns=CURVE_COLUMNS)
 
 
@@ -154,7 +158,8 @@ def cop_velocities(legs: Sequence[LegRecord], lengths) -> pd.DataFrame:
 
 
 def record_fits(curves: pd.DataFrame, body: GroupBody, settings: FitSettings, length: float) -> pd.DataFrame:
-    """The three-parameter fit of each leg-record's own curve at trial length ``length`` (per estimator): the
+    """The three-parameter fit of each leg-record's own curve at trial length ``length`` (per estimator; the
+    closed form is the recordings' band-pass one, :func:`~dipbalance.fit.recordings.recording_model`): the
     grid search of every curve at once, then each curve's refinement from its best cell (the group fits' steps,
     :func:`dipbalance.fit.recordings.fit_curve`, without their intervals), and the parameters at a bound
     (:func:`~dipbalance.fit.recordings.at_bound`): :data:`FIT_COLUMNS`."""

@@ -4,8 +4,8 @@ IP of one recording group's repeated trials (config ``recordings.reliability``),
 
 The statistics are :mod:`dipbalance.fit.reliability` (on :mod:`dipbalance.core.reliability`), the figure
 :mod:`dipbalance.plots.reliability`, the text :mod:`dipbalance.report.reliability`; this module reads and writes.
-The IP is estimated with each estimator of a mapping ``{name: recordings.estimator settings}`` (today the one
-configured, ``recordings.estimator``): more estimators are more entries.
+The IP is estimated by each definition of ``recordings.reliability.definitions`` on the settings of
+``recordings.estimator``; the per-record fits are those of ``recordings.estimator.estimator``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from .recordings import RecordingGroup, leg_signals, readable_records
 
 __all__ = [
     "TABLES",
+    "studied_definitions",
     "run_reliability_records",
     "run_reliability_fits",
     "run_reliability_tables",
@@ -51,40 +52,45 @@ def _leg_record(group: str, r: Record, leg: str, fap, fvert, cop) -> LegRecord:
     return LegRecord(str(e.path), group, Path(e.path).stem, e.subject, e.trial, leg, r.fs, e.height_m, fap, fvert, cop)
 
 
+def studied_definitions(recordings: Mapping) -> list[str]:
+    """The definitions whose reliability is studied: ``recordings.estimator.estimator`` (the per-record fits') and
+    then each of ``recordings.reliability.definitions``, each once."""
+    return list(dict.fromkeys([recordings["estimator"]["estimator"], *recordings["reliability"]["definitions"]]))
+
+
 def run_reliability_records(
-    name: str, spec: Mapping, estimators: Mapping[str, Mapping], recordings: Mapping, out_curves, out_sway, base_dir="."
+    name: str, spec: Mapping, recordings: Mapping, out_curves, out_sway, base_dir="."
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Rule ``reliability_records``: the group ``name`` (``recordings.groups.<name>`` ``spec``) cut to each trial
-    length of ``recordings.reliability.trial_lengths``; each estimator's IP ratio per leg-record and band ->
-    ``out_curves``, the mean CoP velocity of each leg (each on its own) -> ``out_sway``. A record that cannot be
-    read stops the study or, under the group's ``on_bad_record: skip``, is left out (as rule ``recording_ip``
-    leaves it out)."""
+    length of ``recordings.reliability.trial_lengths``; each studied definition's (:func:`studied_definitions`)
+    IP ratio per leg-record and band -> ``out_curves``, the mean CoP velocity of each leg (each on its own) ->
+    ``out_sway``. A record that cannot be read stops the study or, under the group's ``on_bad_record: skip``, is
+    left out (as rule ``recording_ip`` leaves it out)."""
     group = RecordingGroup.from_config(name, spec, recordings, base_dir)
     lengths = trial_lengths(recordings["reliability"]["trial_lengths"])
     records = readable_records(group)
-    parts = []
-    for est_name, est in estimators.items():
-        settings = RecordingSettings.from_config(est)
-        # each analysed leg of every record, or the legs' sum (settings.legs)
-        legs = [_leg_record(name, r, *s) for r in records for s in leg_signals(r, group.legs, settings)]
-        parts.append(length_curves(est_name, legs, settings, lengths))
-    curves = pd.concat(parts, ignore_index=True)
+    settings = RecordingSettings.from_config(recordings["estimator"])
+    definitions = studied_definitions(recordings)
+    # each analysed leg of every record, or the legs' sum (settings.legs)
+    legs = [_leg_record(name, r, *s) for r in records for s in leg_signals(r, group.legs, settings)]
+    curves = length_curves(definitions, legs, settings, lengths)
     sway = cop_velocities([_leg_record(name, r, leg, *r.legs[leg]) for r in records for leg in group.legs], lengths)
-    write_table(curves, out_curves, metadata={"group": name, "estimators": dict(estimators)})
+    write_table(curves, out_curves, metadata={"group": name, "settings": dict(recordings["estimator"])})
     write_table(sway, out_sway, metadata={"group": name})
     return curves, sway
 
 
-def run_reliability_fits(curves_path, leg: str, body: tuple, fit: Mapping, rel: Mapping, out) -> pd.DataFrame:
+def run_reliability_fits(curves_path, leg: str, body: tuple, recordings: Mapping, out) -> pd.DataFrame:
     """Rule ``reliability_fits``: the three-parameter fit at the longest trial length of each record's leg ``leg``
-    (:func:`~dipbalance.fit.reliability.record_fits`) with the group's body ``body = (body, body_spec,
-    com_height_factor)`` (as rule ``recording_fit``: a ``{mass_kg, height_m}`` or a body model name with its entry
-    ``body_spec``) and ``fit`` (``recordings.fit``) -> ``out``; ``rel``: ``recordings.reliability`` (its
-    ``trial_lengths``)."""
+    by the definition ``recordings.estimator.estimator`` (:func:`~dipbalance.fit.reliability.record_fits`) with
+    the group's body ``body = (body, body_spec, com_height_factor)`` (as rule ``recording_fit``: a
+    ``{mass_kg, height_m}`` or a body model name with its entry ``body_spec``) and ``recordings.fit`` -> ``out``;
+    the length from ``recordings.reliability.trial_lengths``."""
     group_body = GroupBody.from_config(*body)
-    length = max(trial_lengths(rel["trial_lengths"]))
+    length = max(trial_lengths(recordings["reliability"]["trial_lengths"]))
     curves = read_table(curves_path)
-    fits = record_fits(curves[curves["leg"] == leg], group_body, FitSettings.from_config(fit), length)
+    mine = (curves["leg"] == leg) & (curves["estimator"] == recordings["estimator"]["estimator"])
+    fits = record_fits(curves[mine], group_body, FitSettings.from_config(recordings["fit"]), length)
     write_table(fits, out)
     return fits
 

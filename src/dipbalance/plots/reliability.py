@@ -1,15 +1,16 @@
 """Figure of the test-retest reliability of the IP (beyond the paper): :func:`plot_reliability`.
 
-One row per estimator and leg. One panel per trial length: ICC(A,1) of a single trial per band with its
-percentile bootstrap interval (shaded) and ICC(C,1) (dashed); the last panel: the whole-curve ICC(A,1) against the
-trial length with its interval, beside the ICC(A,1) of the mean CoP velocity of the same cuts (the reference
-measure, squares). Dotted lines: the target reliabilities. Data in, :class:`matplotlib.figure.Figure` out
+One row per leg. One panel per trial length: ICC(A,1) of a single trial per band of the first IP definition of the
+tables (the per-record fits') with its percentile bootstrap interval (shaded) and ICC(C,1) (dashed); the last
+panel: the whole-curve ICC(A,1) of each definition against the trial length with its interval (one colour each,
+offset in length to be seen apart), beside the ICC(A,1) of the mean CoP velocity of the same cuts (the reference
+measure, grey squares). Dotted lines: the target reliabilities. Data in, :class:`matplotlib.figure.Figure` out
 (:mod:`dipbalance.pipeline.reliability` reads and writes).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -37,14 +38,19 @@ def _band_panel(ax, bands: pd.DataFrame, color, st: Mapping, title: str) -> None
     light_grid(ax)
 
 
-def _length_panel(ax, curve: pd.DataFrame, cop: pd.DataFrame, color, st: Mapping, title: str) -> None:
-    d = curve.sort_values("length_s")
-    x = d["length_s"].to_numpy(float)
-    interval_errorbar(ax, x, d["icc_a1"], d["icc_a1_lo"], d["icc_a1_hi"], color, st, marker="o", label="IP")
-    ax.plot(x, d["icc_a1"], color=color, lw=0.8)
+def _length_panel(ax, curve: pd.DataFrame, cop: pd.DataFrame, colors: Sequence, st: Mapping, title: str) -> None:
+    definitions = list(dict.fromkeys(curve["estimator"]))
+    span = float(curve["length_s"].max() - curve["length_s"].min()) or 10.0
+    step = 0.02 * span
+    for i, est in enumerate(definitions):
+        d = curve[curve["estimator"] == est].sort_values("length_s")
+        x = d["length_s"].to_numpy(float) + i * step
+        interval_errorbar(ax, x, d["icc_a1"], d["icc_a1_lo"], d["icc_a1_hi"], colors[i], st, marker="o", label=est)
+        ax.plot(x, d["icc_a1"], color=colors[i], lw=0.8)
     v = cop.sort_values("length_s")
-    interval_errorbar(ax, v["length_s"] + 1.0, v["icc_a1"], v["icc_a1_lo"], v["icc_a1_hi"], "0.4", st, marker="s")
-    ax.plot(v["length_s"] + 1.0, v["icc_a1"], color="0.4", lw=0.8, ls="--", label="mean CoP velocity")
+    x = v["length_s"] + len(definitions) * step
+    interval_errorbar(ax, x, v["icc_a1"], v["icc_a1_lo"], v["icc_a1_hi"], "0.4", st, marker="s")
+    ax.plot(x, v["icc_a1"], color="0.4", lw=0.8, ls="--", label="mean CoP velocity")
     ax.set(xlabel="trial length (s)", title=title)
     light_grid(ax)
 
@@ -64,31 +70,31 @@ def plot_reliability(bands: pd.DataFrame, curve: pd.DataFrame, measures: pd.Data
     """
     st = style(figures)
     w, h = st["panel_size"]
-    rows = list(dict.fromkeys(zip(bands["estimator"], bands["leg"])))
+    definitions = list(dict.fromkeys(bands["estimator"]))
+    colors = [st["body_colors"][i % len(st["body_colors"])] for i in range(len(definitions))]
+    legs = list(dict.fromkeys(bands["leg"]))
     lengths = sorted({float(v) for v in bands["length_s"]})
     cop = measures[measures["measure"] == "cop_velocity"]
-    fig = new_figure(0.6 * w * (len(lengths) + 1.5), 0.75 * h * len(rows), st["dpi"])
+    fig = new_figure(0.6 * w * (len(lengths) + 1.5), 0.75 * h * len(legs), st["dpi"])
     with rc_context(rc_params(st["font_size"])):
-        grid = fig.add_gridspec(len(rows), len(lengths) + 1, width_ratios=[1] * len(lengths) + [1.5])
+        grid = fig.add_gridspec(len(legs), len(lengths) + 1, width_ratios=[1] * len(lengths) + [1.5])
         first = None
-        for r, (est, leg) in enumerate(rows):
-            color = st["body_colors"][r % len(st["body_colors"])]
-            b = bands[(bands["estimator"] == est) & (bands["leg"] == leg)]
+        for r, leg in enumerate(legs):
+            b = bands[(bands["estimator"] == definitions[0]) & (bands["leg"] == leg)]
             for c, length in enumerate(lengths):
                 ax = fig.add_subplot(grid[r, c], sharey=first)
                 first = first or ax
-                _band_panel(ax, b[b["length_s"] == length], color, st, f"{leg}, {format_number(length)} s")
+                _band_panel(ax, b[b["length_s"] == length], colors[0], st, f"{leg}, {format_number(length)} s")
                 if c:
                     ax.tick_params(labelleft=False)
                 else:
-                    ax.set_ylabel(f"{est}: {ICC_LABEL}")
+                    ax.set_ylabel(f"{definitions[0]}: {ICC_LABEL}")
                 _targets(ax, targets)
             ax = fig.add_subplot(grid[r, -1], sharey=first)
-            c_rows = curve[(curve["estimator"] == est) & (curve["leg"] == leg)]
-            _length_panel(ax, c_rows, cop[cop["leg"] == leg], color, st, f"{leg}: whole curve")
+            _length_panel(ax, curve[curve["leg"] == leg], cop[cop["leg"] == leg], colors, st, f"{leg}: whole curve")
             _targets(ax, targets)
             if r == 0:
                 fig.axes[0].legend(loc="lower left")
-                ax.legend(loc="lower right")
+                ax.legend(loc="lower right", fontsize="small")
         first.set_ylim(min(-0.1, float(np.nanmin(bands["icc_a1_lo"])) - 0.05), 1.0)
     return fig

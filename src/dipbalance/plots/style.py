@@ -123,19 +123,18 @@ def fixed_ticks(axis, values, label: Callable[[float], str], minor: bool = False
 
 
 def interval_errorbar(ax, f, mean, low, high, color, st: Mapping, **kwargs) -> None:
-    """Markers at ``mean`` with asymmetric error bars to ``low`` and ``high`` (a CI), in the style ``st``."""
-    m = np.asarray(mean, dtype=float)
-    ax.errorbar(
-        f,
-        m,
-        yerr=[m - np.asarray(low, dtype=float), np.asarray(high, dtype=float) - m],
-        color=color,
-        ls="none",
-        ms=st["marker_size"],
-        capsize=st["capsize"],
-        elinewidth=st["errorbar_linewidth"],
-        **kwargs,
-    )
+    """Markers at ``mean`` with asymmetric error bars to ``low`` and ``high`` (a CI), in the style ``st``.
+
+    An interval that does not contain its estimate (a percentile bootstrap interval over a few subjects can miss
+    it) is drawn from its ends, its marker on its own."""
+    m, lo, hi = (np.asarray(v, dtype=float) for v in (mean, low, high))
+    bars = dict(ls="none", capsize=st["capsize"], elinewidth=st["errorbar_linewidth"])
+    if np.all((lo <= m) & (m <= hi) | ~np.isfinite(m - lo + hi)):
+        ax.errorbar(f, m, yerr=[m - lo, hi - m], color=color, ms=st["marker_size"], **bars, **kwargs)
+        return
+    z = {"zorder": kwargs["zorder"]} if "zorder" in kwargs else {}
+    ax.errorbar(f, (lo + hi) / 2, yerr=(hi - lo) / 2, color=color, **bars, **z)
+    ax.plot(f, m, color=color, ls="none", ms=st["marker_size"], **kwargs)
 
 
 def figure_texts(fig: Figure) -> list[str]:

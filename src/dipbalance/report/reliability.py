@@ -71,11 +71,15 @@ def _length_lines(curve: pd.DataFrame, targets) -> list[str]:
 
 
 def _band_table(bands: pd.DataFrame) -> list[str]:
+    """Per band at the longest length, of the first definition (the fits'; each has its own frequencies)."""
     longest = bands["length_s"].max()
-    d = bands[bands["length_s"] == longest]
+    first = bands["estimator"].iloc[0]
+    d = bands[(bands["length_s"] == longest) & (bands["estimator"] == first)]
     keys = list(dict.fromkeys(zip(d["estimator"], d["leg"])))
     head = ["f (Hz)", *(f"{e}, {leg}: ICC(A,1); ICC(C,1); MDC95" for e, leg in keys)]
-    lines = [f"Per band at {NUMBER(longest, 'g')} s:", "", table_line(head), "|" + " --- |" * len(head)]
+    others = len(set(bands["estimator"])) - 1
+    where = f" (the other {others} definitions' in `results/tables/reliability.csv`)" if others else ""
+    lines = [f"Per band at {NUMBER(longest, 'g')} s, {first}{where}:", "", table_line(head), "|" + " --- |" * len(head)]
     by = d.set_index(["estimator", "leg", "f_hz"])
     for f in sorted(d["f_hz"].unique()):
         cells = [NUMBER(f, "g")]
