@@ -20,7 +20,7 @@ from dipbalance.core.lqr import design, lqr_gain, r_matrix
 from dipbalance.core.model import BodyParams, linearize, output_matrices
 from dipbalance.core.noise import motor_noise, trial_rng
 from dipbalance.core.simulate import simulate_trial
-from dipbalance.core.study import PSet, parse_pset_id, r_definiteness
+from dipbalance.core.study import R_MIN_EIGENVALUE, PSet, beta_interval, omega_limit, parse_pset_id, r_definiteness
 from dipbalance.fit.model import pointwise_ip
 from dipbalance.pipeline.gains import gains_for_set
 
@@ -59,6 +59,23 @@ def test_not_positive_definite_rejected():
         with pytest.raises(ValueError, match="positive definite"):
             PSet("table1", 1e6, beta, 0.9, omega=omega)
     r_matrix(1e6, 1.0, 0.9998)  # smallest eigenvalue 2e-4: allowed
+
+
+@pytest.mark.parametrize("beta", [0.01, 0.268, 1.0, 3.0])
+def test_the_edge_of_the_valid_region_is_where_the_smallest_eigenvalue_reaches_its_limit(beta):
+    """omega_limit(beta) and the ends of beta_interval(omega) are where numpy's smallest eigenvalue of
+    [[beta, omega], [omega, 1/beta]] equals R_MIN_EIGENVALUE (to rounding); just inside they are accepted by
+    r_matrix, just outside rejected."""
+    lim = float(omega_limit(beta))
+    assert np.linalg.eigvalsh([[beta, lim], [lim, 1 / beta]])[0] == pytest.approx(R_MIN_EIGENVALUE, abs=1e-12)
+    r_matrix(1e6, beta, lim * (1 - 1e-9))
+    with pytest.raises(ValueError, match="positive definite"):
+        r_matrix(1e6, beta, lim * (1 + 1e-9))
+    lo, hi = beta_interval(-lim)
+    assert min(abs(lo - beta), abs(hi - beta)) <= 1e-6 * beta and lo * hi == pytest.approx(1.0, rel=1e-12)
+    for b in (lo, hi):
+        assert np.linalg.eigvalsh([[b, lim], [lim, 1 / b]])[0] == pytest.approx(R_MIN_EIGENVALUE, abs=1e-12)
+    assert beta_interval(0.0) == (0.0, math.inf) and beta_interval(0.99995) == (1.0, 1.0)
 
 
 def test_set_ids_gain_omega_only_when_nonzero():

@@ -31,6 +31,8 @@ __all__ = [
     "PSET_COLUMNS",
     "R_MIN_EIGENVALUE",
     "r_definiteness",
+    "omega_limit",
+    "beta_interval",
     "PSet",
     "pset_id",
     "expand_sweeps",
@@ -55,6 +57,31 @@ def r_definiteness(beta, omega):
     ``tr = beta + 1/beta``; elementwise on arrays."""
     beta, omega = np.asarray(beta, dtype=float), np.asarray(omega, dtype=float)
     return 0.5 * (beta + 1.0 / beta - np.sqrt((beta - 1.0 / beta) ** 2 + 4.0 * omega**2))
+
+
+def omega_limit(beta):
+    """The edge of the valid region of omega at ``beta``: ``R / alpha`` has smallest eigenvalue above
+    :data:`R_MIN_EIGENVALUE` (``eps``) exactly where ``|omega| < sqrt(1 - eps (beta + 1/beta) + eps^2)``
+    (:func:`r_definiteness` ``= eps`` solved for omega: with ``t = beta + 1/beta`` and ``d = beta - 1/beta``,
+    ``(t - 2 eps)^2 > d^2 + 4 omega^2`` and ``t^2 - d^2 = 4``); 0 where no cross-weight is valid;
+    elementwise on arrays."""
+    beta = np.asarray(beta, dtype=float)
+    eps = R_MIN_EIGENVALUE
+    return np.sqrt(np.maximum(1.0 - eps * (beta + 1.0 / beta) + eps**2, 0.0))
+
+
+def beta_interval(omega: float) -> tuple[float, float]:
+    """The open interval of beta where ``omega`` is valid (:func:`omega_limit` inverted): ``beta + 1/beta <
+    T = (1 + eps^2 - omega^2) / eps``, i.e. ``beta`` between the roots ``(T -/+ sqrt(T^2 - 4)) / 2``; every
+    beta for ``omega = 0`` (eq. 7), none (``(1, 1)``) where ``T <= 2``."""
+    if omega == 0:
+        return 0.0, math.inf
+    eps = R_MIN_EIGENVALUE
+    T = (1.0 + eps**2 - float(omega) ** 2) / eps
+    if T <= 2.0:
+        return 1.0, 1.0
+    h = math.sqrt(T * T - 4.0)
+    return 2.0 / (T + h), (T + h) / 2.0
 
 
 #: The kinds of fitted set: the optimum of a grid fit (rule fit_grid, per body model and ``fit.confirm`` key),

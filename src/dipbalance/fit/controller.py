@@ -5,7 +5,9 @@ A controller is one class with two methods: :meth:`Controller.gains` designs the
 point (``beta``, ``omega``) and says why a point has none; :meth:`Controller.components` gives the
 closed loop's band-integrated co-spectra of the two motor-noise inputs, ``(A, B)`` with the band
 co-spectrum ``S(sigma_r) = sigma_r^2 A + B`` (:func:`dipbalance.core.closed_form.noise_components`),
-from which every sigma_r's IP follows. Two controllers are defined:
+from which every sigma_r's IP follows; :meth:`Controller.omega_limit` and :meth:`Controller.beta_interval` say
+where the designs with a gain end (the valid region a refinement and a profile stay inside). Two controllers
+are defined:
 
 - :class:`LQR` -- ``u = -K x`` with K of eqs. (5)-(7) and ``R = alpha [[beta, omega], [omega, 1/beta]]``
   (``omega = 0``: the paper's ``R = alpha diag(beta, 1/beta)``; the cross-weight is the post-stroke
@@ -20,6 +22,7 @@ from which every sigma_r's IP follows. Two controllers are defined:
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -30,7 +33,7 @@ from ..core.delay import Feedback
 from ..core.lqr import design, lqr_gains_batch, state_weight
 from ..core.model import BodyParams, linearize
 from ..core.stability import DelayMargin, delay_margin, delay_stability
-from ..core.study import R_MIN_EIGENVALUE, r_definiteness
+from ..core.study import R_MIN_EIGENVALUE, beta_interval, omega_limit, r_definiteness
 
 __all__ = ["Controller", "LQR", "DelayedLQR", "LoopCache", "SOLVERS"]
 
@@ -53,6 +56,15 @@ class Controller(ABC):
     def components(self, body: BodyParams, K, weights: BandWeights, design: tuple) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)``, shape ``(n_f, 2, 2)`` each, of the loop with gain ``K`` of ``design`` ``(beta, omega)``:
         the band co-spectrum of ``(-F_x, tau1)`` is ``sigma_r^2 A + B`` (``weights``: the estimator's layout)."""
+
+    def omega_limit(self, beta: float) -> float:
+        """The edge of the valid region of omega at ``beta``: a design with ``|omega|`` at or beyond it has no
+        gain (infinite: no such edge)."""
+        return math.inf
+
+    def beta_interval(self, omega: float) -> tuple[float, float]:
+        """The open interval of beta in which the designs of cross-weight ``omega`` have a gain."""
+        return 0.0, math.inf
 
 
 def _r_batch(alpha: float, beta: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -116,6 +128,14 @@ class LQR(Controller):
 
     def components(self, body: BodyParams, K, weights: BandWeights, design: tuple) -> tuple[np.ndarray, np.ndarray]:
         return noise_components(body, K, weights)
+
+    def omega_limit(self, beta: float) -> float:
+        """Where ``R`` stops being positive definite enough (:func:`dipbalance.core.study.omega_limit`)."""
+        return float(omega_limit(beta))
+
+    def beta_interval(self, omega: float) -> tuple[float, float]:
+        """:func:`dipbalance.core.study.beta_interval`."""
+        return beta_interval(omega)
 
 
 class LoopCache:
