@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from dipbalance.core.closed_form import band_weights, ip_band_weighted, noise_components
 from dipbalance.core.delay import Feedback
@@ -24,11 +25,13 @@ from dipbalance.fit.engine import (
     Simplex,
     grid_limits,
     grid_search,
+    optimum_bounds,
+    profile_fit,
     profile_interval,
     refine,
     refit_replicates,
 )
-from dipbalance.fit.model import CurveModel, FitGrid, Layout
+from dipbalance.fit.model import CurveModel, FitGrid, GridCurves, Layout
 from dipbalance.fit.scoring import Scoring
 
 FS = 1000.0
@@ -216,3 +219,151 @@ def test_band_weights_of_the_layout_are_the_closed_forms():
     np.testing.assert_array_equal(lay.weights.W, w.W)
     np.testing.assert_array_equal(lay.f, w.centers)
     assert lay.method == "tls"
+
+
+# ----------------------------------------------------------------------------- the continuous profile interval
+class _EdgeController:
+    """A controller whose designs end at ``|omega| = limit`` for every beta."""
+
+    def __init__(self, limit: float):
+        self.limit = limit
+
+    def omega_limit(self, beta: float) -> float:
+        return self.limit
+
+    def beta_interval(self, omega: float) -> tuple[float, float]:
+        return (0.0, math.inf) if abs(omega) < self.limit else (1.0, 1.0)
+
+
+class _LinearModel:
+    """A curve model linear in the refinement's coordinates: ``ratio = c + X @ (log beta, log sigma_r[, omega])``,
+    no design at ``|omega| >= limit``. Least squares in those coordinates is linear-Gaussian: the profile SSR of
+    one parameter is ``SSR_min + (u - u_hat)^2 / V_jj`` (``V = (X'X)^-1``), so the F-test interval is the
+    classical t interval ``u_hat -/+ t(0.975; n - p) s sqrt(V_jj)``, ``s^2 = SSR_min / (n - p)``."""
+
+    def __init__(self, X: np.ndarray, c: float, limit: float = math.inf):
+        self.X, self.c, self.controller = X, c, _EdgeController(limit)
+        self.f = np.arange(1.0, len(X) + 1.0)
+
+    def components(self, beta: float, omega: float = 0.0):
+        return None if abs(omega) >= self.controller.limit else ()
+
+    def ratio(self, beta: float, sigma_rs, omega: float = 0.0) -> np.ndarray:
+        if self.components(beta, omega) is None:
+            return np.full((np.size(sigma_rs), len(self.f)), np.nan)
+        u = np.stack(np.broadcast_arrays(math.log(beta), np.log(np.atleast_1d(sigma_rs)), omega), axis=-1)
+        return self.c + u[:, : self.X.shape[1]] @ self.X.T
+
+    def curves(self, grid: FitGrid) -> GridCurves:
+        cells = np.array(np.meshgrid(*(grid.values(n) for n in grid.params), indexing="ij")).reshape(
+            len(grid.params), -1
+        )
+        r = np.array([self.ratio(p[0], [p[1]], p[2] if len(p) > 2 else 0.0)[0] for p in cells.T])
+        return GridCurves(grid, self.f, r.reshape(grid.shape + (len(self.f),)), np.array([]))
+
+
+LGRID = FitGrid(np.geomspace(0.05, 20.0, 9), np.geomspace(0.05, 20.0, 9), np.linspace(-0.9, 0.9, 7))
+#: Tight enough that the profile's own error is far below the root finding's xatol.
+LSIMPLEX = Simplex(xatol=1e-7, fatol=1e-13)
+
+
+def _linear_case(theta, limit=math.inf, n=12, seed=7):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(0.0, 1.0, (n, len(theta)))
+    model = _LinearModel(X, 1.0, limit)
+    y = 1.0 + X @ np.asarray(theta) + rng.normal(0.0, 0.05, n)
+    grid = LGRID if len(theta) == 3 else FitGrid(LGRID.beta, LGRID.sigma_r)
+    problem = FitProblem(model, grid, y[None], Scoring("all"))
+    search = grid_search(problem)
+    opt, intervals = profile_fit(problem, y, search.best(0), LSIMPLEX, Interval("f_test"), search.rmse[0], n)
+    return X, y, opt, intervals
+
+
+def _t_interval(X, y, j, fixed=None):
+    """The classical t interval of coordinate ``j`` (``fixed``: coordinate ``j`` held at a bound ``(value, side)``,
+    the interval against the constrained optimum's SSR; its other end by the same quadratic profile)."""
+    n, p = X.shape
+    theta, *_ = np.linalg.lstsq(X, y - 1.0, rcond=None)
+    ssr = float(np.sum((y - 1.0 - X @ theta) ** 2))
+    V = np.linalg.inv(X.T @ X)
+    if fixed is None:
+        h = stats.t.ppf(0.975, n - p) * math.sqrt(ssr / (n - p) * V[j, j])
+        return theta[j] - h, theta[j] + h
+    u_b, side = fixed
+    ssr_b = ssr + (u_b - theta[j]) ** 2 / V[j, j]  # the constrained optimum: the profile at the bound
+    h = math.sqrt((ssr_b * (1 + stats.f.ppf(0.95, 1, n - p) / (n - p)) - ssr) * V[j, j])
+    return (theta[j] - h, u_b) if side > 0 else (u_b, theta[j] + h)
+
+
+#: Each end to within Brent's xtol (the Simplex's xatol, in the coordinate) plus the held refinement's own error.
+ENDS = 4 * LSIMPLEX.xatol
+
+
+def _close(v: float, ref_coord: float, name: str) -> bool:
+    """``v`` within :data:`ENDS` of the coordinate ``ref_coord`` (log beta, log sigma_r, omega)."""
+    return abs((math.log(v) if name != "omega" else v) - ref_coord) <= ENDS
+
+
+@pytest.mark.parametrize("theta", [(0.3, -0.2), (0.3, -0.2, 0.25)], ids=["two", "three"])
+def test_continuous_profile_interval_is_the_t_interval_of_a_linear_gaussian_model(theta):
+    """Interior optimum: each end the analytic t interval's, no end open, and the refined optimum inside."""
+    X, y, opt, intervals = _linear_case(theta)
+    for j, name in enumerate(("beta", "sigma_r", "omega")[: len(theta)]):
+        lo, hi = _t_interval(X, y, j)
+        p = intervals[name]
+        assert _close(p["lo"], lo, name) and _close(p["hi"], hi, name), (name, p["lo"], p["hi"], lo, hi)
+        assert p["lo_bound"] == p["hi_bound"] == "" and p["lo"] < opt[name] < p["hi"]
+
+
+def test_an_optimum_at_a_grid_limit_gives_a_one_sided_interval():
+    """log beta's least-squares value (log 40) lies beyond the grid's maximum 20: the optimum is at grid_max, the
+    interval's upper end is 20 (open) and its lower end the quadratic profile's crossing of the constrained
+    optimum's threshold."""
+    X, y, opt, intervals = _linear_case((math.log(40.0), -0.2))
+    problem = FitProblem(_LinearModel(X, 1.0), FitGrid(LGRID.beta, LGRID.sigma_r), y, Scoring("all"))
+    assert optimum_bounds(problem, opt, LSIMPLEX.xatol) == {"beta": "grid_max", "sigma_r": ""}
+    p = intervals["beta"]
+    lo, _ = _t_interval(X, y, 0, fixed=(math.log(20.0), +1))
+    assert (p["hi"], p["hi_bound"], p["lo_bound"]) == (20.0, "grid_max", "")
+    assert _close(p["lo"], lo, "beta") and p["lo"] < opt["beta"] <= p["hi"]
+
+
+def test_an_optimum_at_the_edge_of_the_valid_region_gives_a_one_sided_interval():
+    """omega's least-squares value 0.8 lies beyond the controller's edge 0.5 (inside the grid's 0.9): the optimum
+    is at valid_max, the interval's upper end the edge (open), its lower end the analytic crossing."""
+    X, y, opt, intervals = _linear_case((0.3, -0.2, 0.8), limit=0.5)
+    p = intervals["omega"]
+    assert 0.5 - LSIMPLEX.xatol <= opt["omega"] < 0.5
+    lo, _ = _t_interval(X, y, 2, fixed=(0.5, +1))
+    assert (p["hi"], p["hi_bound"], p["lo_bound"]) == (0.5, "valid_max", "")
+    assert _close(p["lo"], lo, "omega") and p["lo"] < opt["omega"] < p["hi"]
+
+
+class _TwoWellModel(_LinearModel):
+    """``ratio = c + X0 (u^2 - 1)^2 + 0.2 X1 u + X2 log sigma_r`` with ``u = log beta``: the data of ``u = 1``
+    leave a second, higher local minimum near ``u = -1`` (the quartic term vanishes there, the linear one does
+    not)."""
+
+    def ratio(self, beta: float, sigma_rs, omega: float = 0.0) -> np.ndarray:
+        u, s = math.log(beta), np.log(np.atleast_1d(sigma_rs))[:, None]
+        return self.c + (u * u - 1) ** 2 * self.X[:, 0] + 0.2 * u * self.X[:, 1] + s * self.X[:, 2]
+
+
+def test_a_refinement_in_a_local_minimum_is_restarted_from_the_profile_point_below_it():
+    """From a start in the higher well the refinement alone stays there; the profile of sigma_r finds a point of
+    the lower well below it, and profile_fit restarts from it: the optimum is the lower well's (u = 1 up to the
+    noise), below the local one, and inside each of its intervals."""
+    rng = np.random.default_rng(3)
+    X = rng.normal(0.0, 1.0, (12, 3))
+    model = _TwoWellModel(X, 1.0)
+    y = model.ratio(math.e, [1.0])[0] + rng.normal(0.0, 0.01, 12)
+    grid = FitGrid(LGRID.beta, LGRID.sigma_r)
+    problem = FitProblem(model, grid, y[None], Scoring("all"))
+    start = {"beta": math.exp(-1.0), "sigma_r": 1.0}
+    local = refine(problem, y, start, LSIMPLEX)
+    assert local["beta"] == pytest.approx(math.exp(-1.0), rel=0.2)
+    rmse = grid_search(problem).rmse[0]
+    opt, intervals = profile_fit(problem, y, start, LSIMPLEX, Interval("f_test"), rmse, 12)
+    assert opt["beta"] == pytest.approx(math.e, rel=0.05) and opt["rmse"] < local["rmse"]
+    for name in ("beta", "sigma_r"):
+        assert intervals[name]["lo"] < opt[name] < intervals[name]["hi"]
