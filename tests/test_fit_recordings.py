@@ -1,10 +1,13 @@
 """Tests of dipbalance.fit.recordings: the source's 24,192-cell grid, the vectorised closed form against the
 one-design path (python-control's LQR), the RMSE identity against a direct computation, recovery of a
-known cell, the bound flags, the profile intervals and the bootstrap over subjects, and the speed goal."""
+known cell, the bound flags, the profile intervals and the bootstrap over subjects, the speed goal, and on the
+shipped post-stroke recordings: intervals that contain their optimum, a one-sided interval at the edge of omega's
+valid region, and a profile end against brute-force re-minimisation."""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,22 +17,27 @@ from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.lqr import design, lqr_gains_batch, r_matrix
 from dipbalance.core.model import linearize
-from dipbalance.fit.engine import FitProblem
+from dipbalance.core.recordings import RecordingSettings, group_curve
+from dipbalance.core.study import omega_limit
+from dipbalance.fit.engine import FitProblem, Interval, optimum_bounds, profile_interval
 from dipbalance.fit.model import FitGrid, pointwise_ip
 from dipbalance.fit.recordings import (
+    INTERVAL,
+    PARAMS,
+    REFINEMENT,
     SCORING,
     SOURCE_GRID,
     GroupBody,
-    at_bound,
     bootstrap_subjects,
     effect_vs_reference,
     fit_curve,
     grid_curves,
     paired_comparison,
-    profile_intervals,
     recording_model,
 )
 from dipbalance.fit.scoring import rmse
+from dipbalance.pipeline import recordings as stage
+from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
 
 BODY = body_from_anthropometry(68.7, 1.61)
 COM = 0.56 * 1.61
@@ -133,7 +141,7 @@ def test_profile_interval_rule():
     rmse[1, 0, 0] = 1.0  # the minimum: SSR 1
     rmse[2, 1, 1] = 1.2  # SSR 1.44 <= 1 + F(0.95; 1, 8)/8 = 1.665: inside
     rmse[0, 1, 0] = 1.3  # SSR 1.69 > 1.665: outside
-    p = profile_intervals(rmse, grid, n_bins=11)
+    p = {name: profile_interval(rmse, grid, name, Interval("f_test", level=0.95), 11) for name in grid.params}
     assert (p["beta"]["lo"], p["beta"]["hi"]) == (2.0, 3.0)
     np.testing.assert_allclose(p["beta"]["profile"], [1.3, 1.0, 1.2])
     assert (p["omega"]["lo"], p["omega"]["hi"]) == (0.0, 0.1)
@@ -150,7 +158,8 @@ def test_bootstrap_over_subjects(model, curves):
     noisy = base * (1 + 0.15 * rng.standard_normal((12, 1)))  # subjects differ in scale
     boot = bootstrap_subjects(problem, noisy, np.arange(12), np.random.default_rng(3), 40)
     assert boot.std(axis=0).max() > 0
-    assert at_bound({"beta": 3.0, "sigma_r": 1.5, "omega": 0.0}, curves) == ["beta"]
+    edge = {"beta": 3.0, "sigma_r": 1.5, "omega": 0.0}
+    assert optimum_bounds(problem, edge, REFINEMENT.xatol) == {"beta": "grid_max", "sigma_r": "", "omega": ""}
 
 
 def test_paired_comparison_effect_size_by_hand():
@@ -181,3 +190,61 @@ def test_effect_vs_reference_power_against_monte_carlo():
     sims = stats.ttest_ind(rng.normal(1.0, 1.0, (4000, 12)), rng.normal(0.0, 1.0, (4000, 22)), axis=1).pvalue
     rate = np.mean(sims < 0.05)
     assert abs(rate - p) < 4 * np.sqrt(p * (1 - p) / 4000), (rate, p)
+
+
+# ----------------------------------------------------------------------------- the shipped post-stroke recordings
+SHIPPED = Path(__file__).resolve().parents[1] / "config/recordings/poststroke"
+SHIPPED_GROUPS = {
+    "paretic": ("poststroke.csv", POSTSTROKE_LEGS, ("paretic",), (86.0, 1.69)),
+    "controls": ("controls.csv", CONTROLS_LEGS, ("dominant", "non-dominant"), (68.7, 1.61)),
+}
+
+
+@pytest.fixture(scope="module")
+def shipped(tmp_path_factory):
+    """Per group: the recording model of its body and its group curve (the source's estimator, 3-SD rule)."""
+    out = {}
+    for name, (manifest, columns, legs, (mass, height)) in SHIPPED_GROUPS.items():
+        group = stage.RecordingGroup(name, str(SHIPPED / manifest), RecordingSource("parquet", columns), legs)
+        df = stage.group_ip_trials(group, RecordingSettings(), tmp_path_factory.mktemp(name) / "ip.parquet")
+        wide = df.pivot_table(index=["subject", "record", "leg"], columns="f_hz", values="ip_ratio", sort=True)
+        body = GroupBody.from_config({"mass_kg": mass, "height_m": height}, None, 0.56)
+        model, y = recording_model(body, 1e6, wide.columns.to_numpy(float)), group_curve(wide.to_numpy()).mean
+        out[name] = (model, y, fit_curve(_problem(model, y)))
+    return out
+
+
+@pytest.mark.parametrize("name", list(SHIPPED_GROUPS))
+def test_profile_intervals_contain_the_refined_optimum_on_the_poststroke_data(shipped, name):
+    """Every interval contains its refined optimum (the grid interval of today's paretic beta, 1.2-2.4, excluded
+    its 1.16), and the controls' omega, at the edge of its valid region, has a one-sided interval with the edge
+    (minus omega_limit at the optimum's beta) as its lower end."""
+    _, _, fit = shipped[name]
+    for p in PARAMS:
+        assert fit[f"{p}_lo"] <= fit[p] <= fit[f"{p}_hi"], (p, fit[f"{p}_lo"], fit[p], fit[f"{p}_hi"])
+    if name == "controls":
+        assert fit["omega_bound"] == fit["omega_lo_bound"] == "valid_min" and fit["at_bound"] == "omega"
+        assert fit["omega_lo"] == -omega_limit(fit["beta"]) and fit["omega_hi_bound"] not in ("valid_max", "grid_max")
+    else:
+        assert fit["beta_lo"] < 1.2 and fit["at_bound"] == ""
+
+
+def test_a_smooth_profile_end_is_where_brute_force_reaches_the_threshold(shipped):
+    """The paretic beta interval's lower end: the RMSE re-minimised by brute force over a fine grid of
+    (sigma_r, omega) in the same box at that beta is not below the F-test threshold (the held refinement missed
+    no lower point; 1e-9: rounding) and exceeds it by no more than the grid's own error, an eighth of the second
+    difference along each axis on which the grid's optimum is interior (a box limit is a grid value)."""
+    model, y, fit = shipped["paretic"]
+    assert "valid" not in fit["beta_lo_bound"]  # away from omega's valid edge, which no grid resolves
+    b = fit["beta_lo"]
+    thr = INTERVAL.threshold(fit["rmse"], len(y), 3)
+    lim = float(omega_limit(b))
+    sig, om = np.geomspace(0.01, 20.0, 1601), np.linspace(-lim, lim, 803)[1:-1]
+    E = rmse(model.curves(FitGrid(beta=(b,), sigma_r=tuple(sig), omega=tuple(om))).ratio, y)[0]
+    j, k = np.unravel_index(np.nanargmin(E), E.shape)
+    curv = 0.0  # a quadratic's grid minimum misses its minimum by at most an eighth of the second difference
+    if 0 < j < E.shape[0] - 1:
+        curv += abs(E[j - 1, k] - 2 * E[j, k] + E[j + 1, k])
+    if 0 < k < E.shape[1] - 1:
+        curv += abs(E[j, k - 1] - 2 * E[j, k] + E[j, k + 1])
+    assert thr * (1 - 1e-9) <= E[j, k] <= thr + curv / 8 + 1e-9, (E[j, k], thr, curv)

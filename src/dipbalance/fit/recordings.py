@@ -20,14 +20,24 @@ engine's Nelder-Mead (:data:`REFINEMENT`).
 
 Uncertainty of each parameter:
 
-- profile: the smallest RMSE over the other two parameters at each grid value of one; the interval
-  is where ``SSR_profile <= SSR_min (1 + F(0.95; 1, n - 3) / (n - 3))`` (the profile-likelihood
-  interval of nonlinear least squares with ``n`` = 11 bins treated as independent, which they are
-  not quite: an approximation; :data:`INTERVAL`);
+- profile (:func:`~dipbalance.fit.engine.profile_fit`): at each value of one parameter the RMSE re-minimised
+  over the other two (Nelder-Mead with the parameter held); the interval is where
+  ``SSR_profile <= SSR_min (1 + F(0.95; 1, n - 3) / (n - 3))`` against the refined optimum (the
+  profile-likelihood interval of nonlinear least squares with ``n`` = 11 bins treated as independent, which
+  they are not quite: an approximation; :data:`INTERVAL`), its ends found by root finding, so it contains the
+  refined optimum; a profile point below the refined optimum restarts the refinement from it;
 - bootstrap over subjects: subjects drawn with replacement (all their records), the group curve
   rebuilt with its 3-SD exclusion, the grid argmin refitted; the 2.5-97.5 % percentiles.
 
-A best cell on the edge of the grid (or next to its invalid region in omega) is flagged ``at_bound``.
+An optimum at a bound, a grid limit or the edge of omega's valid region at its beta (where ``R / alpha``'s
+smallest eigenvalue reaches 1e-4; :func:`~dipbalance.fit.engine.optimum_bounds`, to the refinement's
+``xatol``), is named per parameter (``beta_bound``, ``sigma_r_bound``, ``omega_bound``: ``grid_min``,
+``grid_max``, ``valid_min``, ``valid_max``) and listed in ``at_bound``; its interval is one-sided, the bound
+its end on that side. ``*_lo_bound`` / ``*_hi_bound`` say what sets each end: ``""`` a crossing of the
+threshold; the parameter's own bound (an optimum at a bound, or a profile within the threshold up to the
+parameter's limit): an open end, beyond which the data may allow more; ``omega:valid_max`` (say) a crossing
+where the re-minimised omega is at the edge of its valid region: there the objective jumps (the fitted curve
+changes abruptly within 1e-4 of the edge), so the end is where that edge stops the profile.
 """
 
 from __future__ import annotations
@@ -42,9 +52,16 @@ from scipy import stats
 from ..core.anthropometry import body_from_anthropometry
 from ..core.model import BodyParams, body_from_config
 from ..core.recordings import group_curve
-from ..core.study import R_MIN_EIGENVALUE, r_definiteness
 from .controller import LQR
-from .engine import FitProblem, Interval, Simplex, grid_search, profile_interval, refine, refit_replicates
+from .engine import (
+    FitProblem,
+    Interval,
+    Simplex,
+    grid_search,
+    optimum_bounds,
+    profile_fit,
+    refit_replicates,
+)
 from .model import PARAMS, CurveModel, FitGrid, GridCurves, Layout
 from .scoring import Scoring
 
@@ -57,9 +74,7 @@ __all__ = [
     "FitSettings",
     "recording_model",
     "grid_curves",
-    "profile_intervals",
     "bootstrap_subjects",
-    "at_bound",
     "fit_curve",
     "fit_group",
     "fit_subjects",
@@ -137,13 +152,6 @@ def grid_curves(
     return recording_model(GroupBody(body, com_height), alpha, f_hz, Q).curves(grid)
 
 
-def profile_intervals(rmse: np.ndarray, grid: FitGrid, n_bins: int, level: float = 0.95) -> dict:
-    """Per parameter: its profile (min RMSE over the other two at each grid value) and the interval
-    of grid values with ``SSR <= SSR_min (1 + F(level; 1, n - 3) / (n - 3))`` (module docstring)."""
-    interval = Interval("f_test", level=level)
-    return {name: profile_interval(rmse, grid, name, interval, n_bins) for name in grid.params}
-
-
 def bootstrap_subjects(problem: FitProblem, records, subjects, rng: np.random.Generator, n_boot: int) -> np.ndarray:
     """Grid refits of the group curve of records resampled by subject (module docstring).
 
@@ -170,37 +178,24 @@ def bootstrap_subjects(problem: FitProblem, records, subjects, rng: np.random.Ge
     return refit_replicates(problem, targets)
 
 
-def at_bound(best: dict, curves: GridCurves, refined: dict | None = None) -> list[str]:
-    """Parameters whose best grid cell is on the grid's edge (for omega: the edge of its valid range
-    at the best beta), or whose refined value is within 1 % of the box (log scale for beta, sigma_r)
-    or has ``R`` within 10x of the positive-definiteness limit."""
-    g = curves.grid
-    flags = []
-    for n in ("beta", "sigma_r"):
-        lo, hi = np.log(getattr(g, n)[0]), np.log(getattr(g, n)[-1])
-        near = refined is not None and min(np.log(refined[n]) - lo, hi - np.log(refined[n])) < 0.01 * (hi - lo)
-        if best[n] in (getattr(g, n)[0], getattr(g, n)[-1]) or near:
-            flags.append(n)
-    i = g.beta.index(best["beta"])
-    valid = [o for k, o in enumerate(g.omega) if curves.reason[i, k] == ""]
-    edge = refined is not None and float(r_definiteness(refined["beta"], refined["omega"])) < 10 * R_MIN_EIGENVALUE
-    if best["omega"] in (valid[0], valid[-1]) or edge:
-        flags.append("omega")
-    return flags
-
-
 def fit_curve(problem: FitProblem, records=None, subjects=None, rng: np.random.Generator | None = None, n_boot=None):
-    """Grid fit, refinement, profile intervals, bound flags and (with ``records``, by ``subjects``) the
+    """Grid fit, refinement, continuous profile intervals, bounds and (with ``records``, by ``subjects``) the
     bootstrap over subjects of the problem's one curve (``(1, n_f)``); a flat dict (``*_grid``, ``*_lo``/``*_hi``
-    profile, ``*_boot_lo``/``*_boot_hi``)."""
+    profile, ``*_bound``, ``*_lo_bound``/``*_hi_bound``, ``at_bound``, ``*_boot_lo``/``*_boot_hi``; module
+    docstring)."""
     t = problem.curves[0]
     search = grid_search(problem)
     best = search.best(0)
     out = {f"{k}_grid": v for k, v in best.items()}
-    out.update(refine(problem, t, best, REFINEMENT))
-    for name, prof in profile_intervals(search.rmse[0], problem.grid, int(np.isfinite(t).sum())).items():
+    n_bins = int(np.isfinite(t).sum())
+    opt, profiles = profile_fit(problem, t, best, REFINEMENT, INTERVAL, search.rmse[0], n_bins)
+    out.update(opt)
+    bounds = optimum_bounds(problem, opt, REFINEMENT.xatol)
+    for name, prof in profiles.items():
         out[f"{name}_lo"], out[f"{name}_hi"] = prof["lo"], prof["hi"]
-    out["at_bound"] = ",".join(at_bound(best, problem.grid_curves(), out))
+        out[f"{name}_bound"] = bounds[name]
+        out[f"{name}_lo_bound"], out[f"{name}_hi_bound"] = prof["lo_bound"], prof["hi_bound"]
+    out["at_bound"] = ",".join(n for n in problem.grid.params if bounds[n])
     if records is not None and len(np.unique(subjects)) > 1:
         boot = bootstrap_subjects(problem, records, subjects, rng or np.random.default_rng(0), n_boot)
         for k, name in enumerate(PARAMS):
