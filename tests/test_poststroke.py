@@ -219,17 +219,46 @@ def test_comparisons_are_the_paired_and_reference_functions_on_matched_subjects(
     assert none.empty
 
 
+def test_comparisons_are_holm_adjusted_over_every_row():
+    """A hand-worked case with exact p values: six subjects per group, the paretic leg above the non-paretic in
+    every subject and parameter (exact Wilcoxon p = 2 / 2^6 = 0.03125), the paretic group above and the
+    non-paretic below every control (exact U test p = 2 / C(12, 6) = 2 / 924). Holm over the 9 rows: the six
+    smallest p times 9 (the running maximum keeps the first product) = 18 / 924; the three paired ones times
+    3, 2, 1, the running maximum 3 x 0.03125 = 0.09375. The report's wording follows the adjusted p."""
+    i = np.arange(6)
+    rows = [{"group": "controls", "subject": f"C{k}", **{p: 10 + 0.1 * k for p in PARAMS}} for k in i]
+    rows += [{"group": "paretic", "subject": f"S{k}", **{p: 20 + 0.1 * k for p in PARAMS}} for k in i]
+    rows += [{"group": "nonparetic", "subject": f"S{k}", **{p: 5 + 0.13 * k for p in PARAMS}} for k in i]
+    cmp = {"paired": ["paretic", "nonparetic"], "reference": "controls", "n_boot": 100, "seed": 1, "confidence": 0.95}
+    out = comparisons(pd.DataFrame(rows), cmp)
+    paired = out["comparison"] == "paired"
+    np.testing.assert_allclose(out.loc[paired, "wilcoxon_p"], 2 / 2**6, rtol=1e-12)
+    np.testing.assert_allclose(out.loc[~paired, "mwu_p"], 2 / 924, rtol=1e-12)
+    np.testing.assert_allclose(out.loc[paired, "holm_p"], 3 * 2 / 2**6, rtol=1e-12)
+    np.testing.assert_allclose(out.loc[~paired, "holm_p"], 9 * 2 / 924, rtol=1e-12)
+    subj = pd.DataFrame(rows).assign(at_bound="", **{f"{p}_bound": "" for p in PARAMS})
+    text = poststroke_markdown(_fits(), subj, out, {"paretic": "a", "nonparetic": "a", "controls": "b"}, 0.95)
+    assert text.count("not significant after Holm's correction (p 0.031 → 0.094)") == 3
+    assert text.count("Holm-adjusted p = 0.019: differs after Holm's correction (adjusted p < 0.05)") == 6
+
+
+def _fits() -> pd.DataFrame:
+    """Group fits as the fit stage writes them: every profile end a threshold crossing but omega's lower one,
+    open at the edge of its valid region (the optimum there); sigma_r's upper end set by omega's edge."""
+    row = {"n_subjects": 8, "n_records": 8, "rmse": 0.02, "at_bound": "omega"} | {p: 0.5 for p in PARAMS}
+    row |= {f"{p}_{e}": 0.4 for p in PARAMS for e in ("lo", "hi", "boot_lo", "boot_hi")}
+    row |= {f"{p}_{e}": "" for p in PARAMS for e in ("bound", "lo_bound", "hi_bound")}
+    row |= {"omega": -0.9998, "omega_lo": -0.9998, "omega_bound": "valid_min", "omega_lo_bound": "valid_min"}
+    row |= {"sigma_r_hi_bound": "omega:valid_min"}
+    return pd.DataFrame([{"group": g} | row for g in ("paretic", "nonparetic", "controls")])
+
+
 def test_report_names_every_group_and_what_is_not_shown():
     subj = _subjects()
     subj["at_bound"] = ""
-    fits = pd.DataFrame(
-        [
-            {"group": g, "n_subjects": 8, "n_records": 8, "rmse": 0.02, "at_bound": "omega"}
-            | {p: 0.5 for p in PARAMS}
-            | {f"{p}_{e}": 0.4 for p in PARAMS for e in ("lo", "hi", "boot_lo", "boot_hi")}
-            for g in ("paretic", "nonparetic", "controls")
-        ]
-    )
+    for p in PARAMS:
+        subj[f"{p}_bound"] = ""
+    fits = _fits()
     cmp = comparisons(
         subj,
         {"paired": ["paretic", "nonparetic"], "reference": "controls", "n_boot": 100, "seed": 1, "confidence": 0.95},
@@ -237,7 +266,9 @@ def test_report_names_every_group_and_what_is_not_shown():
     text = poststroke_markdown(fits, subj, cmp, {"paretic": "src A", "nonparetic": "src A", "controls": "src B"}, 0.95)
     assert text.startswith("# Post-stroke balance")
     assert "- controls: src B" in text and "Not shown" in text
-    assert text.count("| omega |\n") == 3 and "within people (n = 8)" in text
+    assert text.count("| omega at R edge |\n") == 3 and "within people (n = 8)" in text
+    assert text.count("-0.9998 (profile -0.9998 [R edge] to 0.4;") == 3
+    assert text.count("(profile 0.4 to 0.4 [omega at R edge];") == 3
 
 
 # ============================================================================ the tiny study

@@ -265,10 +265,15 @@ def _poststroke_tables() -> tuple[pd.DataFrame, pd.DataFrame]:
             {"group": g, "n_subjects": 3, "n_records": 6, "rmse": 0.02, "at_bound": ""}
             | {p: 0.5 for p in PARAMS}
             | {f"{p}_{e}": 0.4 for p in PARAMS for e in ("lo", "hi")}
+            | {f"{p}_{e}": "" for p in PARAMS for e in ("bound", "lo_bound", "hi_bound")}
             for g in ("a", "b")
         ]
     )
-    subjects = pd.DataFrame({"group": ["a"] * 3 + ["b"] * 3, "at_bound": ""} | {p: np.arange(6.0) for p in PARAMS})
+    subjects = pd.DataFrame(
+        {"group": ["a"] * 3 + ["b"] * 3, "at_bound": ""}
+        | {p: np.arange(6.0) for p in PARAMS}
+        | {f"{p}_bound": "" for p in PARAMS}
+    )
     return fits, subjects
 
 

@@ -1,7 +1,8 @@
 """The post-stroke study's statistics over its recording groups: the group curves from the per-record IP
 ratios, the simulated confirmations' mean curves and their RMSE beside the closed form's, and the comparisons
 of the per-subject parameters between groups (within people: :func:`dipbalance.fit.recordings.paired_comparison`;
-against a reference group: :func:`dipbalance.fit.recordings.effect_vs_reference`)."""
+against a reference group: :func:`dipbalance.fit.recordings.effect_vs_reference`), Holm-adjusted over the table's
+rows."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from collections.abc import Mapping
 import numpy as np
 import pandas as pd
 
+from ..core.inference import holm
 from ..core.stats import mean_ci
 from .recordings import PARAMS, effect_vs_reference, paired_comparison
 from .scoring import rmse
@@ -85,11 +87,17 @@ def _reference_rows(subjects: pd.DataFrame, ref: str, level: float) -> list[dict
 def comparisons(subjects: pd.DataFrame, cmp: Mapping) -> pd.DataFrame:
     """The comparisons of ``recordings.comparison`` on the per-subject fits: the ``paired`` groups within
     people (Wilcoxon signed-rank, rank-biserial r, bootstrap CIs), every other group against ``reference``
-    (Hedges' g with its CI, probability of superiority, power), one row per comparison and parameter."""
+    (Hedges' g with its CI, probability of superiority, power), one row per comparison and parameter; ``holm_p``:
+    each row's p (Wilcoxon's, or the U test's) adjusted by Holm's step-down procedure over every row of the table
+    (:func:`dipbalance.core.inference.holm`), the family of the study's comparisons."""
     rng = np.random.default_rng(cmp["seed"])
     rows = []
     if cmp["paired"]:
         rows += _paired_rows(subjects, *cmp["paired"], rng, cmp["n_boot"], cmp["confidence"])
     if cmp["reference"]:
         rows += _reference_rows(subjects, cmp["reference"], cmp["confidence"])
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if len(out):
+        p = out["wilcoxon_p"] if "wilcoxon_p" in out else pd.Series(np.nan, index=out.index)
+        out["holm_p"] = holm(p.fillna(out["mwu_p"]) if "mwu_p" in out else p)
+    return out

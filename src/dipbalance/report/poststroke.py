@@ -4,6 +4,7 @@ Markdown out; no files. The prose is ``templates/poststroke.md``."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import pandas as pd
@@ -17,6 +18,33 @@ from .templates import fill
 __all__ = ["poststroke_markdown"]
 
 
+#: How the report names a bound (:func:`dipbalance.fit.engine.optimum_bounds`).
+BOUND_LABELS = {"grid_min": "grid min", "grid_max": "grid max", "valid_min": "R edge", "valid_max": "R edge"}
+#: Significant digits per parameter: omega's optima and bounds lie within 1e-3 of +/-1.
+DIGITS = {"beta": ".3g", "sigma_r": ".3g", "omega": ".4g"}
+
+
+def _end(r: Mapping, p: str, end: str) -> str:
+    """One end of a profile interval, marked with what sets it when not the data alone: the parameter's own
+    bound (an open end), or another parameter's bound at that end (``omega:valid_max``)."""
+    v = NA(r[f"{p}_{end}"], DIGITS[p])
+    b = r[f"{p}_{end}_bound"] if isinstance(r[f"{p}_{end}_bound"], str) else ""
+    if not b:
+        return v
+    marks = [f"{o} at {BOUND_LABELS[k]}" for o, k in (x.split(":") for x in b.split(","))] if ":" in b else []
+    return f"{v} [{'; '.join(marks) or BOUND_LABELS[b]}]"
+
+
+def _bounds(r: Mapping) -> str:
+    """The parameters whose optimum lies at a bound, each with the bound's name; "–" for none."""
+    named = [
+        f"{p} at {BOUND_LABELS[r[f'{p}_bound']]}"
+        for p in PARAMS
+        if isinstance(r[f"{p}_bound"], str) and r[f"{p}_bound"]
+    ]
+    return ", ".join(named) or "–"
+
+
 def _fit_table(fits: pd.DataFrame) -> list[str]:
     sim = "sim_rmse" in fits.columns
     head = "| group | subjects | records | " + " | ".join(PARAMS) + " | RMSE | at a bound |"
@@ -27,59 +55,79 @@ def _fit_table(fits: pd.DataFrame) -> list[str]:
         for p in PARAMS:
             boot = ""
             if f"{p}_boot_lo" in r:
-                boot = f"; boot. {NA(r.get(f'{p}_boot_lo'), '.3g')}–{NA(r.get(f'{p}_boot_hi'), '.3g')}"
-            cells.append(f"{NA(r[p], '.3g')} (profile {NA(r[f'{p}_lo'], '.3g')}–{NA(r[f'{p}_hi'], '.3g')}{boot})")
-        bound = r["at_bound"] if isinstance(r["at_bound"], str) and r["at_bound"] else "–"
+                boot = f"; boot. {NA(r.get(f'{p}_boot_lo'), '.3g')} to {NA(r.get(f'{p}_boot_hi'), '.3g')}"
+            cells.append(f"{NA(r[p], DIGITS[p])} (profile {_end(r, p, 'lo')} to {_end(r, p, 'hi')}{boot})")
         tail = f" {NA(r['sim_rmse'], '.3g')} ({int(r['sim_n_trials'])}) |" if sim else ""
         lines.append(
             f"| {r['group']} | {r['n_subjects']} | {r['n_records']} | {' | '.join(cells)} | {NA(r['rmse'], '.3g')} | "
-            f"{bound} |" + tail
+            f"{_bounds(r)} |" + tail
         )
     return lines
 
 
 def _subject_lines(subjects: pd.DataFrame) -> list[str]:
-    lines = ["| group | n | " + " | ".join(f"{p} median (IQR)" for p in PARAMS) + " | at a bound |"]
+    lines = ["| group | n | " + " | ".join(f"{p} median (IQR)" for p in PARAMS) + " | at a bound (β, σr, ω; any) |"]
     lines.append("|" + " --- |" * (len(PARAMS) + 3))
     for g, s in subjects.groupby("group", sort=False):
         q = [s[p].quantile([0.5, 0.25, 0.75]).to_numpy() for p in PARAMS]
+        per = [int(s[f"{p}_bound"].fillna("").astype(str).str.len().gt(0).sum()) for p in PARAMS]
         bound = int(s["at_bound"].fillna("").astype(str).str.len().gt(0).sum())
         cells = " | ".join(f"{NA(m, '.3g')} ({NA(lo, '.3g')}–{NA(hi, '.3g')})" for m, lo, hi in q)
-        lines.append(f"| {g} | {len(s)} | {cells} | {bound} of {len(s)} |")
+        lines.append(f"| {g} | {len(s)} | {cells} | {', '.join(map(str, per))}; {bound} of {len(s)} |")
     return lines
 
 
-def _paired_line(r: Mapping, pct: str) -> str:
+def _holm(r: Mapping, p: str, level: float) -> str:
+    """The test's p, its Holm-adjusted p and the wording the adjusted p supports at ``level``."""
+    c = {k: NA(r[k], ".2g") for k in (p, "holm_p")}
+    if not math.isfinite(r[p]):
+        return "p not available"
+    if r["holm_p"] < level:
+        verdict = f"differs after Holm's correction (adjusted p < {level:g})"
+    elif r[p] < level:
+        verdict = f"not significant after Holm's correction (p {c[p]} → {c['holm_p']})"
+    else:
+        verdict = "not significant"
+    return f"p = {c[p]}, Holm-adjusted p = {c['holm_p']}: {verdict}"
+
+
+def _paired_line(r: Mapping, pct: str, level: float) -> str:
     c = {k: NA(r[k], ".3g") for k in ("median_diff", "median_diff_ci_lo", "median_diff_ci_hi")}
-    c |= {k: NA(r[k], ".2g") for k in ("wilcoxon_p", "rank_biserial", "rank_biserial_ci_lo", "rank_biserial_ci_hi")}
+    c |= {k: NA(r[k], ".2g") for k in ("rank_biserial", "rank_biserial_ci_lo", "rank_biserial_ci_hi")}
     return (
         f"- {r['parameter']}, {r['group']} − {r['reference']} within people (n = {int(r['n_pairs'])}): median "
         f"difference {c['median_diff']} ({pct} CI {c['median_diff_ci_lo']} to {c['median_diff_ci_hi']}), "
-        f"Wilcoxon p = {c['wilcoxon_p']}, rank-biserial r = {c['rank_biserial']} ({c['rank_biserial_ci_lo']} to "
-        f"{c['rank_biserial_ci_hi']})"
+        f"rank-biserial r = {c['rank_biserial']} ({c['rank_biserial_ci_lo']} to {c['rank_biserial_ci_hi']}); "
+        f"Wilcoxon {_holm(r, 'wilcoxon_p', level)}"
     )
 
 
-def _reference_line(r: Mapping, pct: str) -> str:
-    keys = ("hedges_g", "hedges_g_ci_lo", "hedges_g_ci_hi", "prob_superiority", "mwu_p", "power")
+def _reference_line(r: Mapping, pct: str, level: float) -> str:
+    keys = ("hedges_g", "hedges_g_ci_lo", "hedges_g_ci_hi", "prob_superiority", "power")
     c = {k: NA(r[k], ".2g") for k in keys}
     return (
         f"- {r['parameter']}, {r['group']} (n = {int(r['n'])}) vs {r['reference']} (n = {int(r['n_reference'])}): "
         f"Hedges' g = {c['hedges_g']} ({pct} CI {c['hedges_g_ci_lo']} to {c['hedges_g_ci_hi']}), P(superiority) = "
-        f"{c['prob_superiority']} (U test p = {c['mwu_p']}), power {c['power']} for an effect of this size"
+        f"{c['prob_superiority']}, power {c['power']} for an effect of this size; U test {_holm(r, 'mwu_p', level)}"
     )
 
 
-def _comparison_lines(cmp: pd.DataFrame, level: float) -> list[str]:
-    pct = f"{100 * level:g} %"
+def _comparison_lines(cmp: pd.DataFrame, confidence: float) -> list[str]:
+    pct, level = f"{100 * confidence:g} %", 1 - confidence
     return [
-        _paired_line(r, pct) if r["comparison"] == "paired" else _reference_line(r, pct) for r in cmp.to_dict("records")
+        fill("poststroke", "comparisons", m=len(cmp), level=f"{level:g}"),
+        "",
+        *(
+            _paired_line(r, pct, level) if r["comparison"] == "paired" else _reference_line(r, pct, level)
+            for r in cmp.to_dict("records")
+        ),
     ]
 
 
 def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float) -> str:
     """The section "Post-stroke balance from force-plate recordings" as Markdown (first line its ``#`` title):
-    ``sources`` maps each group to its source, ``level`` is the comparisons' confidence."""
+    ``sources`` maps each group to its source, ``level`` is the comparisons' confidence (their significance
+    level ``1 - level``)."""
     lines = [
         fill("poststroke", "intro"),
         "",
