@@ -238,7 +238,7 @@ def test_comparisons_are_holm_adjusted_over_every_row():
     np.testing.assert_allclose(out.loc[~paired, "holm_p"], 9 * 2 / 924, rtol=1e-12)
     subj = pd.DataFrame(rows).assign(at_bound="", **{f"{p}_bound": "" for p in PARAMS})
     text = poststroke_markdown(_fits(), subj, out, {"paretic": "a", "nonparetic": "a", "controls": "b"}, 0.95)
-    assert text.count("not significant after Holm's correction (p 0.031 → 0.094)") == 3
+    assert text.count("Wilcoxon p = 0.031, Holm-adjusted p = 0.094: not significant after Holm's correction") == 3
     assert text.count("Holm-adjusted p = 0.019: differs after Holm's correction (adjusted p < 0.05)") == 6
 
 

@@ -36,8 +36,8 @@ smallest eigenvalue reaches 1e-4; :func:`~dipbalance.fit.engine.optimum_bounds`,
 its end on that side. ``*_lo_bound`` / ``*_hi_bound`` say what sets each end: ``""`` a crossing of the
 threshold; the parameter's own bound (an optimum at a bound, or a profile within the threshold up to the
 parameter's limit): an open end, beyond which the data may allow more; ``omega:valid_max`` (say) a crossing
-where the re-minimised omega is at the edge of its valid region: there the objective jumps (the fitted curve
-changes abruptly within 1e-4 of the edge), so the end is where that edge stops the profile.
+where the re-minimised omega is at the edge of its valid region: near the edge the fitted curve can change
+abruptly with omega, so the profile can jump there and the end is where that edge stops it.
 """
 
 from __future__ import annotations

@@ -20,7 +20,8 @@ __all__ = ["poststroke_markdown"]
 
 #: How the report names a bound (:func:`dipbalance.fit.engine.optimum_bounds`).
 BOUND_LABELS = {"grid_min": "grid min", "grid_max": "grid max", "valid_min": "R edge", "valid_max": "R edge"}
-#: Significant digits per parameter: omega's optima and bounds lie within 1e-3 of +/-1.
+#: Significant digits per parameter: omega's valid edge (core.study.omega_limit) lies so close to +/-1 that three
+#: digits would round it to the invalid +/-1.
 DIGITS = {"beta": ".3g", "sigma_r": ".3g", "omega": ".4g"}
 
 
@@ -66,7 +67,11 @@ def _fit_table(fits: pd.DataFrame) -> list[str]:
 
 
 def _subject_lines(subjects: pd.DataFrame) -> list[str]:
-    lines = ["| group | n | " + " | ".join(f"{p} median (IQR)" for p in PARAMS) + " | at a bound (β, σr, ω; any) |"]
+    lines = [
+        "| group | n | "
+        + " | ".join(f"{p} median (IQR)" for p in PARAMS)
+        + f" | at a bound ({', '.join(PARAMS)}; any) |"
+    ]
     lines.append("|" + " --- |" * (len(PARAMS) + 3))
     for g, s in subjects.groupby("group", sort=False):
         q = [s[p].quantile([0.5, 0.25, 0.75]).to_numpy() for p in PARAMS]
@@ -85,7 +90,7 @@ def _holm(r: Mapping, p: str, level: float) -> str:
     if r["holm_p"] < level:
         verdict = f"differs after Holm's correction (adjusted p < {level:g})"
     elif r[p] < level:
-        verdict = f"not significant after Holm's correction (p {c[p]} → {c['holm_p']})"
+        verdict = "not significant after Holm's correction"
     else:
         verdict = "not significant"
     return f"p = {c[p]}, Holm-adjusted p = {c['holm_p']}: {verdict}"
