@@ -383,3 +383,13 @@ def test_kernel_constants_are_theta_and_gravity_by_hand():
 def test_body_from_config_rejects_unknown_key():
     with pytest.raises(ValueError, match="unknown key"):
         body_from_config("bad", {"m3": 1.0})
+
+
+def test_linearize_and_outputs_memoised_read_only():
+    # one set of matrices per (frozen, hashable) body, shared between callers: equal bodies get the same
+    # arrays, and writing into them raises instead of changing every later design
+    a, b = BodyParams(), BodyParams()
+    assert linearize(a)[0] is linearize(b)[0] and output_matrices(a)[1] is output_matrices(b)[1]
+    for M in (*linearize(a), *output_matrices(a)):
+        with pytest.raises(ValueError):
+            M[0, 0] = 1.0

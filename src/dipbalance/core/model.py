@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -260,6 +261,13 @@ def com_acceleration(p: BodyParams, q1, q2, dq1, dq2, ddq1, ddq2) -> tuple[np.nd
     return ax, az
 
 
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
+
+
+@lru_cache(maxsize=64)
 def linearize(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     """``A_lin`` and ``B_lin`` of eq. (4) / Appendix 3 in closed form.
 
@@ -268,6 +276,9 @@ def linearize(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     Appendix 3 prints ``+M^-1 dG/dq``, which with its own ``dG/dq`` would make
     the upright posture stable; the sign here is the one eq. (1) implies and is
     checked against a finite-difference Jacobian of :func:`forward_dynamics`.
+
+    Memoised per body (a frozen dataclass): every closed-loop design of a fit needs the same matrices; they
+    are returned read-only, shared between callers.
     """
     a1, a2 = p.gravity_constants
     dG = -np.array([[a1 + a2, a2], [a2, a2]])
@@ -277,22 +288,24 @@ def linearize(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     A[2:, :2] = -Minv @ dG
     B = np.zeros((4, 2))
     B[2:, :] = Minv
-    return A, B
+    return _read_only(A, B)
 
 
+@lru_cache(maxsize=64)
 def output_matrices(p: BodyParams) -> tuple[np.ndarray, np.ndarray]:
     """Linearised outputs ``y = C x + D tau`` of Appendix 4.
 
     ``y1 = -F_x = -m r''_x = J_y1 dx/dt`` and ``y2 = tau1``, so
     ``C = [J_y1 A_lin; 0]`` and ``D = [J_y1 B_lin; [1, 0]]`` with
-    ``J_y1 = -m [1, 0] [dJ_CoM(0), J_CoM(0)]`` (``dJ_CoM(0) = 0``).
+    ``J_y1 = -m [1, 0] [dJ_CoM(0), J_CoM(0)]`` (``dJ_CoM(0) = 0``). Memoised and read-only, as
+    :func:`linearize`.
     """
     A, B = linearize(p)
     J0 = com_jacobian(p, 0.0, 0.0)
     Jy1 = np.concatenate([np.zeros(2), -p.m * J0[0]])
     C = np.vstack([Jy1 @ A, np.zeros(4)])
     D = np.vstack([Jy1 @ B, [1.0, 0.0]])
-    return C, D
+    return _read_only(C, D)
 
 
 @dataclass(frozen=True)

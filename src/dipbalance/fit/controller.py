@@ -117,14 +117,15 @@ class LQR(Controller):
     def _batch(self, body: BodyParams, beta: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lam = r_definiteness(beta, omega)
         ok = (omega == 0) | (lam > R_MIN_EIGENVALUE)
-        reason = np.where(
-            ok, "", np.char.add("R not positive definite: min eig(R/alpha) = ", np.round(lam, 6).astype(str))
-        )
+        reason = np.full(beta.shape, "", dtype=object)
+        if not ok.all():  # the reasons' text only where needed: a refinement designs one point at a time
+            lam_bad = np.round(lam[~ok], 6).astype(str)
+            reason[~ok] = np.char.add("R not positive definite: min eig(R/alpha) = ", lam_bad).tolist()
         A, B = linearize(body)
         K = np.full(beta.shape + (2, 4), np.nan)
         K[ok] = lqr_gains_batch(A, B, state_weight(self.Q, 4), _r_batch(self.alpha, beta[ok], omega[ok]))
-        failed = ok & ~np.all(np.isfinite(K), axis=(-2, -1))
-        return K, np.where(failed, "LQR: no stabilising solution", reason).astype(object)
+        reason[ok & ~np.all(np.isfinite(K), axis=(-2, -1))] = "LQR: no stabilising solution"
+        return K, reason
 
     def components(self, body: BodyParams, K, weights: BandWeights, design: tuple) -> tuple[np.ndarray, np.ndarray]:
         return noise_components(body, K, weights)
