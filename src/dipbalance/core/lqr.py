@@ -153,11 +153,10 @@ def lqr_gains_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, Rs: np.ndarray,
     H[:, :k, :k], H[:, :k, k:] = A, -(B @ Rinv_Bt)
     H[:, k:, :k], H[:, k:, k:] = -Q, -A.T
     w, V = np.linalg.eig(H)
-    order = np.argsort(w.real, axis=1)[:, :k]
-    split = np.all(np.take_along_axis(w.real, order, 1) < 0, axis=1) & np.all(
-        np.sort(w.real, axis=1)[:, k:] > 0, axis=1
-    )
-    U = np.take_along_axis(V, order[:, None, :], 2)
+    order = np.argsort(w.real, axis=1)
+    ranked = np.take_along_axis(w.real, order, 1)
+    split = np.all(ranked[:, :k] < 0, axis=1) & np.all(ranked[:, k:] > 0, axis=1)
+    U = np.take_along_axis(V, order[:, None, :k], 2)
     P = np.real(np.linalg.solve(np.swapaxes(U[:, :k], 1, 2), np.swapaxes(U[:, k:], 1, 2)))
     P = 0.5 * (P + np.swapaxes(P, 1, 2))
     K = Rinv_Bt @ P
