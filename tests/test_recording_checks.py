@@ -427,7 +427,8 @@ def test_tables_and_report_list_and_count_the_skipped_records(tmp_path):
     subjects = pd.DataFrame([{"group": "g", "subject": "S0", "at_bound": ""}])
     for p in ("beta", "sigma_r", "omega"):
         fits[[p, f"{p}_lo", f"{p}_hi"]] = 0.5
-        subjects[p] = 0.5
+        fits[[f"{p}_bound", f"{p}_lo_bound", f"{p}_hi_bound"]] = ""
+        subjects[p], subjects[f"{p}_bound"] = 0.5, ""
     text = poststroke_markdown(fits, subjects, pd.DataFrame(), {"g": "src"}, 0.95, pd.DataFrame(rows))
     section = text.split("### Records left out\n", 1)[1]
     assert "Records left out as bad (`on_bad_record: skip`): 2," in section

@@ -30,9 +30,9 @@ from dipbalance.core.reliability import (
     trials_needed,
 )
 from dipbalance.core.sway import mean_cop_velocity
-from dipbalance.fit.engine import FitProblem
+from dipbalance.fit.engine import FitProblem, grid_search, refine
 from dipbalance.fit.model import FitGrid
-from dipbalance.fit.recordings import PARAMS, SCORING, FitSettings, GroupBody, fit_curve, recording_model
+from dipbalance.fit.recordings import PARAMS, REFINEMENT, SCORING, FitSettings, GroupBody, fit_curve, recording_model
 from dipbalance.fit.reliability import (
     FIT_COLUMNS,
     LegRecord,
@@ -196,9 +196,10 @@ def test_mean_cop_velocity_of_a_ramp_and_of_a_triangle_wave():
 # ============================================================================ per-record fits and tables
 def test_record_fits_match_closed_form_curves_and_are_the_group_fit_of_each_curve():
     """Each leg-record's fit of a closed-form curve reproduces that curve (RMSE far below a record's noise, ~0.1),
-    recovers well-determined parameters, and is what the recordings' fit (fit_curve) gives for that curve alone.
-    Where beta and omega trade off along a ridge of the objective (the first curve), the refinement may stop on
-    the ridge: the curve is matched, the parameters need not be."""
+    recovers well-determined parameters, and is the recordings' grid search and refinement of that curve alone
+    (and, for the well-determined curve, the group fit's optimum, fit_curve). Where beta and omega trade off along
+    a ridge of the objective (the first curve), the refinement may stop on the ridge: the curve is matched, the
+    parameters need not be (fit_curve's profiles may restart it elsewhere on the ridge)."""
     body = GroupBody.from_config({"mass_kg": 68.7, "height_m": 1.61}, None, 0.56)
     f = RecordingSettings().centers()
     model = recording_model(body, 1e6, f)
@@ -216,10 +217,14 @@ def test_record_fits_match_closed_form_curves_and_are_the_group_fit_of_each_curv
     fits = record_fits(pd.DataFrame(rows), body, settings, 60.0).sort_values("record").to_dict("records")
     assert all(r["rmse"] < 1e-3 for r in fits)
     assert (fits[1]["beta"], fits[1]["sigma_r"], fits[1]["omega"]) == pytest.approx(truth[1], rel=1e-3, abs=1e-3)
-    for (b, s, o), row in zip(truth, fits):
-        alone = fit_curve(FitProblem(model, grid, model.ratio(b, [s], o), SCORING))
-        assert [row[p] for p in PARAMS] == pytest.approx([alone[p] for p in PARAMS], rel=1e-9)
-        assert row["at_bound"] == alone["at_bound"]
+    for k, ((b, s, o), row) in enumerate(zip(truth, fits)):
+        problem = FitProblem(model, grid, model.ratio(b, [s], o), SCORING)
+        refined = refine(problem, problem.curves[0], grid_search(problem).best(0), REFINEMENT)
+        assert [row[p] for p in PARAMS] == pytest.approx([refined[p] for p in PARAMS], rel=1e-9)
+        if k == 1:  # well determined: the group fit's optimum too (whose profiles may restart it on a ridge)
+            alone = fit_curve(problem)
+            assert [row[p] for p in PARAMS] == pytest.approx([alone[p] for p in PARAMS], rel=1e-6)
+            assert row["at_bound"] == alone["at_bound"]
 
 
 def _known_icc_tables(n: int, rho: float, seed: int) -> pd.DataFrame:

@@ -33,8 +33,8 @@ from ..core.errors import RecordingError
 from ..core.recordings import RecordingSettings, record_ips
 from ..core.reliability import Reliability, bootstrap_indices, reliability, trials_needed
 from ..core.sway import mean_cop_velocity
-from .engine import FitProblem, grid_search, refine
-from .recordings import PARAMS, REFINEMENT, SCORING, FitSettings, GroupBody, at_bound, recording_model
+from .engine import FitProblem, grid_search, optimum_bounds, refine
+from .recordings import PARAMS, REFINEMENT, SCORING, FitSettings, GroupBody, recording_model
 
 __all__ = [
     "LegRecord",
@@ -160,20 +160,21 @@ def cop_velocities(legs: Sequence[LegRecord], lengths) -> pd.DataFrame:
 def record_fits(curves: pd.DataFrame, body: GroupBody, settings: FitSettings, length: float) -> pd.DataFrame:
     """The three-parameter fit of each leg-record's own curve at trial length ``length`` (per estimator; the
     closed form is the recordings' band-pass one, :func:`~dipbalance.fit.recordings.recording_model`): the
-    grid search of every curve at once, then each curve's refinement from its best cell (the group fits' steps,
-    :func:`dipbalance.fit.recordings.fit_curve`, without their intervals), and the parameters at a bound
-    (:func:`~dipbalance.fit.recordings.at_bound`): :data:`FIT_COLUMNS`."""
+    grid search of every curve at once, then each curve's refinement from its best cell (the first steps of the
+    group fits, :func:`dipbalance.fit.recordings.fit_curve`, without their profile intervals and restarts), and
+    the parameters at a bound (:func:`~dipbalance.fit.engine.optimum_bounds`: a grid limit or the edge of omega's
+    valid region): :data:`FIT_COLUMNS`."""
     rows = []
     for name, d in curves[curves["length_s"] == float(length)].groupby("estimator", sort=False):
         wide = d.pivot(index=RECORD, columns="f_hz", values="ip_ratio").sort_index()
         model = recording_model(body, settings.alpha, wide.columns.to_numpy(float))
         problem = FitProblem(model, settings.grid, wide.to_numpy(float), SCORING)
-        search, cells = grid_search(problem), problem.grid_curves()
+        search = grid_search(problem)
         for i, ids in enumerate(wide.index):
-            best = search.best(i)
-            fitted = refine(problem, problem.curves[i], best, REFINEMENT)
+            fitted = refine(problem, problem.curves[i], search.best(i), REFINEMENT)
+            bounds = optimum_bounds(problem, fitted, REFINEMENT.xatol)
             head = {"estimator": name, "length_s": float(length), **dict(zip(RECORD, ids))}
-            rows.append({**head, **fitted, "at_bound": ",".join(at_bound(best, cells, fitted))})
+            rows.append({**head, **fitted, "at_bound": ",".join(n for n in problem.grid.params if bounds[n])})
     return pd.DataFrame(rows, columns=FIT_COLUMNS)
 
 
