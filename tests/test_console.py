@@ -28,8 +28,8 @@ import pytest
 from dipbalance_workflow.outputs import study_outputs, summary
 from dipbalance_workflow.reruns import load_rules
 from dipbalance_workflow.script import logged_error
-from snakemake.exceptions import format_exception_to_string
-from snakemake_logger_plugin_progress import exception_message
+from snakemake.exceptions import LockException, format_exception_to_string
+from snakemake_logger_plugin_progress import exception_message, lock_message
 from snakemake_logger_plugin_progress._run import Job, Run
 from workflow_helpers import ROOT, copy_project, env, load_tiny, snakemake, write_config
 
@@ -134,6 +134,20 @@ def test_an_exception_as_snakemake_formats_it_is_its_message_alone(tmp_path):
     assert text.startswith(f'ConfigError in file "{smk}", line 4:\nconfig key a: no\n  File "'), text
     assert exception_message(text) == "config key a: no"
     assert exception_message("Nothing like an exception") == "Nothing like an exception"
+
+
+def test_snakemakes_lock_error_is_one_line_naming_the_directory(tmp_path, monkeypatch):
+    """Snakemake's own text of its LockException (four lines, the working directory in them) becomes one line
+    with the directory and --unlock."""
+    monkeypatch.chdir(tmp_path)
+    try:
+        raise LockException()
+    except LockException as e:
+        text = format_exception_to_string(e)
+    assert text.count("\n") >= 3 and f"\n{tmp_path}\n" in text
+    line = lock_message(text)
+    assert "\n" not in line and f"locked: {tmp_path} is locked by another Snakemake run" in line
+    assert line.startswith("Error: Directory cannot be locked") and "--unlock" in line
 
 
 def test_logged_error_is_the_last_line_of_a_failed_jobs_log_only(tmp_path):

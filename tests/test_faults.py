@@ -250,8 +250,9 @@ def test_a_second_run_in_the_same_directory_stops_at_once_and_the_first_finishes
         second = snakemake(wd, *_args(cfgfile), check=False, timeout=TIMEOUT)
         assert first.poll() is None  # it stopped while the first was still running
         out = second.stdout + second.stderr
-        assert second.returncode != 0 and "Error: Directory cannot be locked." in out, out[-3000:]
-        assert "--unlock" in out and "Select jobs to execute" not in out and " steps (" not in out
+        locked = [ln for ln in out.splitlines() if "cannot be locked" in ln]
+        assert second.returncode != 0 and len(locked) == 1 and str(wd) in locked[0], out[-3000:]
+        assert "--unlock" in locked[0] and "LockException" not in out and " steps (" not in out
         (faults_dir / "release").touch()
         assert first.wait(timeout=TIMEOUT) == 0, "".join(lines[-40:])
     finally:

@@ -69,6 +69,18 @@ RUN_FAILED = "At least one job did not complete successfully."
 _WHERE = re.compile(r'^\w+( in (rule \S+ in )?file ".*", line \d+)?:$')
 
 
+def lock_message(text: str) -> str:
+    """Snakemake's multi-line text of its ``LockException`` as one line naming the directory and what to do."""
+    lines = [ln.strip() for ln in text.split("\n") if ln.strip()]
+    i = next((k for k, ln in enumerate(lines) if ln.endswith("in the following directory:")), None)
+    where = f" {lines[i + 1]}" if i is not None and i + 1 < len(lines) else ""
+    return (
+        f"Error: Directory cannot be locked:{where} is locked by another Snakemake run. Wait for it to end; if none"
+        " runs (a killed run leaves its lock behind), remove the lock with --unlock (the same command with"
+        " --unlock added), then run again."
+    )
+
+
 def exception_message(text: str) -> str:
     """The message of an exception as Snakemake formats it (``<Class> in file "<f>", line <n>:``, the message,
     then the traceback's ``  File`` lines): the message alone."""
@@ -236,6 +248,8 @@ class LogHandler(LogHandlerBase):
             self.console.print(exception_message(text), "error")
         elif not self.own:
             self.console.print(text, "error")
+        elif name == "LockException":
+            self.console.print(lock_message(text), "error")
         elif name == "WorkflowError" and exception_message(text) == RUN_FAILED:
             return
         elif name == "RuleException":
