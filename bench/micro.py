@@ -9,21 +9,22 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results import Micro
 
 from dipbalance.core.anthropometry import body_from_anthropometry
+from dipbalance.core.bands import DEFINITIONS
 from dipbalance.core.ip import IPSettings, estimate_ip
 from dipbalance.core.lqr import design
 from dipbalance.core.model import body_from_config
 from dipbalance.core.noise import motor_noise, trial_rng
-from dipbalance.core.recordings import RecordingSettings
+from dipbalance.core.recordings import RecordingSettings, record_ips
 from dipbalance.core.simulate import KERNEL, simulate_trial
 from dipbalance.core.study import PSet
 from dipbalance.fit.recordings import grid_curves
 from dipbalance.pipeline.gains import gains_for_set
-from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials
+from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials, leg_signals, readable_records
 from dipbalance.pipeline.trials import simulate_to_file
 from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
+from results import Micro
 
 __all__ = ["bench_micro"]
 
@@ -79,24 +80,36 @@ def bench_trial_job(cfg: dict, tmp: Path) -> dict:
 
 def bench_recordings(tmp: Path) -> dict:
     """``recordings_78_s``: reading and analysing the 78 shipped post-stroke recordings (3 groups, median of
-    3); ``recordings_fit_grid_per_group_s``: one group's closed-form grid (median over the 3 groups)."""
+    3); ``recordings_78_six_definitions_s``: the same records, each leg by all six IP definitions (median of 3);
+    ``recordings_fit_grid_per_group_s``: one group's closed-form grid (median over the 3 groups)."""
     d = ROOT / "config/recordings/poststroke"
     meta = json.loads((d / "groups.json").read_text())
     post, ctrl = RecordingSource("parquet", POSTSTROKE_LEGS), RecordingSource("parquet", CONTROLS_LEGS)
     groups = [
-        RecordingGroup("paretic", str(d / "poststroke.csv"), post, ("paretic",)),
-        RecordingGroup("nonparetic", str(d / "poststroke.csv"), post, ("non-paretic",)),
-        RecordingGroup("controls", str(d / "controls.csv"), ctrl, ("dominant", "non-dominant")),
+        RecordingGroup("paretic", str(d / "poststroke.csv"), post, ("paretic",), "error"),
+        RecordingGroup("nonparetic", str(d / "poststroke.csv"), post, ("non-paretic",), "error"),
+        RecordingGroup("controls", str(d / "controls.csv"), ctrl, ("dominant", "non-dominant"), "error"),
     ]
     st = RecordingSettings()
     t_read = _median_time(lambda _: [group_ip_trials(g, st, tmp / f"{g.name}.parquet") for g in groups], 3)
+
+    def six(_):
+        """Every leg-record of the 3 groups read and estimated by all six IP definitions."""
+        for g in groups:
+            for r in readable_records(g):
+                for _leg, fap, fvert, cop in leg_signals(r, g.legs, st):
+                    record_ips(fap, fvert, cop, r.fs, r.entry.height_m, st, DEFINITIONS)
 
     def grid(i):
         m = meta[groups[i].name]
         body = body_from_anthropometry(m["mean_mass_kg"], m["mean_height_m"])
         grid_curves(body, st.centers(), st.com_height_factor * m["mean_height_m"])
 
-    return {"recordings_78_s": t_read, "recordings_fit_grid_per_group_s": _median_time(grid, len(groups))}
+    return {
+        "recordings_78_s": t_read,
+        "recordings_78_six_definitions_s": _median_time(six, 3),
+        "recordings_fit_grid_per_group_s": _median_time(grid, len(groups)),
+    }
 
 
 def bench_micro(cfg: dict, tmp: Path) -> Micro:

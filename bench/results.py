@@ -86,6 +86,7 @@ class Micro:
     trial_job_wall_s: float
     bytes_per_trial: int = goal(at_most=3_000_000)
     recordings_78_s: float = goal(at_most=10.0)
+    recordings_78_six_definitions_s: float = goal(at_most=10.0)
     recordings_fit_grid_per_group_s: float = goal(at_most=20.0)
 
 
