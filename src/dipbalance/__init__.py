@@ -17,6 +17,9 @@ import-linter contract in ``pyproject.toml``, run by the test suite):
 3. :mod:`dipbalance.io` -- atomic writes, JSON, Parquet, human data;
 3b. :mod:`dipbalance.recordings_io` -- force-plate recordings in (text, Parquet,
     C3D), manifests and heights;
+3c. :mod:`dipbalance.api` -- the public API, exported here: ``read_recording``,
+    ``ip_curve`` (an ``IPCurve``), ``predict_ip``, ``fit_ip_curve``,
+    ``body_from_mass_height`` and ``METHODS``;
 4. :mod:`dipbalance.pipeline` -- one module per workflow stage, the only layer
    that reads and writes artifacts;
 5. :mod:`dipbalance.cli` -- ``python -m dipbalance`` (run by ``__main__``).
@@ -25,7 +28,23 @@ The workflow's own machinery (the warm executor, the rules' helpers) lives besid
 the workflow in ``workflow/engine``; this package imports nothing of it, nor of
 Snakemake.
 
-Submodules are imported on demand.
+Submodules are imported on demand, the API's names too (``import dipbalance`` imports
+nothing of numpy or scipy until one is used).
 """
 
 __version__ = "0.2.0"
+
+#: The public API (:mod:`dipbalance.api`), imported on first use.
+__all__ = ["read_recording", "ip_curve", "IPCurve", "predict_ip", "fit_ip_curve", "body_from_mass_height", "METHODS"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from . import api  # noqa: PLC0415 - on first use, so that importing the package stays cheap
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'dipbalance' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

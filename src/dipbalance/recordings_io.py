@@ -57,6 +57,10 @@ __all__ = [
     "CONTROLS_LEGS",
     "PLAUSIBLE",
     "implausible",
+    "COP_LIMITS",
+    "cop_not_in_metres",
+    "check_signals",
+    "read_legs",
     "read_columns",
     "read_record",
     "check_record",
@@ -185,6 +189,7 @@ class RecordSummary:
 PLAUSIBLE = {
     "height": ("a height in metres", (0.5, 2.5), "m", (("cm", 0.01), ("mm", 0.001), ("feet", 0.3048))),
     "mass": ("a mass in kg", (10.0, 250.0), "kg", (("g", 0.001), ("lb", 0.45359237))),
+    "CoM height": ("a CoM height in metres", (0.25, 1.5), "m", (("cm", 0.01), ("mm", 0.001))),
 }
 
 
@@ -198,6 +203,26 @@ def implausible(kind: str, value: float) -> str | None:
         return None
     guess = next((u for u, factor in others if lo <= x * factor <= hi), None)
     return f"is not {what} ({lo:g}-{hi:g} {unit})" + (f": a {kind} in {guess}?" if guess else "")
+
+
+#: A CoP in metres in a plate's frame: every sample within ``max_abs`` of the plate's origin, and a travel
+#: (peak to peak) of at most ``max_span``, a foot's length, since the CoP under the feet cannot leave them.
+COP_LIMITS = {"max_abs": 2.0, "max_span": 0.4}
+
+
+def cop_not_in_metres(cop) -> str | None:
+    """Why the CoP samples ``cop`` are not a CoP in metres (:data:`COP_LIMITS`), naming the unit they may be in;
+    None if they can be one. ``cop_not_in_metres([21.0, 23.5])`` is ``"spans 2.5 (|CoP| up to 23.5), not a CoP in
+    metres (|CoP| <= 2 m, travel <= 0.4 m): a CoP in cm?"``."""
+    x = np.asarray(cop, dtype=float)
+    span, top = float(np.ptp(x)), float(np.max(np.abs(x)))
+    lo, hi = COP_LIMITS["max_span"], COP_LIMITS["max_abs"]
+    if span <= lo and top <= hi:
+        return None
+    guess = next((u for u, k in (("cm", 0.01), ("mm", 0.001)) if span * k <= lo and top * k <= hi), None)
+    return f"spans {span:g} (|CoP| up to {top:g}), not a CoP in metres (|CoP| <= {hi:g} m, travel <= {lo:g} m)" + (
+        f": a CoP in {guess}?" if guess else ""
+    )
 
 
 def _text_delimiter(path: Path) -> str:
@@ -229,9 +254,12 @@ class _Where:
 
     def at(self, i: int, time: bool = True) -> str:
         """``"line 1502 (t = 15.01 s)"`` for data row ``i`` (0-based); without the time if ``time`` is false."""
-        place = (
-            f"line {self._lines[i][0]}" if self.fmt == "text" else f"{'frame' if self.fmt == 'c3d' else 'row'} {i + 1}"
-        )
+        if self.fmt == "array":
+            place = f"sample {i}"
+        elif self.fmt == "text":
+            place = f"line {self._lines[i][0]}"
+        else:
+            place = f"{'frame' if self.fmt == 'c3d' else 'row'} {i + 1}"
         if not time or self.t is None or not np.isfinite(self.t[i]):
             return place
         return f"{place} (t = {self.t[i]:g} s)"
@@ -428,7 +456,7 @@ def _check_time(where: _Where, t: np.ndarray) -> float:
 
 
 def _check_legs(where: _Where, legs: Mapping, columns: Mapping) -> None:
-    """Every sample of every leg finite, and each leg's ``Fvert > 0``."""
+    """Every sample of every leg finite, each leg's ``Fvert > 0`` and its CoP in metres (:func:`cop_not_in_metres`)."""
     path = where.path
     for name, (fap, fvert, cop) in legs.items():
         for label, x in zip(columns[name], (fap, fvert, cop)):
@@ -442,10 +470,28 @@ def _check_legs(where: _Where, legs: Mapping, columns: Mapping) -> None:
                 f"recording {path}: {where.at(i)}: leg {name!r} vertical force {fvert[i]:g} N <= 0: the foot is off "
                 "its plate; a leg's Fvert must stay > 0"
             )
+        why = cop_not_in_metres(cop)
+        if why:
+            raise RecordingError(f"recording {path}: leg {name!r} CoP {columns[name][2]} {why}")
 
 
-def _read_legs(path: Path, source: RecordingSource) -> tuple[float, dict]:
-    """``(rate, {leg: (fap, fvert, cop)})`` of a record, checked (time, finite samples, ``Fvert > 0``)."""
+def check_signals(name: str, legs: Mapping) -> None:
+    """The checks of a record's signals (:func:`read_record`: finite samples, ``Fvert > 0``, a CoP in metres) of
+    arrays given in memory, ``legs`` ``{leg: (fap, fvert, cop)}``, named ``name`` in the message; the arrays of a
+    leg must have one length. Raises :class:`RecordingError`."""
+    for leg, signals in legs.items():
+        sizes = [np.shape(x) for x in signals]
+        if len(set(sizes)) > 1 or len(sizes[0]) != 1:
+            raise RecordingError(
+                f"recording {name}: leg {leg!r} signals of shapes {sizes}; fap, fvert and cop must be 1-D of one length"
+            )
+    _check_legs(_Where(Path(name), "array"), legs, {n: ("fap", "fvert", "cop") for n in legs})
+
+
+def read_legs(path, source: RecordingSource) -> tuple[float, dict]:
+    """``(rate, {leg: (fap, fvert, cop)})`` of a record, checked (time, finite samples, ``Fvert > 0``, CoP in
+    metres), without a subject or height (:func:`read_record` adds them)."""
+    path = Path(path)
     if source.format == "c3d":
         fs, legs = _c3d_legs(path, source.legs)
         labels = {n: (f"{n} Fap", f"{n} Fvert", f"{n} CPap") for n in legs}
@@ -475,7 +521,7 @@ def _check_height(entry: RecordEntry) -> None:
 def read_record(entry: RecordEntry, source: RecordingSource) -> Record:
     """Read and check one record (:class:`Record`); every problem is one :class:`RecordingError`."""
     _check_height(entry)
-    fs, legs = _read_legs(Path(entry.path), source)
+    fs, legs = read_legs(Path(entry.path), source)
     return Record(entry=entry, fs=fs, legs=legs)
 
 
@@ -512,7 +558,7 @@ class RecordCheckCache:
         hit = self.used.get(key) or self.loaded.get(key)
         if not isinstance(hit, dict) or not ({"n", "fs"} <= set(hit) or "problem" in hit):
             try:
-                fs, legs = _read_legs(path, source)
+                fs, legs = read_legs(path, source)
                 hit = {"n": len(next(iter(legs.values()))[0]), "fs": fs}
             except RecordingError as e:
                 hit = {"problem": str(e)}

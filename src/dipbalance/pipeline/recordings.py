@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..api import leg_estimates, leg_signals
 from ..core.errors import RecordingError
-from ..core.recordings import RecordingSettings, group_curve, record_ip, sum_legs
+from ..core.recordings import RecordingSettings, group_curve, record_ip
 from ..fit.recordings import FitSettings, GroupBody, fit_group, fit_subjects, fitted_curve, recording_model
 from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 from ..recordings_io import (
@@ -111,25 +112,10 @@ class RecordingGroup:
         return list(self.entries) if self.entries else entries_from_config({"manifest": self.manifest})
 
 
-def leg_signals(record: Record, legs: Sequence[str], settings: RecordingSettings) -> list[tuple]:
-    """``(leg, fap, fvert, cop)`` of each analysed leg of a record (or of their sum)."""
-    missing = [leg for leg in legs if leg not in record.legs]
-    if missing:
-        raise RecordingError(f"recording {record.entry.path}: no leg {missing}; legs read: {sorted(record.legs)}")
-    if settings.legs == "sum":
-        parts = [record.legs[leg] for leg in legs]
-        return [("sum", *sum_legs(*(np.stack([p[i] for p in parts]) for i in range(3))))]
-    return [(leg, *record.legs[leg]) for leg in legs]
-
-
 def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) -> tuple[list[dict], list]:
     rows, curves = [], []
     e = record.entry
-    for leg, fap, fvert, cop in leg_signals(record, legs, settings):
-        try:
-            r = record_ip(fap, fvert, cop, record.fs, e.height_m, settings)
-        except RecordingError as err:
-            raise RecordingError(f"recording {e.path}, leg {leg!r}: {err}") from None
+    for leg, r in leg_estimates(record, legs, settings):
         curves.append(np.where(r.masked, np.nan, r.ip_ratio))
         rec = Path(e.path).stem
         rows += [
