@@ -266,6 +266,19 @@ class IPCurve:
         cols = rep | {"f_hz": np.tile(self.f_hz, n_rec)} | {k: v.ravel() for k, v in (values | flags).items()}
         return pd.DataFrame(cols)[TABLE_COLUMNS]
 
+    @classmethod
+    def combine(cls, curves: Sequence[IPCurve]) -> IPCurve:
+        """One curve of the leg-records of ``curves`` (of one method and frequencies), the group's mean, SD and
+        exclusion computed again over all of them, as :func:`ip_curve` of all their records at once."""
+        first = curves[0]
+        if any(c.method != first.method or not np.array_equal(c.f_hz, first.f_hz) for c in curves):
+            raise ConfigError("IPCurve.combine: curves of different methods or frequencies")
+        est = [
+            RecordIP(first.f_hz, r, q, m) for c in curves for r, q, m in zip(c.record_ip_ratio, c.record_gof, c.masked)
+        ]
+        labels = [lab for c in curves for lab in zip(c.record, c.subject, c.leg)]
+        return _curve(est, np.concatenate([c.com_height for c in curves]), labels, first.method)
+
     def summary(self) -> pd.DataFrame:
         """The group curve, one row per frequency: ``f_hz, n, ip_ratio, sd, ip_m, gof``."""
         return pd.DataFrame(dict(f_hz=self.f_hz, n=self.n, ip_ratio=self.ip_ratio, sd=self.sd, ip_m=self.ip_m))

@@ -1,4 +1,9 @@
-"""Command line: ``python -m dipbalance inspect PATH``.
+"""Command line: ``python -m dipbalance inspect PATH`` and ``python -m dipbalance ip RECORDINGS...``.
+
+``ip`` analyses a folder (or files) of one's own force-plate recordings without Snakemake
+(:mod:`dipbalance.pipeline.own`): a per-record table, the group's mean ± SD curve, a figure and, with
+``--fit``, the recordings' controller fit; a progress bar over the files on a terminal (a plain line per file
+otherwise), each bad file one line and left out.
 
 ``inspect`` prints an artifact's metadata, schema and a per-column summary: a Parquet file (by its
 magic bytes), a CSV table or a JSON record (by the name's ending). A number column is summarised by its
@@ -18,7 +23,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .core.errors import ArtifactError, SimulationError
+from .core.errors import ArtifactError, ConfigError, RecordingError, SimulationError
 from .io import corrupt_message, read_json, read_metadata
 
 PARQUET_MAGIC = b"PAR1"
@@ -171,22 +176,113 @@ def inspect_file(path: str, out=sys.stdout) -> None:
     raise ArtifactError(f"{not_parquet}, nor named .csv or .json; inspect reads Parquet, CSV and JSON artifacts")
 
 
+IP_EPILOG = """Each file is read and checked as the workflow reads a record and estimated as its rule recording_ip:
+text files with one header line (tab or comma), columns '<leg> Fap (N)', '<leg> Fvert (N)', '<leg> CPap (m)'
+per leg and 'time (s)' unless --columns names them (Fap the plate's anterior-posterior shear, Fx = -Fap; CoP
+in metres). Heights: --height M for every record, or --heights FILE (label<TAB>height_m; a label is a file's
+name without its suffix, or the start of it: 'Control 4' for 'Control 4 trial 0.txt'). Outputs in -o DIR:
+records.csv/.parquet, curve.csv/.parquet, skipped.csv, curve.png/.pdf and with --fit fit.csv."""
+
+
+def _ip_parser(sub) -> None:
+    i = sub.add_parser(
+        "ip", help="IP curves of a folder of force-plate recordings (tables, figure, fit)", epilog=IP_EPILOG
+    )
+    i.add_argument("recordings", nargs="+", help="files, or folders of files of the format")
+    i.add_argument("--format", choices=("text", "parquet", "c3d"), default="text")
+    cols = i.add_mutually_exclusive_group()
+    cols.add_argument("--legs", nargs="+", default=["left", "right"], help="leg names (default: left right)")
+    cols.add_argument(
+        "--columns",
+        action="append",
+        metavar="LEG=FAP,FVERT,COP",
+        help="one leg's columns (repeat per leg); c3d: LEG=PLATFORM[,AP_AXIS,AP_SIGN]",
+    )
+    i.add_argument("--time", default="time (s)", help="time column (s) of text and Parquet files")
+    h = i.add_mutually_exclusive_group(required=True)
+    h.add_argument("--heights", metavar="FILE", help="subjects' heights: label<TAB>height_m per line")
+    h.add_argument("--height", metavar="M", type=float, help="one height (m) for every record")
+    i.add_argument("--method", default="bpf_geom", help="one of the six IP definitions (default bpf_geom)")
+    i.add_argument("--fit", type=int, nargs="?", const=3, default=0, choices=(2, 3), help="fit 3 (or 2) parameters")
+    i.add_argument("--mass", type=float, metavar="KG", help="the group's mean mass (kg), for --fit")
+    i.add_argument("-o", "--out", default="ip_results", metavar="DIR", help="output folder (default ip_results)")
+
+
+def _columns(specs, fmt: str) -> dict | None:
+    """``--columns LEG=A,B,C`` as ``{leg: {fap, fvert, cop}}`` (c3d: ``{platform, ap_axis, ap_sign}``)."""
+    if not specs:
+        return None
+    keys, kinds = (
+        (("platform", "ap_axis", "ap_sign"), (int, str, int)) if fmt == "c3d" else (("fap", "fvert", "cop"), (str,) * 3)
+    )
+    out = {}
+    for spec in specs:
+        leg, _, rest = spec.partition("=")
+        parts = rest.split(",")
+        if not leg or not rest or len(parts) > 3 or (fmt != "c3d" and len(parts) != 3):
+            form = "LEG=PLATFORM[,AP_AXIS,AP_SIGN]" if fmt == "c3d" else "LEG=FAP,FVERT,COP"
+            raise ConfigError(f"--columns {spec!r}: expected {form}")
+        out[leg] = {k: kind(v.strip()) for k, kind, v in zip(keys, kinds, parts)}
+    return out
+
+
+class Progress:
+    """The files done: on a terminal one bar redrawn in place, otherwise a plain line per file; a bad file is
+    one line either way."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.tty = stream, stream.isatty()
+
+    def __call__(self, k: int, n: int, path, error) -> None:
+        if error:
+            print(("\r\033[K" if self.tty else "") + f"skipped: {error}", file=self.stream)
+        if self.tty:
+            bar = "#" * (30 * k // n)
+            end = "\n" if k == n else ""
+            print(f"\r\033[Kip [{bar:<30}] {k}/{n} {Path(path).name}", end=end, file=self.stream, flush=True)
+        elif not error:
+            print(f"ip: {k}/{n} {path}", file=self.stream)
+
+
+def run_ip_command(a) -> int:
+    """``python -m dipbalance ip``: the options in, :func:`dipbalance.pipeline.own.run_ip`, the outputs named."""
+    from .pipeline import own  # noqa: PLC0415 - the analysis' imports (scipy, pandas, matplotlib) after parsing
+    from .recordings_io import read_heights  # noqa: PLC0415 - as the line above
+
+    if a.fit and a.mass is None:
+        raise ConfigError("--fit needs --mass KG, the group's mean mass (the body of the fit)")
+    heights = read_heights(a.heights) if a.heights else None
+    columns = _columns(a.columns, a.format)
+    legs = tuple(columns or a.legs)
+    options = own.ReadOptions(a.format, legs, columns, a.time, a.height, heights, a.method, a.fit, a.mass)
+    files = own.files_of(a.recordings, a.format, skip=[a.heights] if a.heights else [])
+    result = own.run_ip(files, options, a.out, Progress())
+    n_bad = len(result["skipped"])
+    print(f"{len(files) - n_bad} of {len(files)} files analysed ({n_bad} skipped, listed in skipped.csv); wrote:")
+    for p in result["written"]:
+        print(f"  {p}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m dipbalance", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
     i = sub.add_parser("inspect", help="print a Parquet, CSV or JSON artifact's metadata, schema and summary")
     i.add_argument("path")
+    _ip_parser(sub)
     a = p.parse_args(argv)
     # SIGTERM (Snakemake or a cluster cancelling the job) unwinds like Ctrl-C, so the temporary
     # file of an unfinished artifact is removed.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     try:
         try:
+            if a.cmd == "ip":
+                return run_ip_command(a)
             inspect_file(a.path)
         except BrokenPipeError:  # output piped into head & co.
             sys.stderr = None
         return 0
-    except (ArtifactError, SimulationError) as e:
+    except (ArtifactError, SimulationError, ConfigError, RecordingError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 

@@ -69,6 +69,7 @@ __all__ = [
     "entries_from_pattern",
     "check_rates",
     "glob_files",
+    "natural_key",
     "group_files",
     "on_bad_record",
     "write_record_parquet",
@@ -686,7 +687,7 @@ def entries_from_pattern(
     (:attr:`GroupFiles.ignored`); none matching, or a subject without a height, is an error."""
     rx = re.compile(pattern)
     out, ignored = [], []
-    paths = sorted(map(Path, paths), key=lambda p: _natural(p.name))
+    paths = sorted(map(Path, paths), key=lambda p: natural_key(p.name))
     for p in paths:
         m = rx.fullmatch(p.name)
         if m is None:
@@ -704,13 +705,16 @@ def entries_from_pattern(
     return GroupFiles(tuple(out), tuple(ignored))
 
 
-def _natural(name: str) -> list:
+def natural_key(name: str) -> list:
+    """Sort key of a file name in natural order (``trial 2`` before ``trial 10``)."""
     return [int(s) if s.isdigit() else s for s in re.split(r"(\d+)", name)]
 
 
 def glob_files(folder, glob: str) -> list[Path]:
     """Files of ``folder`` matching ``glob`` (shell pattern), in natural order."""
-    return sorted((p for p in Path(folder).iterdir() if fnmatch.fnmatch(p.name, glob)), key=lambda p: _natural(p.name))
+    return sorted(
+        (p for p in Path(folder).iterdir() if fnmatch.fnmatch(p.name, glob)), key=lambda p: natural_key(p.name)
+    )
 
 
 def write_record_parquet(path, columns: Mapping[str, np.ndarray], metadata: Mapping) -> None:

@@ -24,7 +24,8 @@ third-party libraries (numpy, scipy, matplotlib without pyplot). Modules are imp
 
 :mod:`~dipbalance.plots.delay` -- the delay and sensory-noise study (beyond the paper)
 
-:mod:`~dipbalance.plots.recordings` -- the post-stroke study (beyond the paper): ``plot_poststroke``
+:mod:`~dipbalance.plots.recordings` -- the post-stroke study (beyond the paper): ``plot_poststroke``; a folder of
+    one's own recordings: ``plot_ip_curve``
 
 :mod:`~dipbalance.plots.reliability` -- the test-retest reliability of the IP (beyond the paper): ``plot_reliability``
 

@@ -1,4 +1,5 @@
-"""Figure of the post-stroke study (beyond the paper): :func:`plot_poststroke`.
+"""Figures of recordings (beyond the paper): the post-stroke study, :func:`plot_poststroke`, and the curves of a
+folder of one's own recordings, :func:`plot_ip_curve` (``python -m dipbalance ip``).
 
 Panel a: each recording group's mean IP ratio ± SD across its kept leg-records (the 3-SD rule) with the
 fitted closed form of the cross-weighted controller and, where given, its simulated confirmation (the
@@ -22,7 +23,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from ..formatting import format_number
 from .style import FREQ_LABEL, IP_LABEL, light_grid, new_figure, rc_params, style
 
-__all__ = ["plot_poststroke", "PARAM_LABELS"]
+__all__ = ["plot_poststroke", "plot_ip_curve", "PARAM_LABELS"]
 
 #: Axis labels of the three fitted parameters.
 PARAM_LABELS = {"beta": "β", "sigma_r": "$σ_r$", "omega": "ω"}
@@ -140,4 +141,41 @@ def plot_poststroke(
             Line2D([], [], color="0.5", marker="o", ls="none", ms=3, label="one subject's fit"),
         ]
         fig.legend(handles=keys, loc="outside lower right", ncol=3, frameon=False)
+    return fig
+
+
+def plot_ip_curve(records: pd.DataFrame, curve: pd.DataFrame, model: pd.DataFrame | None = None, title: str = ""):
+    """Each leg-record's IP ratio (thin grey lines; the values the 3-SD rule excludes as crosses) and the group's
+    mean ± SD, with the fitted closed form if given.
+
+    Parameters
+    ----------
+    records : DataFrame
+        ``record, leg, f_hz, ip_ratio, excluded`` (:meth:`dipbalance.api.IPCurve.table`).
+    curve : DataFrame
+        ``f_hz, ip_ratio, sd, n`` (:meth:`dipbalance.api.IPCurve.summary`).
+    model : DataFrame, optional
+        ``f_hz, ip_ratio`` of the fitted closed form, with its label in ``model.attrs["label"]``.
+    """
+    st = style(None)
+    w, h = st["panel_size"]
+    fig = new_figure(w * 1.3, h * 1.2, st["dpi"])
+    with rc_context(rc_params(st["font_size"])):
+        ax = fig.add_subplot()
+        for k, (_, r) in enumerate(records.groupby(["record", "leg"], sort=False)):
+            ax.plot(r["f_hz"], r["ip_ratio"], color="0.7", lw=0.6, label="one leg-record" if k == 0 else None)
+        out = records[records["excluded"].astype(bool)]
+        if len(out):
+            ax.plot(out["f_hz"], out["ip_ratio"], "x", color="0.4", ms=3, label="excluded (3 SD, or masked)")
+        n = f"{int(curve['n'].min())}" if curve["n"].nunique() == 1 else f"{curve['n'].min()}–{curve['n'].max()}"
+        mark = _Marker(st["body_colors"][0], "o", st["marker_size"] + 0.5)
+        _points(ax, curve["f_hz"], curve["ip_ratio"], curve["sd"], mark, f"mean ± SD ({n} leg-records)", st)
+        if model is not None:
+            ax.plot(model["f_hz"], model["ip_ratio"], color="k", lw=st["sim_linewidth"], label=model.attrs["label"])
+        ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1, label="IP at the CoM height")
+        ax.set_xlabel(FREQ_LABEL)
+        ax.set_ylabel(IP_LABEL)
+        ax.set_title(title)
+        ax.legend(loc="upper right", frameon=False)
+        light_grid(ax)
     return fig
