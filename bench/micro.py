@@ -1,10 +1,13 @@
 """The in-process measures of ``make bench`` (no Snakemake): one trial, one set's analysis, one trial job, the
-shipped recordings (:func:`bench_micro`; what each is: ``bench/run.py``'s docstring)."""
+shipped recordings, the start of ``python -m dipbalance ip`` (:func:`bench_micro`; what each is: ``bench/run.py``'s
+docstring)."""
 
 from __future__ import annotations
 
 import json
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -99,6 +102,24 @@ def bench_recordings(tmp: Path) -> dict:
     return {"recordings_78_s": t_read, "recordings_fit_grid_per_group_s": _median_time(grid, len(groups))}
 
 
+def _command_s(args: list[str], repeat: int) -> float:
+    """Median wall time (s) of ``repeat`` runs of ``python args`` (a new interpreter each)."""
+    return _median_time(lambda _: subprocess.run([sys.executable, *args], check=True, capture_output=True), repeat)
+
+
+def bench_cli_start(repeat: int = 9) -> dict:
+    """``cli_ip_help_s``: the start of the ``ip`` command, ``python -m dipbalance ip --help``, and
+    ``import_numpy_scipy_signal_s``: ``python -c "import numpy, scipy.signal"``, each the median of ``repeat``
+    runs taken in turns (so that a busy spell of the machine falls on both), and their ratio."""
+    help_s, floor_s = [], []
+    for _ in range(repeat):
+        help_s.append(_command_s(["-m", "dipbalance", "ip", "--help"], 1))
+        floor_s.append(_command_s(["-c", "import numpy, scipy.signal"], 1))
+    h, f = statistics.median(help_s), statistics.median(floor_s)
+    return {"cli_ip_help_s": h, "import_numpy_scipy_signal_s": f, "ratio_cli_start_to_numpy_scipy": h / f}
+
+
 def bench_micro(cfg: dict, tmp: Path) -> Micro:
     """Every in-process measure, for the default config ``cfg``; ``tmp`` takes the files they write."""
-    return Micro(kernel=KERNEL, **bench_library(cfg), **bench_trial_job(cfg, tmp), **bench_recordings(tmp))
+    measures = {**bench_library(cfg), **bench_trial_job(cfg, tmp), **bench_recordings(tmp), **bench_cli_start()}
+    return Micro(kernel=KERNEL, **measures)

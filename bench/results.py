@@ -87,6 +87,9 @@ class Micro:
     bytes_per_trial: int = goal(at_most=3_000_000)
     recordings_78_s: float = goal(at_most=10.0)
     recordings_fit_grid_per_group_s: float = goal(at_most=20.0)
+    cli_ip_help_s: float
+    import_numpy_scipy_signal_s: float
+    ratio_cli_start_to_numpy_scipy: float = goal(at_most=2.0)
 
 
 @dataclass(frozen=True)

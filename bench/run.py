@@ -18,7 +18,10 @@ In process (``micro``; ``bench/micro.py``, also with ``--quick``):
 - ``trial_job_wall_s``, ``bytes_per_trial``: ``simulate_to_file`` (rule simulate's call), median of 20, and the
   median size of its Parquet files;
 - ``recordings_78_s``, ``recordings_fit_grid_per_group_s``: ``group_ip_trials`` of the 3 shipped post-stroke
-  groups (median of 3), one group's ``grid_curves`` (median of the 3).
+  groups (median of 3), one group's ``grid_curves`` (median of the 3);
+- ``cli_ip_help_s``, ``import_numpy_scipy_signal_s``, ``ratio_cli_start_to_numpy_scipy``: ``python -m dipbalance
+  ip --help`` and ``python -c "import numpy, scipy.signal"``, in turns, median of 9 each, and their ratio (goal:
+  at most 2).
 
 The study (``study``): ``snakemake STUDY_ARGS --cores 2 --warm-trace TRACE`` from empty (the trace: one small
 pickle per job, written by Snakemake's process; the side-by-side runs are not traced): ``full_study_s`` (wall),
