@@ -85,3 +85,39 @@ def test_example_3_open_artifacts(project):
     assert "rows: 10000" in out  # tiny study: 10 s at 1 kHz
     assert "written: trial_00.png" in out
     assert (project / "trial_00.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _shown(section: str) -> list[str]:
+    """The outputs a section shows: its fenced blocks without a language."""
+    part = DOC.split(f"## {section}", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"^```(\w*)\n(.*?)^```$", part, flags=re.S | re.M)
+    return [text for lang, text in blocks if not lang]
+
+
+def test_example_4_own_recordings_three_ways_same_numbers(project):
+    """The command, the API and the workflow on the shipped raw text fixture: each block runs as written and
+    shows what the text shows, and the three give the same IP ratios and goodness of fit."""
+    folder = project / "my_recordings"
+    folder.mkdir(exist_ok=True)
+    shutil.copy(ROOT / "tests/data/recordings/Stroke 3.txt", folder)
+    (folder / "heights.txt").write_text("Stroke 3\t1.525\n")  # config/recordings/poststroke/heights.txt
+    command, api, workflow = _blocks("4. Analyse your own force-plate recordings")
+    records_shown, api_shown, workflow_shown = _shown("4. Analyse your own force-plate recordings")
+    out = _run(project, command)
+    assert out.splitlines()[-3:] == records_shown.splitlines()
+    assert _run(project, api) == api_shown
+    assert _run(project, workflow).splitlines()[-3:] == workflow_shown.splitlines()
+    cli = pd.read_csv(project / "my_ip/records.csv")
+    wf = pd.read_parquet(project / "results/recordings/mine/ip_trials.parquet")
+    both = cli.merge(wf, on=["leg", "f_hz"], suffixes=("_cli", "_wf"))
+    assert len(both) == len(cli) == len(wf) == 2 * 11
+    for k in ("ip_ratio", "gof"):  # CSV keeps 17 significant digits: the float64 read back exactly
+        assert (both[f"{k}_cli"] == both[f"{k}_wf"]).all(), k
+    assert (both["excluded_cli"] == both["excluded_wf"]).all()
+    curve = pd.read_csv(project / "my_ip/curve.csv")
+    printed = [ln.split() for ln in api_shown.splitlines()[1:]]
+    for row, (f, n, ratio, sd, ip_m) in zip(curve.itertuples(), printed):
+        assert (row.f_hz, row.n) == (float(f), int(n))
+        # to_string prints 6 decimals: within half a unit of the last
+        for got, shown in ((row.ip_ratio, ratio), (row.sd, sd), (row.ip_m, ip_m)):
+            assert abs(got - float(shown)) <= 5e-7, (got, shown)
