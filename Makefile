@@ -5,7 +5,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 CORES ?= all
 
-.PHONY: reproduce test test-fast test-reruns test-faults test-slurm bench lint lock
+.PHONY: reproduce test test-fast test-reruns test-faults test-slurm bench lint lock docs
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
 PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c workflow/engine/pyproject.toml
@@ -96,6 +96,13 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix $(LINT_PY)
 	$(BIN)/ruff format $(LINT_PY)
 	$(BIN)/snakefmt Snakefile workflow/rules
+
+# The API reference (build/api/index.html) from the numpydoc docstrings of the whole library (the public API,
+# dipbalance.api, and every layer), by pdoc; a warning (a name that does not resolve, a module that does not
+# import) is an error.
+docs: $(STAMP)
+	rm -rf build/api
+	MPLBACKEND=Agg $(BIN)/python -W error -m pdoc --docformat numpy --output-directory build/api dipbalance
 
 # Regenerate environment.lock and environment-slurm.lock from requirements*.in (needs uv: pip install uv).
 lock:

@@ -37,7 +37,7 @@ def test_import_is_cheap_and_names_are_lazy():
     code += "print(a, 'dipbalance.api' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True"]
-    assert set(db.__all__) <= set(dir(db))
+    assert set(db._API) <= set(dir(db)) and all(getattr(db, n) is getattr(api, n) for n in db._API)
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         db.nope  # noqa: B018
 

@@ -34,12 +34,13 @@ nothing of numpy or scipy until one is used).
 
 __version__ = "0.2.0"
 
-#: The public API (:mod:`dipbalance.api`), imported on first use.
-__all__ = ["read_recording", "ip_curve", "IPCurve", "predict_ip", "fit_ip_curve", "body_from_mass_height", "METHODS"]
+# The public API (dipbalance.api), imported on first use: not an ``__all__``, which documentation tools resolve
+# by importing each name as a submodule.
+_API = ("read_recording", "ip_curve", "IPCurve", "predict_ip", "fit_ip_curve", "body_from_mass_height", "METHODS")
 
 
 def __getattr__(name: str):
-    if name in __all__:
+    if name in _API:
         from . import api  # noqa: PLC0415 - on first use, so that importing the package stays cheap
 
         return getattr(api, name)
@@ -47,4 +48,4 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *__all__])
+    return sorted([*globals(), *_API])

@@ -311,8 +311,9 @@ def _with_height(r: Record, height, com_height, factor: float) -> Record:
 def ip_curve(records, *, fs=None, height=None, com_height=None, method="bpf_geom", legs=None, **settings):
     """The IP ratio per frequency of force-plate records, each leg on its own, and the group's curve.
 
-    The estimator of the workflow's rule ``recording_ip`` (:mod:`dipbalance.core.recordings`: ``theta_F = -Fx /
-    Fz``, detrended, band-passed or cross-spectra, the definition ``method``, divided by the CoM height), then
+    The estimator of the workflow's rule ``recording_ip`` (:mod:`dipbalance.core.recordings`:
+    ``theta_F = -Fx / Fz``, detrended, band-passed or cross-spectra, the definition ``method``, divided by the
+    CoM height), then
     per frequency the mean and SD of the leg-records within 3 SD of the first mean
     (:func:`~dipbalance.core.recordings.group_curve`).
 
