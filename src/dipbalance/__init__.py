@@ -32,6 +32,8 @@ Submodules are imported on demand, the API's names too (``import dipbalance`` im
 nothing of numpy or scipy until one is used).
 """
 
+import importlib
+
 __version__ = "0.2.0"
 
 # The public API (dipbalance.api), imported on first use: not an ``__all__``, which documentation tools resolve
@@ -41,9 +43,9 @@ _API = ("read_recording", "ip_curve", "IPCurve", "predict_ip", "fit_ip_curve", "
 
 def __getattr__(name: str):
     if name in _API:
-        from . import api  # noqa: PLC0415 - on first use, so that importing the package stays cheap
-
-        return getattr(api, name)
+        # on first use, so that importing the package stays cheap; by importlib, so that the rules' code digests
+        # (workflow/engine, found from the import statements) do not take the API into every rule
+        return getattr(importlib.import_module("dipbalance.api"), name)
     raise AttributeError(f"module 'dipbalance' has no attribute {name!r}")
 
 
