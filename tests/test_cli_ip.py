@@ -143,3 +143,26 @@ def test_argument_errors_one_line(args, match, capsys, tmp_path):
     assert main(["ip", str(STROKE), "-o", str(tmp_path), *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert any(re.search(match, ln) for ln in err), err
+
+
+def test_mixed_rates_are_one_error_as_in_the_workflow(tmp_path):
+    lines = STROKE.read_text().splitlines()
+    rows = [r.split("\t") for r in lines[1:]]
+    for r in rows:
+        r[0] = f"{0.8 * float(r[0]):.6f}"  # 125 Hz
+    (tmp_path / "fast.txt").write_text("\n".join([lines[0], *("\t".join(r) for r in rows)]) + "\n")
+    r = _cli(STROKE, tmp_path / "fast.txt", "--legs", "paretic", "--height", "1.5", "-o", tmp_path / "o")
+    assert r.returncode == 2
+    assert r.stderr.splitlines()[-1].startswith(
+        "error: recordings group 'ip': mixed sampling rates (100 Hz: Stroke 3.txt; 125 Hz: fast.txt)"
+    )
+
+
+def test_help_starts_without_the_analysis():
+    """``ip --help`` imports neither scipy nor pandas nor matplotlib: the command starts as fast as numpy does."""
+    code = (
+        "import sys\nfrom dipbalance.cli import main\ntry:\n    main(['ip', '--help'])\nexcept SystemExit as e:\n"
+        "    print(e.code, *(m in sys.modules for m in ('scipy', 'pandas', 'matplotlib')), file=sys.stderr)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert "--heights FILE" in r.stdout and r.stderr.split() == ["0", "False", "False", "False"], r.stderr

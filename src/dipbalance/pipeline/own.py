@@ -25,7 +25,7 @@ from ..fit.recordings import SOURCE_ALPHA
 from ..io import write_table
 from ..plots.recordings import plot_ip_curve
 from ..plots.style import save_figure
-from ..recordings_io import Heights, glob_files, natural_key
+from ..recordings_io import Heights, Record, check_rates, glob_files, natural_key
 
 __all__ = ["SUFFIXES", "RECORD_COLUMNS", "ReadOptions", "files_of", "height_of", "run_ip"]
 
@@ -79,11 +79,11 @@ def height_of(path: Path, heights: Heights) -> tuple[str, float]:
     return label, float(heights[label])
 
 
-def _one(path: Path, options: ReadOptions) -> IPCurve:
+def _one(path: Path, options: ReadOptions) -> tuple[Record, IPCurve]:
     subject, height = (path.stem, options.height) if options.heights is None else height_of(path, options.heights)
     rec = read_recording(path, options.format, options.legs, options.columns, options.time, height)
     rec = replace(rec, entry=replace(rec.entry, subject=subject))
-    return ip_curve(rec, method=options.method)
+    return rec, ip_curve(rec, method=options.method)
 
 
 def _fit(curve: IPCurve, options: ReadOptions, out: Path) -> pd.DataFrame:
@@ -101,13 +101,16 @@ def _fit(curve: IPCurve, options: ReadOptions, out: Path) -> pd.DataFrame:
 def run_ip(files: Sequence[Path], options: ReadOptions, out, progress: Callable | None = None) -> dict:
     """Read, check and estimate each of ``files`` (a bad one left out with its reason, named to ``progress`` as
     ``progress(k, n, path, error)``), write the tables, the figure and the fit to the folder ``out``; returns
-    ``{"written": [paths], "skipped": [(path, reason)], "curve": IPCurve}``. Every file bad is an error."""
+    ``{"written": [paths], "skipped": [(path, reason)], "curve": IPCurve}``. Every file bad, or files of mixed
+    sampling rates (the workflow's rule for a group), is an error."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    curves, skipped = [], []
+    records, curves, skipped = [], [], []
     for k, path in enumerate(files):
         try:
-            curves.append(_one(Path(path), options))
+            rec, curve = _one(Path(path), options)
+            records.append(rec)
+            curves.append(curve)
             error = None
         except RecordingError as e:
             error = str(e)
@@ -117,6 +120,7 @@ def run_ip(files: Sequence[Path], options: ReadOptions, out, progress: Callable 
     write_table(pd.DataFrame(skipped, columns=["path", "reason"]), out / "skipped.csv")
     if not curves:
         raise RecordingError(f"recordings: every file is bad ({len(skipped)}; reasons in {out / 'skipped.csv'})")
+    check_rates("ip", records)  # one rate, as the workflow requires of a group
     curve = IPCurve.combine(curves)
     written = [out / n for n in ("records.csv", "records.parquet", "curve.csv", "curve.parquet", "skipped.csv")]
     for p, table in zip(written[:4], (curve.table(),) * 2 + (curve.summary(),) * 2):
