@@ -643,3 +643,23 @@ def test_masking_threshold_needs_a_goodness_of_fit():
     ok = check(_set(copy.deepcopy(DEFAULT), "recordings.estimator.min_gof", 0.8)).config
     assert ok["recordings"]["estimator"]["min_gof"] == 0.8
     assert check(DEFAULT).config["recordings"]["estimator"]["min_gof"] is None  # off by default
+
+
+@pytest.mark.parametrize(
+    "fmt, columns, msg",
+    [
+        ("c3d", None, "config key recordings.groups.paretic.columns.paretic: keys ['cop', 'fap', 'fvert'] do not fit "
+         "format 'c3d'; allowed: ['platform'] (required) and ['ap_axis', 'ap_sign']"),
+        ("parquet", {"platform": 1, "ap_axis": "x", "ap_sign": 1}, "config key recordings.groups.paretic.columns."
+         "paretic: keys ['ap_axis', 'ap_sign', 'platform'] do not fit format 'parquet'; allowed: ['fap', 'fvert', "
+         "'cop'] (required)"),
+    ],
+)  # fmt: skip
+def test_a_legs_columns_that_do_not_fit_the_format_are_one_line(fmt, columns, msg):
+    """The schema allows both kinds of a leg's columns; the check matches them to the group's format."""
+    cfg = _set(copy.deepcopy(DEFAULT), "recordings.groups.paretic.format", fmt)
+    if columns is not None:
+        _set(cfg, "recordings.groups.paretic.columns.paretic", columns)
+    with pytest.raises(ConfigError) as e:
+        check(cfg)
+    assert str(e.value) == msg

@@ -782,6 +782,22 @@ def _check_body(key: str, body) -> None:
                 raise ConfigError(f"config key {key}.body.{name}: value {show_value(body[name])} {why}")
 
 
+#: The keys of one leg's ``columns`` entry by the group's ``format``: required, and allowed besides.
+COLUMN_KEYS = {"c3d": (("platform",), ("ap_axis", "ap_sign")), "text": (("fap", "fvert", "cop"), ())}
+
+
+def _check_column_keys(key: str, g: Mapping) -> None:
+    """Each leg's ``columns`` entry has the keys its group's ``format`` reads (the schema allows both kinds)."""
+    need, may = COLUMN_KEYS["c3d" if g["format"] == "c3d" else "text"]
+    for leg, spec in g["columns"].items():
+        missing, extra = [k for k in need if k not in spec], sorted(set(spec) - set(need) - set(may))
+        if missing or extra:
+            raise ConfigError(
+                f"config key {key}.columns.{leg}: keys {sorted(spec)} do not fit format {g['format']!r}; allowed: "
+                f"{list(need)} (required){f' and {list(may)}' if may else ''}"
+            )
+
+
 def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path, cache: RecordCheckCache | None = None) -> list[str]:
     """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
     body models and plausible body masses and heights, and every record of every group before any job runs (it
@@ -815,6 +831,7 @@ def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path, cache: Recor
         if isinstance(g["body"], str) and g["body"] not in bodies:
             raise _body_model_error(f"{key}.body", g["body"], bodies)
         _check_body(key, g["body"])
+        _check_column_keys(key, g)
         policy = {"on_bad_record": on_bad_record(g, rec["on_bad_record"])}
         notices += _check_recording_files(name, {**g, **policy}, base_dir, settings, cache)
     return notices
