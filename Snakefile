@@ -12,16 +12,33 @@ if not workflow.overwrite_configfiles:
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/simulate.smk"
-include: "workflow/rules/analysis.smk"
-include: "workflow/rules/figures.smk"
-include: "workflow/rules/fit.smk"
-include: "workflow/rules/replicates.smk"
-include: "workflow/rules/delay.smk"
-include: "workflow/rules/groups.smk"
+
+
+# the stages of the sections a study has (common.smk): the trial path, the paper's sets, the recordings
+if SIMULATION:
+
+    include: "workflow/rules/simulate.smk"
+
+
+if PAPER_STUDY:
+
+    include: "workflow/rules/analysis.smk"
+    include: "workflow/rules/figures.smk"
+    include: "workflow/rules/fit.smk"
+    include: "workflow/rules/replicates.smk"
+    include: "workflow/rules/delay.smk"
+    include: "workflow/rules/groups.smk"
+
+
 include: "workflow/rules/recordings.smk"
 include: "workflow/rules/reliability.smk"
-include: "workflow/rules/report.smk"  # after the stages whose report sections it reads
+
+
+if PAPER_STUDY:
+
+    include: "workflow/rules/report.smk"  # after the stages whose report sections it reads
+
+
 include: "workflow/rules/workarounds.smk"
 
 

@@ -4,12 +4,12 @@
 rule ip:
     input:
         trials=trial_files,
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     output:
-        bands="results/ip/{pset}/bands.parquet",
-        summary="results/ip/{pset}/summary.parquet",
+        bands="<results>/ip/{pset}/bands.parquet",
+        summary="<results>/ip/{pset}/summary.parquet",
     log:
-        "logs/ip/{pset}.log",
+        "<logs>/ip/{pset}.log",
     resources:
         mem_mb=3000,  # reads the set's trials at once
         runtime=20,
@@ -24,16 +24,16 @@ rule ip:
 
 rule tables:
     input:
-        summaries=expand("results/ip/{pset}/summary.parquet", pset=PSET_IDS),
+        summaries=expand("<results>/ip/{pset}/summary.parquet", pset=PSET_IDS),
         human=HUMAN_FILE,
     output:
-        summary_csv=report("results/tables/ip_summary.csv", caption="../report/ip_summary.rst", category="Tables"),
-        summary_parquet="results/tables/ip_summary.parquet",
+        summary_csv=report("<results>/tables/ip_summary.csv", caption="../report/ip_summary.rst", category="Tables"),
+        summary_parquet="<results>/tables/ip_summary.parquet",
         comparison=report(
-            "results/tables/human_comparison.csv", caption="../report/human_comparison.rst", category="Tables"
+            "<results>/tables/human_comparison.csv", caption="../report/human_comparison.rst", category="Tables"
         ),
     log:
-        "logs/tables.log",
+        "<logs>/tables.log",
     params:
         analysis=keys("analysis", "f_min f_max f_step"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
@@ -44,11 +44,11 @@ rule tables:
 
 rule closed_form:
     input:
-        gains=expand("results/gains/{pset}.json", pset=PSET_IDS),
+        gains=expand("<results>/gains/{pset}.json", pset=PSET_IDS),
     output:
-        "results/closed_form/ip_curves.parquet",
+        "<results>/closed_form/ip_curves.parquet",
     log:
-        "logs/closed_form.log",
+        "<logs>/closed_form.log",
     params:
         simulation=keys("simulation", "fs sigma2"),
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
@@ -60,9 +60,9 @@ rule closed_form:
 
 rule appendix1:
     output:
-        "results/appendix1/single_pendulum_ip.parquet",
+        "<results>/appendix1/single_pendulum_ip.parquet",
     log:
-        "logs/appendix1.log",
+        "<logs>/appendix1.log",
     params:
         appendix1=keys("appendix1"),
         simulation=keys("simulation", "fs duration base_seed angle_bound"),
@@ -77,12 +77,12 @@ rule appendix1:
 rule spectral:
     input:
         trials=trial_files,
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     output:
-        trials="results/ip/{pset}/spectral_trials.parquet",
-        summary="results/ip/{pset}/spectral.parquet",
+        trials="<results>/ip/{pset}/spectral_trials.parquet",
+        summary="<results>/ip/{pset}/spectral.parquet",
     log:
-        "logs/spectral/{pset}.log",
+        "<logs>/spectral/{pset}.log",
     resources:
         mem_mb=3000,  # as rule ip
         runtime=20,
@@ -102,14 +102,14 @@ if SPECTRAL:
 
     rule spectral_tables:
         input:
-            summaries=expand("results/ip/{pset}/spectral.parquet", pset=PSET_IDS),
+            summaries=expand("<results>/ip/{pset}/spectral.parquet", pset=PSET_IDS),
         output:
             csv=report(
-                "results/tables/spectral_summary.csv", caption="../report/spectral_summary.rst", category="Tables"
+                "<results>/tables/spectral_summary.csv", caption="../report/spectral_summary.rst", category="Tables"
             ),
-            parquet="results/tables/spectral_summary.parquet",
+            parquet="<results>/tables/spectral_summary.parquet",
         log:
-            "logs/spectral_tables.log",
+            "<logs>/spectral_tables.log",
         params:
             code=code("spectral_tables.py"),
         script:

@@ -48,18 +48,29 @@ def code(script):
     return script_code(Path(workflow.basedir) / "workflow/scripts" / script)
 
 
-HUMAN_GROUPS = config["human_data"]  # named groups (pipeline.config.human_groups)
-HUMAN_FILE = HUMAN_GROUPS[config["comparison"]["human_group"]]["file"]  # the paper's comparison curve
-SPECTRAL = bool(config["analysis"]["spectral"]["enabled"])
+# The study's sections: the paper's sets (sweeps and the sections they need), the recordings, or both; the stages
+# of an absent section are not defined (Snakefile).
+PAPER_STUDY = "sweeps" in config
+SIMULATION = "simulation" in config  # the trial path (rules/simulate.smk), with the controller section
+HUMAN_GROUPS = config.get("human_data", {})  # named groups (pipeline.config.human_groups)
+# the paper's comparison curve
+HUMAN_FILE = HUMAN_GROUPS[config["comparison"]["human_group"]]["file"] if PAPER_STUDY else None
+SPECTRAL = PAPER_STUDY and bool(config["analysis"]["spectral"]["enabled"])
 PSETS = STUDY.by_id()
 PSET_IDS = list(PSETS)
-N_TRIALS = int(config["simulation"]["trials"])
+N_TRIALS = int(config["simulation"]["trials"]) if SIMULATION else 0
 FORMATS = list(config["figures"]["formats"])
-FIT_BODIES = list(config["fit"]["body_models"])
+FIT_BODIES = list(config["fit"]["body_models"]) if PAPER_STUDY else []
 HUMAN_NAMES = list(HUMAN_GROUPS)
 RECORDINGS = config.get("recordings")  # optional section
 REC_GROUPS = RECORDINGS["groups"] if RECORDINGS else {}
 REC_NAMES = list(REC_GROUPS)
+
+
+def pathvar_path(path):
+    """``path`` with its path variables (``<results>``, ``<logs>``: config ``pathvars``) replaced, as Snakemake
+    replaces them in a rule's inputs and outputs: for a path a rule passes in its params."""
+    return workflow.pathvars.apply(path)
 
 
 def _fitted(kind, source, body_path, key=None, alpha=None):
@@ -77,21 +88,28 @@ def _recording_body(name):
 def _fitted_sets():
     return {
         **{
-            fitted_set_id("fit", b, k): _fitted("fit", f"results/fit/{b}/optimum.json", f"body_models.{b}", k)
+            fitted_set_id("fit", b, k): _fitted(
+                "fit", pathvar_path(f"<results>/fit/{b}/optimum.json"), f"body_models.{b}", k
+            )
             for b in FIT_BODIES
             for k in config["fit"]["confirm"]
         },
         **{
             fitted_set_id("group", g): _fitted(
-                "group", f"results/fit/groups/{g}/optimum.json", f"body_models.{HUMAN_GROUPS[g]['body_model']}"
+                "group",
+                pathvar_path(f"<results>/fit/groups/{g}/optimum.json"),
+                f"body_models.{HUMAN_GROUPS[g]['body_model']}",
             )
             for g in HUMAN_NAMES
         },
         **{
             fitted_set_id("recording", g): _fitted(
-                "recording", f"results/recordings/{g}/fit.csv", _recording_body(g), alpha=RECORDINGS["fit"]["alpha"]
+                "recording",
+                pathvar_path(f"<results>/recordings/{g}/fit.csv"),
+                _recording_body(g),
+                alpha=RECORDINGS["fit"]["alpha"],
             )
-            for g in REC_NAMES
+            for g in (REC_NAMES if SIMULATION else [])
         },
     }
 
@@ -151,12 +169,14 @@ def fit_body(wildcards):
 # The grid fits' optima of every fit.confirm key, simulated as fitted sets (two keys with the same optimum
 # simulate the same trials twice: docs/speed.md)
 CONFIRM_SETS = [
-    f"results/ip/{fitted_set_id('fit', b, k)}/summary.parquet" for b in FIT_BODIES for k in config["fit"]["confirm"]
+    f"<results>/ip/{fitted_set_id('fit', b, k)}/summary.parquet"
+    for b in FIT_BODIES
+    for k in (config["fit"]["confirm"] if PAPER_STUDY else [])
 ]
 
 
 def fitted_trial_files(pset):
-    return [f"results/sim/{pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
+    return [f"<results>/sim/{pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)]
 
 
 def trial_files(wildcards):
@@ -164,7 +184,7 @@ def trial_files(wildcards):
 
 
 def figure_files(name):
-    return [f"results/figures/{name}.{ext}" for ext in FORMATS]
+    return [f"<results>/figures/{name}.{ext}" for ext in FORMATS]
 
 
 # Markdown sections that other stages write for the reproduction report (groups.smk, delay.smk and
@@ -188,29 +208,33 @@ def group_body(name):
 
 
 def group_optimum_files(names):
-    return [f"results/fit/groups/{g}/optimum.json" for g in names]
+    return [f"<results>/fit/groups/{g}/optimum.json" for g in names]
 
 
 def group_confirm_files(names):
     """Per group, the summary of its fitted set (fitted/group-<group>): rule ip's summary.parquet (bpf_pca) or
     rule spectral's spectral.parquet (analysis.spectral.estimator), as the group's curve was made."""
     kinds = ["summary" if HUMAN_GROUPS[g]["estimator"] == "bpf_pca" else "spectral" for g in names]
-    return [f"results/ip/{fitted_set_id('group', g)}/{k}.parquet" for g, k in zip(names, kinds)]
+    return [f"<results>/ip/{fitted_set_id('group', g)}/{k}.parquet" for g, k in zip(names, kinds)]
 
 
 # True replicates (rules/replicates.smk): the configured sets under extra base seeds.
-REPLICATE_SEEDS = [int(s) for s in config["report"]["replicate_seeds"]]
+REPLICATE_SEEDS = [int(s) for s in config["report"]["replicate_seeds"]] if PAPER_STUDY else []
 
 
 def replicate_trial_files(wildcards):
     return [
-        f"results/replicates/seed={wildcards.seed}/sim/{wildcards.pset}/trial_{k:02d}.parquet" for k in range(N_TRIALS)
+        f"<results>/replicates/seed={wildcards.seed}/sim/{wildcards.pset}/trial_{k:02d}.parquet"
+        for k in range(N_TRIALS)
     ]
 
 
 def replicate_bands(wildcards=None):
     """{base seed: {set id: bands.parquet}} of every replicate run."""
-    return {s: {p: f"results/replicates/seed={s}/ip/{p}/bands.parquet" for p in PSET_IDS} for s in REPLICATE_SEEDS}
+    return {
+        s: {p: pathvar_path(f"<results>/replicates/seed={s}/ip/{p}/bands.parquet") for p in PSET_IDS}
+        for s in REPLICATE_SEEDS
+    }
 
 
 # Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).
@@ -240,10 +264,12 @@ def recording_body_spec(name):
 
 
 def recording_outputs(kind):
-    return [f"results/recordings/{g}/{kind}" for g in REC_NAMES]
+    return [f"<results>/recordings/{g}/{kind}" for g in REC_NAMES]
 
 
 def final_targets():
     """The default target's inputs: every output that the HTML report shows (flagged ``report()``), and with it
-    everything they are made from (the rules' inputs). Called after every rule is defined."""
-    return [str(f) for r in workflow.rules for f in r.output if is_flagged(f, "report") and not r.wildcard_names]
+    everything they are made from (the rules' inputs); without the paper's sets, whose reproduction report composes
+    the stages' report sections, the sections themselves. Called after every rule is defined."""
+    flagged = [str(f) for r in workflow.rules for f in r.output if is_flagged(f, "report") and not r.wildcard_names]
+    return flagged if PAPER_STUDY else [*flagged, *(pathvar_path(p) for p in REPORT_SECTIONS)]

@@ -15,11 +15,11 @@ if DELAY_STUDY:
         input:
             human=HUMAN_FILE,
         output:
-            cells="results/delay/closed_form.parquet",
-            curves="results/delay/closed_form_curves.parquet",
-            margins="results/tables/delay_margin.csv",
+            cells="<results>/delay/closed_form.parquet",
+            curves="<results>/delay/closed_form_curves.parquet",
+            margins="<results>/tables/delay_margin.csv",
         log:
-            "logs/delay/closed_form.log",
+            "<logs>/delay/closed_form.log",
         params:
             delay_study=keys("delay_study"),
             simulation=keys("simulation", "fs sigma2"),
@@ -36,17 +36,17 @@ if DELAY_STUDY:
     rule delay_effect:
         input:
             human=HUMAN_FILE,
-            cells="results/delay/closed_form.parquet",
-            curves="results/delay/closed_form_curves.parquet",
-            summaries=expand("results/ip/{pset}/summary.parquet", pset=DELAY_SIM_IDS),
+            cells="<results>/delay/closed_form.parquet",
+            curves="<results>/delay/closed_form_curves.parquet",
+            summaries=expand("<results>/ip/{pset}/summary.parquet", pset=DELAY_SIM_IDS),
         output:
             csv=report(
-                "results/tables/delay_effect.csv", caption="../report/delay_effect.rst", category="Beyond the paper"
+                "<results>/tables/delay_effect.csv", caption="../report/delay_effect.rst", category="Beyond the paper"
             ),
-            parquet="results/tables/delay_effect.parquet",
-            curves="results/delay/ip_curves.parquet",
+            parquet="<results>/tables/delay_effect.parquet",
+            curves="<results>/delay/ip_curves.parquet",
         log:
-            "logs/delay/effect.log",
+            "<logs>/delay/effect.log",
         params:
             analysis=keys("analysis", "f_min f_max f_step"),
             comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
@@ -58,12 +58,12 @@ if DELAY_STUDY:
 
     rule fig_delay:
         input:
-            table="results/tables/delay_effect.parquet",
-            curves="results/delay/ip_curves.parquet",
+            table="<results>/tables/delay_effect.parquet",
+            curves="<results>/delay/ip_curves.parquet",
         output:
             report(figure_files("delay_effect"), caption="../report/delay_figure.rst", category="Beyond the paper"),
         log:
-            "logs/delay/figure.log",
+            "<logs>/delay/figure.log",
         params:
             figures=keys("figures", "style"),
             code=code("delay_figure.py"),
@@ -72,15 +72,15 @@ if DELAY_STUDY:
 
     rule delay_report:
         input:
-            table="results/tables/delay_effect.parquet",
-            margins="results/tables/delay_margin.csv",
+            table="<results>/tables/delay_effect.parquet",
+            margins="<results>/tables/delay_margin.csv",
         output:
-            "results/report/delay.md",
+            "<results>/report/delay.md",
         log:
-            "logs/delay/report.log",
+            "<logs>/delay/report.log",
         params:
             code=code("delay_report.py"),
         script:
             "../scripts/delay_report.py"
 
-    REPORT_SECTIONS.append("results/report/delay.md")  # a section of results/report/reproduction.md
+    REPORT_SECTIONS.append("<results>/report/delay.md")  # a section of results/report/reproduction.md

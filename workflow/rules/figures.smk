@@ -3,14 +3,14 @@
 
 rule fig4:
     input:
-        summary="results/tables/ip_summary.parquet",
-        comparison="results/tables/human_comparison.csv",
-        curves="results/closed_form/ip_curves.parquet",
+        summary="<results>/tables/ip_summary.parquet",
+        comparison="<results>/tables/human_comparison.csv",
+        curves="<results>/closed_form/ip_curves.parquet",
         human=HUMAN_FILE,
     output:
         report(figure_files("fig4"), caption="../report/fig4.rst", category="Figures"),
     log:
-        "logs/fig4.log",
+        "<logs>/fig4.log",
     params:
         figures=keys("figures", "style best_fit body_model"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
@@ -21,13 +21,13 @@ rule fig4:
 
 rule fig5:
     input:
-        summary="results/tables/ip_summary.parquet",
-        comparison="results/tables/human_comparison.csv",
-        curves="results/closed_form/ip_curves.parquet",
+        summary="<results>/tables/ip_summary.parquet",
+        comparison="<results>/tables/human_comparison.csv",
+        curves="<results>/closed_form/ip_curves.parquet",
     output:
         report(figure_files("fig5"), caption="../report/fig5.rst", category="Figures"),
     log:
-        "logs/fig5.log",
+        "<logs>/fig5.log",
     params:
         figures=keys("figures", "style best_fit body_model"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
@@ -38,12 +38,12 @@ rule fig5:
 
 rule fig6:
     input:
-        curves="results/closed_form/ip_curves.parquet",
-        summary="results/tables/ip_summary.parquet",
+        curves="<results>/closed_form/ip_curves.parquet",
+        summary="<results>/tables/ip_summary.parquet",
     output:
         report(figure_files("fig6"), caption="../report/fig6.rst", category="Figures"),
     log:
-        "logs/fig6.log",
+        "<logs>/fig6.log",
     params:
         figures=keys("figures", "style best_fit body_model"),
         code=code("fig6.py"),
@@ -53,11 +53,11 @@ rule fig6:
 
 rule figA1:
     input:
-        table="results/appendix1/single_pendulum_ip.parquet",
+        table="<results>/appendix1/single_pendulum_ip.parquet",
     output:
         report(figure_files("figA1"), caption="../report/figA1.rst", category="Figures"),
     log:
-        "logs/figA1.log",
+        "<logs>/figA1.log",
     params:
         figures=keys("figures", "style"),
         code=code("figA1.py"),

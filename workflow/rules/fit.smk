@@ -5,10 +5,10 @@ rule fit_grid:
     input:
         human=HUMAN_FILE,
     output:
-        grid="results/fit/{body}/grid.parquet",
-        optimum="results/fit/{body}/optimum.json",
+        grid="<results>/fit/{body}/grid.parquet",
+        optimum="<results>/fit/{body}/optimum.json",
     log:
-        "logs/fit/{body}/grid.log",
+        "<logs>/fit/{body}/grid.log",
     params:
         fit=keys("fit", "alpha rmse_f_min scoring beta_ref refine beta sigma_r"),
         controller=keys("controller", "Q"),
@@ -26,9 +26,9 @@ rule sensitivity:
     input:
         human=HUMAN_FILE,
     output:
-        "results/fit/{body}/sensitivity.parquet",
+        "<results>/fit/{body}/sensitivity.parquet",
     log:
-        "logs/fit/{body}/sensitivity.log",
+        "<logs>/fit/{body}/sensitivity.log",
     params:
         fit=keys("fit", "alpha rmse_f_min scoring beta_ref refine sensitivity_rel refit_beta refit_sigma_r"),
         controller=keys("controller", "Q"),
@@ -44,12 +44,12 @@ rule sensitivity:
 
 rule fig_fit:
     input:
-        grid=expand("results/fit/{body}/grid.parquet", body=FIT_BODIES),
-        optimum=expand("results/fit/{body}/optimum.json", body=FIT_BODIES),
+        grid=expand("<results>/fit/{body}/grid.parquet", body=FIT_BODIES),
+        optimum=expand("<results>/fit/{body}/optimum.json", body=FIT_BODIES),
     output:
         report(figure_files("fit_grid"), caption="../report/fit_grid.rst", category="Beyond the paper"),
     log:
-        "logs/fig_fit.log",
+        "<logs>/fig_fit.log",
     params:
         comparison=keys("comparison", "low_window high_window"),
         code=code("fig_fit.py"),
@@ -59,11 +59,11 @@ rule fig_fit:
 
 rule fig_tornado:
     input:
-        sensitivity=expand("results/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
+        sensitivity=expand("<results>/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
     output:
         report(figure_files("tornado"), caption="../report/tornado.rst", category="Beyond the paper"),
     log:
-        "logs/fig_tornado.log",
+        "<logs>/fig_tornado.log",
     params:
         code=code("fig_tornado.py"),
     script:

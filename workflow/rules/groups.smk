@@ -15,10 +15,10 @@ rule group_fit:
     input:
         human=lambda w: HUMAN_GROUPS[w.group]["file"],
     output:
-        grid="results/fit/groups/{group}/grid.parquet",
-        optimum="results/fit/groups/{group}/optimum.json",
+        grid="<results>/fit/groups/{group}/grid.parquet",
+        optimum="<results>/fit/groups/{group}/optimum.json",
     log:
-        "logs/fit/groups/{group}.log",
+        "<logs>/fit/groups/{group}.log",
     wildcard_constraints:
         group=r"[A-Za-z0-9_\-]+",
     params:
@@ -43,10 +43,10 @@ rule group_fits:
         confirm=group_confirm_files(GROUP_NAMES),
         human=[HUMAN_GROUPS[g]["file"] for g in GROUP_NAMES],
     output:
-        table=report("results/tables/group_fits.csv", caption="../report/group_fits.rst", category="Beyond the paper"),
+        table=report("<results>/tables/group_fits.csv", caption="../report/group_fits.rst", category="Beyond the paper"),
         figures=report(figure_files("fig_groups"), caption="../report/fig_groups.rst", category="Beyond the paper"),
     log:
-        "logs/group_fits.log",
+        "<logs>/group_fits.log",
     params:
         figures=keys("figures", "style"),
         analysis=keys("analysis", "com_height"),
@@ -64,14 +64,14 @@ if SUBJECT_GROUPS:
             optimum=group_optimum_files(SUBJECT_GROUPS),
         output:
             fits=report(
-                "results/tables/subject_fits.csv", caption="../report/subject_fits.rst", category="Beyond the paper"
+                "<results>/tables/subject_fits.csv", caption="../report/subject_fits.rst", category="Beyond the paper"
             ),
-            tests="results/tables/subject_tests.csv",
+            tests="<results>/tables/subject_tests.csv",
             figures=report(
                 figure_files("fig_subjects"), caption="../report/fig_subjects.rst", category="Beyond the paper"
             ),
         log:
-            "logs/subject_fits.log",
+            "<logs>/subject_fits.log",
         params:
             fit=keys("fit", "alpha refine rmse_f_min scoring groups"),
             controller=keys("controller", "Q"),
@@ -92,17 +92,17 @@ if SUBJECT_GROUPS:
 
 rule estimator_bias:
     input:
-        trials=expand("results/sim/{pset}/trial_{k:02d}.parquet", pset=BIAS_SETS, k=range(N_TRIALS)),
-        gains=expand("results/gains/{pset}.json", pset=BIAS_SETS),
+        trials=expand("<results>/sim/{pset}/trial_{k:02d}.parquet", pset=BIAS_SETS, k=range(N_TRIALS)),
+        gains=expand("<results>/gains/{pset}.json", pset=BIAS_SETS),
     output:
         table=report(
-            "results/tables/estimator_bias.csv", caption="../report/estimator_bias.rst", category="Beyond the paper"
+            "<results>/tables/estimator_bias.csv", caption="../report/estimator_bias.rst", category="Beyond the paper"
         ),
         figures=report(
             figure_files("fig_estimator_bias"), caption="../report/fig_estimator_bias.rst", category="Beyond the paper"
         ),
     log:
-        "logs/estimator_bias.log",
+        "<logs>/estimator_bias.log",
     # --set-threads estimator_bias=N filters N bands at a time (the same result; under Snakemake's own executor
     # its BLAS then has N threads, which changes the closed forms' last digits)
     resources:
@@ -124,21 +124,21 @@ rule estimator_bias:
 rule groups_report:
     input:
         **(
-            {"subjects": "results/tables/subject_fits.csv", "tests": "results/tables/subject_tests.csv"}
+            {"subjects": "<results>/tables/subject_fits.csv", "tests": "<results>/tables/subject_tests.csv"}
             if SUBJECT_GROUPS
             else {}
         ),
-        fits="results/tables/group_fits.csv",
+        fits="<results>/tables/group_fits.csv",
         optimum=group_optimum_files(GROUP_NAMES[:1]),
-        bias="results/tables/estimator_bias.csv",
+        bias="<results>/tables/estimator_bias.csv",
     output:
-        "results/report/groups.md",
+        "<results>/report/groups.md",
     log:
-        "logs/groups_report.log",
+        "<logs>/groups_report.log",
     params:
         code=code("groups_report.py"),
     script:
         "../scripts/groups_report.py"
 
 
-REPORT_SECTIONS.append("results/report/groups.md")  # a section of results/report/reproduction.md
+REPORT_SECTIONS.append("<results>/report/groups.md")  # a section of results/report/reproduction.md

@@ -8,10 +8,10 @@ if RECORDINGS:
         input:
             lambda w: recording_files(w.group),
         output:
-            ip="results/recordings/{group}/ip_trials.parquet",
-            skipped="results/recordings/{group}/skipped.csv",
+            ip="<results>/recordings/{group}/ip_trials.parquet",
+            skipped="<results>/recordings/{group}/skipped.csv",
         log:
-            "logs/recordings/{group}/ip.log",
+            "<logs>/recordings/{group}/ip.log",
         wildcard_constraints:
             group=r"[A-Za-z0-9_\-]+",
         params:
@@ -23,13 +23,13 @@ if RECORDINGS:
 
     rule recording_fit:
         input:
-            ip="results/recordings/{group}/ip_trials.parquet",
+            ip="<results>/recordings/{group}/ip_trials.parquet",
         output:
-            fit="results/recordings/{group}/fit.csv",
-            subjects="results/recordings/{group}/subject_fits.csv",
-            curve="results/recordings/{group}/curve.parquet",
+            fit="<results>/recordings/{group}/fit.csv",
+            subjects="<results>/recordings/{group}/subject_fits.csv",
+            curve="<results>/recordings/{group}/curve.parquet",
         log:
-            "logs/recordings/{group}/fit.log",
+            "<logs>/recordings/{group}/fit.log",
         wildcard_constraints:
             group=r"[A-Za-z0-9_\-]+",
         params:
@@ -40,49 +40,52 @@ if RECORDINGS:
         script:
             "../scripts/recording_fit.py"
 
-    # The group's fitted set (fitted/recording-<group>: its fit's beta, sigma_r, omega, alpha = recordings.fit.alpha, the
-    # group's body) simulated through the trial path (rules gains_fitted, simulate) and analysed with the recordings'
-    # estimator: the simulated confirmation of the fitted closed form.
-    rule recording_sim:
-        input:
-            trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
-            gains=lambda w: f"results/gains/{fitted_set_id('recording', w.group)}.json",
-        output:
-            "results/recordings/{group}/simulated.parquet",
-        log:
-            "logs/recordings/{group}/simulated.log",
-        wildcard_constraints:
-            group=r"[A-Za-z0-9_\-]+",
-        params:
-            recordings=keys("recordings", "estimator"),
-            body=lambda w: recording_body(w.group),
-            body_spec=lambda w: recording_body_spec(w.group),
-            simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
-            code=code("recording_sim.py"),
-        script:
-            "../scripts/recording_sim.py"
+    if SIMULATION:
+
+        # The group's fitted set (fitted/recording-<group>: its fit's beta, sigma_r, omega, alpha =
+        # recordings.fit.alpha, the group's body) simulated through the trial path (rules gains_fitted, simulate) and
+        # analysed with the recordings' estimator: the simulated confirmation of the fitted closed form (a study with
+        # config simulation).
+        rule recording_sim:
+            input:
+                trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
+                gains=lambda w: f"<results>/gains/{fitted_set_id('recording', w.group)}.json",
+            output:
+                "<results>/recordings/{group}/simulated.parquet",
+            log:
+                "<logs>/recordings/{group}/simulated.log",
+            wildcard_constraints:
+                group=r"[A-Za-z0-9_\-]+",
+            params:
+                recordings=keys("recordings", "estimator"),
+                body=lambda w: recording_body(w.group),
+                body_spec=lambda w: recording_body_spec(w.group),
+                simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
+                code=code("recording_sim.py"),
+            script:
+                "../scripts/recording_sim.py"
 
     rule poststroke_tables:
         input:
             ip=recording_outputs("ip_trials.parquet"),
             fits=recording_outputs("fit.csv"),
             subjects=recording_outputs("subject_fits.csv"),
-            simulated=recording_outputs("simulated.parquet"),
+            simulated=recording_outputs("simulated.parquet") if SIMULATION else [],
             skipped=recording_outputs("skipped.csv"),
         output:
             ip=report(
-                "results/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"
+                "<results>/tables/recording_ip.csv", caption="../report/recording_ip.rst", category="Beyond the paper"
             ),
             fits=report(
-                "results/tables/poststroke_fits.csv",
+                "<results>/tables/poststroke_fits.csv",
                 caption="../report/poststroke_fits.rst",
                 category="Beyond the paper",
             ),
-            subjects="results/tables/poststroke_subject_fits.csv",
-            comparisons="results/tables/poststroke_comparisons.csv",
-            skipped="results/tables/recording_skipped.csv",
+            subjects="<results>/tables/poststroke_subject_fits.csv",
+            comparisons="<results>/tables/poststroke_comparisons.csv",
+            skipped="<results>/tables/recording_skipped.csv",
         log:
-            "logs/recordings/tables.log",
+            "<logs>/recordings/tables.log",
         params:
             recordings=keys("recordings", "comparison"),
             names=REC_NAMES,
@@ -92,15 +95,15 @@ if RECORDINGS:
 
     rule fig_poststroke:
         input:
-            ip="results/tables/recording_ip.csv",
-            fits="results/tables/poststroke_fits.csv",
-            subjects="results/tables/poststroke_subject_fits.csv",
+            ip="<results>/tables/recording_ip.csv",
+            fits="<results>/tables/poststroke_fits.csv",
+            subjects="<results>/tables/poststroke_subject_fits.csv",
             curves=recording_outputs("curve.parquet"),
-            simulated=recording_outputs("simulated.parquet"),
+            simulated=recording_outputs("simulated.parquet") if SIMULATION else [],
         output:
             report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
         log:
-            "logs/recordings/figure.log",
+            "<logs>/recordings/figure.log",
         params:
             figures=keys("figures", "style"),
             code=code("fig_poststroke.py"),
@@ -109,14 +112,14 @@ if RECORDINGS:
 
     rule poststroke_report:
         input:
-            fits="results/tables/poststroke_fits.csv",
-            subjects="results/tables/poststroke_subject_fits.csv",
-            comparisons="results/tables/poststroke_comparisons.csv",
-            skipped="results/tables/recording_skipped.csv",
+            fits="<results>/tables/poststroke_fits.csv",
+            subjects="<results>/tables/poststroke_subject_fits.csv",
+            comparisons="<results>/tables/poststroke_comparisons.csv",
+            skipped="<results>/tables/recording_skipped.csv",
         output:
-            "results/report/poststroke.md",
+            "<results>/report/poststroke.md",
         log:
-            "logs/recordings/report.log",
+            "<logs>/recordings/report.log",
         params:
             recordings=keys("recordings", "comparison.confidence"),
             sources=keys("recordings.groups", [f"{g}.source" for g in REC_NAMES]),
@@ -124,4 +127,4 @@ if RECORDINGS:
         script:
             "../scripts/poststroke_report.py"
 
-    REPORT_SECTIONS.append("results/report/poststroke.md")  # a section of results/report/reproduction.md
+    REPORT_SECTIONS.append("<results>/report/poststroke.md")  # a section of results/report/reproduction.md

@@ -7,12 +7,12 @@ RELIABILITY = RECORDINGS["reliability"] if RECORDINGS and RECORDINGS["reliabilit
 
 if RELIABILITY:
     REL_GROUP = RELIABILITY["group"]
-    REL_DIR = f"results/recordings/{REL_GROUP}"
+    REL_DIR = f"<results>/recordings/{REL_GROUP}"
     # what the tables and the report read of recordings.reliability (not the group: theirs is in the tables)
     REL_KEYS = (
         "reliability.trial_lengths reliability.n_boot reliability.seed reliability.confidence reliability.targets"
     )
-    REL_TABLES = ["results/tables/reliability.csv", "results/tables/reliability_curve.csv"]
+    REL_TABLES = ["<results>/tables/reliability.csv", "<results>/tables/reliability_curve.csv"]
     # the legs of the records' curves (dipbalance.pipeline.recordings.leg_signals): the group's, or their sum; one
     # fit job per leg, so that the fits, the longest step, share the cores
     REL_LEGS = ["sum"] if RECORDINGS["estimator"]["legs"] == "sum" else list(REC_GROUPS[REL_GROUP]["columns"])
@@ -24,7 +24,7 @@ if RELIABILITY:
             curves=f"{REL_DIR}/reliability_curves.parquet",
             sway=f"{REL_DIR}/reliability_sway.parquet",
         log:
-            f"logs/recordings/{REL_GROUP}/reliability_records.log",
+            f"<logs>/recordings/{REL_GROUP}/reliability_records.log",
         params:
             recordings=keys("recordings", "estimator on_bad_record reliability.group reliability.trial_lengths"),
             group=recording_spec(REL_GROUP),
@@ -38,7 +38,7 @@ if RELIABILITY:
         output:
             f"{REL_DIR}/reliability_fits/{{leg}}.parquet",
         log:
-            f"logs/recordings/{REL_GROUP}/reliability_fits/{{leg}}.log",
+            f"<logs>/recordings/{REL_GROUP}/reliability_fits/{{leg}}.log",
         wildcard_constraints:
             leg="|".join(re.escape(leg) for leg in REL_LEGS),
         params:
@@ -57,9 +57,9 @@ if RELIABILITY:
         output:
             bands=report(REL_TABLES[0], caption="../report/reliability.rst", category="Beyond the paper"),
             curve=report(REL_TABLES[1], caption="../report/reliability_curve.rst", category="Beyond the paper"),
-            measures="results/tables/reliability_measures.csv",
+            measures="<results>/tables/reliability_measures.csv",
         log:
-            "logs/recordings/reliability_tables.log",
+            "<logs>/recordings/reliability_tables.log",
         params:
             recordings=keys("recordings", REL_KEYS),
             code=code("reliability_tables.py"),
@@ -68,15 +68,15 @@ if RELIABILITY:
 
     rule fig_reliability:
         input:
-            bands="results/tables/reliability.csv",
-            curve="results/tables/reliability_curve.csv",
-            measures="results/tables/reliability_measures.csv",
+            bands="<results>/tables/reliability.csv",
+            curve="<results>/tables/reliability_curve.csv",
+            measures="<results>/tables/reliability_measures.csv",
         output:
             report(
                 figure_files("fig_reliability"), caption="../report/fig_reliability.rst", category="Beyond the paper"
             ),
         log:
-            "logs/recordings/reliability_figure.log",
+            "<logs>/recordings/reliability_figure.log",
         params:
             figures=keys("figures", "style"),
             recordings=keys("recordings", "reliability.targets"),
@@ -86,13 +86,13 @@ if RELIABILITY:
 
     rule reliability_report:
         input:
-            bands="results/tables/reliability.csv",
-            curve="results/tables/reliability_curve.csv",
-            measures="results/tables/reliability_measures.csv",
+            bands="<results>/tables/reliability.csv",
+            curve="<results>/tables/reliability_curve.csv",
+            measures="<results>/tables/reliability_measures.csv",
         output:
-            "results/report/reliability.md",
+            "<results>/report/reliability.md",
         log:
-            "logs/recordings/reliability_report.log",
+            "<logs>/recordings/reliability_report.log",
         params:
             recordings=keys("recordings", REL_KEYS),
             source=keys(f"recordings.groups.{REL_GROUP}", "source"),
@@ -100,4 +100,4 @@ if RELIABILITY:
         script:
             "../scripts/reliability_report.py"
 
-    REPORT_SECTIONS.append("results/report/reliability.md")  # a section of results/report/reproduction.md
+    REPORT_SECTIONS.append("<results>/report/reliability.md")  # a section of results/report/reproduction.md

@@ -10,11 +10,11 @@ wildcard_constraints:
 # as rule simulate, with the base seed of the path (its params hold no simulation.base_seed)
 rule simulate_replicate:
     input:
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     output:
-        trial="results/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
+        trial="<results>/replicates/seed={seed}/sim/{pset}/trial_{trial}.parquet",
     log:
-        "logs/replicates/seed={seed}/simulate/{pset}/trial_{trial}.log",
+        "<logs>/replicates/seed={seed}/simulate/{pset}/trial_{trial}.log",
     resources:
         mem_mb=400,
         runtime=5,
@@ -29,11 +29,11 @@ rule simulate_replicate:
 use rule ip as ip_replicate with:
     input:
         trials=replicate_trial_files,
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     output:
-        bands="results/replicates/seed={seed}/ip/{pset}/bands.parquet",
-        summary="results/replicates/seed={seed}/ip/{pset}/summary.parquet",
+        bands="<results>/replicates/seed={seed}/ip/{pset}/bands.parquet",
+        summary="<results>/replicates/seed={seed}/ip/{pset}/summary.parquet",
     log:
-        "logs/replicates/seed={seed}/ip/{pset}.log",
+        "<logs>/replicates/seed={seed}/ip/{pset}.log",
     params:
         simulation=lambda w: {"base_seed": int(w.seed)},

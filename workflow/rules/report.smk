@@ -4,23 +4,23 @@
 
 rule reproduction:
     input:
-        comparison="results/tables/human_comparison.csv",
-        summary="results/tables/ip_summary.parquet",
-        bands=expand("results/ip/{pset}/bands.parquet", pset=PSET_IDS),
-        curves="results/closed_form/ip_curves.parquet",
-        appendix1="results/appendix1/single_pendulum_ip.parquet",
+        comparison="<results>/tables/human_comparison.csv",
+        summary="<results>/tables/ip_summary.parquet",
+        bands=expand("<results>/ip/{pset}/bands.parquet", pset=PSET_IDS),
+        curves="<results>/closed_form/ip_curves.parquet",
+        appendix1="<results>/appendix1/single_pendulum_ip.parquet",
         human=HUMAN_FILE,
-        optima=expand("results/fit/{body}/optimum.json", body=FIT_BODIES),
-        sensitivity=expand("results/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
+        optima=expand("<results>/fit/{body}/optimum.json", body=FIT_BODIES),
+        sensitivity=expand("<results>/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
         confirm=CONFIRM_SETS,
         replicates=[f for runs in replicate_bands().values() for f in runs.values()],
         extra_md=REPORT_SECTIONS,
     output:
-        report=report("results/report/reproduction.md", caption="../report/reproduction.rst", category="Reproduction"),
-        claims="results/tables/claims.csv",
-        replicates="results/tables/replicates.csv",
+        report=report("<results>/report/reproduction.md", caption="../report/reproduction.rst", category="Reproduction"),
+        claims="<results>/tables/claims.csv",
+        replicates="<results>/tables/replicates.csv",
     log:
-        "logs/reproduction.log",
+        "<logs>/reproduction.log",
     params:
         analysis=keys("analysis", "f_min f_max f_step outlier_sd"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),

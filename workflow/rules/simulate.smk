@@ -3,9 +3,9 @@
 
 rule gains:
     output:
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     log:
-        "logs/gains/{pset}.log",
+        "<logs>/gains/{pset}.log",
     wildcard_constraints:
         pset=PSET_PATTERN,
     resources:
@@ -27,9 +27,9 @@ rule gains_fitted:
     input:
         source=lambda w: FITTED[w.pset]["source"],
     output:
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     log:
-        "logs/gains/{pset}.log",
+        "<logs>/gains/{pset}.log",
     wildcard_constraints:
         pset=FITTED_PATTERN,
     resources:
@@ -48,11 +48,11 @@ rule gains_fitted:
 # params.simulation holds what one trial depends on (not `trials`: raising it must not rerun the trials there)
 rule simulate:
     input:
-        gains="results/gains/{pset}.json",
+        gains="<results>/gains/{pset}.json",
     output:
-        trial="results/sim/{pset}/trial_{trial}.parquet",
+        trial="<results>/sim/{pset}/trial_{trial}.parquet",
     log:
-        "logs/simulate/{pset}/trial_{trial}.log",
+        "<logs>/simulate/{pset}/trial_{trial}.log",
     resources:
         mem_mb=400,
         runtime=5,

@@ -2,7 +2,15 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Study definition of the Shiozawa et al. (2021) reproduction (documented in config/README.md)
 type: object
 additionalProperties: false
-required: [body_models, simulation, controller, analysis, comparison, human_data, sweeps, closed_form, figures, appendix1, fit]
+# a study of the paper's sets (sweeps, with every section they need), of recordings alone, or both
+anyOf:
+  - required: [sweeps]
+  - required: [recordings]
+dependentRequired:
+  sweeps: [body_models, simulation, controller, analysis, comparison, human_data, closed_form, figures, appendix1, fit]
+  simulation: [controller]
+if: {required: [sweeps]}
+then: {properties: {figures: {required: [body_model, best_fit]}}}
 
 $defs:
   posnum: {type: number, exclusiveMinimum: 0}
@@ -279,10 +287,20 @@ properties:
         minItems: 3
         maxItems: 3
         items: {type: number, exclusiveMinimum: 0}
-  figures:
+  pathvars:
+    description: >-
+      Snakemake's path variables: the folder of the study's outputs (<results>, Snakemake's default results) and of
+      its jobs' logs (<logs>, default logs)
     type: object
     additionalProperties: false
-    required: [body_model, best_fit, formats]
+    properties:
+      results: {type: string, minLength: 1}
+      logs: {type: string, minLength: 1}
+  figures:
+    description: "the figures (body_model and best_fit: required in a study of the paper's sets)"
+    type: object
+    additionalProperties: false
+    default: {}
     properties:
       body_model: {type: string}
       best_fit:
@@ -297,6 +315,7 @@ properties:
         type: array
         minItems: 1
         items: {enum: [png, pdf, svg]}
+        default: [png, pdf]
   appendix1:
     type: object
     additionalProperties: false

@@ -456,6 +456,17 @@ def schema_error_message(err) -> str:
             f"config key {key}: missing required key{'s' if len(missing) != 1 else ''} "
             f"{', '.join(_quote(k) for k in missing)}"
         )
+    if err.validator == "dependentRequired":  # a section the paper's sets need (sweeps present), as "required"
+        inst = err.instance if isinstance(err.instance, Mapping) else {}
+        need = (d for k, deps in err.validator_value.items() if k in inst for d in deps if d not in inst)
+        missing = list(dict.fromkeys(need))
+        return (
+            f"config key {key}: missing required key{'s' if len(missing) != 1 else ''} "
+            f"{', '.join(_quote(k) for k in missing)}"
+        )
+    if err.validator == "anyOf" and err.context and all(e.validator == "required" for e in err.context):
+        keys = [k for e in err.context for k in e.validator_value]
+        return f"config key {key}: missing required key {' or '.join(_quote(k) for k in keys)} (a study needs one)"
     if err.validator in ("oneOf", "anyOf"):
         inner = _branch_errors(err) if err.context else None
         if inner:
@@ -666,7 +677,9 @@ def _no_closed_form(key: str, estimator: str, what: str) -> ConfigError:
 def _check_closed_forms(config: Mapping) -> None:
     """The estimators the workflow compares with their closed form have one (:data:`NO_CLOSED_FORM`):
     ``analysis.spectral.estimator`` (rule estimator_bias) and ``recordings.estimator.estimator`` (the fits)."""
-    keys = [("analysis.spectral.estimator", config["analysis"]["spectral"]["estimator"], "rule estimator_bias")]
+    keys = []
+    if "analysis" in config:
+        keys.append(("analysis.spectral.estimator", config["analysis"]["spectral"]["estimator"], "rule estimator_bias"))
     if config.get("recordings"):
         est = config["recordings"]["estimator"]["estimator"]
         keys.append(("recordings.estimator.estimator", est, "every recording group's fit"))
@@ -846,6 +859,31 @@ def check_reliability(rec: Mapping, base_dir: Path) -> None:
         )
 
 
+def _check_paper(config: dict, base_dir: Path) -> tuple[list, np.ndarray]:
+    """The sections of the paper's study (present together with ``sweeps``): band layout, comparison windows, body
+    models named, fit grids, replicate seeds, feedback delays, the sets and the human-data files; returns the sets
+    and the band centres. ``config`` gets the inherited fit grids and the checked human groups."""
+    centers = _check_bands(config["simulation"], config["analysis"])
+    _check_windows(config["comparison"], centers)
+    bodies = config["body_models"]
+    for key in ("figures.body_model", "appendix1.body_model"):
+        sect, sub = key.split(".")
+        if config[sect][sub] not in bodies:
+            raise _body_model_error(key, config[sect][sub], bodies)
+    for i, b in enumerate(config["fit"]["body_models"]):
+        if b not in bodies:
+            raise _body_model_error(f"fit.body_models[{i}]", b, bodies)
+    _inherit_grids(config)
+    _check_fit_grids(config["fit"])
+    _check_fit_grids(config["fit"]["groups"], "fit.groups")
+    _check_report(config)
+    _check_feedback(config)
+    psets = expand_sweeps(config["sweeps"], bodies)
+    _check_closed_forms(config)
+    config["human_data"] = human_groups(config, base_dir, centers)
+    return psets, centers
+
+
 def check_config(config: Mapping, schema_path, base_dir=".", record_cache: RecordCheckCache | None = None) -> Study:
     """Validate ``config`` and return the :class:`Study` it defines.
 
@@ -877,26 +915,11 @@ def check_config(config: Mapping, schema_path, base_dir=".", record_cache: Recor
     if errors:
         raise ConfigError(schema_error_message(_select(errors)))
 
-    centers = _check_bands(config["simulation"], config["analysis"])
-    _check_windows(config["comparison"], centers)
-    bodies = config["body_models"]
-    for key in ("figures.body_model", "appendix1.body_model"):
-        sect, sub = key.split(".")
-        if config[sect][sub] not in bodies:
-            raise _body_model_error(key, config[sect][sub], bodies)
-    for i, b in enumerate(config["fit"]["body_models"]):
-        if b not in bodies:
-            raise _body_model_error(f"fit.body_models[{i}]", b, bodies)
-    _inherit_grids(config)
-    _check_fit_grids(config["fit"])
-    _check_fit_grids(config["fit"]["groups"], "fit.groups")
-    _check_report(config)
-    _check_feedback(config)
-    psets = expand_sweeps(config["sweeps"], bodies)
-    _check_closed_forms(config)
-    config["human_data"] = human_groups(config, Path(base_dir), centers)
+    psets, centers = _check_paper(config, Path(base_dir)) if "sweeps" in config else ([], [])
+    if "sweeps" not in config:
+        _check_closed_forms(config)
     notices = []
     if config.get("recordings"):
-        notices = check_recordings(config["recordings"], config["body_models"], Path(base_dir), record_cache)
+        notices = check_recordings(config["recordings"], config.get("body_models", {}), Path(base_dir), record_cache)
         check_reliability(config["recordings"], Path(base_dir))
     return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config, notices=tuple(notices))
