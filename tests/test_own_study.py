@@ -4,20 +4,27 @@ paper's study, plans only the recordings stages, and writes under its own folder
 from __future__ import annotations
 
 import shutil
+import statistics
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 import yaml
 from workflow_helpers import ROOT, copy_project, dry_run_jobs, snakemake
 
 from dipbalance.core.errors import ConfigError
+from dipbalance.core.recordings import group_curve
+from dipbalance.fit.poststroke import group_mean_sd
 from dipbalance.pipeline.config import check_config
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 EXAMPLE = ROOT / "config/examples/my_recordings.yaml"
 OWN_DIR = "studies/my_recordings"
 #: the rules of a recordings study without config simulation (workflow/rules/recordings.smk)
-OWN_RULES = {"recording_ip", "recording_fit", "poststroke_tables", "fig_poststroke", "poststroke_report", "all"}
+OWN_RULES = {
+    *("recording_ip", "recording_fit", "poststroke_tables", "fig_poststroke", "fig_records", "poststroke_report", "all")
+}
 
 
 def _load(path):
@@ -83,3 +90,51 @@ def test_the_own_study_runs_alone_in_its_own_folder(tmp_path):
     ):
         assert (own / "results" / f).is_file(), f
     assert (own / "logs/recordings/tables.log").is_file()
+    ip = pd.read_csv(own / "results/tables/recording_ip.csv")
+    curve = pd.read_csv(own / "results/tables/recording_curve.csv")
+    for (g, fk), d in ip.groupby(["group", "f_hz"]):
+        got = curve[(curve["group"] == g) & (curve["f_hz"] == fk)].iloc[0]
+        for col, suffix in (("ip_ratio", ""), ("ip_m", "_m")):
+            mean, sd, n = _three_sd_curve(list(d[col]))
+            assert got["n"] == n and got[f"mean{suffix}"] == pytest.approx(mean, rel=1e-12)
+            assert got[f"sd{suffix}"] == pytest.approx(sd, rel=1e-12)
+    # the IP height: the ratio times the CoM height, recordings.estimator.com_height_factor x the person's height
+    heights = {"Stroke 3": 1.525, "Control 4": 1.6}
+    com = 0.56 * ip["subject"].map(heights)
+    np.testing.assert_allclose(ip["ip_m"], ip["ip_ratio"] * com, rtol=1e-12)
+
+
+def _three_sd_curve(values):
+    """Independently of the library: per frequency, leave out once the values outside mean +/- 3 SD (ddof 1),
+    then the mean, SD (ddof 1) and count of the rest."""
+    m, s = statistics.mean(values), statistics.stdev(values)
+    kept = [v for v in values if m - 3 * s <= v <= m + 3 * s]
+    return statistics.mean(kept), statistics.stdev(kept), len(kept)
+
+
+def test_the_group_curve_table_is_the_mean_and_sd_after_the_3_sd_rule():
+    """20 leg-records near 1 and one at 40 per band, their IP heights at a CoM height of 0.9 m: the curve
+    (ratio and metres) is that of the 20, as an independent computation of the rule says."""
+    rng = np.random.default_rng(29)
+    f = [1.0, 2.0, 3.0]
+    ratio = np.vstack([rng.normal(1.0, 0.1, (20, 3)), [40.0, 40.0, 40.0]])
+    excluded = group_curve(ratio).excluded  # as rule recording_ip marks them
+    rows = [
+        dict(group="g", record=f"r{i}", leg="l", f_hz=fk, ip_ratio=ratio[i, k], ip_m=0.9 * ratio[i, k])
+        | dict(excluded=bool(excluded[i, k]), masked=False)
+        for i in range(ratio.shape[0])
+        for k, fk in enumerate(f)
+    ]
+    curve = group_mean_sd(pd.DataFrame(rows))
+    for k, fk in enumerate(f):
+        mean, sd, n = _three_sd_curve(list(ratio[:, k]))
+        assert n == 20
+        got = curve[curve["f_hz"] == fk].iloc[0]
+        # a mean and SD of 20 values near 1: a few ulps of rounding apart
+        assert (
+            got["n"] == n
+            and got["mean"] == pytest.approx(mean, rel=1e-12)
+            and got["sd"] == pytest.approx(sd, rel=1e-12)
+        )
+        m_mean, m_sd, _ = _three_sd_curve(list(0.9 * ratio[:, k]))
+        assert got["mean_m"] == pytest.approx(m_mean, rel=1e-12) and got["sd_m"] == pytest.approx(m_sd, rel=1e-12)

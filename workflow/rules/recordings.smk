@@ -84,6 +84,7 @@ if RECORDINGS:
             subjects="<results>/tables/poststroke_subject_fits.csv",
             comparisons="<results>/tables/poststroke_comparisons.csv",
             skipped="<results>/tables/recording_skipped.csv",
+            curve="<results>/tables/recording_curve.csv",
         log:
             "<logs>/recordings/tables.log",
         params:
@@ -109,6 +110,20 @@ if RECORDINGS:
             code=code("fig_poststroke.py"),
         script:
             "../scripts/fig_poststroke.py"
+
+    rule fig_records:
+        input:
+            ip="<results>/tables/recording_ip.csv",
+            curve="<results>/tables/recording_curve.csv",
+        output:
+            report(figure_files("fig_records"), caption="../report/fig_records.rst", category="Beyond the paper"),
+        log:
+            "<logs>/recordings/records_figure.log",
+        params:
+            figures=keys("figures", "style"),
+            code=code("fig_records.py"),
+        script:
+            "../scripts/fig_records.py"
 
     rule poststroke_report:
         input:

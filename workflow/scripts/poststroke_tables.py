@@ -6,7 +6,7 @@ from dipbalance.pipeline.poststroke import poststroke_tables
 
 p, i, o = snakemake.params, snakemake.input, snakemake.output
 with job_log(snakemake):
-    out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons", "skipped")}
+    out = {k: o.get(k) for k in ("ip", "fits", "subjects", "comparisons", "skipped", "curve")}
     poststroke_tables(
         p.names,
         list(i.ip),

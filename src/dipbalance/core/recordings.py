@@ -174,12 +174,15 @@ class RecordIP:
         The definition's goodness of fit (NaN for ``cpsd_sdratio``).
     masked : ndarray of bool
         Goodness of fit below ``min_gof`` (all False without a threshold).
+    ip_m : ndarray
+        The IP height itself (m), of which ``ip_ratio`` is the ratio.
     """
 
     f: np.ndarray
     ip_ratio: np.ndarray
     gof: np.ndarray
     masked: np.ndarray
+    ip_m: np.ndarray
 
 
 def record_ips(
@@ -200,7 +203,8 @@ def record_ips(
     for name in estimators:
         f, M = matrices["bpf" if name in BAND_PASS else "cpsd"]
         fit = ip_fit(name, M)
-        out[name] = RecordIP(f, fit.ip / com, fit.gof, low_fit(fit.gof, settings.min_gof))
+        ip = np.asarray(fit.ip, float)
+        out[name] = RecordIP(f, ip / com, fit.gof, low_fit(fit.gof, settings.min_gof), ip)
     return out
 
 

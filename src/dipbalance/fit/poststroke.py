@@ -19,9 +19,13 @@ __all__ = ["group_mean_sd", "simulated_mean_ci", "with_simulated_rmse", "compari
 
 def group_mean_sd(ip_trials: pd.DataFrame) -> pd.DataFrame:
     """Per group and frequency: mean and SD (``ddof = 1``) of the leg-records the 3-SD rule keeps, and their
-    number (the group curve of :func:`dipbalance.core.recordings.group_curve`)."""
+    number (the group curve of :func:`dipbalance.core.recordings.group_curve`); with an ``ip_m`` column, the mean
+    and SD of the IP height in metres too (``mean_m``, ``sd_m``)."""
     kept = ip_trials[~ip_trials["excluded"].astype(bool)]
-    out = kept.groupby(["group", "f_hz"], sort=False)["ip_ratio"].agg(mean="mean", sd="std", n="count")
+    by = kept.groupby(["group", "f_hz"], sort=False)
+    out = by["ip_ratio"].agg(mean="mean", sd="std", n="count")
+    if "ip_m" in kept:
+        out = out.join(by["ip_m"].agg(mean_m="mean", sd_m="std"))
     return out.reset_index()
 
 

@@ -1,6 +1,7 @@
-"""The post-stroke study's aggregate stages (rules ``poststroke_tables``, ``fig_poststroke``,
-``poststroke_report``): the study tables of every recording group, the comparisons of the per-subject
-parameters between groups, the figure and the report section (its text: :mod:`dipbalance.report.poststroke`).
+"""The recording groups' aggregate stages (rules ``poststroke_tables``, ``fig_poststroke``, ``fig_records``,
+``poststroke_report``): the study tables of every recording group (with each group's mean +/- SD curve), the
+comparisons of the per-subject parameters between groups, the figures and the report section (its text:
+:mod:`dipbalance.report.poststroke`).
 
 The per-group stages (each group's ``ip_trials.parquet``, its group and subject fits and the fitted
 closed form) are :mod:`dipbalance.pipeline.recordings`; the statistics are :mod:`dipbalance.fit.poststroke`.
@@ -14,7 +15,7 @@ import pandas as pd
 
 from ..fit.poststroke import comparisons, group_mean_sd, simulated_mean_ci, with_simulated_rmse
 from ..io import atomic_path, read_table, write_table
-from ..plots.recordings import plot_poststroke
+from ..plots.recordings import plot_poststroke, plot_records
 from ..plots.style import save_figure
 from ..report.poststroke import poststroke_markdown
 from .recordings import SKIPPED_COLUMNS
@@ -22,6 +23,7 @@ from .recordings import SKIPPED_COLUMNS
 __all__ = [
     "poststroke_tables",
     "poststroke_figure",
+    "records_figure",
     "write_poststroke_report",
 ]
 
@@ -40,7 +42,8 @@ def poststroke_tables(
     concatenated into ``out["ip"]``, ``out["fits"]`` (with :func:`with_simulated_rmse` of the groups'
     ``simulated.parquet`` in ``simulated_paths``), ``out["subjects"]``, the records each group left out
     (``skipped.csv`` in ``skipped_paths``) into ``out["skipped"]``, and :func:`comparisons` into
-    ``out["comparisons"]`` (CSV)."""
+    ``out["comparisons"]`` (CSV); with ``out["curve"]``, each group's mean +/- SD curve after the 3-SD rule
+    (:func:`group_mean_sd`, ratio and metres)."""
     tables = {
         "ip": pd.concat([read_table(p) for p in ip_paths], ignore_index=True),
         "fits": pd.concat([read_table(p) for p in fit_paths], ignore_index=True),
@@ -55,6 +58,8 @@ def poststroke_tables(
         if not set(t["group"]) <= set(names):
             raise ValueError(f"poststroke tables: groups {sorted(set(t['group']))}, expected {list(names)}")
     tables["comparisons"] = comparisons(tables["subjects"], cmp)
+    if "curve" in out:
+        tables["curve"] = group_mean_sd(tables["ip"])
     for key, t in tables.items():
         write_table(t, out[key])
     return tables
@@ -84,6 +89,12 @@ def poststroke_figure(
 
 
 # ============================================================================ report
+def records_figure(ip_csv, curve_csv, figures: Mapping, outputs) -> None:
+    """Rule ``fig_records``: :func:`~dipbalance.plots.recordings.plot_records` of ``recording_ip.csv`` and
+    ``recording_curve.csv``."""
+    save_figure(plot_records(read_table(ip_csv), read_table(curve_csv), figures), outputs)
+
+
 def write_poststroke_report(
     fits_csv, subjects_csv, comparisons_csv, skipped_csv, sources: Mapping, cmp: Mapping, out
 ) -> str:

@@ -47,7 +47,8 @@ __all__ = [
 ]
 
 #: Columns of ``ip_trials.parquet`` (one row per leg-record and band): the estimator (one of the six definitions
-#: of :mod:`dipbalance.core.definitions`), its IP ratio and goodness of fit, ``masked`` (goodness of fit below
+#: of :mod:`dipbalance.core.definitions`), its IP ratio, the IP height (``ip_m``, m) and goodness of fit, ``masked``
+#: (goodness of fit below
 #: ``recordings.estimator.min_gof``) and ``excluded`` (masked, or outside the group curve's 3-SD rule).
 IP_COLUMNS = [
     "group",
@@ -58,6 +59,7 @@ IP_COLUMNS = [
     "estimator",
     "f_hz",
     "ip_ratio",
+    "ip_m",
     "gof",
     "masked",
     "excluded",
@@ -134,8 +136,8 @@ def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) 
         rec = Path(e.path).stem
         rows += [
             dict(group=group, record=rec, subject=e.subject, trial=e.trial, leg=leg, f_hz=float(fk), ip_ratio=float(v))
-            | dict(gof=float(q), masked=bool(m))
-            for fk, v, q, m in zip(r.f, r.ip_ratio, r.gof, r.masked)
+            | dict(ip_m=float(h), gof=float(q), masked=bool(m))
+            for fk, v, h, q, m in zip(r.f, r.ip_ratio, r.ip_m, r.gof, r.masked)
         ]
     return rows, curves
 

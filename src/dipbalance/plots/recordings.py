@@ -1,10 +1,11 @@
-"""Figure of the post-stroke study (beyond the paper): :func:`plot_poststroke`.
+"""Figures of the recording groups (beyond the paper): :func:`plot_poststroke` and :func:`plot_records`.
 
 Panel a: each recording group's mean IP ratio ± SD across its kept leg-records (the 3-SD rule) with the
 fitted closed form of the cross-weighted controller and, where given, its simulated confirmation (the
 fitted set's trials through the recordings' estimator: mean ± 95 % CI); panels b-d: the per-subject
 beta, sigma_r and omega of each group, with the group fit (black bar) and its bootstrap interval over subjects
-(black line) marked, as the legend below them says. Data in, :class:`matplotlib.figure.Figure` out
+(black line) marked, as the legend below them says. :func:`plot_records`: one panel per group, each leg-record's
+curve and the group mean ± SD (the 3-SD rule) over them. Data in, :class:`matplotlib.figure.Figure` out
 (:mod:`dipbalance.pipeline.poststroke` reads and writes).
 """
 
@@ -22,7 +23,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from ..formatting import format_number
 from .style import FREQ_LABEL, IP_LABEL, light_grid, new_figure, rc_params, style
 
-__all__ = ["plot_poststroke", "PARAM_LABELS"]
+__all__ = ["plot_poststroke", "plot_records", "PARAM_LABELS"]
 
 #: Axis labels of the three fitted parameters.
 PARAM_LABELS = {"beta": "β", "sigma_r": "$σ_r$", "omega": "ω"}
@@ -140,4 +141,55 @@ def plot_poststroke(
             Line2D([], [], color="0.5", marker="o", ls="none", ms=3, label="one subject's fit"),
         ]
         fig.legend(handles=keys, loc="outside lower right", ncol=3, frameon=False)
+    return fig
+
+
+def _records_panel(ax, ip: pd.DataFrame, curve: pd.DataFrame, st: Mapping, color: str) -> None:
+    """One group: each leg-record's curve (thin, its masked values left out), the values the 3-SD rule excludes
+    (open circles), and the group mean ± SD (thick line, band)."""
+    for _, r in ip.groupby(["record", "leg"], sort=False):
+        r = r.sort_values("f_hz")
+        ax.plot(r["f_hz"], r["ip_ratio"].where(~r["masked"].astype(bool)), color="0.55", lw=0.6, zorder=2)
+    out = ip[ip["excluded"].astype(bool) & ~ip["masked"].astype(bool)]
+    ax.plot(out["f_hz"], out["ip_ratio"], ls="none", marker="o", mfc="none", mec="0.3", ms=st["marker_size"])
+    c = curve.sort_values("f_hz")
+    ax.fill_between(c["f_hz"], c["mean"] - c["sd"], c["mean"] + c["sd"], color=color, alpha=0.25, lw=0, zorder=3)
+    ax.plot(c["f_hz"], c["mean"], color=color, lw=1.6, zorder=4)
+    ax.axhline(1.0, color="0.3", ls="--", lw=0.9, zorder=1)
+    ax.set_xlabel(FREQ_LABEL)
+    light_grid(ax)
+
+
+def plot_records(ip: pd.DataFrame, curve: pd.DataFrame, figures):
+    """Each recording group's leg-records and its mean ± SD curve, a panel per group (module docstring).
+
+    Parameters
+    ----------
+    ip : DataFrame
+        ``group, record, leg, f_hz, ip_ratio, masked, excluded``: every leg-record's curve (``recording_ip.csv``).
+    curve : DataFrame
+        ``group, f_hz, mean, sd, n``: each group's curve after the 3-SD rule (``recording_curve.csv``).
+    figures : mapping or None
+        The config's ``figures`` section (its ``style``).
+    """
+    st = style(figures)
+    w, h = st["panel_size"]
+    groups = list(dict.fromkeys(ip["group"].astype(str)))
+    fig = new_figure(w * len(groups), h * 1.2, st["dpi"])
+    with rc_context(rc_params(st["font_size"])):
+        axes = fig.subplots(1, len(groups), sharey=True, squeeze=False)[0]
+        for i, (g, ax) in enumerate(zip(groups, axes)):
+            rows = ip[ip["group"].astype(str) == g]
+            n = rows.groupby(["record", "leg"]).ngroups
+            _records_panel(
+                ax, rows, curve[curve["group"].astype(str) == g], st, st["body_colors"][i % len(st["body_colors"])]
+            )
+            ax.set_title(f"{'abcdefghijklmnopqrstuvwxyz'[i % 26]}  {g}: {n} leg-record{'s' if n != 1 else ''}")
+        axes[0].set_ylabel(IP_LABEL)
+        keys = [
+            Line2D([], [], color="0.55", lw=0.6, label="one leg-record"),
+            Line2D([], [], color="0.3", marker="o", mfc="none", ls="none", label="excluded by the 3-SD rule"),
+            Line2D([], [], color="k", lw=1.6, label="group mean ± SD (band)"),
+        ]
+        fig.legend(handles=keys, loc="outside lower center", ncol=3, frameon=False)
     return fig
