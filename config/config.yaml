@@ -173,6 +173,7 @@ delay_study:
 # each subject's curve, and the comparisons (results/tables/poststroke_*.csv, results/figures/fig_poststroke.*,
 # results/report/poststroke.md). The estimator and fit settings below are the source's (also the schema defaults).
 recordings:
+  poststroke: true            # the post-stroke study's groups: its wording in the report section
   on_bad_record: error        # a bad record stops the run before any job | skip: left out, listed
   estimator:
     estimator: bpf_geom       # the source's cov / var of each band-passed record | bpf_pca | cpsd_geom | cpsd_pca | cpsd_sdratio

@@ -90,6 +90,11 @@ def test_the_own_study_runs_alone_in_its_own_folder(tmp_path):
     ):
         assert (own / "results" / f).is_file(), f
     assert (own / "logs/recordings/tables.log").is_file()
+    report = (own / "results/report/poststroke.md").read_text()
+    assert report.startswith("# Balance from force-plate recordings\n")
+    assert "the groups stroke, control" in report and "post-stroke" not in report.lower()
+    # the heights-only group's mass: 22 kg/m^2 x (1.6 m)^2 = 56.32 kg, said in the report
+    assert "index of 22 kg/m²" in report and "control (56.3 kg)" in report
     ip = pd.read_csv(own / "results/tables/recording_ip.csv")
     curve = pd.read_csv(own / "results/tables/recording_curve.csv")
     for (g, fk), d in ip.groupby(["group", "f_hz"]):
@@ -138,3 +143,20 @@ def test_the_group_curve_table_is_the_mean_and_sd_after_the_3_sd_rule():
         )
         m_mean, m_sd, _ = _three_sd_curve(list(0.9 * ratio[:, k]))
         assert got["mean_m"] == pytest.approx(m_mean, rel=1e-12) and got["sd_m"] == pytest.approx(m_sd, rel=1e-12)
+
+
+def test_a_heights_only_group_gets_the_mass_of_the_stated_index():
+    cfg = _load(EXAMPLE)
+    cfg["recordings"]["mass_bmi"] = 25.0
+    study = check_config(cfg, SCHEMA, ROOT)
+    body = study.config["recordings"]["groups"]["control"]["body"]
+    assert body == {"height_m": 1.6, "mass_kg": pytest.approx(25.0 * 1.6**2, rel=1e-15)}
+    assert study.masses_from_height == {"control": body["mass_kg"]}
+    assert study.config["recordings"]["groups"]["stroke"]["body"] == {"mass_kg": 80.0, "height_m": 1.525}
+
+
+def test_a_heights_only_mass_is_checked_like_a_given_one():
+    cfg = _load(EXAMPLE)
+    cfg["recordings"]["mass_bmi"] = 200.0  # 512 kg at 1.6 m
+    with pytest.raises(ConfigError, match=r"^config key recordings\.groups\.control\.body\.mass_kg: value 512"):
+        check_config(cfg, SCHEMA, ROOT)

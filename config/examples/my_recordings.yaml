@@ -37,5 +37,5 @@ recordings:
       columns:
         dominant: {fap: "dominant Fap (N)", fvert: "dominant Fvert (N)", cop: "dominant CPap (m)"}
         non-dominant: {fap: "non-dominant Fap (N)", fvert: "non-dominant Fvert (N)", cop: "non-dominant CPap (m)"}
-      body: {mass_kg: 70.0, height_m: 1.6}
+      body: {height_m: 1.6}   # heights only: the mass of recordings.mass_bmi (22 kg/m2) x 1.6^2 m2 = 56.3 kg
       source: "tests/data/recordings/Control 4 trial 0.txt"

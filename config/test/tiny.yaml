@@ -67,6 +67,7 @@ delay_study:
   simulate: margins
   refit: {beta: [0.2, 0.3, 1.0], sigma_r: [0.5, 0.9, 1.5]}
 recordings:
+  poststroke: true
   on_bad_record: error
   estimator:
     estimator: bpf_geom

@@ -136,8 +136,9 @@ if RECORDINGS:
         log:
             "<logs>/recordings/report.log",
         params:
-            recordings=keys("recordings", "comparison.confidence"),
+            recordings=keys("recordings", "comparison.confidence poststroke mass_bmi"),
             sources=keys("recordings.groups", [f"{g}.source" for g in REC_NAMES]),
+            masses=STUDY.masses_from_height,  # the groups' masses taken from their heights (recordings.mass_bmi)
             code=code("poststroke_report.py"),
         script:
             "../scripts/poststroke_report.py"

@@ -128,11 +128,12 @@ $defs:
               not: {anyOf: [{required: [fap]}, {required: [fvert]}, {required: [cop]}]}
       body:
         description: "the group's body: {mass_kg, height_m} (mean mass and height; de Leva 1996 lumped parameters,
-          CoM height recordings.estimator.com_height_factor x height_m) or a body_models name (its upright CoM height)"
+          CoM height recordings.estimator.com_height_factor x height_m; without mass_kg, the mass of
+          recordings.mass_bmi x height_m^2) or a body_models name (its upright CoM height)"
         oneOf:
           - type: object
             additionalProperties: false
-            required: [mass_kg, height_m]
+            required: [height_m]
             properties:
               mass_kg: {$ref: "#/$defs/posnum"}
               height_m: {$ref: "#/$defs/posnum"}
@@ -472,6 +473,17 @@ properties:
     additionalProperties: false
     required: [groups]
     properties:
+      poststroke:
+        type: boolean
+        default: false
+        description: "true: the groups are the post-stroke study's (its wording in the report section); false: the
+          section names the groups and their sources only"
+      mass_bmi:
+        type: number
+        exclusiveMinimum: 0
+        default: 22.0
+        description: "the body-mass index (kg/m^2) of a group body given by its height alone: mass_kg = mass_bmi x
+          height_m^2 (22: about the middle of the WHO normal range, 18.5-25)"
       on_bad_record:
         enum: [error, skip]
         default: error

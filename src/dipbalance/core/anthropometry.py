@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from .model import BodyParams, body_from_config
 
 __all__ = [
+    "mass_from_height",
     "Segment",
     "DE_LEVA_STATURE_MM",
     "SHOULDER_ABOVE_HIP_MM",
@@ -100,6 +101,12 @@ def _part(seg: Segment, count: int, mass: float, scale: float, z_proximal: float
     m = count * seg.mass_fraction * mass
     length = seg.length_mm * scale
     return m, z_proximal - seg.com_fraction * length, m * (seg.gyration_fraction * length) ** 2
+
+
+def mass_from_height(height_m: float, bmi: float) -> float:
+    """The body mass (kg) of a person of ``height_m`` (m) with the body-mass index ``bmi`` (kg/m^2): mass =
+    bmi x height^2, the definition of the index (Quetelet), for a group whose masses were not recorded."""
+    return float(bmi) * float(height_m) ** 2
 
 
 def body_from_anthropometry(

@@ -27,6 +27,7 @@ import jsonschema
 import numpy as np
 import yaml
 
+from ..core.anthropometry import mass_from_height
 from ..core.bands import BAND_PASS, NO_CLOSED_FORM, RecordingSettings, SpectralSettings, band_centers, window_mask
 from ..core.errors import ConfigError, RecordingError
 from ..core.study import PSet, expand_sweeps
@@ -50,6 +51,7 @@ __all__ = [
     "Study",
     "check_config",
     "check_recordings",
+    "fill_masses",
     "check_reliability",
     "load_schema",
     "normalise_config",
@@ -80,6 +82,9 @@ class Study:
         integer), integral floats in integer-only keys made ``int``, and every
         omitted optional key that has a schema ``default`` filled in (the whole
         ``report`` section, for instance). The input config is never modified.
+    masses_from_height : dict
+        ``{group: mass_kg}`` of the recording groups whose body gave a height alone, the mass filled in
+        (:func:`fill_masses`).
     notices : tuple of str
         What the check left out and says so, one line each: recordings skipped (``on_bad_record: skip``) and
         files a recordings glob matched that are not records.
@@ -89,6 +94,7 @@ class Study:
     centers: tuple[float, ...]
     config: dict = field(default_factory=dict, compare=False, repr=False)
     notices: tuple[str, ...] = field(default=(), compare=False)
+    masses_from_height: dict = field(default_factory=dict, compare=False)
 
     def by_id(self) -> dict[str, PSet]:
         return {p.id: p for p in self.psets}
@@ -795,6 +801,17 @@ def _check_body(key: str, body) -> None:
                 raise ConfigError(f"config key {key}.body.{name}: value {show_value(body[name])} {why}")
 
 
+def fill_masses(rec: dict) -> dict[str, float]:
+    """A recording group's body given by its height alone gets the mass of ``recordings.mass_bmi``
+    (:func:`~dipbalance.core.anthropometry.mass_from_height`), in place; returns ``{group: mass_kg}`` of those."""
+    filled = {}
+    for name, g in rec["groups"].items():
+        body = g["body"]
+        if isinstance(body, dict) and "mass_kg" not in body:
+            body["mass_kg"] = filled[name] = mass_from_height(body["height_m"], rec["mass_bmi"])
+    return filled
+
+
 def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path, cache: RecordCheckCache | None = None) -> list[str]:
     """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
     body models and plausible body masses and heights, and every record of every group before any job runs (it
@@ -918,8 +935,9 @@ def check_config(config: Mapping, schema_path, base_dir=".", record_cache: Recor
     psets, centers = _check_paper(config, Path(base_dir)) if "sweeps" in config else ([], [])
     if "sweeps" not in config:
         _check_closed_forms(config)
-    notices = []
+    notices, masses = [], {}
     if config.get("recordings"):
+        masses = fill_masses(config["recordings"])
         notices = check_recordings(config["recordings"], config.get("body_models", {}), Path(base_dir), record_cache)
         check_reliability(config["recordings"], Path(base_dir))
-    return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config, notices=tuple(notices))
+    return Study(tuple(psets), tuple(float(c) for c in centers), config, tuple(notices), masses)

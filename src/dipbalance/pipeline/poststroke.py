@@ -96,13 +96,17 @@ def records_figure(ip_csv, curve_csv, figures: Mapping, outputs) -> None:
 
 
 def write_poststroke_report(
-    fits_csv, subjects_csv, comparisons_csv, skipped_csv, sources: Mapping, cmp: Mapping, out
+    fits_csv, subjects_csv, comparisons_csv, skipped_csv, sources: Mapping, recordings: Mapping, out, masses=None
 ) -> str:
     """Rule ``poststroke_report``: :func:`dipbalance.report.poststroke.poststroke_markdown` of the tables (the
-    records left out: ``skipped_csv``) -> ``results/report/poststroke.md``."""
+    records left out: ``skipped_csv``) -> ``results/report/poststroke.md``; ``recordings`` holds the config's
+    ``comparison.confidence``, ``poststroke`` and ``mass_bmi``, ``masses`` the groups' masses taken from their
+    heights (``{group: kg}``)."""
     cmp_table = pd.read_csv(comparisons_csv) if _has_rows(comparisons_csv) else pd.DataFrame()
     fits, subjects, skipped = (read_table(p) for p in (fits_csv, subjects_csv, skipped_csv))
-    text = poststroke_markdown(fits, subjects, cmp_table, sources, cmp["confidence"], skipped)
+    about = {"poststroke": recordings["poststroke"], "mass_bmi": recordings["mass_bmi"], "masses_from_height": masses}
+    level = recordings["comparison"]["confidence"]
+    text = poststroke_markdown(fits, subjects, cmp_table, sources, level, skipped, about)
     with atomic_path(out) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

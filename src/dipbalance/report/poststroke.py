@@ -1,4 +1,5 @@
-"""Section "Post-stroke balance from force-plate recordings" (``results/report/poststroke.md``): the study
+"""Section "Post-stroke balance from force-plate recordings" (``results/report/poststroke.md``; for groups of one's
+own "Balance from force-plate recordings"): the study
 tables (``poststroke_fits.csv``, ``poststroke_subject_fits.csv``, ``poststroke_comparisons.csv``,
 ``recording_skipped.csv``) in, Markdown out; no files. The prose is ``templates/poststroke.md``."""
 
@@ -11,7 +12,7 @@ import pandas as pd
 from ..fit.recordings import PARAMS
 from ..formatting import NOT_AVAILABLE as NA
 from .markdown import Section
-from .sections import POSTSTROKE
+from .sections import POSTSTROKE, RECORDINGS
 from .templates import fill
 
 __all__ = ["poststroke_markdown"]
@@ -89,15 +90,32 @@ def _skipped_lines(skipped: pd.DataFrame | None) -> list[str]:
     return [*lines, ""]
 
 
-def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float, skipped=None) -> str:
-    """The section "Post-stroke balance from force-plate recordings" as Markdown (first line its ``#`` title):
-    ``sources`` maps each group to its source, ``level`` is the comparisons' confidence, ``skipped`` the records
-    left out (``recording_skipped.csv``; a subsection listing them if there are any)."""
+def _masses_lines(about: Mapping) -> list[str]:
+    """The groups whose masses were taken from their heights (``recordings.mass_bmi``), if any."""
+    masses = about.get("masses_from_height") or {}
+    if not masses:
+        return []
+    groups = ", ".join(f"{g} ({NA(m, '.3g')} kg)" for g, m in masses.items())
+    return [fill("poststroke", "masses", bmi=NA(about["mass_bmi"], ".3g"), groups=groups), ""]
+
+
+def poststroke_markdown(
+    fits, subjects, cmp: pd.DataFrame, sources: Mapping, level: float, skipped=None, about: Mapping | None = None
+) -> str:
+    """The section on the recording groups as Markdown (first line its ``#`` title): ``sources`` maps each group
+    to its source, ``level`` is the comparisons' confidence, ``skipped`` the records left out
+    (``recording_skipped.csv``; a subsection listing them if there are any). ``about``: ``poststroke`` (the
+    post-stroke study's title and wording, else "Balance from force-plate recordings" naming the groups; None:
+    the post-stroke study's), ``masses_from_height`` (``{group: kg}``) and ``mass_bmi``, said when there are any."""
+    about = {"poststroke": True} if about is None else about
+    own = not about["poststroke"]
+    intro = fill("poststroke", "intro_own", groups=", ".join(sources)) if own else fill("poststroke", "intro")
     lines = [
-        fill("poststroke", "intro"),
+        intro,
         "",
         *[f"- {g}: {src}" for g, src in sources.items()],
         "",
+        *_masses_lines(about),
         "### Group fits",
         "",
         *_fit_table(fits),
@@ -110,8 +128,8 @@ def poststroke_markdown(fits, subjects, cmp: pd.DataFrame, sources: Mapping, lev
     if len(cmp):
         lines += ["### Comparisons of the per-subject parameters", "", *_comparison_lines(cmp, level), ""]
     lines += _skipped_lines(skipped)
-    title, heading = POSTSTROKE
+    title, heading = RECORDINGS if own else POSTSTROKE
     names = dict.fromkeys(fits["estimator"].astype(str)) if "estimator" in fits else ["of `recordings.estimator`"]
     estimator = ", ".join(names)
-    lines += [fill("poststroke", "caveats", estimator=estimator), ""]
+    lines += [fill("poststroke", "caveats_own" if own else "caveats", estimator=estimator), ""]
     return Section(title, "\n".join(lines), heading).markdown()

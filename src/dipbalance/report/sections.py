@@ -11,12 +11,14 @@ from __future__ import annotations
 
 from .markdown import Section
 
-__all__ = ["GROUPS", "DELAY", "POSTSTROKE", "RELIABILITY", "STAGE_SECTIONS", "section_from_markdown"]
+__all__ = ["GROUPS", "DELAY", "POSTSTROKE", "RECORDINGS", "RELIABILITY", "STAGE_SECTIONS", "section_from_markdown"]
 
 #: (title, heading level of the section's own file) of each section.
 GROUPS = ("Younger and older adults", 1)
 DELAY = ("Beyond the paper: neural transmission delay and sensory noise", 2)
 POSTSTROKE = ("Post-stroke balance from force-plate recordings", 1)
+#: the same section's title for recording groups of one's own (config recordings.poststroke false)
+RECORDINGS = ("Balance from force-plate recordings", 1)
 RELIABILITY = ("Test-retest reliability of the intersection point", 1)
 #: ``{name: (title, level)}``; a section's name is its file's (``results/report/<name>.md``).
 STAGE_SECTIONS = {"groups": GROUPS, "delay": DELAY, "poststroke": POSTSTROKE, "reliability": RELIABILITY}
@@ -34,6 +36,8 @@ def section_from_markdown(name: str, text: str) -> Section:
     if name not in STAGE_SECTIONS:
         raise ValueError(f"report section {name!r}: not one of {sorted(STAGE_SECTIONS)}")
     title, level = STAGE_SECTIONS[name]
+    if name == "poststroke" and text.startswith(Section(RECORDINGS[0], "", level).heading() + "\n"):
+        title = RECORDINGS[0]
     head = Section(title, "", level).heading() + "\n"
     if not text.startswith(head):
         raise ValueError(f"report section {name!r}: the text does not start with {head.strip()!r}")
