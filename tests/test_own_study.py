@@ -63,11 +63,12 @@ def test_the_figures_of_the_papers_study_still_need_its_best_fit():
 
 @pytest.mark.workflow
 def test_the_own_study_runs_alone_in_its_own_folder(tmp_path):
-    """A copy of the project with the example config: the dry run plans only the recordings stages (no set of the
+    """A copy of the project with the example config alone: the dry run plans only the recordings stages (no set of the
     paper, no trial), the run writes under studies/my_recordings/ only, and the default study's results (here a
     file standing for them) and logs are left as they were."""
     work = copy_project(tmp_path / "proj")
     shutil.copytree(ROOT / "tests/data/recordings", work / "tests/data/recordings")
+    (work / "config/config.yaml").unlink()  # the default study's config is not needed
     default = work / "results/tables/poststroke_fits.csv"
     default.parent.mkdir(parents=True)
     default.write_text("the default study's table\n")
