@@ -17,6 +17,8 @@ from dipbalance.core.errors import ConfigError
 from dipbalance.core.recordings import group_curve
 from dipbalance.fit.poststroke import group_mean_sd
 from dipbalance.pipeline.config import check_config
+from dipbalance.report.poststroke import poststroke_markdown
+from dipbalance.report.sections import section_from_markdown
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 EXAMPLE = ROOT / "config/examples/my_recordings.yaml"
@@ -161,3 +163,31 @@ def test_a_heights_only_mass_is_checked_like_a_given_one():
     cfg["recordings"]["mass_bmi"] = 200.0  # 512 kg at 1.6 m
     with pytest.raises(ConfigError, match=r"^config key recordings\.groups\.control\.body\.mass_kg: value 512"):
         check_config(cfg, SCHEMA, ROOT)
+
+
+def _fit_tables():
+    fits = pd.DataFrame(
+        [
+            dict(group=g, n_subjects=1, n_records=2, estimator="bpf_geom", rmse=0.1, at_bound="")
+            | {f"{p}{s}": 0.5 for p in ("beta", "sigma_r", "omega") for s in ("", "_lo", "_hi")}
+            for g in ("mine", "theirs")
+        ]
+    )
+    subjects = pd.DataFrame(
+        [dict(group=g, subject="s", beta=0.5, sigma_r=0.5, omega=0.0, at_bound="") for g in ("mine", "theirs")]
+    )
+    return fits, subjects
+
+
+def test_the_sections_wording_names_the_users_groups_and_keeps_the_post_stroke_one_for_its_groups():
+    fits, subjects = _fit_tables()
+    sources = {"mine": "my lab", "theirs": "their lab"}
+    own = poststroke_markdown(fits, subjects, pd.DataFrame(), sources, 0.95, None, {"poststroke": False})
+    assert own.startswith("# Balance from force-plate recordings\n")
+    assert "the groups mine, theirs" in own and "- mine: my lab" in own and "post-stroke" not in own.lower()
+    assert "body-mass index" not in own  # no mass was taken from a height
+    assert section_from_markdown("poststroke", own).title == "Balance from force-plate recordings"
+    paper = poststroke_markdown(fits, subjects, pd.DataFrame(), sources, 0.95, None, {"poststroke": True})
+    assert paper.startswith("# Post-stroke balance from force-plate recordings\n")
+    assert "the post-stroke study of Shiozawa" in paper
+    assert paper == poststroke_markdown(fits, subjects, pd.DataFrame(), sources, 0.95)
