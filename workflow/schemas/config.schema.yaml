@@ -2,7 +2,15 @@ $schema: "https://json-schema.org/draft/2020-12/schema"
 description: Study definition of the Shiozawa et al. (2021) reproduction (documented in config/README.md)
 type: object
 additionalProperties: false
-required: [body_models, simulation, controller, analysis, comparison, human_data, sweeps, closed_form, figures, appendix1, fit]
+# a study of the paper's sets (sweeps, with every section they need), of recordings alone, or both
+anyOf:
+  - required: [sweeps]
+  - required: [recordings]
+dependentRequired:
+  sweeps: [body_models, simulation, controller, analysis, comparison, human_data, closed_form, figures, appendix1, fit]
+  simulation: [controller]
+if: {required: [sweeps]}
+then: {properties: {figures: {required: [body_model, best_fit]}}}
 
 $defs:
   posnum: {type: number, exclusiveMinimum: 0}
@@ -120,11 +128,12 @@ $defs:
               not: {anyOf: [{required: [fap]}, {required: [fvert]}, {required: [cop]}]}
       body:
         description: "the group's body: {mass_kg, height_m} (mean mass and height; de Leva 1996 lumped parameters,
-          CoM height recordings.estimator.com_height_factor x height_m) or a body_models name (its upright CoM height)"
+          CoM height recordings.estimator.com_height_factor x height_m; without mass_kg, the mass of
+          recordings.mass_bmi x height_m^2) or a body_models name (its upright CoM height)"
         oneOf:
           - type: object
             additionalProperties: false
-            required: [mass_kg, height_m]
+            required: [height_m]
             properties:
               mass_kg: {$ref: "#/$defs/posnum"}
               height_m: {$ref: "#/$defs/posnum"}
@@ -279,10 +288,20 @@ properties:
         minItems: 3
         maxItems: 3
         items: {type: number, exclusiveMinimum: 0}
-  figures:
+  pathvars:
+    description: >-
+      Snakemake's path variables: the folder of the study's outputs (<results>, Snakemake's default results) and of
+      its jobs' logs (<logs>, default logs)
     type: object
     additionalProperties: false
-    required: [body_model, best_fit, formats]
+    properties:
+      results: {type: string, minLength: 1}
+      logs: {type: string, minLength: 1}
+  figures:
+    description: "the figures (body_model and best_fit: required in a study of the paper's sets)"
+    type: object
+    additionalProperties: false
+    default: {}
     properties:
       body_model: {type: string}
       best_fit:
@@ -297,6 +316,7 @@ properties:
         type: array
         minItems: 1
         items: {enum: [png, pdf, svg]}
+        default: [png, pdf]
   appendix1:
     type: object
     additionalProperties: false
@@ -453,6 +473,17 @@ properties:
     additionalProperties: false
     required: [groups]
     properties:
+      poststroke:
+        type: boolean
+        default: false
+        description: "true: the groups are the post-stroke study's (its wording in the report section); false: the
+          section names the groups and their sources only"
+      mass_bmi:
+        type: number
+        exclusiveMinimum: 0
+        default: 22.0
+        description: "the body-mass index (kg/m^2) of a group body given by its height alone: mass_kg = mass_bmi x
+          height_m^2 (22: about the middle of the WHO normal range, 18.5-25)"
       on_bad_record:
         enum: [error, skip]
         default: error

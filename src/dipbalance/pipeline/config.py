@@ -27,6 +27,7 @@ import jsonschema
 import numpy as np
 import yaml
 
+from ..core.anthropometry import mass_from_height
 from ..core.bands import BAND_PASS, NO_CLOSED_FORM, RecordingSettings, SpectralSettings, band_centers, window_mask
 from ..core.errors import ConfigError, RecordingError
 from ..core.study import PSet, expand_sweeps
@@ -50,6 +51,7 @@ __all__ = [
     "Study",
     "check_config",
     "check_recordings",
+    "fill_masses",
     "check_reliability",
     "load_schema",
     "normalise_config",
@@ -80,6 +82,9 @@ class Study:
         integer), integral floats in integer-only keys made ``int``, and every
         omitted optional key that has a schema ``default`` filled in (the whole
         ``report`` section, for instance). The input config is never modified.
+    masses_from_height : dict
+        ``{group: mass_kg}`` of the recording groups whose body gave a height alone, the mass filled in
+        (:func:`fill_masses`).
     notices : tuple of str
         What the check left out and says so, one line each: recordings skipped (``on_bad_record: skip``) and
         files a recordings glob matched that are not records.
@@ -89,6 +94,7 @@ class Study:
     centers: tuple[float, ...]
     config: dict = field(default_factory=dict, compare=False, repr=False)
     notices: tuple[str, ...] = field(default=(), compare=False)
+    masses_from_height: dict = field(default_factory=dict, compare=False)
 
     def by_id(self) -> dict[str, PSet]:
         return {p.id: p for p in self.psets}
@@ -456,6 +462,17 @@ def schema_error_message(err) -> str:
             f"config key {key}: missing required key{'s' if len(missing) != 1 else ''} "
             f"{', '.join(_quote(k) for k in missing)}"
         )
+    if err.validator == "dependentRequired":  # a section the paper's sets need (sweeps present), as "required"
+        inst = err.instance if isinstance(err.instance, Mapping) else {}
+        need = (d for k, deps in err.validator_value.items() if k in inst for d in deps if d not in inst)
+        missing = list(dict.fromkeys(need))
+        return (
+            f"config key {key}: missing required key{'s' if len(missing) != 1 else ''} "
+            f"{', '.join(_quote(k) for k in missing)}"
+        )
+    if err.validator == "anyOf" and err.context and all(e.validator == "required" for e in err.context):
+        keys = [k for e in err.context for k in e.validator_value]
+        return f"config key {key}: missing required key {' or '.join(_quote(k) for k in keys)} (a study needs one)"
     if err.validator in ("oneOf", "anyOf"):
         inner = _branch_errors(err) if err.context else None
         if inner:
@@ -666,7 +683,9 @@ def _no_closed_form(key: str, estimator: str, what: str) -> ConfigError:
 def _check_closed_forms(config: Mapping) -> None:
     """The estimators the workflow compares with their closed form have one (:data:`NO_CLOSED_FORM`):
     ``analysis.spectral.estimator`` (rule estimator_bias) and ``recordings.estimator.estimator`` (the fits)."""
-    keys = [("analysis.spectral.estimator", config["analysis"]["spectral"]["estimator"], "rule estimator_bias")]
+    keys = []
+    if "analysis" in config:
+        keys.append(("analysis.spectral.estimator", config["analysis"]["spectral"]["estimator"], "rule estimator_bias"))
     if config.get("recordings"):
         est = config["recordings"]["estimator"]["estimator"]
         keys.append(("recordings.estimator.estimator", est, "every recording group's fit"))
@@ -798,6 +817,17 @@ def _check_column_keys(key: str, g: Mapping) -> None:
             )
 
 
+def fill_masses(rec: dict) -> dict[str, float]:
+    """A recording group's body given by its height alone gets the mass of ``recordings.mass_bmi``
+    (:func:`~dipbalance.core.anthropometry.mass_from_height`), in place; returns ``{group: mass_kg}`` of those."""
+    filled = {}
+    for name, g in rec["groups"].items():
+        body = g["body"]
+        if isinstance(body, dict) and "mass_kg" not in body:
+            body["mass_kg"] = filled[name] = mass_from_height(body["height_m"], rec["mass_bmi"])
+    return filled
+
+
 def check_recordings(rec: Mapping, bodies: Mapping, base_dir: Path, cache: RecordCheckCache | None = None) -> list[str]:
     """The ``recordings`` section: estimator settings, ascending fit grids, groups named by the comparisons,
     body models and plausible body masses and heights, and every record of every group before any job runs (it
@@ -863,6 +893,31 @@ def check_reliability(rec: Mapping, base_dir: Path) -> None:
         )
 
 
+def _check_paper(config: dict, base_dir: Path) -> tuple[list, np.ndarray]:
+    """The sections of the paper's study (present together with ``sweeps``): band layout, comparison windows, body
+    models named, fit grids, replicate seeds, feedback delays, the sets and the human-data files; returns the sets
+    and the band centres. ``config`` gets the inherited fit grids and the checked human groups."""
+    centers = _check_bands(config["simulation"], config["analysis"])
+    _check_windows(config["comparison"], centers)
+    bodies = config["body_models"]
+    for key in ("figures.body_model", "appendix1.body_model"):
+        sect, sub = key.split(".")
+        if config[sect][sub] not in bodies:
+            raise _body_model_error(key, config[sect][sub], bodies)
+    for i, b in enumerate(config["fit"]["body_models"]):
+        if b not in bodies:
+            raise _body_model_error(f"fit.body_models[{i}]", b, bodies)
+    _inherit_grids(config)
+    _check_fit_grids(config["fit"])
+    _check_fit_grids(config["fit"]["groups"], "fit.groups")
+    _check_report(config)
+    _check_feedback(config)
+    psets = expand_sweeps(config["sweeps"], bodies)
+    _check_closed_forms(config)
+    config["human_data"] = human_groups(config, base_dir, centers)
+    return psets, centers
+
+
 def check_config(config: Mapping, schema_path, base_dir=".", record_cache: RecordCheckCache | None = None) -> Study:
     """Validate ``config`` and return the :class:`Study` it defines.
 
@@ -894,26 +949,12 @@ def check_config(config: Mapping, schema_path, base_dir=".", record_cache: Recor
     if errors:
         raise ConfigError(schema_error_message(_select(errors)))
 
-    centers = _check_bands(config["simulation"], config["analysis"])
-    _check_windows(config["comparison"], centers)
-    bodies = config["body_models"]
-    for key in ("figures.body_model", "appendix1.body_model"):
-        sect, sub = key.split(".")
-        if config[sect][sub] not in bodies:
-            raise _body_model_error(key, config[sect][sub], bodies)
-    for i, b in enumerate(config["fit"]["body_models"]):
-        if b not in bodies:
-            raise _body_model_error(f"fit.body_models[{i}]", b, bodies)
-    _inherit_grids(config)
-    _check_fit_grids(config["fit"])
-    _check_fit_grids(config["fit"]["groups"], "fit.groups")
-    _check_report(config)
-    _check_feedback(config)
-    psets = expand_sweeps(config["sweeps"], bodies)
-    _check_closed_forms(config)
-    config["human_data"] = human_groups(config, Path(base_dir), centers)
-    notices = []
+    psets, centers = _check_paper(config, Path(base_dir)) if "sweeps" in config else ([], [])
+    if "sweeps" not in config:
+        _check_closed_forms(config)
+    notices, masses = [], {}
     if config.get("recordings"):
-        notices = check_recordings(config["recordings"], config["body_models"], Path(base_dir), record_cache)
+        masses = fill_masses(config["recordings"])
+        notices = check_recordings(config["recordings"], config.get("body_models", {}), Path(base_dir), record_cache)
         check_reliability(config["recordings"], Path(base_dir))
-    return Study(psets=tuple(psets), centers=tuple(float(c) for c in centers), config=config, notices=tuple(notices))
+    return Study(tuple(psets), tuple(float(c) for c in centers), config, tuple(notices), masses)
