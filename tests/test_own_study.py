@@ -170,11 +170,13 @@ def _fit_tables():
         [
             dict(group=g, n_subjects=1, n_records=2, estimator="bpf_geom", rmse=0.1, at_bound="")
             | {f"{p}{s}": 0.5 for p in ("beta", "sigma_r", "omega") for s in ("", "_lo", "_hi")}
+            | {f"{p}{s}": "" for p in ("beta", "sigma_r", "omega") for s in ("_bound", "_lo_bound", "_hi_bound")}
             for g in ("mine", "theirs")
         ]
     )
+    bounds = {f"{p}_bound": "" for p in ("beta", "sigma_r", "omega")}
     subjects = pd.DataFrame(
-        [dict(group=g, subject="s", beta=0.5, sigma_r=0.5, omega=0.0, at_bound="") for g in ("mine", "theirs")]
+        [dict(group=g, subject="s", beta=0.5, sigma_r=0.5, omega=0.0, at_bound="") | bounds for g in ("mine", "theirs")]
     )
     return fits, subjects
 

@@ -274,7 +274,9 @@ class IPCurve:
         if any(c.method != first.method or not np.array_equal(c.f_hz, first.f_hz) for c in curves):
             raise ConfigError("IPCurve.combine: curves of different methods or frequencies")
         est = [
-            RecordIP(first.f_hz, r, q, m) for c in curves for r, q, m in zip(c.record_ip_ratio, c.record_gof, c.masked)
+            RecordIP(first.f_hz, r, q, m, h)
+            for c in curves
+            for r, q, m, h in zip(c.record_ip_ratio, c.record_gof, c.masked, c.record_ip_m)
         ]
         labels = [lab for c in curves for lab in zip(c.record, c.subject, c.leg)]
         return _curve(est, np.concatenate([c.com_height for c in curves]), labels, first.method)

@@ -180,6 +180,7 @@ def plot_ip_curve(records: pd.DataFrame, curve: pd.DataFrame, model: pd.DataFram
         ax.set_title(title)
         ax.legend(loc="upper right", frameon=False)
         light_grid(ax)
+    return fig
 
 
 def _records_panel(ax, ip: pd.DataFrame, curve: pd.DataFrame, st: Mapping, color: str) -> None:
