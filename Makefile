@@ -5,7 +5,7 @@ BIN := $(abspath $(VENV))/bin
 STAMP := $(VENV)/.installed
 CORES ?= all
 
-.PHONY: reproduce test test-fast test-reruns test-faults test-slurm bench lint lock docs
+.PHONY: reproduce test test-fast test-reruns test-faults test-shipped test-slurm bench lint lock docs
 
 # $(call venv,DIR,LOCK): DIR from LOCK (hashes required) plus the package, built against it.
 PKG_SOURCES := pyproject.toml setup.py src/dipbalance/core/_kernel.c workflow/engine/pyproject.toml
@@ -45,7 +45,7 @@ reproduce: $(STAMP)
 # make test: the whole suite but the exhaustive rerun matrix and the fault suite; it lists its 15 slowest tests
 # at the end.
 test: $(STAMP)
-	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns and not faults"
+	PATH="$(BIN):$$PATH" python -m pytest -m "not reruns and not faults and not shipped"
 
 # The default study with its claim sets simulated again under REPLICATE_SEEDS (report.replicate_seeds):
 # the report then gives each claim's share of seeds with the same outcome and the SD across seeds.
@@ -63,6 +63,11 @@ test-fast: $(STAMP)
 # Every config key and every library module of the tiny study against a real dry run (several minutes).
 test-reruns: $(STAMP)
 	PATH="$(BIN):$$PATH" python -m pytest -m reruns -s tests/test_contract.py
+
+# The tiny study with Snakemake as it ships (every workaround off, Snakemake's own executor): the same bytes as
+# the default run (tests/test_as_shipped.py, about 2.5 min; in .ci/run).
+test-shipped: $(STAMP)
+	PATH="$(BIN):$$PATH" python -m pytest -m shipped
 
 # The fault suite (tests/test_faults.py, README "When something goes wrong"): Snakemake killed at three points of
 # the trial phase, a full disk (injected, which make test runs too; a small tmpfs, as root), two runs in one

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from workflow_helpers import copy_project, snakemake
 
-pytestmark = pytest.mark.workflow
+pytestmark = [pytest.mark.workflow, pytest.mark.shipped]
 
 _spec = importlib.util.spec_from_file_location("slurm_compare", Path(__file__).parent / "slurm" / "compare.py")
 compare = importlib.util.module_from_spec(_spec)
