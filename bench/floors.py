@@ -22,11 +22,11 @@ import sys
 import time
 from pathlib import Path
 
-from measure import Run, children_cpu_s, cpu_times, run_measured, steal_share
-
 from dipbalance.pipeline.analysis import analyse_set
 from dipbalance.pipeline.spectral import analyse_set_spectral
 from dipbalance.pipeline.trials import simulate_to_file
+
+from measure import Run, children_cpu_s, cpu_times, run_measured, steal_share
 
 __all__ = [
     "pool_floor",

@@ -12,7 +12,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from results import Micro
 
 from dipbalance.core.anthropometry import body_from_anthropometry
 from dipbalance.core.bands import DEFINITIONS
@@ -28,6 +27,8 @@ from dipbalance.pipeline.gains import gains_for_set
 from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials, leg_signals, readable_records
 from dipbalance.pipeline.trials import simulate_to_file
 from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
+
+from results import Micro
 
 __all__ = ["bench_micro"]
 

@@ -72,6 +72,9 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from dipbalance.pipeline.config import check_config
+
 from floors import replay_floor, study_pool_floor, trivial_workflow, write_trivial_snakefile
 from measure import (
     Run,
@@ -86,8 +89,6 @@ from measure import (
 )
 from micro import bench_micro
 from results import BenchResult, Floors, Meta, Ratios, Speedup, StudyMeasures, VariantMeasures, as_json, print_table
-
-from dipbalance.pipeline.config import check_config
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
