@@ -76,6 +76,7 @@ __all__ = [
     "convert_text_to_parquet",
     "column_names",
     "check_columns",
+    "leg_kind",
     "source_from_config",
     "entries_from_config",
 ]
@@ -755,10 +756,16 @@ def column_names(path, fmt: str) -> list[str]:
     return [c.strip() for c in head.rstrip("\r\n").split(_text_delimiter(path))]
 
 
+def leg_kind(fmt: str) -> type:
+    """What one leg's ``columns`` entry of a group of format ``fmt`` is: :class:`C3DLeg` for C3D, else
+    :class:`LegColumns`."""
+    return C3DLeg if fmt == "c3d" else LegColumns
+
+
 def source_from_config(fmt: str, columns: Mapping, time: str) -> RecordingSource:
     """A :class:`RecordingSource` from a config group's ``format``, ``columns`` (leg -> ``{fap, fvert,
     cop}`` for text and Parquet, ``{platform, ap_axis, ap_sign}`` for C3D) and ``time`` column."""
-    kind = C3DLeg if fmt == "c3d" else LegColumns
+    kind = leg_kind(fmt)
     names = [f.name for f in fields(kind)]
     return RecordingSource(
         fmt, {leg: kind(**{k: spec[k] for k in names if k in spec}) for leg, spec in columns.items()}, time

@@ -19,7 +19,7 @@ import json
 import math
 import re
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +43,7 @@ from ..recordings_io import (
     entries_from_config,
     group_files,
     implausible,
+    leg_kind,
     on_bad_record,
     source_from_config,
 )
@@ -801,13 +802,12 @@ def _check_body(key: str, body) -> None:
                 raise ConfigError(f"config key {key}.body.{name}: value {show_value(body[name])} {why}")
 
 
-#: The keys of one leg's ``columns`` entry by the group's ``format``: required, and allowed besides.
-COLUMN_KEYS = {"c3d": (("platform",), ("ap_axis", "ap_sign")), "text": (("fap", "fvert", "cop"), ())}
-
-
 def _check_column_keys(key: str, g: Mapping) -> None:
-    """Each leg's ``columns`` entry has the keys its group's ``format`` reads (the schema allows both kinds)."""
-    need, may = COLUMN_KEYS["c3d" if g["format"] == "c3d" else "text"]
+    """Each leg's ``columns`` entry has the keys its group's ``format`` reads (the schema allows both kinds): the
+    fields of :func:`~dipbalance.recordings_io.leg_kind`, those without a default required."""
+    kind = fields(leg_kind(g["format"]))
+    need = [f.name for f in kind if f.default is MISSING]
+    may = [f.name for f in kind if f.default is not MISSING]
     for leg, spec in g["columns"].items():
         missing, extra = [k for k in need if k not in spec], sorted(set(spec) - set(need) - set(may))
         if missing or extra:
