@@ -139,45 +139,39 @@ def _skipped_row(group: str, entry: RecordEntry, reason: str) -> dict:
     )
 
 
-def readable_records(group: RecordingGroup) -> list[Record]:
-    """The records of ``group`` that can be read; one that cannot stops the group (:class:`RecordingError`), or
-    with ``on_bad_record: skip`` is left out. Every record bad is an error either way."""
-    records, bad = [], 0
-    for e in group.records():
-        try:
-            records.append(read_record(e, group.source))
-        except RecordingError:
-            if group.on_bad_record != "skip":
-                raise
-            bad += 1
-    if not records:
-        raise RecordingError(f"recordings group {group.name!r}: every record is bad ({bad} skipped)")
-    check_rates(group.name, records)
-    return records
-
-
-def _analysed(group: RecordingGroup, settings: RecordingSettings) -> tuple[list[dict], list, list[dict]]:
-    """``(rows, curves, skipped)``: the IP rows and curves of the group's records that can be analysed, and the
-    skipped ones' rows (:data:`SKIPPED_COLUMNS`). A record whose reading or estimate raises
-    :class:`RecordingError` stops the group, or with ``on_bad_record: skip`` is left out with the error as its
-    reason."""
-    records, rows, curves, skipped = [], [], [], []
+def _kept(group: RecordingGroup, work) -> tuple[list, list[Record], list[dict]]:
+    """``(results, records, skipped)``: ``work(record)`` of each record of ``group`` that can be read and worked
+    on, those records, and the skipped ones' rows (:data:`SKIPPED_COLUMNS`). A record whose reading or work
+    raises :class:`RecordingError` stops the group, or with ``on_bad_record: skip`` is left out with the error as
+    its reason; every record bad is an error either way. The kept records must share one sampling rate."""
+    results, records, skipped = [], [], []
     for e in group.records():
         try:
             r = read_record(e, group.source)
-            rr, cc = _record_rows(group.name, r, group.legs, settings)
+            results.append(work(r))
         except RecordingError as err:
             if group.on_bad_record != "skip":
                 raise
             skipped.append(_skipped_row(group.name, e, str(err)))
             continue
         records.append(r)
-        rows += rr
-        curves += cc
     if not records:
         raise RecordingError(f"recordings group {group.name!r}: every record is bad ({len(skipped)} skipped)")
     check_rates(group.name, records)
-    return rows, curves, skipped
+    return results, records, skipped
+
+
+def readable_records(group: RecordingGroup) -> list[Record]:
+    """The records of ``group`` that can be read; one that cannot stops the group (:class:`RecordingError`), or
+    with ``on_bad_record: skip`` is left out. Every record bad is an error either way."""
+    return _kept(group, lambda r: None)[1]
+
+
+def _analysed(group: RecordingGroup, settings: RecordingSettings) -> tuple[list[dict], list, list[dict]]:
+    """``(rows, curves, skipped)``: the IP rows and curves of the group's records that can be analysed, and the
+    skipped ones' rows (:data:`SKIPPED_COLUMNS`), under the group's ``on_bad_record`` (:func:`_kept`)."""
+    done, _, skipped = _kept(group, lambda r: _record_rows(group.name, r, group.legs, settings))
+    return [row for rr, _ in done for row in rr], [c for _, cc in done for c in cc], skipped
 
 
 def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out, skipped_out=None) -> pd.DataFrame:
