@@ -722,13 +722,13 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
         ReportInputs(
             **paths,
             bands=bands,
-            replicates={7: {s.pset: p for s, p in zip(rep_study.sets, rep_bands, strict=True)}},
+            replicates=list(rep_bands),
         ),
         ReportOutputs(out_md, out_csv, out_rep),
         analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
         comparison_cfg=COMPARISON,
         best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
-        report_cfg=report_section(bootstrap=200, bootstrap_seed=4),
+        report_cfg=report_section(bootstrap=200, bootstrap_seed=4, replicate_seeds=[7]),
     )
     csv = pd.read_csv(out_csv)
     assert list(csv.columns) == list(CSV_COLUMNS)

@@ -73,14 +73,21 @@ def pathvar_path(path):
     return workflow.pathvars.apply(path)
 
 
-def _fitted(kind, source, body_path, key=None, alpha=None):
-    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_path": body_path}
+def _fitted(kind, source, body_path, key=None, alpha=None, body_key=None):
+    """A fitted set: its kind, the fit output it reads, its body (``body_path``: the config path of the body's
+    values; ``body_key``: the key that names that body, if any) and, for a grid fit, its ``fit.confirm`` key."""
+    return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_path": body_path, "body_key": body_key}
 
 
 def _recording_body(name):
     """The config path of a recording group's body: its body model's entry, or its own {mass_kg, height_m}."""
     body = REC_GROUPS[name]["body"]
     return f"body_models.{body}" if isinstance(body, str) else f"recordings.groups.{name}.body"
+
+
+def _recording_body_key(name):
+    """The key that names a recording group's body model, or None when the group gives its own body."""
+    return f"recordings.groups.{name}.body" if isinstance(REC_GROUPS[name]["body"], str) else None
 
 
 # The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
@@ -99,6 +106,7 @@ def _fitted_sets():
                 "group",
                 pathvar_path(f"<results>/fit/groups/{g}/optimum.json"),
                 f"body_models.{HUMAN_GROUPS[g]['body_model']}",
+                body_key=f"human_data.{g}.body_model",
             )
             for g in HUMAN_NAMES
         },
@@ -108,6 +116,7 @@ def _fitted_sets():
                 pathvar_path(f"<results>/recordings/{g}/fit.csv"),
                 _recording_body(g),
                 alpha=RECORDINGS["fit"]["alpha"],
+                body_key=_recording_body_key(g),
             )
             for g in (REC_NAMES if SIMULATION else [])
         },
@@ -153,12 +162,15 @@ def fitted_params(wildcards):
     recording group's alpha is recordings.fit.alpha."""
     f = FITTED[wildcards.pset]
     read = ["recordings.fit.alpha"] if f["kind"] == "recording" else []
-    return ConfigKeys({k: v for k, v in f.items() if k != "body_path"}, read)
+    return ConfigKeys({k: v for k, v in f.items() if k not in ("body_path", "body_key")}, read)
 
 
 def fitted_body(wildcards):
-    """The body of a fitted set: that of its fit (config body_models, or a recording group's own body)."""
-    return keys(FITTED[wildcards.pset]["body_path"])
+    """The body of a fitted set: that of its fit (config body_models, or a recording group's own body), with
+    the key that names it (a group's body_model) among the paths it holds."""
+    f = FITTED[wildcards.pset]
+    body = keys(f["body_path"])
+    return ConfigKeys(body, [*body.paths, *([f["body_key"]] if f["body_key"] else [])])
 
 
 def fit_body(wildcards):
@@ -229,12 +241,8 @@ def replicate_trial_files(wildcards):
     ]
 
 
-def replicate_bands(wildcards=None):
-    """{base seed: {set id: bands.parquet}} of every replicate run."""
-    return {
-        s: {p: pathvar_path(f"<results>/replicates/seed={s}/ip/{p}/bands.parquet") for p in PSET_IDS}
-        for s in REPLICATE_SEEDS
-    }
+# every replicate run's bands files, seed by seed, each seed's sets in the order of PSET_IDS (rule reproduction)
+REPLICATE_BANDS = [f"<results>/replicates/seed={s}/ip/{p}/bands.parquet" for s in REPLICATE_SEEDS for p in PSET_IDS]
 
 
 # Force-plate recordings (rules/recordings.smk): the optional config section recordings (REC_GROUPS above).

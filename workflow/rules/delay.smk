@@ -51,7 +51,6 @@ if DELAY_STUDY:
             analysis=keys("analysis", "f_min f_max f_step"),
             comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
             fit=keys("fit", "rmse_f_min"),
-            ids=DELAY_SIM_IDS,
             code=code("delay_effect.py"),
         script:
             "../scripts/delay_effect.py"

@@ -13,7 +13,7 @@ rule reproduction:
         optima=expand("<results>/fit/{body}/optimum.json", body=FIT_BODIES),
         sensitivity=expand("<results>/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
         confirm=CONFIRM_SETS,
-        replicates=[f for runs in replicate_bands().values() for f in runs.values()],
+        replicates=REPLICATE_BANDS,
         extra_md=REPORT_SECTIONS,
     output:
         report=report("<results>/report/reproduction.md", caption="../report/reproduction.rst", category="Reproduction"),
@@ -27,7 +27,6 @@ rule reproduction:
         figures=keys("figures", "best_fit"),
         fit=keys("fit", "confirm"),
         report=keys("report"),
-        replicate_map=replicate_bands(),
         code=code("reproduction.py"),
     script:
         "../scripts/reproduction.py"

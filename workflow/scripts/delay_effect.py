@@ -9,7 +9,7 @@ p, i, o = snakemake.params, snakemake.input, snakemake.output
 with job_log(snakemake):
     run_delay_effect(
         {"cells": i.cells, "curves": i.curves, "human": i.human},
-        dict(zip(p.ids, list(i.summaries))),
+        list(i.summaries),
         SimulatedCheck.from_config(p.analysis, p.comparison, p.fit),
         {"csv": o.csv, "parquet": o.parquet, "curves": o.curves},
     )

@@ -17,7 +17,7 @@ with job_log(snakemake):
             optima=list(i.optima),
             sensitivity=list(i.sensitivity),
             confirm=list(i.confirm),
-            replicates=p.replicate_map,
+            replicates=list(i.replicates),
             sections=list(i.extra_md),
         ),
         ReportOutputs(md=o.report, claims=o.claims, replicates=o.replicates),

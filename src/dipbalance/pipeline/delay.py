@@ -66,18 +66,19 @@ def run_delay_closed_form(
     return table
 
 
-def run_delay_effect(inputs: Mapping, summaries: Mapping, check: SimulatedCheck, out: Mapping) -> pd.DataFrame:
+def run_delay_effect(inputs: Mapping, summaries: Sequence, check: SimulatedCheck, out: Mapping) -> pd.DataFrame:
     """Workflow stage (rule ``delay_effect``): the closed-form cells and curves of
     :func:`run_delay_closed_form` (``inputs["cells"]``, ``inputs["curves"]``) with the simulated cells' metrics
     (:func:`~dipbalance.fit.delay.delay_effect`) -> ``out["csv"]``/``out["parquet"]``
     (:data:`~dipbalance.fit.delay.DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
     the human curve ``inputs["human"]``; ``kind`` says which) -> ``out["curves"]``.
 
-    ``summaries`` maps the id of every simulated cell to its ``summary.parquet``; ``check``: the band centres,
-    comparison windows and ``fit.rmse_f_min`` (the simulated mean's largest z is taken over bands from there up).
+    ``summaries``: the ``summary.parquet`` of every simulated cell (each names its set in column ``pset``);
+    ``check``: the band centres, comparison windows and ``fit.rmse_f_min`` (the simulated mean's largest z is
+    taken over bands from there up).
     """
     human = read_human_curve(inputs["human"], check.centers)
-    tables = {pset: read_table(path) for pset, path in summaries.items()}
+    tables = {t["pset"].iloc[0]: t for t in map(read_table, summaries)}
     table, curves = delay_effect(read_table(inputs["cells"]), read_table(inputs["curves"]), tables, check, human)
     write_table(table, out["csv"])
     write_table(table, out["parquet"])

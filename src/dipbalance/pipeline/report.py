@@ -195,7 +195,8 @@ class ReportInputs:
     (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), ``bands`` (every set's
     ``ip/{set}/bands.parquet``), ``optima`` / ``sensitivity`` (the fit's ``optimum.json`` and
     ``sensitivity.parquet`` per body model), ``confirm`` (summaries of the simulated fit optima),
-    ``replicates`` (optional ``{base_seed: {set id: bands.parquet path}}`` of true replicate runs) and
+    ``replicates`` (the ``bands.parquet`` of true replicate runs: for each of ``report.replicate_seeds`` in
+    order, every set's in the order of ``bands``) and
     ``sections`` (the sections other stages wrote, ``results/report/<name>.md``, :mod:`dipbalance.report.sections`).
     """
 
@@ -208,7 +209,7 @@ class ReportInputs:
     optima: Sequence = ()
     sensitivity: Sequence = ()
     confirm: Sequence = ()
-    replicates: Mapping | None = None
+    replicates: Sequence = ()
     sections: Sequence = ()
 
 
@@ -222,13 +223,17 @@ class ReportOutputs:
     replicates: object = None
 
 
-def _replicate_runs(inputs: ReportInputs, study: Study) -> dict | None:
+def _replicate_runs(inputs: ReportInputs, study: Study, seeds: Sequence[int]) -> dict | None:
     """``{run: trial sets}`` of the main run and each replicate base seed, or None without replicates."""
     if not inputs.replicates:
         return None
+    n = len(inputs.bands)
+    if len(inputs.replicates) != n * len(seeds):
+        raise ValueError(f"{len(inputs.replicates)} replicate bands files for {len(seeds)} seeds x {n} sets")
     runs = {"main": study.sets}
-    for seed, paths in inputs.replicates.items():
-        runs[f"base_seed {seed}"] = [s for s in (read_trial_set(p, study.centers) for p in paths.values()) if s]
+    for k, seed in enumerate(seeds):
+        paths = inputs.replicates[k * n : (k + 1) * n]
+        runs[f"base_seed {seed}"] = [s for s in (read_trial_set(p, study.centers) for p in paths) if s]
     return runs
 
 
@@ -283,7 +288,7 @@ def reproduction_report(
     ctx = Context.from_config(comparison_cfg, best_fit)
     rows = evaluate(study, ctx, settings, models)
     reps = None
-    runs = _replicate_runs(inputs, study)
+    runs = _replicate_runs(inputs, study, settings.replicate_seeds)
     if runs is not None:
         reps = compare_replicates(study, runs, rows, ctx, settings, models)
         rows = with_seed_agreement(rows, reps, settings.stability)

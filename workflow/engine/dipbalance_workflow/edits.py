@@ -67,7 +67,8 @@ def _enum(schema: dict, path: str) -> list:
 
 def edited(cfg: dict, path: str, workdir, bodies=()) -> dict:
     """``cfg`` with the leaf ``path`` given another value that the config check of the workflow in ``workdir``
-    accepts (a number is tried 5 % up, then down; an enum's other values in order), or :class:`CannotEditAlone`
+    accepts (a number is tried 5 % up, then down, in a list of numbers the first nonzero one; an enum's other
+    values in order), or :class:`CannotEditAlone`
     with the reason."""
     if path in NOT_ALONE:
         raise CannotEditAlone(NOT_ALONE[path])
@@ -108,7 +109,8 @@ def _edited(schema: dict, cfg: dict, path: str, bodies, factor: float, choice: i
             raise CannotEditAlone("a path of an input file: its content is the input")
         out = v + " (edited)"
     elif isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-        out = [v[0] * factor if isinstance(v[0], float) else v[0] + 1, *v[1:]]
+        k = next((k for k, x in enumerate(v) if x), 0)  # the first nonzero number (0 scaled is 0)
+        out = [*v[:k], v[k] * factor if isinstance(v[k], float) and v[k] else v[k] + 1, *v[k + 1 :]]
         out = sorted(out) if v == sorted(v) else out
     elif isinstance(v, list) and v and all(isinstance(x, str) for x in v):
         extra = [c for c in (_enum(schema, path + ".0") or _items_enum(schema, path) or list(bodies)) if c not in v]
