@@ -22,6 +22,8 @@ import-linter contract in ``pyproject.toml``, run by the test suite):
     ``body_from_mass_height`` and ``METHODS``;
 4. :mod:`dipbalance.pipeline` -- one module per workflow stage, the only layer
    that reads and writes artifacts;
+4b. :mod:`dipbalance.own` -- the analysis of ``python -m dipbalance ip``: a folder
+    of one's own recordings to tables and a figure, without the workflow;
 5. :mod:`dipbalance.cli` -- ``python -m dipbalance`` (run by ``__main__``).
 
 The workflow's own machinery (the warm executor, the rules' helpers) lives beside

@@ -1,7 +1,7 @@
 """Command line: ``python -m dipbalance inspect PATH`` and ``python -m dipbalance ip RECORDINGS...``.
 
 ``ip`` analyses a folder (or files) of one's own force-plate recordings without Snakemake
-(:mod:`dipbalance.pipeline.own`): a per-record table, the group's mean ± SD curve, a figure and, with
+(:mod:`dipbalance.own`): a per-record table, the group's mean ± SD curve, a figure and, with
 ``--fit``, the recordings' controller fit; a progress bar over the files on a terminal (a plain line per file
 otherwise), each bad file one line and left out.
 
@@ -245,8 +245,8 @@ class Progress:
 
 
 def run_ip_command(a) -> int:
-    """``python -m dipbalance ip``: the options in, :func:`dipbalance.pipeline.own.run_ip`, the outputs named."""
-    from .pipeline import own  # noqa: PLC0415 - the analysis' imports (scipy, pandas, matplotlib) after parsing
+    """``python -m dipbalance ip``: the options in, :func:`dipbalance.own.run_ip`, the outputs named."""
+    from . import own  # noqa: PLC0415 - the analysis' imports (scipy, pandas, matplotlib) after parsing
     from .recordings_io import read_heights  # noqa: PLC0415 - as the line above
 
     if a.fit and a.mass is None:

@@ -24,5 +24,4 @@ the text of :mod:`dipbalance.report`, and writes its outputs through
 - :mod:`~dipbalance.pipeline.reliability` -- rules ``reliability_records``, ``reliability_fits``,
   ``reliability_tables``, ``fig_reliability``, ``reliability_report``
 - :mod:`~dipbalance.pipeline.report` -- rule ``reproduction``
-- :mod:`~dipbalance.pipeline.own` -- no rule: ``python -m dipbalance ip``, a folder of one's own recordings
 """

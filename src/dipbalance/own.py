@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..api import TABLE_COLUMNS, IPCurve, body_from_mass_height, fit_ip_curve, ip_curve, predict_ip, read_recording
-from ..core.errors import ConfigError, RecordingError
-from ..core.recordings import RecordingSettings
-from ..fit.recordings import SOURCE_ALPHA
-from ..io import write_table
-from ..plots.recordings import plot_ip_curve
-from ..plots.style import save_figure
-from ..recordings_io import Heights, Record, check_rates, glob_files, natural_key
+from .api import TABLE_COLUMNS, IPCurve, body_from_mass_height, fit_ip_curve, ip_curve, predict_ip, read_recording
+from .core.errors import ConfigError, RecordingError
+from .core.recordings import RecordingSettings
+from .fit.recordings import SOURCE_ALPHA
+from .io import write_table
+from .plots.recordings import plot_ip_curve
+from .plots.style import save_figure
+from .recordings_io import Heights, Record, check_rates, glob_files, natural_key
 
 __all__ = ["SUFFIXES", "RECORD_COLUMNS", "ReadOptions", "files_of", "height_of", "run_ip"]
 
