@@ -268,6 +268,20 @@ def test_without_a_terminal_the_progress_is_a_few_plain_lines(tmp_path):
 
 
 @pytest.mark.workflow
+def test_quiet_progress_leaves_out_the_progress_and_claims_no_count(tmp_path):
+    """Under ``--quiet progress`` Snakemake sends the logger neither progress nor job-finished events: a
+    successful run closes with its time alone (not "stopped after 0 of N"), a failed one still names its job."""
+    r = snakemake(_small_project(tmp_path / "ok"), "--cores", "2", "--quiet", "progress")
+    assert not _progress_lines(r.stderr), r.stderr[-2000:]
+    assert re.search(r"^ended after \d+:\d\d:\d\d; Snakemake's full log: ", r.stderr, flags=re.M), r.stderr[-2000:]
+    assert "stopped" not in r.stderr and "steps" not in r.stderr, r.stderr[-2000:]
+    r = snakemake(_small_project(tmp_path / "bad", bad="3"), "--cores", "2", "--quiet", "progress", check=False)
+    assert r.returncode != 0
+    assert "rule step (k=3): cannot read artifact in/x.parquet" in r.stderr, r.stderr[-2000:]
+    assert re.search(r"^stopped after \d+ of \d+ steps in ", r.stderr, flags=re.M), r.stderr[-2000:]
+
+
+@pytest.mark.workflow
 def test_on_a_terminal_the_progress_is_one_line_redrawn_in_place(tmp_path):
     """Under a pseudo-terminal of 120 columns: every progress update is drawn over the last on one line
     (carriage return, erase to its end), never wider than the terminal, with the rules running and the time

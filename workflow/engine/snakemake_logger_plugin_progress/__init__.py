@@ -15,10 +15,11 @@ and when a job fails.
 
 Snakemake's routine messages (a block per job, ``Select jobs to execute...``, the header) are left out; every
 other message is printed as it is, and so is everything under ``--dryrun``, ``--verbose`` or ``--debug-dag``
-(but a config error, which is one line there too). ``--quiet progress`` leaves out the progress, ``--quiet all``
-everything but warnings and errors. ``--logger-progress-console snakemake`` gives the console back to Snakemake's
-own handler (its text as it ships, written by the thread that logs it, where this handler, as every logger
-plugin, writes from Snakemake's queue of records a moment later).
+(but a config error, which is one line there too). ``--quiet progress`` leaves out the progress (and the closing
+line its step count: Snakemake then sends no job or progress events), ``--quiet all`` everything but warnings and
+errors. ``--logger-progress-console snakemake`` gives the console back to Snakemake's own handler (its text as it
+ships, written by the thread that logs it, where this handler, as every logger plugin, writes from Snakemake's
+queue of records a moment later).
 
 The published ``snakemake-logger-plugin-rich`` was evaluated first (docs/architecture.md, *Console*): it draws a
 panel of one bar per rule, without a time left, prints nothing of the progress when stderr is not a terminal,
@@ -282,8 +283,11 @@ class LogHandler(LogHandlerBase):
             named = [f"{job_label(j.rule, j.wildcards)} (log: {', '.join(j.log) or '-'})" for j in run.failed[:5]]
             more = f"; and {len(run.failed) - 5} more" if len(run.failed) > 5 else ""
             lines.append(f"failed: {len(run.failed)} job{'s' * (len(run.failed) > 1)}: {'; '.join(named)}{more}")
-        state = "finished" if run.done >= run.total and not run.failed else "stopped after"
         where = f"; Snakemake's full log: {self.logfile}" if self.logfile else ""
+        if self.no_progress and not run.failed:  # Snakemake sends no job or progress events under --quiet progress
+            lines.append(f"ended after {clock(now - run.start)}{where}")
+            return lines
+        state = "finished" if run.done >= run.total and not run.failed else "stopped after"
         lines.append(f"{state} {run.done} of {run.total} steps in {clock(now - run.start)}{where}")
         return lines
 
