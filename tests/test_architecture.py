@@ -132,3 +132,12 @@ def test_functions_take_at_most_eight_parameters(path):
         if n > 8:
             many.append(f"{fn.name} ({n})")
     assert not many, f"{path.relative_to(SRC)}: {', '.join(many)}"
+
+
+def test_the_stage_adapters_stay_thin():
+    """The stage adapters (``pipeline/`` without its config validation, ``pipeline/config.py``) hold at most 2,000
+    lines: a stage reads its artifacts, makes one library call and writes; tables, statistics and records built
+    from results belong to the layer that computes them."""
+    files = [p for p in (SRC / "pipeline").glob("*.py") if p.name != "config.py"]
+    n = sum(len(p.read_text().splitlines()) for p in files)
+    assert n <= 2000, f"pipeline/ without config.py: {n} lines"

@@ -14,7 +14,7 @@ replicates at once:
   the estimator measures with infinitely many trials);
 - :func:`replicate_evidence`: one row per true replicate run (other base seeds).
 
-numpy/scipy only; no files.
+numpy/scipy only (the artifacts' tables in as pandas DataFrames); no files.
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ __all__ = [
     "TrialSet",
     "Bounds",
     "SinglePendulum",
+    "band_weighted_by_set",
+    "bounds_by_body",
     "Study",
     "Curves",
     "Evidence",
@@ -94,6 +96,55 @@ class SinglePendulum:
     ip_m_se: np.ndarray  # (k, nf) SD / sqrt(trials)
     closed_form_f_hz: np.ndarray
     closed_form_ip_m: np.ndarray
+
+    @classmethod
+    def from_table(cls, df, meta: Mapping) -> SinglePendulum | None:
+        """From the Appendix 1 table (``single_pendulum_ip.parquet``: its ``simulated`` and ``closed_form`` rows)
+        and its metadata (``c``, ``ip_high_frequency``); None without simulated rows."""
+        sim = df[df["kind"] == "simulated"].sort_values(["alpha", "f_hz"])
+        cf = df[df["kind"] == "closed_form"].sort_values("f_hz")
+        if sim.empty or "c" not in meta:
+            return None
+        alphas = sim["alpha"].unique()
+        f = sim[sim["alpha"] == alphas[0]]["f_hz"].to_numpy()
+        grid = lambda col: np.stack([sim[sim["alpha"] == a][col].to_numpy(dtype=float) for a in alphas])  # noqa: E731
+        return cls(
+            float(meta["c"]),
+            float(meta["ip_high_frequency"]),
+            np.asarray(alphas, dtype=float),
+            f,
+            grid("ip_m"),
+            grid("ip_m_se"),
+            cf["f_hz"].to_numpy(),
+            cf["ip_m"].to_numpy(),
+        )
+
+
+def band_weighted_by_set(curves) -> dict:
+    """Set id -> (band-weighted IP/CoM at the band centres, upright CoM height), from the closed-form curves
+    table (``closed_form/ip_curves.parquet``: its ``band_weighted`` rows of role ``set``)."""
+    bw = curves[(curves["kind"] == "band_weighted") & (curves["role"] == "set")]
+    out = {}
+    for pid, g in bw.groupby("pset", sort=False):
+        g = g.sort_values("f_hz")
+        h = float(g["ip_m"].iloc[0] / g["ip_ratio"].iloc[0])
+        out[pid] = (g["ip_ratio"].to_numpy(dtype=float), h)
+    return out
+
+
+def bounds_by_body(curves) -> dict:
+    """``(body_model, alpha, beta)`` -> :class:`Bounds`, from the closed-form curves table's ``pointwise`` rows
+    of roles ``bound_sigma_r_0`` and ``bound_sigma_r_inf``."""
+    pw = curves[curves["kind"] == "pointwise"]
+    out = {}
+    for (body, a, b), g in pw.groupby(["body_model", "alpha", "beta"], sort=False):
+        r0 = g[g["role"] == "bound_sigma_r_0"].sort_values("f_hz")
+        ri = g[g["role"] == "bound_sigma_r_inf"].sort_values("f_hz")
+        if len(r0) and len(r0) == len(ri):
+            out[(body, float(a), float(b))] = Bounds(
+                r0["f_hz"].to_numpy(), r0["ip_ratio"].to_numpy(), ri["ip_ratio"].to_numpy()
+            )
+    return out
 
 
 @dataclass(frozen=True)

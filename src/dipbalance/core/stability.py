@@ -34,6 +34,7 @@ __all__ = [
     "loop_transfer",
     "delay_stability",
     "delay_margin",
+    "delayed_loop",
     "discrete_loop",
     "discrete_radius",
     "discrete_delay_margin",
@@ -264,3 +265,20 @@ def discrete_delay_margin(body: BodyParams, K, fs: float, n_grid: int = 20000) -
     if not (discrete_radius(Phi, Gamma, K, d) < 1.0 <= discrete_radius(Phi, Gamma, K, d + 1)):
         raise RuntimeError(f"discrete_delay_margin: {best:.3f} samples, but {d} is not the last stable whole delay")
     return DiscreteMargin(best, d, dt)
+
+
+def delayed_loop(body: BodyParams, K: np.ndarray, tau: float) -> dict:
+    """The loop of gain ``K`` with feedback delay ``tau`` (s): its stability (:func:`delay_stability`, the
+    generalised Nyquist criterion) and the gain's delay margin (:func:`delay_margin`), as the gains record of a
+    delayed set holds them (``stable``, ``winding``, ``open_loop_rhp``, ``delay_margin`` s, ``margin_omega``
+    rad/s, ``message``)."""
+    st = delay_stability(body, K, tau)
+    m = delay_margin(body, K)
+    return {
+        "stable": st.stable,
+        "winding": st.winding,
+        "open_loop_rhp": st.open_loop_rhp,
+        "delay_margin": m.delay,
+        "margin_omega": m.omega,
+        "message": st.message,
+    }

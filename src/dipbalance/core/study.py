@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .delay import check_sensory
+from .delay import check_sensory, delay_samples
 from .errors import ConfigError
 
 __all__ = [
@@ -42,6 +42,7 @@ __all__ = [
     "FITTED_KINDS",
     "FITTED_ID_PATTERN",
     "fitted_set_id",
+    "feedback_record",
 ]
 
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
@@ -371,3 +372,27 @@ class DelayStudy:
     def simulated(self) -> list[PSet]:
         """The sets of the cells that are simulated (see ``simulate``), each once."""
         return list(dict.fromkeys(p for _, d, i, p in self.cells() if self.is_simulated(d, i)))
+
+
+def feedback_record(pset: Mapping, fs: float | None = None) -> dict:
+    """The feedback options of a set as recorded in its gains JSON (``{}`` for the paper's model).
+
+    ``delay`` (s, as configured), ``sensory_sd``, ``sensory_kind`` and ``noise_set``:
+    the id of the same set without these options, whose noise seeds the trials
+    (so a trial's motor noise is the same with or without them); with ``fs``,
+    also ``fs``, ``delay_samples`` (:func:`~dipbalance.core.delay.delay_samples`)
+    and ``delay_applied`` (``delay_samples / fs``, the delay the simulation applies).
+    """
+    delay, sd = float(pset.get("delay", 0.0)), [float(v) for v in pset.get("sensory_sd", [0.0] * 4)]
+    if delay == 0 and not any(sd):
+        return {}
+    rec = {
+        "delay": delay,
+        "sensory_sd": sd,
+        "sensory_kind": str(pset.get("sensory_kind", "white")),
+        "noise_set": pset_id(pset["body_model"], pset["alpha"], pset["beta"], pset["sigma_r"]),
+    }
+    if fs is not None:
+        d = delay_samples(delay, fs)
+        rec.update(fs=float(fs), delay_samples=d, delay_applied=d / float(fs))
+    return rec

@@ -65,7 +65,11 @@ __all__ = [
     "confirmation",
     "two_sample_test",
     "compare_groups",
+    "group_fit_row",
+    "group_fit_curves",
     "SUBJECT_COLUMNS",
+    "GROUP_FIT_COLUMNS",
+    "SUBJECT_FIT_COLUMNS",
     "TEST_COLUMNS",
 ]
 
@@ -82,6 +86,54 @@ SUBJECT_COLUMNS = [
     "beta_other_side",
     "sigma_r_other_side",
     "rmse_other_side",
+]
+#: The scoring variants of the group and subject fits (:func:`dipbalance.fit.scoring.scorings`).
+SCORING_NAMES = tuple(s.name for s in scorings(0.0))
+#: Columns of ``results/tables/group_fits.csv``; ``beta``, ``sigma_r``, ``rmse``: the simulated optimum
+#: (the refined one rounded to 3 significant digits), ``sim_rmse``: its simulation's RMSE.
+GROUP_FIT_COLUMNS = [
+    "group",
+    "body_model",
+    "estimator",
+    "com_height_m",
+    "alpha",
+    "scoring",
+    "beta",
+    "sigma_r",
+    "rmse",
+    "n_bins",
+    "sim_rmse",
+    "sim_n_trials",
+    "sim_status",
+    "pset",
+    "beta_refined",
+    "sigma_r_refined",
+    "rmse_refined",
+    "beta_grid",
+    "sigma_r_grid",
+    "rmse_grid",
+    "at_bound",
+    "beta_near_min",
+    "beta_near_max",
+    "sigma_r_near_min",
+    "sigma_r_near_max",
+    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+]
+#: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
+#: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
+#: with the objective within AMBIGUOUS_REL of its minimum).
+SUBJECT_FIT_COLUMNS = [
+    "group",
+    "subject",
+    *SUBJECT_COLUMNS[:4],
+    "n_trials",
+    *SUBJECT_COLUMNS[4:],
+    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+    "beta_boot_low",
+    "beta_boot_high",
+    "share_boot_above",
+    "beta_profile_low",
+    "beta_profile_high",
 ]
 #: Columns of :func:`compare_groups`, in order.
 TEST_COLUMNS = [
@@ -370,6 +422,61 @@ def confirmation(summary: pd.DataFrame, opt: Mapping, com_height: str) -> dict:
         "n_trials": int(df["n_trials"].min()) if status == "ok" else 0,
         "rmse": float(rmse(mean, human, np.isfinite(mean).astype(float))) if ok else float("nan"),
     }
+
+
+def group_fit_row(name: str, opt: Mapping, sim: Mapping) -> dict:
+    """A row of ``group_fits.csv`` (:data:`GROUP_FIT_COLUMNS`): the group fit ``opt`` (its ``optimum.json``) and
+    its simulated confirmation ``sim`` (:func:`confirmation`)."""
+    o, r, g, near = opt["optimum"], opt["refined"], opt["grid_optimum"], opt["near_optimal"]
+    return {
+        "group": name,
+        "body_model": opt["body_model"],
+        "estimator": opt["estimator"],
+        "com_height_m": opt["com_height_m"],
+        "alpha": opt["alpha"],
+        "scoring": opt["scoring"],
+        "beta": o["beta"],
+        "sigma_r": o["sigma_r"],
+        "rmse": o["rmse"],
+        "n_bins": opt["n_bins"],
+        "sim_rmse": sim["rmse"],
+        "sim_n_trials": sim["n_trials"],
+        "sim_status": sim["status"],
+        "pset": o["pset"],
+        "beta_refined": r["beta"],
+        "sigma_r_refined": r["sigma_r"],
+        "rmse_refined": r["rmse"],
+        "beta_grid": g["beta"],
+        "sigma_r_grid": g["sigma_r"],
+        "rmse_grid": g["rmse"],
+        "at_bound": opt["at_bound"],
+        "beta_near_min": near["beta"][0],
+        "beta_near_max": near["beta"][1],
+        "sigma_r_near_min": near["sigma_r"][0],
+        "sigma_r_near_max": near["sigma_r"][1],
+        **{
+            f"{k}_{v}": (np.nan if d[k] is None else d[k])
+            for v, d in opt.get("scorings", {}).items()
+            for k in ("beta", "sigma_r", "censored")
+        },
+    }
+
+
+def group_fit_curves(name: str, opt: Mapping, sim: Mapping, human_table: pd.DataFrame) -> pd.DataFrame:
+    """The curves of a group fit's figure: ``kind`` human (± its SD where ``human_table`` has one), model (the
+    closed form at the optimum) and simulation (its mean and 95 % CI), column ``group`` = ``name``."""
+    c = opt["curves"]
+    f, h = np.asarray(c["f_hz"], dtype=float), np.asarray(c["human"], dtype=float)
+    sd = human_table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in human_table.columns else np.full(len(h), np.nan)
+    nan = np.full(len(f), np.nan)
+    parts = [
+        pd.DataFrame({"kind": "human", "f_hz": f, "ip_ratio": h, "lo": h - sd, "hi": h + sd}),
+        pd.DataFrame({"kind": "model", "f_hz": f, "ip_ratio": c["model"], "lo": nan, "hi": nan}),
+        pd.DataFrame(
+            {"kind": "simulation", "f_hz": sim["f"], "ip_ratio": sim["mean"], "lo": sim["lo"], "hi": sim["hi"]}
+        ),
+    ]
+    return pd.concat(parts, ignore_index=True).assign(group=name)
 
 
 # ============================================================================ subjects

@@ -44,7 +44,7 @@ abruptly with omega, so the profile can jump there and the end is where that edg
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +78,7 @@ __all__ = [
     "grid_curves",
     "bootstrap_subjects",
     "fit_curve",
+    "record_curves",
     "fit_group",
     "fit_subjects",
     "fitted_curve",
@@ -85,6 +86,8 @@ __all__ = [
     "paired_comparison",
     "effect_vs_reference",
     "PARAMS",
+    "SIMULATED_COLUMNS",
+    "simulated_table",
 ]
 
 
@@ -210,6 +213,15 @@ def fit_curve(problem: FitProblem, records=None, subjects=None, rng: np.random.G
         for k, name in enumerate(PARAMS):
             out[f"{name}_boot_lo"], out[f"{name}_boot_hi"] = (float(v) for v in np.percentile(boot[:, k], [2.5, 97.5]))
     return out
+
+
+def record_curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
+    """``(f, per-record curves, record index)`` of a group's ``ip_trials`` table (one row per leg-record and
+    band), the masked values NaN: what :func:`fit_group` and :func:`fit_subjects` take."""
+    values = df["ip_ratio"].where(~df["masked"].astype(bool))
+    wide = values.set_axis(pd.MultiIndex.from_frame(df[["subject", "record", "leg", "f_hz"]])).unstack("f_hz")
+    wide = wide.sort_index().sort_index(axis=1)
+    return wide.columns.to_numpy(float), wide.to_numpy(float), wide.index.to_frame(index=False)
 
 
 def _problem(model: CurveModel, settings: FitSettings, curve) -> FitProblem:
@@ -343,3 +355,40 @@ def effect_vs_reference(x, y, alpha: float = 0.05) -> dict:
         "mwu_p": float(u.pvalue),
         "power": float(stats.nct.sf(tc, df, ncp) + stats.nct.cdf(-tc, df, ncp)),
     }
+
+
+#: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set (with its
+#: goodness of fit and the masking of ``recordings.estimator.min_gof``, as ``ip_trials.parquet``).
+SIMULATED_COLUMNS = ["group", "pset", "trial", "estimator", "f_hz", "ip_ratio", "gof", "masked", "excluded", "status"]
+
+
+def simulated_table(group: str, metas: Sequence[Mapping], estimates: Sequence, centers, estimator: str) -> pd.DataFrame:
+    """The recording estimator ``estimator`` on the simulated trials of a group's fitted set: ``estimates`` (a
+    :class:`~dipbalance.core.recordings.RecordIP` per trial, None for a failed one; ``centers`` the bands when
+    every trial failed), ``metas`` the trials' metadata, and the 3-SD rule of the group curve over the trials'
+    unmasked values (``excluded``) -> :data:`SIMULATED_COLUMNS`. A failed trial keeps rows with NaN and its
+    status."""
+    f = next((r.f for r in estimates if r is not None), centers)
+    empty = np.full(len(f), np.nan)
+    R, Q = (np.asarray([empty if r is None else getattr(r, k) for r in estimates]) for k in ("ip_ratio", "gof"))
+    R, Q = R.reshape(len(estimates), len(f)), Q.reshape(len(estimates), len(f))
+    M = np.asarray([np.zeros(len(f), bool) if r is None else r.masked for r in estimates]).reshape(R.shape)
+    kept = np.where(M, np.nan, R)
+    excluded = group_curve(kept).excluded if np.isfinite(kept).any() else np.ones(R.shape, dtype=bool)
+    rows = [
+        {
+            "group": group,
+            "pset": str(m.get("pset", "")),
+            "trial": int(m.get("trial", k)),
+            "estimator": estimator,
+            "f_hz": float(f[j]),
+            "ip_ratio": float(R[k, j]),
+            "gof": float(Q[k, j]),
+            "masked": bool(M[k, j]),
+            "excluded": bool(excluded[k, j]),
+            "status": str(m.get("status", "missing")),
+        }
+        for k, m in enumerate(metas)
+        for j in range(len(f))
+    ]
+    return pd.DataFrame(rows, columns=SIMULATED_COLUMNS)

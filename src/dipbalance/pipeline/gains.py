@@ -9,62 +9,27 @@ import numpy as np
 
 from .. import __version__
 from ..core.anthropometry import body_from_spec
-from ..core.delay import delay_samples
 from ..core.lqr import design
 from ..core.model import BodyParams
-from ..core.stability import delay_margin, delay_stability
-from ..core.study import FITTED_KINDS, parse_pset_id, pset_id
+from ..core.stability import delayed_loop
+from ..core.study import FITTED_KINDS, feedback_record, parse_pset_id, pset_id
 from ..io import read_json, read_table, write_json
 
-__all__ = ["gains_for_set", "feedback_record", "fitted_parameters", "fitted_gains"]
-
-
-def feedback_record(pset: Mapping, fs: float | None = None) -> dict:
-    """The feedback options of a set as recorded in its gains JSON (``{}`` for the paper's model).
-
-    ``delay`` (s, as configured), ``sensory_sd``, ``sensory_kind`` and ``noise_set``:
-    the id of the same set without these options, whose noise seeds the trials
-    (so a trial's motor noise is the same with or without them); with ``fs``,
-    also ``fs``, ``delay_samples`` (:func:`~dipbalance.core.delay.delay_samples`)
-    and ``delay_applied`` (``delay_samples / fs``, the delay the simulation applies).
-    """
-    delay, sd = float(pset.get("delay", 0.0)), [float(v) for v in pset.get("sensory_sd", [0.0] * 4)]
-    if delay == 0 and not any(sd):
-        return {}
-    rec = {
-        "delay": delay,
-        "sensory_sd": sd,
-        "sensory_kind": str(pset.get("sensory_kind", "white")),
-        "noise_set": pset_id(pset["body_model"], pset["alpha"], pset["beta"], pset["sigma_r"]),
-    }
-    if fs is not None:
-        d = delay_samples(delay, fs)
-        rec.update(fs=float(fs), delay_samples=d, delay_applied=d / float(fs))
-    return rec
+__all__ = ["gains_for_set", "fitted_parameters", "fitted_gains"]
 
 
 def _check_delayed_loop(rec: dict, body: BodyParams) -> None:
-    """Stability of the loop with the applied delay (:mod:`dipbalance.core.stability`); an unstable
-    loop makes the set ``failed`` with the reason, so that no trial of it is simulated."""
+    """Stability of the loop with the applied delay (:func:`~dipbalance.core.stability.delayed_loop`); an
+    unstable loop makes the set ``failed`` with the reason, so that no trial of it is simulated."""
     tau = rec.get("delay_applied", rec.get("delay", 0.0))
     if rec["status"] != "ok" or not tau:
         return
-    K = np.asarray(rec["K"])
-    st = delay_stability(body, K, tau)
-    m = delay_margin(body, K)
-    rec["delay_stability"] = {
-        "stable": st.stable,
-        "winding": st.winding,
-        "open_loop_rhp": st.open_loop_rhp,
-        "delay_margin": m.delay,
-        "margin_omega": m.omega,
-        "message": st.message,
-    }
-    if not st.stable:
+    rec["delay_stability"] = st = delayed_loop(body, np.asarray(rec["K"]), tau)
+    if not st["stable"]:
         rec.update(
             status="failed",
-            message=f"feedback delay destabilises {rec['pset']}: {st.message}; this gain "
-            f"is stable only for delays below {1e3 * m.delay:.2f} ms",
+            message=f"feedback delay destabilises {rec['pset']}: {st['message']}; this gain "
+            f"is stable only for delays below {1e3 * st['delay_margin']:.2f} ms",
         )
 
 
@@ -76,7 +41,7 @@ def gains_for_set(
     A design that fails (the Riccati solver raises, or the closed loop is not
     stable) is recorded with ``status: failed`` and the message, so that
     downstream tables name the set. A set with a feedback delay also records
-    its options (:func:`feedback_record`; ``fs`` = ``simulation.fs`` sets the
+    its options (:func:`~dipbalance.core.study.feedback_record`; ``fs`` = ``simulation.fs`` sets the
     applied delay) and the stability of the delayed loop (generalised Nyquist,
     :func:`~dipbalance.core.stability.delay_stability`, and the delay margin of
     the gain); a loop the delay destabilises is ``failed`` with the reason.

@@ -28,7 +28,8 @@ from ..fit.bias import BIAS_COLUMNS, set_bias
 from ..fit.engine import FitProblem
 from ..fit.groups import (
     AMBIGUOUS_REL,
-    SUBJECT_COLUMNS,
+    GROUP_FIT_COLUMNS,
+    SUBJECT_FIT_COLUMNS,
     TEST_COLUMNS,
     GroupFitSettings,
     HumanGroup,
@@ -36,6 +37,8 @@ from ..fit.groups import (
     confirmation,
     curve_model,
     group_fit,
+    group_fit_curves,
+    group_fit_row,
     subject_curves,
     subject_fits,
     subject_trials,
@@ -57,8 +60,6 @@ from ..plots.style import save_figure
 from ..report.groups import groups_markdown
 
 __all__ = [
-    "GROUP_FIT_COLUMNS",
-    "SUBJECT_FIT_COLUMNS",
     "BIAS_COLUMNS",
     "BIAS_WINDOW",
     "run_group_fit",
@@ -68,58 +69,6 @@ __all__ = [
     "write_groups_report",
 ]
 
-#: Columns of ``results/tables/group_fits.csv``; ``beta``, ``sigma_r``, ``rmse``: the simulated optimum
-#: (the refined one rounded to 3 significant digits), ``sim_rmse``: its simulation's RMSE.
-GROUP_FIT_COLUMNS = [
-    "group",
-    "body_model",
-    "estimator",
-    "com_height_m",
-    "alpha",
-    "scoring",
-    "beta",
-    "sigma_r",
-    "rmse",
-    "n_bins",
-    "sim_rmse",
-    "sim_n_trials",
-    "sim_status",
-    "pset",
-    "beta_refined",
-    "sigma_r_refined",
-    "rmse_refined",
-    "beta_grid",
-    "sigma_r_grid",
-    "rmse_grid",
-    "at_bound",
-    "beta_near_min",
-    "beta_near_max",
-    "sigma_r_near_min",
-    "sigma_r_near_max",
-    *(
-        f"{k}_{v}"
-        for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
-        for k in ("beta", "sigma_r", "censored")
-    ),
-]
-#: The scoring variants of the subject fits (:func:`dipbalance.fit.scoring.scorings`).
-SCORING_NAMES = ("all_bins", "from_f_min", "inverse_se2", "log_residuals")
-#: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
-#: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
-#: with the objective within AMBIGUOUS_REL of its minimum).
-SUBJECT_FIT_COLUMNS = [
-    "group",
-    "subject",
-    *SUBJECT_COLUMNS[:4],
-    "n_trials",
-    *SUBJECT_COLUMNS[4:],
-    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
-    "beta_boot_low",
-    "beta_boot_high",
-    "share_boot_above",
-    "beta_profile_low",
-    "beta_profile_high",
-]
 #: Frequencies (Hz) of "0.5-1 Hz" in the bias summary: the band centres 0.5, 0.7, 0.9 and the spectral
 #: bins 0.488 ... 0.977 Hz.
 BIAS_WINDOW = (0.45, 1.0)
@@ -153,57 +102,6 @@ def run_group_fit(
 
 
 # ============================================================================ confirmation
-def _group_row(name: str, opt: Mapping, sim: Mapping) -> dict:
-    o, r, g, near = opt["optimum"], opt["refined"], opt["grid_optimum"], opt["near_optimal"]
-    return {
-        "group": name,
-        "body_model": opt["body_model"],
-        "estimator": opt["estimator"],
-        "com_height_m": opt["com_height_m"],
-        "alpha": opt["alpha"],
-        "scoring": opt["scoring"],
-        "beta": o["beta"],
-        "sigma_r": o["sigma_r"],
-        "rmse": o["rmse"],
-        "n_bins": opt["n_bins"],
-        "sim_rmse": sim["rmse"],
-        "sim_n_trials": sim["n_trials"],
-        "sim_status": sim["status"],
-        "pset": o["pset"],
-        "beta_refined": r["beta"],
-        "sigma_r_refined": r["sigma_r"],
-        "rmse_refined": r["rmse"],
-        "beta_grid": g["beta"],
-        "sigma_r_grid": g["sigma_r"],
-        "rmse_grid": g["rmse"],
-        "at_bound": opt["at_bound"],
-        "beta_near_min": near["beta"][0],
-        "beta_near_max": near["beta"][1],
-        "sigma_r_near_min": near["sigma_r"][0],
-        "sigma_r_near_max": near["sigma_r"][1],
-        **{
-            f"{k}_{v}": (np.nan if d[k] is None else d[k])
-            for v, d in opt.get("scorings", {}).items()
-            for k in ("beta", "sigma_r", "censored")
-        },
-    }
-
-
-def _group_curves(name: str, opt: Mapping, sim: Mapping, human_table: pd.DataFrame) -> pd.DataFrame:
-    c = opt["curves"]
-    f, h = np.asarray(c["f_hz"], dtype=float), np.asarray(c["human"], dtype=float)
-    sd = human_table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in human_table.columns else np.full(len(h), np.nan)
-    nan = np.full(len(f), np.nan)
-    parts = [
-        pd.DataFrame({"kind": "human", "f_hz": f, "ip_ratio": h, "lo": h - sd, "hi": h + sd}),
-        pd.DataFrame({"kind": "model", "f_hz": f, "ip_ratio": c["model"], "lo": nan, "hi": nan}),
-        pd.DataFrame(
-            {"kind": "simulation", "f_hz": sim["f"], "ip_ratio": sim["mean"], "lo": sim["lo"], "hi": sim["hi"]}
-        ),
-    ]
-    return pd.concat(parts, ignore_index=True).assign(group=name)
-
-
 def run_group_fits(
     names: Sequence[str],
     optimum_paths: Sequence,
@@ -223,8 +121,8 @@ def run_group_fits(
     for name, op, cp, hp in zip(names, optimum_paths, confirm_paths, human_paths, strict=True):
         opt = read_json(op)
         sim = confirmation(read_table(cp), opt, analysis["com_height"])
-        rows.append(_group_row(name, opt, sim))
-        curves.append(_group_curves(name, opt, sim, read_table(hp)))
+        rows.append(group_fit_row(name, opt, sim))
+        curves.append(group_fit_curves(name, opt, sim, read_table(hp)))
     fits = pd.DataFrame(rows, columns=GROUP_FIT_COLUMNS)
     write_table(fits, out_csv)
     save_figure(plot_group_fits(pd.concat(curves, ignore_index=True), fits, figures), fig_outputs)

@@ -20,7 +20,16 @@ import pandas as pd
 from ..api import leg_estimates, leg_signals
 from ..core.errors import RecordingError
 from ..core.recordings import RecordingSettings, group_curve, record_ip
-from ..fit.recordings import FitSettings, GroupBody, fit_group, fit_subjects, fitted_curve, recording_model
+from ..fit.recordings import (
+    FitSettings,
+    GroupBody,
+    fit_group,
+    fit_subjects,
+    fitted_curve,
+    record_curves,
+    recording_model,
+    simulated_table,
+)
 from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 from ..recordings_io import (
     Record,
@@ -34,7 +43,6 @@ from ..recordings_io import (
 )
 
 __all__ = [
-    "SIMULATED_COLUMNS",
     "simulated_recording_ip",
     "run_recording_sim",
     "IP_COLUMNS",
@@ -192,14 +200,6 @@ def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out, ski
     return df
 
 
-def _curves(df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.DataFrame]:
-    """``(f, per-record curves, record index)`` of an ``ip_trials`` table, the masked values NaN."""
-    values = df["ip_ratio"].where(~df["masked"].astype(bool))
-    wide = values.set_axis(pd.MultiIndex.from_frame(df[["subject", "record", "leg", "f_hz"]])).unstack("f_hz")
-    wide = wide.sort_index().sort_index(axis=1)
-    return wide.columns.to_numpy(float), wide.to_numpy(float), wide.index.to_frame(index=False)
-
-
 def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit, out_subjects, out_curve) -> dict:
     """Rule ``recording_fit``: the three-parameter fit of one group's curve and of each subject's
     (:func:`~dipbalance.fit.recordings.fit_group`, :func:`~dipbalance.fit.recordings.fit_subjects`: the group's
@@ -208,7 +208,7 @@ def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit
     ``out_curve``. The closed form is that of the table's ``estimator``; masked values are left out, and the
     group's row counts them (``n_masked``)."""
     df = read_table(ip_trials)
-    f, recs, index = _curves(df)
+    f, recs, index = record_curves(df)
     group, estimator = str(df["group"].iloc[0]), str(df["estimator"].iloc[0])
     model = recording_model(body, settings.alpha, f, estimator=estimator)
     row = {**fit_group(group, recs, index["subject"].to_numpy(), model, settings), "estimator": estimator}
@@ -220,19 +220,15 @@ def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit
     return row
 
 
-#: Columns of a group's ``simulated.parquet``: the recording estimator on each trial of its fitted set (with its
-#: goodness of fit and the masking of ``recordings.estimator.min_gof``, as ``ip_trials.parquet``).
-SIMULATED_COLUMNS = ["group", "pset", "trial", "estimator", "f_hz", "ip_ratio", "gof", "masked", "excluded", "status"]
-
-
 def _trial_ratio(path, meta: Mapping, estimator: RecordingSettings, com: float):
-    """``(meta, RecordIP)`` of one simulated trial, ``meta`` its metadata (None for a failed trial)."""
+    """The :class:`~dipbalance.core.recordings.RecordIP` of one simulated trial (``meta``: its metadata), None
+    for a failed trial."""
     if meta.get("status") != "ok":
-        return meta, None
+        return None
     c = read_trial_columns(path, ("fx", "fz", "cop"))
     # the foot force (Fx, Fz) = (-Fap, Fvert), as the recordings' columns map it
     height = com / estimator.com_height_factor
-    return meta, record_ip(-c["fx"], c["fz"], c["cop"], float(meta["fs"]), height, estimator)
+    return record_ip(-c["fx"], c["fz"], c["cop"], float(meta["fs"]), height, estimator)
 
 
 def simulated_recording_ip(
@@ -246,33 +242,10 @@ def simulated_recording_ip(
     rule of the group curve over the trials' unmasked values (``excluded``). What differs from the records: the
     trials' own rate and length (``simulation.fs``, ``simulation.duration``), both legs in one foot force (the
     model has one), no noise of a force plate. A failed trial keeps rows with NaN and its status. Writes
-    :data:`SIMULATED_COLUMNS`."""
+    :data:`~dipbalance.fit.recordings.SIMULATED_COLUMNS` (:func:`~dipbalance.fit.recordings.simulated_table`)."""
     metas = read_trial_metadata(trial_paths, pset, base_seed)
     done = [_trial_ratio(p, m, estimator, body.com_height) for p, m in zip(trial_paths, metas)]
-    f = next((r.f for _, r in done if r is not None), estimator.centers())
-    empty = np.full(len(f), np.nan)
-    R, Q = (np.asarray([empty if r is None else getattr(r, k) for _, r in done]) for k in ("ip_ratio", "gof"))
-    R, Q = R.reshape(len(done), len(f)), Q.reshape(len(done), len(f))
-    M = np.asarray([np.zeros(len(f), bool) if r is None else r.masked for _, r in done]).reshape(R.shape)
-    kept = np.where(M, np.nan, R)
-    excluded = group_curve(kept).excluded if np.isfinite(kept).any() else np.ones(R.shape, dtype=bool)
-    rows = [
-        {
-            "group": group,
-            "pset": str(m.get("pset", "")),
-            "trial": int(m.get("trial", k)),
-            "estimator": estimator.estimator,
-            "f_hz": float(f[j]),
-            "ip_ratio": float(R[k, j]),
-            "gof": float(Q[k, j]),
-            "masked": bool(M[k, j]),
-            "excluded": bool(excluded[k, j]),
-            "status": str(m.get("status", "missing")),
-        }
-        for k, m in enumerate(metas)
-        for j in range(len(f))
-    ]
-    table = pd.DataFrame(rows, columns=SIMULATED_COLUMNS)
+    table = simulated_table(group, metas, done, estimator.centers(), estimator.estimator)
     write_table(table, out)
     return table
 

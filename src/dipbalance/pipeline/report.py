@@ -19,7 +19,6 @@ import pandas as pd
 from ..claims import (
     CSV_COLUMNS,
     REPLICATE_COLUMNS,
-    Bounds,
     Context,
     Settings,
     SinglePendulum,
@@ -29,7 +28,7 @@ from ..claims import (
     evaluate,
     with_seed_agreement,
 )
-from ..claims.evidence import trial_curves
+from ..claims.evidence import band_weighted_by_set, bounds_by_body, trial_curves
 from ..core.bands import band_centers
 from ..core.errors import ArtifactError
 from ..core.stats import compare_curve
@@ -73,49 +72,8 @@ def read_trial_set(path, centers, closed_form=None, com_z_range=None, com_height
     )
 
 
-def _closed_form(curves: pd.DataFrame) -> dict:
-    """pset -> (band-weighted IP/CoM at the band centres, upright CoM height)."""
-    bw = curves[(curves["kind"] == "band_weighted") & (curves["role"] == "set")]
-    out = {}
-    for pid, g in bw.groupby("pset", sort=False):
-        g = g.sort_values("f_hz")
-        h = float(g["ip_m"].iloc[0] / g["ip_ratio"].iloc[0])
-        out[pid] = (g["ip_ratio"].to_numpy(dtype=float), h)
-    return out
-
-
-def _bounds(curves: pd.DataFrame) -> dict:
-    pw = curves[curves["kind"] == "pointwise"]
-    out = {}
-    for (body, a, b), g in pw.groupby(["body_model", "alpha", "beta"], sort=False):
-        r0 = g[g["role"] == "bound_sigma_r_0"].sort_values("f_hz")
-        ri = g[g["role"] == "bound_sigma_r_inf"].sort_values("f_hz")
-        if len(r0) and len(r0) == len(ri):
-            out[(body, float(a), float(b))] = Bounds(
-                r0["f_hz"].to_numpy(), r0["ip_ratio"].to_numpy(), ri["ip_ratio"].to_numpy()
-            )
-    return out
-
-
 def _single(path) -> SinglePendulum | None:
-    df, meta = read_table(path), read_metadata(path)
-    sim = df[df["kind"] == "simulated"].sort_values(["alpha", "f_hz"])
-    cf = df[df["kind"] == "closed_form"].sort_values("f_hz")
-    if sim.empty or "c" not in meta:
-        return None
-    alphas = sim["alpha"].unique()
-    f = sim[sim["alpha"] == alphas[0]]["f_hz"].to_numpy()
-    grid = lambda col: np.stack([sim[sim["alpha"] == a][col].to_numpy(dtype=float) for a in alphas])  # noqa: E731
-    return SinglePendulum(
-        float(meta["c"]),
-        float(meta["ip_high_frequency"]),
-        np.asarray(alphas, dtype=float),
-        f,
-        grid("ip_m"),
-        grid("ip_m_se"),
-        cf["f_hz"].to_numpy(),
-        cf["ip_m"].to_numpy(),
-    )
+    return SinglePendulum.from_table(read_table(path), read_metadata(path))
 
 
 def load_study(summary, curves, appendix1, human, bands: Sequence, analysis: Mapping) -> tuple[Study, pd.DataFrame]:
@@ -127,7 +85,7 @@ def load_study(summary, curves, appendix1, human, bands: Sequence, analysis: Map
     centers = _centers(analysis)
     summ = read_table(summary)
     cv = read_table(curves)
-    cf = _closed_form(cv)
+    cf = band_weighted_by_set(cv)
     ok = summ[summ["status"] == "ok"]
     com = {pid: (float(g["com_z_min"].min()), float(g["com_z_max"].max())) for pid, g in ok.groupby("pset")}
     means = {pid: g.sort_values("f_center_hz")["ip_ratio_mean"].to_numpy(dtype=float) for pid, g in ok.groupby("pset")}
@@ -149,7 +107,7 @@ def load_study(summary, curves, appendix1, human, bands: Sequence, analysis: Map
         centers,
         read_human_curve(human, centers),
         tuple(sets),
-        _bounds(cv),
+        bounds_by_body(cv),
         _single(appendix1),
         analysis["outlier_sd"],
     )
