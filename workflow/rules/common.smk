@@ -75,7 +75,8 @@ def pathvar_path(path):
 
 def _fitted(kind, source, body_path, key=None, alpha=None, body_key=None):
     """A fitted set: its kind, the fit output it reads, its body (``body_path``: the config path of the body's
-    values; ``body_key``: the key that names that body, if any) and, for a grid fit, its ``fit.confirm`` key."""
+    values; ``body_key``: the key that picks that body, if any: a group's body model, a recording group's body, which
+    may be the body's values themselves) and, for a grid fit, its ``fit.confirm`` key."""
     return {"kind": kind, "source": source, "key": key, "alpha": alpha, "body_path": body_path, "body_key": body_key}
 
 
@@ -83,11 +84,6 @@ def _recording_body(name):
     """The config path of a recording group's body: its body model's entry, or its own {mass_kg, height_m}."""
     body = REC_GROUPS[name]["body"]
     return f"body_models.{body}" if isinstance(body, str) else f"recordings.groups.{name}.body"
-
-
-def _recording_body_key(name):
-    """The key that names a recording group's body model, or None when the group gives its own body."""
-    return f"recordings.groups.{name}.body" if isinstance(REC_GROUPS[name]["body"], str) else None
 
 
 # The fitted sets (docs/architecture.md, "Fitted sets"): fixed ids known here, before any fit runs; each is
@@ -116,7 +112,7 @@ def _fitted_sets():
                 pathvar_path(f"<results>/recordings/{g}/fit.csv"),
                 _recording_body(g),
                 alpha=RECORDINGS["fit"]["alpha"],
-                body_key=_recording_body_key(g),
+                body_key=f"recordings.groups.{g}.body",
             )
             for g in (REC_NAMES if SIMULATION else [])
         },
@@ -170,7 +166,7 @@ def fitted_body(wildcards):
     the key that names it (a group's body_model) among the paths it holds."""
     f = FITTED[wildcards.pset]
     body = keys(f["body_path"])
-    return ConfigKeys(body, [*body.paths, *([f["body_key"]] if f["body_key"] else [])])
+    return ConfigKeys(body, dict.fromkeys([*body.paths, *([f["body_key"]] if f["body_key"] else [])]))
 
 
 def fit_body(wildcards):

@@ -89,6 +89,8 @@ SUBJECT_COLUMNS = [
 ]
 #: The scoring variants of the group and subject fits (:func:`dipbalance.fit.scoring.scorings`).
 SCORING_NAMES = tuple(s.name for s in scorings(0.0))
+#: The columns of each scoring's grid optimum in the group and subject tables.
+SCORING_COLUMNS = [f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")]
 #: Columns of ``results/tables/group_fits.csv``; ``beta``, ``sigma_r``, ``rmse``: the simulated optimum
 #: (the refined one rounded to 3 significant digits), ``sim_rmse``: its simulation's RMSE.
 GROUP_FIT_COLUMNS = [
@@ -117,7 +119,7 @@ GROUP_FIT_COLUMNS = [
     "beta_near_max",
     "sigma_r_near_min",
     "sigma_r_near_max",
-    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+    *SCORING_COLUMNS,
 ]
 #: Columns of ``results/tables/subject_fits.csv``: the fit, then its sensitivity (the grid optimum under each
 #: scoring, censored = on a grid limit; the exact bootstrap over the subject's trials; the profile range of beta
@@ -128,7 +130,7 @@ SUBJECT_FIT_COLUMNS = [
     *SUBJECT_COLUMNS[:4],
     "n_trials",
     *SUBJECT_COLUMNS[4:],
-    *(f"{k}_{v}" for v in SCORING_NAMES for k in ("beta", "sigma_r", "censored")),
+    *SCORING_COLUMNS,
     "beta_boot_low",
     "beta_boot_high",
     "share_boot_above",

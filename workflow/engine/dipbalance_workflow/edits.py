@@ -68,8 +68,7 @@ def _enum(schema: dict, path: str) -> list:
 def edited(cfg: dict, path: str, workdir, bodies=()) -> dict:
     """``cfg`` with the leaf ``path`` given another value that the config check of the workflow in ``workdir``
     accepts (a number is tried 5 % up, then down, in a list of numbers the first nonzero one; an enum's other
-    values in order), or :class:`CannotEditAlone`
-    with the reason."""
+    values in order), or :class:`CannotEditAlone` with the reason."""
     if path in NOT_ALONE:
         raise CannotEditAlone(NOT_ALONE[path])
     schema_path = Path(workdir) / "workflow/schemas/config.schema.yaml"
