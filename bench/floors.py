@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from dipbalance.pipeline.analysis import analyse_set
+from dipbalance.pipeline.job import Job
 from dipbalance.pipeline.spectral import analyse_set_spectral
 from dipbalance.pipeline.trials import simulate_to_file
 
@@ -62,12 +63,13 @@ def study_sets(study: Path) -> list[dict]:
 
 def _analyse(kind: str, trial_paths: list[str], gains: str, seed: int, analysis: dict, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
+    params = {"analysis": analysis, "simulation": {"base_seed": seed}}
     if kind == "filter":
-        analyse_set(trial_paths, gains, seed, analysis, out / "bands.parquet", out / "summary.parquet")
+        output = {"bands": out / "bands.parquet", "summary": out / "summary.parquet"}
+        analyse_set(Job({"trials": trial_paths, "gains": gains}, output, params))
     else:
-        analyse_set_spectral(
-            trial_paths, gains, seed, analysis, out / "spectral_trials.parquet", out / "spectral.parquet"
-        )
+        output = {"trials": out / "spectral_trials.parquet", "summary": out / "spectral.parquet"}
+        analyse_set_spectral(Job({"trials": trial_paths, "gains": gains}, output, params))
 
 
 def pool_floor(sets: list[dict], sim: dict, analysis: dict, work: Path, cores: int) -> dict:

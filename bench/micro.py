@@ -24,9 +24,9 @@ from dipbalance.core.simulate import KERNEL, simulate_trial
 from dipbalance.core.study import PSet
 from dipbalance.fit.recordings import grid_curves
 from dipbalance.pipeline.gains import gains_for_set
-from dipbalance.pipeline.recordings import RecordingGroup, group_ip_trials, leg_signals, readable_records
+from dipbalance.pipeline.recordings import group_ip_trials, leg_signals, readable_records
 from dipbalance.pipeline.trials import simulate_to_file
-from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
+from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingGroup, RecordingSource
 
 from results import Micro
 

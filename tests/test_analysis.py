@@ -10,6 +10,7 @@ from dipbalance.core.bands import band_centers
 from dipbalance.core.model import BodyParams
 from dipbalance.io import write_json, write_trial
 from dipbalance.pipeline.analysis import analyse_set
+from dipbalance.pipeline.job import Job
 
 FS, DURATION, N_TRIALS = 1000.0, 50.0, 20
 SEED = 20211201  # the base seed every trial file records
@@ -60,11 +61,20 @@ def _write_set(tmp_path, ip_by_trial, com_z):
     return paths
 
 
+def _analyse(tmp_path, paths, analysis):
+    """Rule ip's stage on the trial files ``paths`` of the set in ``tmp_path``."""
+    analyse_set(
+        Job(
+            input={"trials": paths, "gains": tmp_path / "gains.json"},
+            output={"bands": tmp_path / "b.parquet", "summary": tmp_path / "s.parquet"},
+            params={"analysis": analysis, "simulation": {"base_seed": SEED}},
+        )
+    )
+
+
 def _run(tmp_path, ip_by_trial, com_z, **settings):
     paths = _write_set(tmp_path, ip_by_trial, com_z)
-    analyse_set(
-        paths, tmp_path / "gains.json", SEED, {**ANALYSIS, **settings}, tmp_path / "b.parquet", tmp_path / "s.parquet"
-    )
+    _analyse(tmp_path, paths, {**ANALYSIS, **settings})
     return pd.read_parquet(tmp_path / "b.parquet"), pd.read_parquet(tmp_path / "s.parquet")
 
 
@@ -117,7 +127,7 @@ def test_failed_trial_marks_the_set(tmp_path):
         {"t": np.empty(0), "cop": np.empty(0), "theta_f": np.empty(0), "com_z": np.empty(0)},
         {**PSET, "trial": 3, "base_seed": SEED, "fs": FS, "status": "failed", "message": "diverged at t = 1 s"},
     )
-    analyse_set(paths, tmp_path / "gains.json", SEED, ANALYSIS, tmp_path / "b.parquet", tmp_path / "s.parquet")
+    _analyse(tmp_path, paths, ANALYSIS)
     bands, summary = pd.read_parquet(tmp_path / "b.parquet"), pd.read_parquet(tmp_path / "s.parquet")
     assert len(bands) == 0
     assert summary["status"].str.contains("failed \\(1 of 20 trials\\): diverged at t = 1 s").all()

@@ -18,7 +18,7 @@ from dipbalance.core.errors import ConfigError, RecordingError
 from dipbalance.core.recordings import RecordingSettings
 from dipbalance.fit.recordings import fitted_curve
 from dipbalance.pipeline import recordings as stage
-from dipbalance.recordings_io import POSTSTROKE_LEGS, RecordEntry, RecordingSource
+from dipbalance.recordings_io import POSTSTROKE_LEGS, RecordEntry, RecordingGroup, RecordingSource
 
 ROOT = Path(__file__).resolve().parents[1]
 STROKE = ROOT / "tests/data/recordings/Stroke 3.txt"
@@ -72,7 +72,7 @@ def test_the_sign_is_chosen_by_name():
 def test_same_numbers_as_the_workflow_stage(tmp_path):
     """ip_curve on the shipped raw text fixture equals the workflow's stage (group_ip_trials) bit for bit."""
     source = RecordingSource("text", POSTSTROKE_LEGS)
-    group = stage.RecordingGroup(
+    group = RecordingGroup(
         "g", "", source, ("paretic", "non-paretic"), "error", (RecordEntry(str(STROKE), "s3", "0", 1.525),)
     )
     df = stage.group_ip_trials(group, RecordingSettings(), tmp_path / "ip.parquet")

@@ -710,7 +710,8 @@ def write_artifacts(tmp_path, st: Study):
 
 
 def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
-    from dipbalance.pipeline.report import ReportInputs, ReportOutputs, reproduction_report
+    from dipbalance.pipeline.job import Job
+    from dipbalance.pipeline.report import reproduction_report
 
     st = make_study(models=("table1",))
     paths, bands = write_artifacts(tmp_path, st)
@@ -718,18 +719,15 @@ def test_workflow_adapter_writes_report_and_claims_csv(tmp_path):
     rep_study = make_study(models=("table1",), seed=99, paired=False)
     rep_paths, rep_bands = write_artifacts(rep_dir, rep_study)
     out_md, out_csv, out_rep = tmp_path / "report" / "reproduction.md", tmp_path / "claims.csv", tmp_path / "rep.csv"
-    rs = reproduction_report(
-        ReportInputs(
-            **paths,
-            bands=bands,
-            replicates=list(rep_bands),
-        ),
-        ReportOutputs(out_md, out_csv, out_rep),
-        analysis={"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
-        comparison_cfg=COMPARISON,
-        best_fit={"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9},
-        report_cfg=report_section(bootstrap=200, bootstrap_seed=4, replicate_seeds=[7]),
-    )
+    params = {
+        "analysis": {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "outlier_sd": None},
+        "comparison": COMPARISON,
+        "figures": {"best_fit": {"alpha": 1e6, "beta": 0.3, "sigma_r": 0.9}},
+        "fit": {"confirm": ["paper_procedure", "rmse"]},
+        "report": report_section(bootstrap=200, bootstrap_seed=4, replicate_seeds=[7]),
+    }
+    inputs = {**paths, "bands": bands, "replicates": list(rep_bands)}
+    rs = reproduction_report(Job(inputs, {"md": out_md, "claims": out_csv, "replicates": out_rep}, params))
     csv = pd.read_csv(out_csv)
     assert list(csv.columns) == list(CSV_COLUMNS)
     assert len(csv) == len(rs) and set(csv["claim"]) == set(range(1, 15)) - {14}

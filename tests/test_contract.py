@@ -1,9 +1,12 @@
-"""The rules' contract: every rule a ``script:`` rule with its code digest; the config keys each rule names
+"""The rules' contract: every rule a ``script:`` rule that names its stage function and passes its code digest; the
+config keys each rule names
 (dipbalance_workflow.keys), the code digests from imports (.digest), and what an edit reruns, read from the
 workflow (.reruns) and checked against real Snakemake runs of the tiny study."""
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import json
 import re
 import shutil
@@ -25,6 +28,7 @@ from dipbalance.pipeline.config import check_config
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
 SCRIPTS = ROOT / "workflow/scripts"
+STAGE_SCRIPT = SCRIPTS / "stage.py"  # the script of every rule
 
 
 def _validated(path) -> dict:
@@ -42,36 +46,63 @@ def _rule_texts() -> dict[str, str]:
 
 
 # ============================================================================ the rules
-def test_every_rule_runs_a_script_and_passes_its_code_digest():
-    """A rule is `script:` (no run: block, no shell), names an existing script of workflow/scripts, and passes
-    ``code=code("<that script>")``; a rule reused with `use rule` inherits both."""
-    rules = _rule_texts()
+def _stages() -> dict[str, str]:
+    """Rule -> the stage function its ``stage`` param names (``<module>.<function>`` of dipbalance.pipeline)."""
+    out = {}
+    for name, body in _rule_texts().items():
+        m = re.search(r'stage=stage\("([\w.]+)"\)', body)
+        if m:
+            out[name] = m.group(1)
+    return out
+
+
+def _stage_modules() -> list[str]:
+    """Every module of dipbalance.pipeline that holds a rule's stage function."""
+    return sorted({"dipbalance.pipeline." + f.rsplit(".", 1)[0] for f in _stages().values()})
+
+
+def _unnamed(block: str) -> list[str]:
+    """The entries of a rule's ``input:`` or ``output:`` block (its text) that have no name."""
+    lines = [ln for ln in block.splitlines() if ln.strip()]
+    indent = min(len(ln) - len(ln.lstrip()) for ln in lines)
+    top = [ln.strip() for ln in lines if len(ln) - len(ln.lstrip()) == indent]
+    return [s for s in top if not re.match(r"^(\w+=|\*\*)", s) and not s.startswith((")", "}", "]", "#"))]
+
+
+def test_every_rule_runs_its_stage_function_through_the_one_script():
+    """A rule is `script:` (no run: block, no shell) with the script of every rule, workflow/scripts/stage.py,
+    and names its stage function in ``stage=stage("<module>.<function>")``: a function of dipbalance.pipeline
+    that takes one job. Its inputs and outputs are all named (the stage reads them by name). The stage script is
+    the only script."""
+    rules = {n: b for n, b in _rule_texts().items() if n != "all"}
+    stages = _stages()
     assert len(rules) > 30
     for name, body in rules.items():
-        if name == "all":
-            continue
         assert "    run:" not in body and "    shell:" not in body, f"rule {name} is not a script: rule"
-        script = re.search(r'script:\n\s+"\.\./scripts/(\w+\.py)"', body)
-        assert script, f'rule {name}: script: "../scripts/<name>.py"'
-        assert (SCRIPTS / script.group(1)).is_file(), f"rule {name}: no workflow/scripts/{script.group(1)}"
-        assert f'code=code("{script.group(1)}")' in body, f'rule {name}: params code=code("{script.group(1)}")'
-    used = {re.search(r"scripts/(\w+\.py)", b).group(1) for n, b in rules.items() if n != "all"}
-    assert used == {p.name for p in SCRIPTS.glob("*.py")}, "a script no rule runs"
+        assert re.search(r'script:\n\s+"\.\./scripts/stage\.py"', body), f'rule {name}: script: "../scripts/stage.py"'
+        assert name in stages, f'rule {name}: params stage=stage("<module>.<function>")'
+        module, function = stages[name].rsplit(".", 1)
+        fn = getattr(importlib.import_module(f"dipbalance.pipeline.{module}"), function)
+        assert list(inspect.signature(fn).parameters) == ["job"], f"rule {name}: {stages[name]} takes one job"
+        for kind in ("input", "output"):
+            block = re.search(rf"^( +){kind}:\n((?:\1[ \t]+.*\n|\n)*)", body, flags=re.M)
+            assert block is None or not _unnamed(block.group(2)), f"rule {name}: an {kind} without a name"
+    assert [p.name for p in SCRIPTS.glob("*.py")] == ["stage.py"]
 
 
-def test_every_script_is_one_library_call_under_its_job_log():
-    """The scripts are thin adapters: `with job_log(snakemake):` around one call of a dipbalance.pipeline
-    function, whose arguments may be the settings objects built from the params (dipbalance.fit's and
-    dipbalance.core's settings and bodies), and nothing else of the library (no reading, writing, plotting or
-    text: io, recordings_io, plots, report, claims)."""
-    for path in SCRIPTS.glob("*.py"):
-        text = path.read_text()
-        assert "with job_log(snakemake):" in text, path.name
-        lib = sorted(m for m in script_imports(path))
-        stage = [m for m in lib if m.startswith("dipbalance.pipeline.")]
-        other = [m for m in lib if m not in stage and not m.startswith(("dipbalance.fit.", "dipbalance.core."))]
-        assert stage and not other, (path.name, lib)
-        assert len(text.splitlines()) <= 30, f"{path.name}: {len(text.splitlines())} lines"
+def test_unnamed_files_are_found():
+    """The check above finds an unnamed input among named ones (and not a named one spread over lines)."""
+    assert _unnamed('            a="x",\n            "y",\n') == ['"y",']
+    assert _unnamed('            a=report(\n                "x", caption="c"\n            ),\n') == []
+
+
+def test_the_stage_script_is_one_call_of_the_stage_runner():
+    """The script of every rule imports nothing of the library but the stage runner, and calls it once."""
+    text = STAGE_SCRIPT.read_text()
+    assert script_imports(STAGE_SCRIPT) == set()  # dipbalance_workflow.script only: not a library module
+    assert [ln for ln in text.splitlines() if ln and not ln.startswith(("from", '"""', "(", " "))] == [
+        "run_stage(snakemake)"
+    ]
 
 
 # ============================================================================ keys
@@ -141,7 +172,7 @@ def test_closure_follows_imports_transitively():
     assert source_file("dipbalance.core._kernel") == SRC / "core/_kernel.c"
     # the filter estimator's stage does not import the co-spectral one
     assert "dipbalance.core.spectral" not in mods
-    assert "dipbalance.core.spectral" in module_closure(script_imports(SCRIPTS / "spectral.py"))
+    assert "dipbalance.core.spectral" in module_closure(["dipbalance.pipeline.spectral"])
 
 
 # A fresh interpreter imports the heavy third-party libraries once, then forks one child per script that
@@ -170,10 +201,10 @@ print(json.dumps(out))
 """
 
 
-def test_every_module_a_script_loads_is_in_its_digest():
-    """Independent of the AST walk: each script's library imports are imported in a fresh process; every
-    package module it then holds must be in the script's code digest."""
-    scripts = {p.name: sorted(script_imports(p)) for p in SCRIPTS.glob("*.py")}
+def test_every_module_a_stage_loads_is_in_its_digest():
+    """Independent of the AST walk: each stage module, with the stage script's runner, is imported in a fresh
+    process; every package module it then holds must be in the rule's code digest."""
+    scripts = {m: [m] for m in _stage_modules()}
     arg = json.dumps(sorted({" ".join(m) for m in scripts.values()}))
     r = subprocess.run(
         [sys.executable, "-c", _LOADER, json.dumps([k.split() for k in json.loads(arg)])],
@@ -186,19 +217,20 @@ def test_every_module_a_script_loads_is_in_its_digest():
     for name, mods in scripts.items():
         got = loaded[" ".join(mods)]
         assert "dipbalance.pipeline" in got
-        missing = set(got) - module_closure(mods)
+        missing = set(got) - module_closure(script_imports(STAGE_SCRIPT) | {name})
         assert not missing, f"{name}: {sorted(missing)} loaded but not in its code digest"
 
 
 def test_import_cache_gives_the_closures_of_a_full_parse(tmp_path, monkeypatch):
     """The import cache (what a Snakemake start reads instead of parsing every file): a cached start gives
-    every script the closure and digest a parse of every file gives; it parses nothing it has seen
+    every stage the closure and digest a parse of every file gives; it parses nothing it has seen
     (ast.parse made to fail), parses a changed text again, and a damaged cache file is ignored."""
     cache = tmp_path / ".snakemake/dipbalance/imports.json"
-    scripts = sorted(SCRIPTS.glob("*.py"))
+    scripts, stages = [STAGE_SCRIPT], _stage_modules()
 
     def closures():
-        return {p.name: (module_closure(script_imports(p)), script_code(p)) for p in scripts}
+        entries = script_imports(STAGE_SCRIPT)
+        return {m: (module_closure(entries | {m}), script_code(STAGE_SCRIPT, [m])) for m in stages}
 
     try:
         digest.use_import_cache(None)
@@ -230,21 +262,23 @@ def test_import_cache_gives_the_closures_of_a_full_parse(tmp_path, monkeypatch):
         digest.use_import_cache(None)
 
 
-def test_editing_a_module_changes_the_digest_of_the_scripts_that_import_it(tmp_path):
+def test_editing_a_module_changes_the_digest_of_the_stages_that_import_it(tmp_path):
     """Through the real files: a copy of the package with core/bands.py edited."""
     lib = tmp_path / "dipbalance"
     shutil.copytree(SRC, lib, ignore=shutil.ignore_patterns("__pycache__"))
     (lib / "core/bands.py").write_text((lib / "core/bands.py").read_text() + "\n_AN_EDIT = 1\n")
     code = (
-        "import sys; from pathlib import Path; from dipbalance_workflow.digest import script_code\n"
-        "print(*(script_code(Path(sys.argv[1]) / s) for s in ('ip.py', 'gains.py')))"
+        "import sys; from dipbalance_workflow.digest import script_code\n"
+        "print(*(script_code(sys.argv[1], [f'dipbalance.pipeline.{m}']) for m in ('analysis', 'gains')))"
     )
     e = env()
     e["PYTHONPATH"] = str(tmp_path)
-    r = subprocess.run([sys.executable, "-c", code, str(SCRIPTS)], capture_output=True, text=True, check=True, env=e)
+    cmd = [sys.executable, "-c", code, str(STAGE_SCRIPT)]
+    r = subprocess.run(cmd, capture_output=True, text=True, check=True, env=e)
     ip, gains = r.stdout.split()
-    assert ip != script_code(SCRIPTS / "ip.py")  # ip imports core/bands.py (through core/ip.py)
-    assert gains == script_code(SCRIPTS / "gains.py")  # gains does not
+    # rule ip's stage (pipeline.analysis) imports core/bands.py (through core/ip.py); rule gains's does not
+    assert ip != script_code(STAGE_SCRIPT, ["dipbalance.pipeline.analysis"])
+    assert gains == script_code(STAGE_SCRIPT, ["dipbalance.pipeline.gains"])
 
 
 def test_comments_docstrings_and_layout_change_no_digest_but_code_and_data_do(tmp_path):
@@ -253,19 +287,19 @@ def test_comments_docstrings_and_layout_change_no_digest_but_code_and_data_do(tm
     lib = tmp_path / "dipbalance"
     shutil.copytree(SRC, lib, ignore=shutil.ignore_patterns("__pycache__"))
     code = (
-        "import sys; from pathlib import Path; from dipbalance_workflow.digest import script_code\n"
-        "print(*(script_code(Path(sys.argv[1]) / s) for s in ('ip.py', 'reproduction.py')))"
+        "import sys; from dipbalance_workflow.digest import script_code\n"
+        "print(*(script_code(sys.argv[1], [f'dipbalance.pipeline.{m}']) for m in ('analysis', 'report')))"
     )
     e = {**env(), "PYTHONPATH": str(tmp_path)}
 
     def digests():
         r = subprocess.run(
-            [sys.executable, "-c", code, str(SCRIPTS)], capture_output=True, text=True, check=True, env=e
+            [sys.executable, "-c", code, str(STAGE_SCRIPT)], capture_output=True, text=True, check=True, env=e
         )
         return tuple(r.stdout.split())
 
     base = digests()
-    ip = lib / "core/ip.py"  # in the closure of ip.py, not of reproduction.py
+    ip = lib / "core/ip.py"  # in the closure of rule ip's stage, not of rule reproduction's
     text = ip.read_text()
     ip.write_text(text.replace('"""', '"""An edited docstring. ', 1).replace("\n\n\n", "\n\n\n# a comment\n", 1))
     assert digests() == base
@@ -391,7 +425,7 @@ def _module_mismatch(study, m, module: str) -> str | None:
     wd, _, cfgfile = study
     f = _module_files(wd, [module])[module]
     got, want = module_param_changes(wd, f, cfgfile), set(m.module_reruns(module))
-    return None if got == want else f"{module}: reruns {sorted(got)}, read from the scripts {sorted(want)}"
+    return None if got == want else f"{module}: reruns {sorted(got)}, read from the stages {sorted(want)}"
 
 
 # one module per layer

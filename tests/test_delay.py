@@ -56,6 +56,7 @@ from dipbalance.io import read_human_curve, read_metadata, read_trial_columns
 from dipbalance.pipeline.closed_form import closed_form_curves
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.gains import gains_for_set
+from dipbalance.pipeline.job import Job
 from dipbalance.pipeline.trials import simulate_to_file
 
 FS = 1000.0
@@ -337,7 +338,12 @@ def test_closed_form_stage_models_each_sets_feedback(tmp_path):
     for ps, path in zip((BEST, opt), paths):
         gains_for_set(ps.as_dict(), SPEC, [1.0] * 4, path, fs=FS)
     analysis = {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "bandwidth": 0.2, "filter_order": 2, "window": "hamming"}
-    closed_form_curves(paths, FS, analysis, [0.2, 8.0, 0.02], tmp_path / "c.parquet", sigma2=10.0)
+    params = {
+        "simulation": {"fs": FS, "sigma2": 10.0},
+        "analysis": analysis,
+        "closed_form": {"f_grid": [0.2, 8.0, 0.02]},
+    }
+    closed_form_curves(Job({"gains": paths}, {"curves": tmp_path / "c.parquet"}, params))
     df = pd.read_parquet(tmp_path / "c.parquet")
     body = body_from_config("table1", SPEC)
     Kb, f = design(body, 1e6, 0.3).K, frequency_grid([0.2, 8.0, 0.02])

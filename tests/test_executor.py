@@ -22,9 +22,10 @@ import time
 import types
 from pathlib import Path
 
+import pandas as pd
 import pytest
-from dipbalance_workflow.script import ERRORS_ENV, job_log, job_name, logged_error
-from snakemake.iocontainers import Log, Wildcards
+from dipbalance_workflow.script import ERRORS_ENV, job_log, job_name, job_of, logged_error, run_stage
+from snakemake.iocontainers import InputFiles, Log, OutputFiles, Params, Wildcards
 from snakemake_executor_plugin_warm import rule_script, script_imports
 from snakemake_executor_plugin_warm._env import ENV
 from snakemake_executor_plugin_warm._pool import PRELOAD_ENV, Pool
@@ -578,6 +579,61 @@ def test_rule_script_is_the_python_script_snakemake_would_run(tmp_path):
     assert rule_script(rule(str(tmp_path / "b.py"))) == (tmp_path / "b.py").resolve()
     for other in ("../scripts/a.R", "../scripts/{name}.py", None):
         assert rule_script(rule(other)) is None
+
+
+# ---------------------------------------------------------------- run_stage: the script of every rule
+def _files(cls, named: dict, unnamed=()):
+    """Snakemake's list of a job's files as it builds it: a named file, a named range of files, unnamed ones."""
+    out = cls()
+    for name, value in named.items():
+        start = len(out)
+        out.extend(value if isinstance(value, list) else [value])
+        out._set_name(name, start, end=len(out) if isinstance(value, list) else None)
+    out.extend(unnamed)
+    return out
+
+
+def _stage_job(tmp_path: Path, output: dict, unnamed=()) -> types.SimpleNamespace:
+    parts = [tmp_path / f"s{k}.parquet" for k in range(2)]
+    for k, path in enumerate(parts):
+        pd.DataFrame({"pset": [f"set{k}"], "f_hz": [1.0 + k]}).to_parquet(path)
+    stage = {"function": "dipbalance.pipeline.spectral.build_spectral_table", "code": "0" * 16}
+    return types.SimpleNamespace(
+        rule="spectral_tables",
+        input=_files(InputFiles, {"summaries": [str(p) for p in parts]}),
+        output=_files(OutputFiles, output, unnamed),
+        params=Params(fromdict={"stage": stage, "analysis": {"f_min": 0.5}}),
+        wildcards=Wildcards(fromdict={}),
+        log=Log(toclone=[str(tmp_path / "logs" / "job.log")]),
+        threads=3,
+    )
+
+
+def test_job_of_gives_the_named_files_params_and_wildcards_as_plain_values(tmp_path):
+    smk = _stage_job(tmp_path, {"csv": str(tmp_path / "a.csv"), "parquet": str(tmp_path / "a.parquet")})
+    smk.wildcards = Wildcards(fromdict={"pset": "table1/alpha=1e6"})
+    job = job_of(smk)
+    assert job.input == {"summaries": [str(tmp_path / "s0.parquet"), str(tmp_path / "s1.parquet")]}
+    assert type(job.input.summaries) is list and job.output.csv == str(tmp_path / "a.csv")
+    assert job.params == {"analysis": {"f_min": 0.5}}  # the stage param is the runner's, not the stage's
+    assert job.wildcards.pset == "table1/alpha=1e6" and job.threads == 3
+    with pytest.raises(AttributeError, match=r"no 'tsv' among \['csv', 'parquet'\]"):
+        _ = job.output.tsv
+
+
+def test_run_stage_runs_the_named_stage_function_on_the_job(tmp_path):
+    """rule spectral_tables's stage through the stage script's runner: the two summaries concatenated, in order."""
+    out = {"csv": str(tmp_path / "t.csv"), "parquet": str(tmp_path / "t.parquet")}
+    run_stage(_stage_job(tmp_path, out))
+    got = pd.read_parquet(out["parquet"])
+    assert list(got["pset"]) == ["set0", "set1"] and list(pd.read_csv(out["csv"])["f_hz"]) == [1.0, 2.0]
+    assert (tmp_path / "logs/job.log").read_text().startswith("cpu_s: ")
+
+
+def test_an_unnamed_output_is_one_line_naming_the_rule(tmp_path):
+    smk = _stage_job(tmp_path, {"csv": str(tmp_path / "t.csv")}, unnamed=[str(tmp_path / "t.parquet")])
+    with pytest.raises(ValueError, match=r"^rule spectral_tables: every output must be named \(1 of 2 are\)$"):
+        job_of(smk)
 
 
 # ---------------------------------------------------------------- job_log, in this process

@@ -28,6 +28,7 @@ from matplotlib.figure import Figure  # noqa: E402
 import dipbalance.plots  # noqa: E402
 from dipbalance.io import write_json, write_table  # noqa: E402
 from dipbalance.pipeline import figures as R  # noqa: E402
+from dipbalance.pipeline.job import Job
 from dipbalance.plots import fit as FP  # noqa: E402
 from dipbalance.plots import paper as F  # noqa: E402
 from dipbalance.plots.style import figure_texts, save_figure  # noqa: E402
@@ -173,6 +174,11 @@ def outs(tmp_path, name, formats=("png",)):
     return [tmp_path / "figures" / f"{name}.{e}" for e in formats]
 
 
+def _job(p, o):
+    """The job of rule fig4 or fig5 on the tables ``p`` (:func:`write_inputs`), to the files ``o``."""
+    return Job(p, {"figures": o}, {"figures": FIGCFG, "comparison": COMP})
+
+
 def has_note(fig, pset):
     return any(f"failed: {pset}" in t for t in figure_texts(fig))
 
@@ -181,7 +187,7 @@ def has_note(fig, pset):
 def test_fig4_writes_every_format(tmp_path):
     p = write_inputs(tmp_path, full_sets())
     o = outs(tmp_path, "fig4", ("png", "pdf", "svg"))
-    fig = R.render_fig4(p["summary"], p["comparison"], p["curves"], p["human"], FIGCFG, COMP, o)
+    fig = R.render_fig4(_job(p, o))
     check_outputs(o)
     texts = " ".join(figure_texts(fig))
     assert "0.479 ± 0.029" in texts  # human asymptote annotated
@@ -192,7 +198,7 @@ def test_fig4_writes_every_format(tmp_path):
 def test_fig5_writes_every_format(tmp_path):
     p = write_inputs(tmp_path, full_sets())
     o = outs(tmp_path, "fig5", ("png", "pdf"))
-    fig = R.render_fig5(p["summary"], p["comparison"], p["curves"], FIGCFG, COMP, o)
+    fig = R.render_fig5(_job(p, o))
     check_outputs(o)
     assert len(fig.axes) == 5
     assert "failed:" not in " ".join(figure_texts(fig))
@@ -201,7 +207,7 @@ def test_fig5_writes_every_format(tmp_path):
 def test_fig6_writes_every_format_one_panel_per_body(tmp_path):
     p = write_inputs(tmp_path, full_sets())
     o = outs(tmp_path, "fig6", ("svg", "png"))
-    fig = R.render_fig6(p["curves"], FIGCFG, o)
+    fig = R.render_fig6(Job({"curves": p["curves"]}, {"figures": o}, {"figures": FIGCFG}))
     check_outputs(o)
     assert len(fig.axes) == 2  # table1 and authors_code both have alpha = 1e6, beta = 0.3
     labels = " ".join(figure_texts(fig))
@@ -242,7 +248,7 @@ def test_figA1_writes_every_format(tmp_path):
         metadata={"m": m, "c": c, "j": j, "g": 9.81, "ip_high_frequency": c + j / (m * c)},
     )
     o = outs(tmp_path, "figA1", ("pdf", "png"))
-    fig = R.render_figA1(path, FIGCFG, o)
+    fig = R.render_figA1(Job({"table": path}, {"figures": o}, {"figures": FIGCFG}))
     check_outputs(o)
     expected = (c + j / (m * c)) / c
     assert any(
@@ -279,11 +285,11 @@ def test_fig5_single_set_per_sweep(tmp_path):
     sets = [("table1", BEST["alpha"], BEST["beta"], BEST["sigma_r"])]
     p = write_inputs(tmp_path, sets)
     o = outs(tmp_path, "fig5")
-    fig = R.render_fig5(p["summary"], p["comparison"], p["curves"], FIGCFG, COMP, o)
+    fig = R.render_fig5(_job(p, o))
     check_outputs(o)
     for ax in fig.axes[:3]:  # the one set appears in each of a-c
         assert any("best fit" in t.get_text() for t in ax.get_legend().get_texts())
-    fig6 = R.render_fig6(p["curves"], FIGCFG, outs(tmp_path, "fig6"))
+    fig6 = R.render_fig6(Job({"curves": p["curves"]}, {"figures": outs(tmp_path, "fig6")}, {"figures": FIGCFG}))
     assert len(fig6.axes) == 1
 
 
@@ -399,13 +405,13 @@ def test_fit_figures_write_every_format(tmp_path):
         write_table(g, grids[-1])
         write_json(optima[-1], o)
     out = outs(tmp_path, "fit_grid", ("png", "pdf", "svg"))
-    fig = R.render_heat_map(grids, optima, out, comparison=COMP)
+    fig = R.render_heat_map(Job({"grid": grids, "optimum": optima}, {"figures": out}, {"comparison": COMP}))
     check_outputs(out)
     assert len(fig.axes) == 5
     sens = tmp_path / "sensitivity.parquet"
     write_table(sensitivity_table(refit="refined"), sens)
     out = outs(tmp_path, "tornado", ("png", "pdf"))
-    fig = R.render_tornado([sens], out)
+    fig = R.render_tornado(Job({"sensitivity": [sens]}, {"figures": out}))
     check_outputs(out)
     assert "off grid" in fig.axes[2].get_title("left")
 

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import runpy
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +30,8 @@ from dipbalance.fit.scoring import Scoring
 from dipbalance.fit.sensitivity import SensitivitySettings
 from dipbalance.io import read_human_curve
 from dipbalance.pipeline.figures import render_heat_map, render_tornado
+from dipbalance.pipeline.fit import run_fit_grid, run_sensitivity
+from dipbalance.pipeline.job import Job
 from dipbalance.plots import fit as fitplots
 from dipbalance.plots.style import save_figure
 
@@ -244,33 +243,7 @@ def test_sensitivity_sign_of_inertial_limit(table1, authors, human):
 
 
 # ---------------------------------------------------------------------------- rule scripts, stages, figures
-def _fake(params, inputs, outputs, log, wildcards=None):
-    class NL(list):
-        def __init__(self, items=(), **kw):
-            super().__init__(items)
-            self.__dict__.update(kw)
-
-    return types.SimpleNamespace(
-        params=NL(**params),
-        input=NL(**inputs) if isinstance(inputs, dict) else NL(inputs),
-        output=NL(**outputs) if isinstance(outputs, dict) else NL(outputs),
-        log=[str(log)],
-        wildcards=NL(**(wildcards or {})),
-    )
-
-
-def _run(script, sm):
-    """Run a rule script with a stand-in ``snakemake`` object; it redirects sys.stderr to its log."""
-    orig = sys.stderr
-    try:
-        runpy.run_path(str(ROOT / "workflow" / "scripts" / script), init_globals={"snakemake": sm})
-    finally:
-        if sys.stderr is not orig:
-            sys.stderr.close()
-        sys.stderr = orig
-
-
-def test_scripts_and_figures(tmp_path):
+def test_fit_stages_and_figures(tmp_path):
     analysis = {"f_min": 0.5, "f_max": 7.9, "f_step": 0.2, "bandwidth": 0.2, "filter_order": 2, "window": "hamming"}
     fit_cfg = {
         "alpha": 1.0e6,
@@ -286,7 +259,7 @@ def test_scripts_and_figures(tmp_path):
     }
     grids, optima, sens = [], [], []
     for name, spec in (("table1", TABLE1), ("authors_code", {**TABLE1, "mass_matrix_upright": AUTHORS_M0})):
-        p = {  # the rules' params: their stage's settings (dipbalance.pipeline.stages) and the body
+        p = {  # the rules' params: the config sections their stages read, and the body
             "body_spec": spec,
             "fit": fit_cfg,
             "analysis": analysis,
@@ -297,12 +270,9 @@ def test_scripts_and_figures(tmp_path):
         }
         wc = {"body": name}
         g, o, s = tmp_path / f"{name}_grid.parquet", tmp_path / f"{name}_opt.json", tmp_path / f"{name}_sens.parquet"
-        _run(
-            "fit_grid.py",
-            _fake(p, {"human": str(HUMAN_CSV)}, {"grid": str(g), "optimum": str(o)}, tmp_path / f"{name}_fit.log", wc),
-        )
+        run_fit_grid(Job({"human": HUMAN_CSV}, {"grid": g, "optimum": o}, p, wc))
         if name == "table1":
-            _run("sensitivity.py", _fake(p, {"human": str(HUMAN_CSV)}, [str(s)], tmp_path / f"{name}_s.log", wc))
+            run_sensitivity(Job({"human": HUMAN_CSV}, {"table": s}, p, wc))
             sens.append(str(s))
         grids.append(str(g))
         optima.append(str(o))
@@ -316,9 +286,9 @@ def test_scripts_and_figures(tmp_path):
 
     # the figures of rules fig_fit and fig_tornado, drawn from these artifacts
     outs = [tmp_path / "fig" / "fit.png", tmp_path / "fig" / "fit.pdf"]
-    render_heat_map(grids, optima, outs, comparison=COMP)
+    render_heat_map(Job({"grid": grids, "optimum": optima}, {"figures": outs}, {"comparison": COMP}))
     touts = [tmp_path / "fig" / "tornado.png", tmp_path / "fig" / "tornado.pdf"]
-    render_tornado(sens, touts)
+    render_tornado(Job({"sensitivity": sens}, {"figures": touts}))
     for p in outs + touts:
         data = p.read_bytes()
         assert len(data) > 5000

@@ -37,7 +37,7 @@ from dipbalance.fit.recordings import (
 )
 from dipbalance.fit.scoring import rmse
 from dipbalance.pipeline import recordings as stage
-from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingSource
+from dipbalance.recordings_io import CONTROLS_LEGS, POSTSTROKE_LEGS, RecordingGroup, RecordingSource
 
 BODY = body_from_anthropometry(68.7, 1.61)
 COM = 0.56 * 1.61
@@ -205,7 +205,7 @@ def shipped(tmp_path_factory):
     """Per group: the recording model of its body and its group curve (the source's estimator, 3-SD rule)."""
     out = {}
     for name, (manifest, columns, legs, (mass, height)) in SHIPPED_GROUPS.items():
-        group = stage.RecordingGroup(name, str(SHIPPED / manifest), RecordingSource("parquet", columns), legs, "error")
+        group = RecordingGroup(name, str(SHIPPED / manifest), RecordingSource("parquet", columns), legs, "error")
         df = stage.group_ip_trials(group, RecordingSettings(), tmp_path_factory.mktemp(name) / "ip.parquet")
         wide = df.pivot_table(index=["subject", "record", "leg"], columns="f_hz", values="ip_ratio", sort=True)
         body = GroupBody.from_config({"mass_kg": mass, "height_m": height}, None, 0.56)

@@ -17,6 +17,7 @@ from dipbalance.core.simulate import COLUMNS
 from dipbalance.core.study import FITTED_ID_PATTERN, PSet, fitted_set_id, parse_pset_id, pset_id
 from dipbalance.io import read_json, read_metadata, read_table, read_trial_columns, write_json, write_table, write_trial
 from dipbalance.pipeline.gains import fitted_gains, fitted_parameters, gains_for_set
+from dipbalance.pipeline.job import Job
 from dipbalance.pipeline.trials import simulate_to_file
 
 Q = [1.0, 1.0, 1.0, 1.0]
@@ -53,14 +54,20 @@ def test_fitted_ids_are_fixed_and_never_parameter_set_ids():
         fitted_set_id("group", "a/b")
 
 
+def _fitted_gains(name, fitted, source, body, tmp_path):
+    """Rule gains_fitted's stage: the fitted set ``name`` of the fit output ``source`` -> ``tmp_path/f.json``."""
+    params = {"fitted": fitted, "body": body, "controller": {"Q": Q}, "simulation": {"fs": 1000.0}}
+    return fitted_gains(Job({"source": source}, {"gains": tmp_path / "f.json"}, params, {"pset": name}))
+
+
 def test_grid_fit_optimum_gives_the_trials_of_its_parameter_set(tmp_path):
     """A refined optimum off the grid: the fitted set is designed at the values of its id (6 digits), as a set
     named by that id is, so its K and its trials equal that set's (the checkpointed design simulated it)."""
     pid = pset_id("table1", 1e6, 0.312345678, 0.87654321)
     opt = {"alpha": 1e6, "body_model": "table1", "rmse_refined": {"pset": pid, "beta": 0.312345678, "sigma_r": 0.87}}
     write_json(tmp_path / "optimum.json", opt)
-    fitted = {"kind": "fit", "source": tmp_path / "optimum.json", "key": "rmse_refined", "alpha": None}
-    rec = fitted_gains("fitted/fit-table1-rmse_refined", fitted, dict(TABLE1), Q, tmp_path / "f.json", fs=1000.0)
+    fitted = {"kind": "fit", "key": "rmse_refined", "alpha": None}
+    rec = _fitted_gains("fitted/fit-table1-rmse_refined", fitted, tmp_path / "optimum.json", dict(TABLE1), tmp_path)
     ref = gains_for_set(PSet(**parse_pset_id(pid)).as_dict(), dict(TABLE1), Q, tmp_path / "r.json", fs=1000.0)
     assert rec["pset"] == ref["pset"] == pid and rec["beta"] == 0.312346
     assert rec["set"] == "fitted/fit-table1-rmse_refined" and rec["fitted_from"]["key"] == "rmse_refined"
@@ -83,8 +90,8 @@ def test_recording_fit_with_omega_and_a_body_from_mass_and_height(tmp_path):
         tmp_path / "fit.csv",
     )
     spec = {"mass_kg": 86.0, "height_m": 1.69}
-    fitted = {"kind": "recording", "source": tmp_path / "fit.csv", "key": None, "alpha": 1e6}
-    rec = fitted_gains("fitted/recording-paretic", fitted, spec, Q, tmp_path / "f.json", fs=1000.0)
+    fitted = {"kind": "recording", "key": None, "alpha": 1e6}
+    rec = _fitted_gains("fitted/recording-paretic", fitted, tmp_path / "fit.csv", spec, tmp_path)
     assert rec["status"] == "ok" and rec["omega"] == -0.35 and rec["pset"].endswith("_omega=-0.35")
     assert rec["body"] == body_from_anthropometry(86.0, 1.69, name="paretic").as_dict()
     ps = PSet("paretic", 1e6, 0.812346, 1.7, omega=-0.35)

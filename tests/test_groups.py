@@ -40,6 +40,7 @@ from dipbalance.fit.model import CurveModel, FitGrid, Layout, ModelSettings, ip_
 from dipbalance.fit.scoring import Scoring, rmse
 from dipbalance.io import read_json, read_table
 from dipbalance.pipeline.groups import BIAS_WINDOW, run_group_fit, run_group_fits, run_subject_fits
+from dipbalance.pipeline.job import Job
 from dipbalance.plots.groups import plot_estimator_bias, plot_group_fits, plot_subject_fits
 from dipbalance.report.groups import groups_markdown
 
@@ -335,15 +336,16 @@ ANALYSIS = {
 }
 MODEL = ModelSettings.from_config({"fs": FS}, ANALYSIS, {"Q": None})
 SETTINGS = GroupFitSettings.from_config(FIT)
+#: What the group and subject fits' rules pass: the curve model's and the fit's config sections.
+FIT_PARAMS = {"simulation": {"fs": FS}, "analysis": ANALYSIS, "controller": {"Q": None}, "fit": FIT}
 
 
 def test_group_and_subject_stages(tmp_path):
     opts = []
     for name, g in GROUPS.items():
-        group = HumanGroup.from_config(name, g, {})
-        out = run_group_fit(
-            group, MODEL, SETTINGS, ROOT / g["file"], tmp_path / f"{name}.parquet", tmp_path / f"{name}.json"
-        )
+        output = {"grid": tmp_path / f"{name}.parquet", "optimum": tmp_path / f"{name}.json"}
+        params = {**FIT_PARAMS, "group": g, "body_spec": {}}
+        out = run_group_fit(Job({"human": ROOT / g["file"]}, output, params, {"group": name}))
         assert out["optimum"]["pset"].startswith("table1/alpha=1e+06_beta=")
         # the scored bins: the 38 bands (77 bins) from fit.rmse_f_min = 1.1 Hz on: 35 (0.5-0.9 Hz left out) and 70
         assert read_json(tmp_path / f"{name}.json")["n_bins"] == (35 if g["estimator"] == "bpf_pca" else 70)
@@ -377,31 +379,27 @@ def test_group_and_subject_stages(tmp_path):
         )
         df.to_parquet(tmp_path / f"{name}_sim.parquet")
         confirm.append(tmp_path / f"{name}_sim.parquet")
-    fits = run_group_fits(
-        list(GROUPS),
-        [tmp_path / f"{n}.json" for n in GROUPS],
-        confirm,
-        [ROOT / g["file"] for g in GROUPS.values()],
-        ANALYSIS,
-        {},
-        tmp_path / "group_fits.csv",
-        [tmp_path / "fig_groups.png"],
-    )
+    inputs = {
+        "optimum": [tmp_path / f"{n}.json" for n in GROUPS],
+        "confirm": confirm,
+        "human": [ROOT / g["file"] for g in GROUPS.values()],
+    }
+    output = {"table": tmp_path / "group_fits.csv", "figures": [tmp_path / "fig_groups.png"]}
+    fits = run_group_fits(Job(inputs, output, {"names": list(GROUPS), "analysis": ANALYSIS, "figures": {}}))
     np.testing.assert_allclose(fits["sim_rmse"], fits["rmse"], rtol=1e-9)
     names = [n for n, g in GROUPS.items() if "subjects" in g]
-    subj, tests = run_subject_fits(
-        [HumanGroup.from_config(n, GROUPS[n], {}) for n in names],
-        MODEL,
-        SETTINGS,
-        [ROOT / GROUPS[n]["subjects"] for n in names],
-        [tmp_path / f"{n}.json" for n in names],
-        {},
-        {
-            "fits": tmp_path / "subject_fits.csv",
-            "tests": tmp_path / "subject_tests.csv",
-            "figures": [tmp_path / "fig_subjects.png"],
-        },
-    )
+    inputs = {
+        "subjects": [ROOT / GROUPS[n]["subjects"] for n in names],
+        "optimum": [tmp_path / f"{n}.json" for n in names],
+    }
+    output = {
+        "fits": tmp_path / "subject_fits.csv",
+        "tests": tmp_path / "subject_tests.csv",
+        "figures": [tmp_path / "fig_subjects.png"],
+    }
+    groups = {n: GROUPS[n] for n in names}
+    params = {**FIT_PARAMS, "figures": {}, "names": names, "groups": groups, "body_specs": {"table1": {}}}
+    subj, tests = run_subject_fits(Job(inputs, output, params))
     assert list(subj.groupby("group", sort=False).size()) == [65, 38]
     assert len(tests) == 2 and set(tests["test"]) == {"mann_whitney_u"}
     for v in ("all_bins", "from_f_min", "inverse_se2", "log_residuals"):

@@ -11,14 +11,11 @@ import pytest
 import yaml
 from workflow_helpers import ROOT
 
-from dipbalance.core.model import body_from_config
-from dipbalance.fit.grid import GridFitSettings
-from dipbalance.fit.groups import GroupFitSettings, HumanGroup
-from dipbalance.fit.model import ModelSettings
 from dipbalance.fit.scoring import objective
 from dipbalance.pipeline.config import check_config
 from dipbalance.pipeline.fit import run_fit_grid
 from dipbalance.pipeline.groups import run_group_fit
+from dipbalance.pipeline.job import Job
 
 
 def _config(user_csv, **fit) -> dict:
@@ -55,15 +52,15 @@ def user_curve(tmp_path_factory):
 def _both(path, tmp, **fit):
     c = _config(path, **fit)
     body, fc = c["body_models"]["table1"], c["fit"]
-    model = ModelSettings.from_config(c["simulation"], c["analysis"], c["controller"])
+    params = {k: c[k] for k in ("simulation", "analysis", "controller", "fit", "comparison", "figures")}
     grid = run_fit_grid(
-        body_from_config("table1", body), model, GridFitSettings.from_config(fc), c["comparison"],
-        c["figures"]["best_fit"], path, tmp / "grid.parquet", tmp / "opt.json",
+        Job({"human": path}, {"grid": tmp / "grid.parquet", "optimum": tmp / "opt.json"}, {**params, "body_spec": body},
+            {"body": "table1"})
     )  # fmt: skip
-    group = c["human_data"]["my_curve"]
+    group = {"group": c["human_data"]["my_curve"], "body_spec": body}
     gfit = run_group_fit(
-        HumanGroup.from_config("my_curve", group, body), model, GroupFitSettings.from_config(fc), path,
-        tmp / "g.parquet", tmp / "g.json",
+        Job({"human": path}, {"grid": tmp / "g.parquet", "optimum": tmp / "g.json"}, {**params, **group},
+            {"group": "my_curve"})
     )  # fmt: skip
     return grid["rmse_refined"], gfit["refined"], fc["scoring"]
 

@@ -6,6 +6,7 @@ direct computations; and (marker workflow) the tiny study's artifacts."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
 
 import numpy as np
@@ -32,6 +33,8 @@ from dipbalance.fit.recordings import (
 from dipbalance.io import read_table
 from dipbalance.pipeline import recordings as stage
 from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.job import Job
+from dipbalance.recordings_io import RecordingGroup
 from dipbalance.report.poststroke import poststroke_markdown
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
@@ -162,12 +165,15 @@ def test_a_glob_of_the_raw_text_files_gives_the_ip_of_the_parquet_copies(tmp_pat
 
     spec = _check(_with(to_glob))["recordings"]
     settings = RecordingSettings.from_config(spec["estimator"])
-    text = stage.run_recording_ip("paretic", spec["groups"]["paretic"], spec, tmp_path / "a.parquet", None, ROOT)
+    params = {"group": spec["groups"]["paretic"], "recordings": spec}
+    job = Job(output={"ip": tmp_path / "a.parquet"}, params=params, wildcards={"group": "paretic"})
+    with contextlib.chdir(ROOT):  # the stage reads the group's files relative to the working directory
+        text = stage.run_recording_ip(job)
     assert set(text["subject"]) == {"Stroke 3"}
-    full = stage.RecordingGroup(
+    full = RecordingGroup(
         "paretic",
         str(ROOT / "config/recordings/poststroke/poststroke.csv"),
-        stage.RecordingGroup.from_config("p", _check(TINY)["recordings"]["groups"]["paretic"], spec).source,
+        RecordingGroup.from_config("p", _check(TINY)["recordings"]["groups"]["paretic"], spec).source,
         ("paretic",),
         "error",
     )

@@ -9,6 +9,7 @@ skipped records, and (marker workflow) the same through real Snakemake runs."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import os
 import re
@@ -27,9 +28,11 @@ from dipbalance.core.recordings import bandpass_ba, matlab_padlen
 from dipbalance.io import read_table
 from dipbalance.pipeline import recordings as stage
 from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.job import Job
 from dipbalance.pipeline.poststroke import poststroke_tables
 from dipbalance.recordings_io import (
     RecordCheckCache,
+    RecordingGroup,
     check_record,
     implausible,
     read_columns,
@@ -114,8 +117,19 @@ def _run(cfg: dict, tmp: Path, name: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Rule recording_ip's stage on group ``g`` of a checked config: ``(ip_trials, skipped)``."""
     rec = _check(cfg).config["recordings"]
     out, skipped = tmp / f"{name}_ip.parquet", tmp / f"{name}_skipped.csv"
-    ip = stage.run_recording_ip("g", rec["groups"]["g"], rec, out, skipped, ROOT)
+    ip = _recording_ip(rec["groups"]["g"], rec, out, skipped)
     return ip, pd.read_csv(skipped)
+
+
+def _recording_ip(spec: dict, recordings: dict, out, skipped):
+    """Rule recording_ip's stage (its job) on the group ``g`` of spec ``spec``, run in the project's root."""
+    job = Job(
+        output={"ip": out, "skipped": skipped},
+        params={"group": spec, "recordings": recordings},
+        wildcards={"group": "g"},
+    )
+    with contextlib.chdir(ROOT):
+        return stage.run_recording_ip(job)
 
 
 # ============================================================================ the twelve kinds
@@ -220,7 +234,7 @@ def test_the_job_gives_the_same_line(tmp_path, edit, sub, line):
     cfg = _config(_bad_group(tmp_path, edit))
     spec = cfg["recordings"]["groups"]["g"]
     with pytest.raises(RecordingError) as e:
-        stage.run_recording_ip("g", spec, cfg["recordings"], tmp_path / "ip.parquet", tmp_path / "s.csv", ROOT)
+        _recording_ip(spec, cfg["recordings"], tmp_path / "ip.parquet", tmp_path / "s.csv")
     msg = str(e.value).replace(", leg 'paretic': ", ": ")
     assert re.fullmatch(line, msg), (line, msg)
 
@@ -344,9 +358,7 @@ def test_a_glob_that_matches_only_the_heights_file_is_an_error(tmp_path):
 # ============================================================================ the check's cache
 def test_the_cache_reads_a_file_again_only_when_its_size_or_time_changes(tmp_path):
     folder = _write_group(tmp_path / "c")
-    group = stage.RecordingGroup.from_config(
-        "g", _config(folder)["recordings"]["groups"]["g"], {"on_bad_record": "error"}
-    )
+    group = RecordingGroup.from_config("g", _config(folder)["recordings"]["groups"]["g"], {"on_bad_record": "error"})
     entry, source = group.records()[1], group.source
     path = Path(entry.path)
     cache = RecordCheckCache(tmp_path / "cache.json")
@@ -408,11 +420,16 @@ def test_the_study_table_holds_every_groups_skipped_records(tmp_path):
         paths[g] = [tmp_path / f"{g}_{k}.csv" for k in ("table", "skipped")]
     out = {k: tmp_path / f"out_{k}.csv" for k in ("ip", "fits", "subjects", "comparisons", "skipped")}
     cmp = {"paired": None, "reference": None, "seed": 1, "n_boot": 100, "confidence": 0.95}
-    tables = [[paths[g][0] for g in rows]] * 3
-    poststroke_tables(list(rows), *tables, cmp, out, skipped_paths=[paths[g][1] for g in rows])
+
+    def tables(groups):
+        inputs = {k: [paths[g][0] for g in groups] for k in ("ip", "fits", "subjects")}
+        inputs["skipped"] = [paths[g][1] for g in groups]
+        poststroke_tables(Job(inputs, out, {"names": list(groups), "recordings": {"comparison": cmp}}))
+
+    tables(rows)
     got = pd.read_csv(out["skipped"], dtype=str)
     assert got.values.tolist() == rows["g"] and list(got.columns) == stage.SKIPPED_COLUMNS
-    poststroke_tables(["h"], *[[paths["h"][0]]] * 3, cmp, out, skipped_paths=[paths["h"][1]])
+    tables(["h"])
     assert (tmp_path / "out_skipped.csv").read_text() == ",".join(stage.SKIPPED_COLUMNS) + "\n"
 
 

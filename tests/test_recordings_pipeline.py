@@ -14,17 +14,38 @@ import pytest
 from dipbalance.core.errors import RecordingError
 from dipbalance.core.recordings import RecordingSettings, group_curve, record_ip, record_ip_ratio, sum_legs
 from dipbalance.fit.model import FitGrid
-from dipbalance.fit.recordings import PARAMS, FitSettings, GroupBody
+from dipbalance.fit.recordings import PARAMS
 from dipbalance.io import read_metadata
 from dipbalance.pipeline import recordings as stage
-from dipbalance.recordings_io import POSTSTROKE_LEGS, RecordingSource, read_columns, read_manifest, read_record
+from dipbalance.pipeline.job import Job
+from dipbalance.recordings_io import (
+    POSTSTROKE_LEGS,
+    RecordingGroup,
+    RecordingSource,
+    read_columns,
+    read_manifest,
+    read_record,
+)
 from dipbalance.recordings_io import write_record_parquet as write_parquet
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFEST = ROOT / "config/recordings/poststroke/poststroke.csv"
 SOURCE = RecordingSource("parquet", POSTSTROKE_LEGS)
-PARETIC = stage.RecordingGroup("paretic", str(MANIFEST), SOURCE, ("paretic",), "error")
+PARETIC = RecordingGroup("paretic", str(MANIFEST), SOURCE, ("paretic",), "error")
 SMALL = FitGrid(beta=(0.1, 0.3, 0.7, 1.6), sigma_r=(0.5, 0.9, 2.0), omega=(-0.9, 0.0, 0.9))
+
+
+def _recording_fit(ip_trials, n_boot: int, paths) -> dict:
+    """Rule recording_fit's stage on ``ip_trials`` with the grid SMALL and a body of 86 kg, 1.69 m -> ``paths``."""
+    fit = {
+        "alpha": 1e6,
+        **{k: list(getattr(SMALL, k)) for k in ("beta", "sigma_r", "omega")},
+        "n_boot": n_boot,
+        "seed": 22,
+    }
+    recordings = {"fit": fit, "estimator": {"com_height_factor": 0.56}}
+    params = {"recordings": recordings, "body": {"body": {"mass_kg": 86.0, "height_m": 1.69}}, "body_spec": None}
+    return stage.run_recording_fit(Job({"ip": ip_trials}, dict(zip(("fit", "subjects", "curve"), paths)), params))
 
 
 @pytest.fixture(scope="module")
@@ -65,9 +86,8 @@ def test_masking_a_low_goodness_of_fit(paretic, tmp_path):
     wide = kept.pivot(index="record", columns="f_hz", values="ip_ratio").loc[[f"stroke_{i}" for i in range(12)]]
     flags = df.pivot(index="record", columns="f_hz", values="excluded").loc[wide.index]
     np.testing.assert_array_equal(flags.to_numpy(bool), group_curve(wide.to_numpy()).excluded)
-    body = GroupBody.from_config({"mass_kg": 86.0, "height_m": 1.69}, None, 0.56)
     paths = [tmp_path / n for n in ("fit.csv", "subjects.csv", "curve.parquet")]
-    row = stage.run_recording_fit(out, body, FitSettings(1e6, SMALL, 5, 22), *paths)
+    row = _recording_fit(out, 5, paths)
     assert row["n_masked"] == int(df["masked"].sum()) and row["estimator"] == "bpf_geom"
     subj = pd.read_csv(paths[1]).set_index("subject")
     left = (~df["masked"]).groupby(df["subject"]).any()  # one record per subject here
@@ -77,7 +97,7 @@ def test_masking_a_low_goodness_of_fit(paretic, tmp_path):
 
 
 def test_sum_of_legs(tmp_path):
-    both = stage.RecordingGroup("both", str(MANIFEST), SOURCE, ("paretic", "non-paretic"), "error")
+    both = RecordingGroup("both", str(MANIFEST), SOURCE, ("paretic", "non-paretic"), "error")
     df = stage.group_ip_trials(both, RecordingSettings(legs="sum"), tmp_path / "ip.parquet")
     assert set(df["leg"]) == {"sum"} and len(df) == 12 * 11
     e = read_manifest(MANIFEST)[0]
@@ -91,16 +111,15 @@ def test_too_short_record_names_its_file(tmp_path):
     cols = read_columns(ROOT / "config/recordings/poststroke/poststroke/stroke_0.parquet", "parquet")
     write_parquet(tmp_path / "short.parquet", {k: v[:500] for k, v in cols.items()}, {"source": "test"})
     (tmp_path / "m.csv").write_text("subject,trial,path,height_m\nS,0,short.parquet,1.7\n")
-    g = stage.RecordingGroup("x", str(tmp_path / "m.csv"), SOURCE, ("paretic",), "error")
+    g = RecordingGroup("x", str(tmp_path / "m.csv"), SOURCE, ("paretic",), "error")
     with pytest.raises(RecordingError, match=r"short.parquet, leg 'paretic': 500 samples .* lowest band"):
         stage.group_ip_trials(g, RecordingSettings(), tmp_path / "ip.parquet")
 
 
 def test_fit_tables(paretic, tmp_path):
     out, df = paretic
-    body = GroupBody.from_config({"mass_kg": 86.0, "height_m": 1.69}, None, 0.56)
     paths = [tmp_path / n for n in ("fit.csv", "subjects.csv", "curve.parquet")]
-    row = stage.run_recording_fit(out, body, FitSettings(1e6, SMALL, 20, 22), *paths)
+    row = _recording_fit(out, 20, paths)
     table = pd.read_csv(tmp_path / "fit.csv")
     assert len(table) == 1 and table["group"][0] == "paretic" and row["n_subjects"] == 12
     assert table["estimator"][0] == "bpf_geom" and table["n_masked"][0] == 0

@@ -7,6 +7,7 @@ the tiny study's artifacts."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 
@@ -45,6 +46,7 @@ from dipbalance.io import read_table
 from dipbalance.pipeline import recordings as recordings_stage
 from dipbalance.pipeline import reliability as stage
 from dipbalance.pipeline.config import check_config
+from dipbalance.pipeline.job import Job
 from dipbalance.report.reliability import reliability_markdown
 
 SCHEMA = ROOT / "workflow/schemas/config.schema.yaml"
@@ -309,15 +311,19 @@ def test_records_stage_gives_the_recording_stage_ip_at_full_length(tmp_path):
     rec = cfg["recordings"]
     rec["reliability"]["definitions"] = ["cpsd_gain", "bpf_pca", "cpsd_pca"]
     spec = rec["groups"]["controls"]
-    curves, sway = stage.run_reliability_records(
-        "controls", spec, rec, tmp_path / "c.parquet", tmp_path / "s.parquet", ROOT
-    )
+    assert rec["reliability"]["group"] == "controls"
+    output = {"curves": tmp_path / "c.parquet", "sway": tmp_path / "s.parquet"}
+    with contextlib.chdir(ROOT):  # the stages read the group's files relative to the working directory
+        curves, sway = stage.run_reliability_records(Job(output=output, params={"group": spec, "recordings": rec}))
     studied = [rec["estimator"]["estimator"], "cpsd_gain", "bpf_pca", "cpsd_pca"]
     assert stage.studied_definitions(rec) == studied and list(dict.fromkeys(curves["estimator"])) == studied
     for name in studied:
         one = copy.deepcopy(rec)
         one["estimator"]["estimator"] = name
-        ref = recordings_stage.run_recording_ip("controls", spec, one, tmp_path / f"{name}.parquet", None, ROOT)
+        params = {"group": spec, "recordings": one}
+        job = Job(output={"ip": tmp_path / f"{name}.parquet"}, params=params, wildcards={"group": "controls"})
+        with contextlib.chdir(ROOT):
+            ref = recordings_stage.run_recording_ip(job)
         full = curves[(curves["length_s"] == 60.0) & (curves["estimator"] == name)]
         full = full.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)
         ref = ref.sort_values(["record", "leg", "f_hz"]).reset_index(drop=True)

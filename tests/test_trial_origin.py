@@ -22,6 +22,7 @@ from dipbalance.io import read_metadata, read_trial_metadata, write_table
 from dipbalance.pipeline.analysis import analyse_set
 from dipbalance.pipeline.gains import gains_for_set
 from dipbalance.pipeline.groups import run_estimator_bias
+from dipbalance.pipeline.job import Job
 from dipbalance.pipeline.recordings import simulated_recording_ip
 from dipbalance.pipeline.spectral import analyse_set_spectral
 from dipbalance.pipeline.trials import simulate_to_file
@@ -49,17 +50,23 @@ def study(tmp_path_factory):
     return root, out
 
 
+def _job(trials, gains, output, **params) -> Job:
+    """The job of a stage that reads ``trials`` (simulated under ``SEED``) and ``gains``."""
+    params = {"analysis": ANALYSIS, "simulation": {"base_seed": SEED}, **params}
+    return Job(input={"trials": trials, "gains": gains}, output=output, params=params)
+
+
 def _stage(stage: str, gains, trials, tmp) -> list:
     """Run one stage that reads the trials of set A; its outputs."""
     if stage == "ip":
         out = [tmp / "bands.parquet", tmp / "summary.parquet"]
-        analyse_set(trials, gains, SEED, ANALYSIS, *out)
+        analyse_set(_job(trials, gains, {"bands": out[0], "summary": out[1]}))
     elif stage == "spectral":
         out = [tmp / "trials.parquet", tmp / "spectral.parquet"]
-        analyse_set_spectral(trials, gains, SEED, ANALYSIS, *out)
+        analyse_set_spectral(_job(trials, gains, {"trials": out[0], "summary": out[1]}))
     elif stage == "estimator_bias":
         out = [tmp / "bias.csv", tmp / "bias.png"]
-        run_estimator_bias(trials, [gains], SEED, ANALYSIS, {}, out[0], out[1:])
+        run_estimator_bias(_job(trials, [gains], {"table": out[0], "figures": out[1:]}, figures={}))
     else:  # recording_sim
         out = [tmp / "sim.parquet"]
         body = GroupBody.from_config("table1", dict(TABLE1), RecordingSettings().com_height_factor)

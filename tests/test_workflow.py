@@ -199,13 +199,15 @@ def test_analysis_change_reruns_no_simulation(study):
     assert {f"results/ip/{p.id}/bands.parquet" for p in _psets(cfg)} < ips and counts["ip"] == len(ips)
 
 
-def test_editing_a_rule_script_reruns_only_its_rule(study):
-    """An edit of a rule's script reruns the rule, and only what follows, also when the file's time does not
-    tell (the rule's code=code(...) param: its script's code with the library modules it imports); Snakemake
-    reruns on a newer script time by itself. The file's time is put back after each change. A comment alone
-    changes nothing."""
+def test_editing_a_stage_module_reruns_only_its_rules(study):
+    """An edit of a stage module (pipeline/figures.py: the figure rules' stage functions) reruns the rules whose
+    stage function is there, and only what follows, although Snakemake does not track the module (the rules'
+    stage=stage(...) param: the code of the stage script and of the library modules the stage can import). The
+    file's time is put back after each change. A comment alone changes nothing."""
     wd, _, cfgfile = study
-    script = wd / "workflow/scripts/fig5.py"
+    script = wd / workflow_helpers.LIB / "dipbalance/pipeline/figures.py"
+    figures = {r for r, s in _stage_functions(wd).items() if s.startswith("figures.")}
+    assert {"fig4", "fig5", "fig6", "figA1"} <= figures
     original, stat = script.read_text(), script.stat()
     try:
         script.write_text(original + "# a comment\n")
@@ -217,8 +219,19 @@ def test_editing_a_rule_script_reruns_only_its_rule(study):
     finally:
         script.write_text(original)
         os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
-    assert counts == {"fig5": 1, "all": 1}
+    assert counts == {**{r: 1 for r in figures}, "all": 1}
     assert dry_run_jobs(wd, cfgfile)[0] == {}
+
+
+def _stage_functions(wd) -> dict[str, str]:
+    """Rule -> its stage function (``<module>.<function>``), read from the rules of the copy ``wd``."""
+    out = {}
+    for smk in (wd / "workflow/rules").glob("*.smk"):
+        for m in re.finditer(r"^( *)rule (\w+):\n((?:\1[ \t]+.*\n|\n)*)", smk.read_text(), flags=re.M):
+            s = re.search(r'stage=stage\("([\w.]+)"\)', m.group(3))
+            if s:
+                out[m.group(2)] = s.group(1)
+    return out
 
 
 def test_adding_a_trial_runs_only_the_new_trial(study):

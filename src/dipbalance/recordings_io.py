@@ -17,7 +17,8 @@ without a height or with one that is not a height in metres (:func:`implausible`
 The config check looks at every record before any job runs (:func:`check_record`); a
 :class:`RecordCheckCache` keeps what each file's check found, keyed by the file's size and modification time,
 so that a start reads only the files that changed. A group's files are :func:`group_files`: its records,
-and the files its glob matches that are not records (a name the pattern does not match, the heights file).
+and the files its glob matches that are not records (a name the pattern does not match, the heights file);
+a config group of recordings, its records and how to read them, is a :class:`RecordingGroup`.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ __all__ = [
     "RecordSummary",
     "Heights",
     "GroupFiles",
+    "RecordingGroup",
     "RecordCheckCache",
     "POSTSTROKE_LEGS",
     "CONTROLS_LEGS",
@@ -813,3 +815,48 @@ def on_bad_record(spec: Mapping, section: str) -> str:
 def entries_from_config(files: Mapping, base_dir=".") -> list[RecordEntry]:
     """The records of a config group's ``files`` (:func:`group_files`)."""
     return list(group_files(files, base_dir).entries)
+
+
+@dataclass(frozen=True)
+class RecordingGroup:
+    """One analysis group of recordings.
+
+    Attributes
+    ----------
+    name : str
+        Group name (``paretic``, ``nonparetic``, ``controls``).
+    manifest : str
+        Manifest CSV (``subject, trial, path, height_m``).
+    source : RecordingSource
+        Format and column map of the files.
+    legs : tuple of str
+        The legs of each record that belong to the group (the controls pool both legs); with
+        ``RecordingSettings.legs = "sum"`` they are summed into one foot force, leg ``"sum"``.
+    on_bad_record : {"error", "skip"}
+        A record that cannot be analysed stops the group (``error``) or is left out and listed (``skip``).
+    entries : tuple of RecordEntry
+        The records, when not read from ``manifest`` (a config's glob and file-name pattern).
+    """
+
+    name: str
+    manifest: str
+    source: RecordingSource
+    legs: tuple
+    on_bad_record: str
+    entries: tuple = ()
+
+    @classmethod
+    def from_config(cls, name: str, spec: Mapping, section: Mapping, base_dir=".") -> RecordingGroup:
+        """A validated ``recordings.groups.<name>`` mapping: its files, format, time column, the legs of its
+        column map and its ``on_bad_record`` (else that of ``section``, the ``recordings`` section); paths
+        relative to ``base_dir``."""
+        files = spec["files"]
+        entries = () if "manifest" in files else tuple(entries_from_config(files, base_dir))
+        manifest = str(Path(base_dir) / files["manifest"]) if "manifest" in files else ""
+        source = source_from_config(spec["format"], spec["columns"], spec["time"])
+        policy = on_bad_record(spec, section["on_bad_record"])
+        return cls(name, manifest, source, tuple(spec["columns"]), policy, entries)
+
+    def records(self) -> list[RecordEntry]:
+        """The group's records: ``entries``, or those of ``manifest`` (as the config check reads them)."""
+        return list(self.entries) if self.entries else entries_from_config({"manifest": self.manifest})

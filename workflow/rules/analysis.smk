@@ -16,10 +16,10 @@ rule ip:
     params:
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window com_height outlier_sd confidence"),
         simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
-        code=code("ip.py"),
+        stage=stage("analysis.analyse_set"),
     # --set-threads ip=N filters N bands at a time on N cores (the same result)
     script:
-        "../scripts/ip.py"
+        "../scripts/stage.py"
 
 
 rule tables:
@@ -37,30 +37,30 @@ rule tables:
     params:
         analysis=keys("analysis", "f_min f_max f_step"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
-        code=code("tables.py"),
+        stage=stage("analysis.build_tables"),
     script:
-        "../scripts/tables.py"
+        "../scripts/stage.py"
 
 
 rule closed_form:
     input:
         gains=expand("<results>/gains/{pset}.json", pset=PSET_IDS),
     output:
-        "<results>/closed_form/ip_curves.parquet",
+        curves="<results>/closed_form/ip_curves.parquet",
     log:
         "<logs>/closed_form.log",
     params:
         simulation=keys("simulation", "fs sigma2"),
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         closed_form=keys("closed_form", "f_grid"),
-        code=code("closed_form.py"),
+        stage=stage("closed_form.closed_form_curves"),
     script:
-        "../scripts/closed_form.py"
+        "../scripts/stage.py"
 
 
 rule appendix1:
     output:
-        "<results>/appendix1/single_pendulum_ip.parquet",
+        table="<results>/appendix1/single_pendulum_ip.parquet",
     log:
         "<logs>/appendix1.log",
     params:
@@ -69,9 +69,9 @@ rule appendix1:
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         closed_form=keys("closed_form", "f_grid"),
         body=keys(f"body_models.{config['appendix1']['body_model']}"),
-        code=code("appendix1.py"),
+        stage=stage("appendix1.appendix1_table"),
     script:
-        "../scripts/appendix1.py"
+        "../scripts/stage.py"
 
 
 rule spectral:
@@ -93,9 +93,9 @@ rule spectral:
             " spectral.f_max com_height confidence",
         ),
         simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
-        code=code("spectral.py"),
+        stage=stage("spectral.analyse_set_spectral"),
     script:
-        "../scripts/spectral.py"
+        "../scripts/stage.py"
 
 
 if SPECTRAL:
@@ -111,6 +111,6 @@ if SPECTRAL:
         log:
             "<logs>/spectral_tables.log",
         params:
-            code=code("spectral_tables.py"),
+            stage=stage("spectral.build_spectral_table"),
         script:
-            "../scripts/spectral_tables.py"
+            "../scripts/stage.py"

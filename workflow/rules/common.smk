@@ -41,11 +41,16 @@ def keys(section, names=None):
 use_import_cache(".snakemake/dipbalance/imports.json")
 
 
-def code(script):
-    """A digest of the script ``workflow/scripts/<script>`` and of every library module it can import (the
-    ``code`` param of the rules that run it), since Snakemake does not track imported modules
-    (dipbalance_workflow/digest.py)."""
-    return script_code(Path(workflow.basedir) / "workflow/scripts" / script)
+STAGE_SCRIPT = Path(workflow.basedir) / "workflow/scripts/stage.py"
+
+
+def stage(function):
+    """The ``stage`` param of a rule: its stage function ``function`` (``<module>.<name>`` of dipbalance.pipeline),
+    which the script of every rule (``workflow/scripts/stage.py``) runs on the job, and a digest of the code it
+    runs (the script and every library module the stage's module can import), since Snakemake does not track
+    imported modules (dipbalance_workflow/digest.py)."""
+    stage_module = f"dipbalance.pipeline.{function.rsplit('.', 1)[0]}"
+    return {"function": f"dipbalance.pipeline.{function}", "code": script_code(STAGE_SCRIPT, [stage_module])}
 
 
 # The study's sections: the paper's sets (sweeps and the sections they need), the recordings, or both; the stages

@@ -29,9 +29,9 @@ if DELAY_STUDY:
             comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
             closed_form=keys("closed_form", "f_grid"),
             bodies={b: keys(f"body_models.{b}") for b in DELAY_CFG["body_models"]},
-            code=code("delay_closed_form.py"),
+            stage=stage("delay.run_delay_closed_form"),
         script:
-            "../scripts/delay_closed_form.py"
+            "../scripts/stage.py"
 
     rule delay_effect:
         input:
@@ -51,35 +51,37 @@ if DELAY_STUDY:
             analysis=keys("analysis", "f_min f_max f_step"),
             comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
             fit=keys("fit", "rmse_f_min"),
-            code=code("delay_effect.py"),
+            stage=stage("delay.run_delay_effect"),
         script:
-            "../scripts/delay_effect.py"
+            "../scripts/stage.py"
 
     rule fig_delay:
         input:
             table="<results>/tables/delay_effect.parquet",
             curves="<results>/delay/ip_curves.parquet",
         output:
-            report(figure_files("delay_effect"), caption="../report/delay_figure.rst", category="Beyond the paper"),
+            figures=report(
+                figure_files("delay_effect"), caption="../report/delay_figure.rst", category="Beyond the paper"
+            ),
         log:
             "<logs>/delay/figure.log",
         params:
             figures=keys("figures", "style"),
-            code=code("delay_figure.py"),
+            stage=stage("delay.render_delay_figure"),
         script:
-            "../scripts/delay_figure.py"
+            "../scripts/stage.py"
 
     rule delay_report:
         input:
             table="<results>/tables/delay_effect.parquet",
             margins="<results>/tables/delay_margin.csv",
         output:
-            "<results>/report/delay.md",
+            md="<results>/report/delay.md",
         log:
             "<logs>/delay/report.log",
         params:
-            code=code("delay_report.py"),
+            stage=stage("delay.write_delay_report"),
         script:
-            "../scripts/delay_report.py"
+            "../scripts/stage.py"
 
     REPORT_SECTIONS.append("<results>/report/delay.md")  # a section of results/report/reproduction.md

@@ -17,16 +17,16 @@ rule fit_grid:
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
         body_spec=fit_body,
-        code=code("fit_grid.py"),
+        stage=stage("fit.run_fit_grid"),
     script:
-        "../scripts/fit_grid.py"
+        "../scripts/stage.py"
 
 
 rule sensitivity:
     input:
         human=HUMAN_FILE,
     output:
-        "<results>/fit/{body}/sensitivity.parquet",
+        table="<results>/fit/{body}/sensitivity.parquet",
     log:
         "<logs>/fit/{body}/sensitivity.log",
     params:
@@ -37,9 +37,9 @@ rule sensitivity:
         analysis=keys("analysis", "f_min f_max f_step bandwidth filter_order window"),
         comparison=keys("comparison", "low_window high_window sign ci_method confidence"),
         body_spec=fit_body,
-        code=code("sensitivity.py"),
+        stage=stage("fit.run_sensitivity"),
     script:
-        "../scripts/sensitivity.py"
+        "../scripts/stage.py"
 
 
 rule fig_fit:
@@ -47,24 +47,24 @@ rule fig_fit:
         grid=expand("<results>/fit/{body}/grid.parquet", body=FIT_BODIES),
         optimum=expand("<results>/fit/{body}/optimum.json", body=FIT_BODIES),
     output:
-        report(figure_files("fit_grid"), caption="../report/fit_grid.rst", category="Beyond the paper"),
+        figures=report(figure_files("fit_grid"), caption="../report/fit_grid.rst", category="Beyond the paper"),
     log:
         "<logs>/fig_fit.log",
     params:
         comparison=keys("comparison", "low_window high_window"),
-        code=code("fig_fit.py"),
+        stage=stage("figures.render_heat_map"),
     script:
-        "../scripts/fig_fit.py"
+        "../scripts/stage.py"
 
 
 rule fig_tornado:
     input:
         sensitivity=expand("<results>/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
     output:
-        report(figure_files("tornado"), caption="../report/tornado.rst", category="Beyond the paper"),
+        figures=report(figure_files("tornado"), caption="../report/tornado.rst", category="Beyond the paper"),
     log:
         "<logs>/fig_tornado.log",
     params:
-        code=code("fig_tornado.py"),
+        stage=stage("figures.render_tornado"),
     script:
-        "../scripts/fig_tornado.py"
+        "../scripts/stage.py"

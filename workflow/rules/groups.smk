@@ -32,9 +32,9 @@ rule group_fit:
         ),
         group=lambda w: group_spec(w.group),
         body_spec=lambda w: group_body(w.group),
-        code=code("group_fit.py"),
+        stage=stage("groups.run_group_fit"),
     script:
-        "../scripts/group_fit.py"
+        "../scripts/stage.py"
 
 
 rule group_fits:
@@ -51,9 +51,9 @@ rule group_fits:
         figures=keys("figures", "style"),
         analysis=keys("analysis", "com_height"),
         names=GROUP_NAMES,
-        code=code("group_fits.py"),
+        stage=stage("groups.run_group_fits"),
     script:
-        "../scripts/group_fits.py"
+        "../scripts/stage.py"
 
 
 if SUBJECT_GROUPS:
@@ -85,9 +85,9 @@ if SUBJECT_GROUPS:
             names=SUBJECT_GROUPS,
             groups={g: group_spec(g) for g in SUBJECT_GROUPS},
             body_specs={HUMAN_GROUPS[g]["body_model"]: group_body(g) for g in SUBJECT_GROUPS},
-            code=code("subject_fits.py"),
+            stage=stage("groups.run_subject_fits"),
         script:
-            "../scripts/subject_fits.py"
+            "../scripts/stage.py"
 
 
 rule estimator_bias:
@@ -116,9 +116,9 @@ rule estimator_bias:
         ),
         figures=keys("figures", "style"),
         simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
-        code=code("estimator_bias.py"),
+        stage=stage("groups.run_estimator_bias"),
     script:
-        "../scripts/estimator_bias.py"
+        "../scripts/stage.py"
 
 
 rule groups_report:
@@ -132,13 +132,13 @@ rule groups_report:
         optimum=group_optimum_files(GROUP_NAMES[:1]),
         bias="<results>/tables/estimator_bias.csv",
     output:
-        "<results>/report/groups.md",
+        md="<results>/report/groups.md",
     log:
         "<logs>/groups_report.log",
     params:
-        code=code("groups_report.py"),
+        stage=stage("groups.write_groups_report"),
     script:
-        "../scripts/groups_report.py"
+        "../scripts/stage.py"
 
 
 REPORT_SECTIONS.append("<results>/report/groups.md")  # a section of results/report/reproduction.md

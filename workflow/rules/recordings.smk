@@ -6,7 +6,7 @@ if RECORDINGS:
 
     rule recording_ip:
         input:
-            lambda w: recording_files(w.group),
+            records=lambda w: recording_files(w.group),
         output:
             ip="<results>/recordings/{group}/ip_trials.parquet",
             skipped="<results>/recordings/{group}/skipped.csv",
@@ -17,9 +17,9 @@ if RECORDINGS:
         params:
             recordings=keys("recordings", "estimator on_bad_record"),
             group=lambda w: recording_spec(w.group),
-            code=code("recording_ip.py"),
+            stage=stage("recordings.run_recording_ip"),
         script:
-            "../scripts/recording_ip.py"
+            "../scripts/stage.py"
 
     rule recording_fit:
         input:
@@ -36,9 +36,9 @@ if RECORDINGS:
             recordings=keys("recordings", "fit estimator.com_height_factor"),
             body=lambda w: recording_body(w.group),
             body_spec=lambda w: recording_body_spec(w.group),
-            code=code("recording_fit.py"),
+            stage=stage("recordings.run_recording_fit"),
         script:
-            "../scripts/recording_fit.py"
+            "../scripts/stage.py"
 
     if SIMULATION:
 
@@ -51,7 +51,7 @@ if RECORDINGS:
                 trials=lambda w: fitted_trial_files(fitted_set_id("recording", w.group)),
                 gains=lambda w: f"<results>/gains/{fitted_set_id('recording', w.group)}.json",
             output:
-                "<results>/recordings/{group}/simulated.parquet",
+                table="<results>/recordings/{group}/simulated.parquet",
             log:
                 "<logs>/recordings/{group}/simulated.log",
             wildcard_constraints:
@@ -61,9 +61,9 @@ if RECORDINGS:
                 body=lambda w: recording_body(w.group),
                 body_spec=lambda w: recording_body_spec(w.group),
                 simulation=keys("simulation", "base_seed"),  # the seed each trial file must record
-                code=code("recording_sim.py"),
+                stage=stage("recordings.run_recording_sim"),
             script:
-                "../scripts/recording_sim.py"
+                "../scripts/stage.py"
 
     rule poststroke_tables:
         input:
@@ -90,9 +90,9 @@ if RECORDINGS:
         params:
             recordings=keys("recordings", "comparison"),
             names=REC_NAMES,
-            code=code("poststroke_tables.py"),
+            stage=stage("poststroke.poststroke_tables"),
         script:
-            "../scripts/poststroke_tables.py"
+            "../scripts/stage.py"
 
     rule fig_poststroke:
         input:
@@ -102,28 +102,32 @@ if RECORDINGS:
             curves=recording_outputs("curve.parquet"),
             simulated=recording_outputs("simulated.parquet") if SIMULATION else [],
         output:
-            report(figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"),
+            figures=report(
+                figure_files("fig_poststroke"), caption="../report/fig_poststroke.rst", category="Beyond the paper"
+            ),
         log:
             "<logs>/recordings/figure.log",
         params:
             figures=keys("figures", "style"),
-            code=code("fig_poststroke.py"),
+            stage=stage("poststroke.poststroke_figure"),
         script:
-            "../scripts/fig_poststroke.py"
+            "../scripts/stage.py"
 
     rule fig_records:
         input:
             ip="<results>/tables/recording_ip.csv",
             curve="<results>/tables/recording_curve.csv",
         output:
-            report(figure_files("fig_records"), caption="../report/fig_records.rst", category="Beyond the paper"),
+            figures=report(
+                figure_files("fig_records"), caption="../report/fig_records.rst", category="Beyond the paper"
+            ),
         log:
             "<logs>/recordings/records_figure.log",
         params:
             figures=keys("figures", "style"),
-            code=code("fig_records.py"),
+            stage=stage("poststroke.records_figure"),
         script:
-            "../scripts/fig_records.py"
+            "../scripts/stage.py"
 
     rule poststroke_report:
         input:
@@ -132,15 +136,15 @@ if RECORDINGS:
             comparisons="<results>/tables/poststroke_comparisons.csv",
             skipped="<results>/tables/recording_skipped.csv",
         output:
-            "<results>/report/poststroke.md",
+            md="<results>/report/poststroke.md",
         log:
             "<logs>/recordings/report.log",
         params:
             recordings=keys("recordings", "comparison.confidence poststroke mass_bmi"),
             sources=keys("recordings.groups", [f"{g}.source" for g in REC_NAMES]),
             masses=STUDY.masses_from_height,  # the groups' masses taken from their heights (recordings.mass_bmi)
-            code=code("poststroke_report.py"),
+            stage=stage("poststroke.write_poststroke_report"),
         script:
-            "../scripts/poststroke_report.py"
+            "../scripts/stage.py"
 
     REPORT_SECTIONS.append("<results>/report/poststroke.md")  # a section of results/report/reproduction.md

@@ -19,7 +19,7 @@ if RELIABILITY:
 
     rule reliability_records:
         input:
-            recording_files(REL_GROUP),
+            records=recording_files(REL_GROUP),
         output:
             curves=f"{REL_DIR}/reliability_curves.parquet",
             sway=f"{REL_DIR}/reliability_sway.parquet",
@@ -31,15 +31,15 @@ if RELIABILITY:
                 "estimator on_bad_record reliability.group reliability.trial_lengths reliability.definitions",
             ),
             group=recording_spec(REL_GROUP),
-            code=code("reliability_records.py"),
+            stage=stage("reliability.run_reliability_records"),
         script:
-            "../scripts/reliability_records.py"
+            "../scripts/stage.py"
 
     rule reliability_fits:
         input:
             curves=f"{REL_DIR}/reliability_curves.parquet",
         output:
-            f"{REL_DIR}/reliability_fits/{{leg}}.parquet",
+            table=f"{REL_DIR}/reliability_fits/{{leg}}.parquet",
         log:
             f"<logs>/recordings/{REL_GROUP}/reliability_fits/{{leg}}.log",
         wildcard_constraints:
@@ -50,9 +50,9 @@ if RELIABILITY:
             ),
             body=recording_body(REL_GROUP),
             body_spec=recording_body_spec(REL_GROUP),
-            code=code("reliability_fits.py"),
+            stage=stage("reliability.run_reliability_fits"),
         script:
-            "../scripts/reliability_fits.py"
+            "../scripts/stage.py"
 
     rule reliability_tables:
         input:
@@ -67,9 +67,9 @@ if RELIABILITY:
             "<logs>/recordings/reliability_tables.log",
         params:
             recordings=keys("recordings", REL_KEYS),
-            code=code("reliability_tables.py"),
+            stage=stage("reliability.run_reliability_tables"),
         script:
-            "../scripts/reliability_tables.py"
+            "../scripts/stage.py"
 
     rule fig_reliability:
         input:
@@ -77,7 +77,7 @@ if RELIABILITY:
             curve="<results>/tables/reliability_curve.csv",
             measures="<results>/tables/reliability_measures.csv",
         output:
-            report(
+            figures=report(
                 figure_files("fig_reliability"), caption="../report/fig_reliability.rst", category="Beyond the paper"
             ),
         log:
@@ -85,9 +85,9 @@ if RELIABILITY:
         params:
             figures=keys("figures", "style"),
             recordings=keys("recordings", "reliability.targets"),
-            code=code("fig_reliability.py"),
+            stage=stage("reliability.reliability_figure"),
         script:
-            "../scripts/fig_reliability.py"
+            "../scripts/stage.py"
 
     rule reliability_report:
         input:
@@ -95,14 +95,14 @@ if RELIABILITY:
             curve="<results>/tables/reliability_curve.csv",
             measures="<results>/tables/reliability_measures.csv",
         output:
-            "<results>/report/reliability.md",
+            md="<results>/report/reliability.md",
         log:
             "<logs>/recordings/reliability_report.log",
         params:
             recordings=keys("recordings", REL_KEYS),
             source=keys(f"recordings.groups.{REL_GROUP}", "source"),
-            code=code("reliability_report.py"),
+            stage=stage("reliability.write_reliability_report"),
         script:
-            "../scripts/reliability_report.py"
+            "../scripts/stage.py"
 
     REPORT_SECTIONS.append("<results>/report/reliability.md")  # a section of results/report/reproduction.md

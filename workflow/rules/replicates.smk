@@ -20,9 +20,9 @@ rule simulate_replicate:
         runtime=5,
     params:
         simulation=keys("simulation", "fs duration sigma2 angle_bound on_failure"),
-        code=code("simulate.py"),
+        stage=stage("trials.simulate"),
     script:
-        "../scripts/simulate.py"
+        "../scripts/stage.py"
 
 
 # the seed its trial files must record: that of the path, as for simulate_replicate

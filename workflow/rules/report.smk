@@ -14,9 +14,9 @@ rule reproduction:
         sensitivity=expand("<results>/fit/{body}/sensitivity.parquet", body=FIT_BODIES),
         confirm=CONFIRM_SETS,
         replicates=REPLICATE_BANDS,
-        extra_md=REPORT_SECTIONS,
+        sections=REPORT_SECTIONS,
     output:
-        report=report("<results>/report/reproduction.md", caption="../report/reproduction.rst", category="Reproduction"),
+        md=report("<results>/report/reproduction.md", caption="../report/reproduction.rst", category="Reproduction"),
         claims="<results>/tables/claims.csv",
         replicates="<results>/tables/replicates.csv",
     log:
@@ -27,6 +27,6 @@ rule reproduction:
         figures=keys("figures", "best_fit"),
         fit=keys("fit", "confirm"),
         report=keys("report"),
-        code=code("reproduction.py"),
+        stage=stage("report.reproduction_report"),
     script:
-        "../scripts/reproduction.py"
+        "../scripts/stage.py"

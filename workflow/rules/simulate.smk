@@ -16,9 +16,9 @@ rule gains:
         body=body_spec,
         controller=keys("controller", "Q"),
         simulation=keys("simulation", "fs"),
-        code=code("gains.py"),
+        stage=stage("gains.gains"),
     script:
-        "../scripts/gains.py"
+        "../scripts/stage.py"
 
 
 # A fitted set (fitted/<kind>-<name>[-<key>], FITTED in common.smk): its parameters are its fit's optimum, read
@@ -40,9 +40,9 @@ rule gains_fitted:
         body=fitted_body,
         controller=keys("controller", "Q"),
         simulation=keys("simulation", "fs"),
-        code=code("gains_fitted.py"),
+        stage=stage("gains.fitted_gains"),
     script:
-        "../scripts/gains_fitted.py"
+        "../scripts/stage.py"
 
 
 # params.simulation holds what one trial depends on (not `trials`: raising it must not rerun the trials there)
@@ -58,6 +58,6 @@ rule simulate:
         runtime=5,
     params:
         simulation=keys("simulation", "fs duration sigma2 base_seed angle_bound on_failure"),
-        code=code("simulate.py"),
+        stage=stage("trials.simulate"),
     script:
-        "../scripts/simulate.py"
+        "../scripts/stage.py"

@@ -4,10 +4,13 @@ One module per stage of the workflow (``workflow/rules/<stage>.smk``); each
 public function reads its inputs, calls the science in :mod:`dipbalance.core`,
 :mod:`dipbalance.fit`, :mod:`dipbalance.claims` or :mod:`dipbalance.plots`, or
 the text of :mod:`dipbalance.report`, and writes its outputs through
-:mod:`dipbalance.io`; it writes no text of its own. The rule scripts
-(``workflow/scripts/``) are thin adapters to these functions.
+:mod:`dipbalance.io`; it writes no text of its own. A rule's stage function
+takes one :class:`~dipbalance.pipeline.job.Job` (its named inputs, outputs,
+params and wildcards); the rule names it (``stage=stage("<module>.<function>")``)
+and the script of every rule, ``workflow/scripts/stage.py``, runs it.
 
 - :mod:`~dipbalance.pipeline.config` -- config validation (before any job runs)
+- :mod:`~dipbalance.pipeline.job` -- the job a stage function takes
 - :mod:`~dipbalance.pipeline.gains` -- rule ``gains``
 - :mod:`~dipbalance.pipeline.trials` -- rule ``simulate`` (one seeded trial)
 - :mod:`~dipbalance.pipeline.analysis` -- rules ``ip`` and ``tables``

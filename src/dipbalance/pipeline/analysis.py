@@ -16,6 +16,7 @@ from ..core.model import BodyParams
 from ..core.stats import band_stats, compare_curve
 from ..core.study import PSET_COLUMNS
 from ..io import read_human_curve, read_json, read_table, read_trial_columns, read_trial_metadata, write_table
+from .job import Job
 
 __all__ = [
     "BAND_COLUMNS",
@@ -42,24 +43,22 @@ SUMMARY_STATS = [
 ]
 
 
-def analyse_set(
-    trial_paths: Sequence, gains_path, base_seed: int, settings: Mapping, out_bands, out_summary, workers: int = 1
-) -> None:
-    """Band-wise IP of every trial of one set, and per-band statistics (eqs. 9-10).
+def analyse_set(job: Job) -> None:
+    """Rule ``ip``: band-wise IP of every trial of one set, and per-band statistics (eqs. 9-10).
 
-    ``trial_paths[k]``: trial ``k`` of the set of ``gains_path``, simulated under ``base_seed``; a file that
-    records another set, trial or seed is refused (:func:`~dipbalance.io.read_trial_metadata`).
-    ``settings``: the config's ``analysis`` mapping (band layout, filter,
-    window, ``com_height`` = ``upright`` | ``trial_mean``, ``outlier_sd``,
-    ``confidence``). Writes ``bands.parquet`` (one row per trial x band,
-    :data:`BAND_COLUMNS`) and ``summary.parquet`` (one row per band). A set
-    with a failed trial gets zero-row bands and a summary whose ``status``
-    names the failure.
+    ``input.trials[k]``: trial ``k`` of the set of ``input.gains``, simulated under the ``base_seed`` of
+    ``params.simulation``; a file that records another set, trial or seed is refused
+    (:func:`~dipbalance.io.read_trial_metadata`). ``params.analysis``: the config's ``analysis`` mapping (band
+    layout, filter, window, ``com_height`` = ``upright`` | ``trial_mean``, ``outlier_sd``, ``confidence``).
+    Writes ``output.bands`` (one row per trial x band, :data:`BAND_COLUMNS`) and ``output.summary`` (one row per
+    band), with ``threads`` workers. A set with a failed trial gets zero-row bands and a summary whose
+    ``status`` names the failure.
     """
-    g = read_json(gains_path)
+    trial_paths, settings = job.input.trials, job.params.analysis
+    g = read_json(job.input.gains)
     base = {k: g[k] for k in PSET_COLUMNS}
     centers = IPSettings.from_config(settings).centers()
-    metas = read_trial_metadata(trial_paths, g["pset"], base_seed)
+    metas = read_trial_metadata(trial_paths, g["pset"], job.params.simulation["base_seed"])
     failed = [m for m in metas if m.get("status") != "ok"]
     if failed:
         bands, summary = _failed_tables(base, centers, failed, len(metas))
@@ -68,9 +67,10 @@ def analyse_set(
         data = [read_trial_columns(p, ("cop", "theta_f", "com_z")) for p in trial_paths]
         cols = {c: np.stack([d[c] for d in data]) for c in ("cop", "theta_f", "com_z")}
         upright = BodyParams.from_dict(g["body"]).com_height_upright
-        bands, summary = set_tables(base, [int(m["trial"]) for m in metas], cols, fs, settings, upright, workers)
-    write_table(bands, out_bands)
-    write_table(summary, out_summary)
+        trials = [int(m["trial"]) for m in metas]
+        bands, summary = set_tables(base, trials, cols, fs, settings, upright, job.threads)
+    write_table(bands, job.output.bands)
+    write_table(summary, job.output.summary)
 
 
 def set_tables(
@@ -154,26 +154,22 @@ def _heights(analysis: Mapping, comz: np.ndarray, upright: float) -> np.ndarray:
     return np.full(len(comz), float(upright))
 
 
-def build_tables(
-    summary_paths: Sequence,
-    human_path,
-    analysis: Mapping,
-    comp: Mapping,
-    out_summary_csv,
-    out_summary_parquet,
-    out_comparison,
-) -> None:
-    """Concatenate per-set summaries and compare every set with the human curve.
+def build_tables(job: Job) -> None:
+    """Rule ``tables``: concatenate the sets' summaries (``input.summaries``) and compare every set with the human
+    curve ``input.human`` (``params.analysis``: the bands; ``params.comparison``: the comparison's settings).
 
-    ``human_comparison.csv`` has one row per set plus ``pset = human``; a set
-    that failed keeps its row with NaN values and the failure in ``status``.
+    Writes ``output.summary_csv`` and ``output.summary_parquet`` (every set's bands) and ``output.comparison``
+    (``human_comparison.csv``: one row per set plus ``pset = human``; a set that failed keeps its row with NaN
+    values and the failure in ``status``).
     """
+    summary_paths, human_path = job.input.summaries, job.input.human
+    analysis, comp = job.params.analysis, job.params.comparison
     centers = band_centers(analysis["f_min"], analysis["f_max"], analysis["f_step"])
     human = read_human_curve(human_path, centers)
     summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
     cols = [*PSET_COLUMNS, "f_center_hz", *SUMMARY_STATS[: SUMMARY_STATS.index("p_value") + 1], "status"]
-    write_table(summ[cols], out_summary_csv)
-    write_table(summ, out_summary_parquet)
+    write_table(summ[cols], job.output.summary_csv)
+    write_table(summ, job.output.summary_parquet)
     rows = [
         {
             "pset": "human",
@@ -208,4 +204,4 @@ def build_tables(
         "crossing_interp_hz",
         "status",
     ]
-    write_table(out[order], out_comparison)
+    write_table(out[order], job.output.comparison)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 import pandas as pd
 
@@ -12,18 +10,21 @@ from ..core.ip import IPSettings, estimate_ip
 from ..core.model import body_from_config, single_from_body
 from ..core.single import SingleProtocol, single_pendulum_trials
 from ..io import write_table
+from .job import Job
 
 __all__ = ["appendix1_table"]
 
 
-def appendix1_table(
-    body_spec: Mapping, appendix1: Mapping, protocol: SingleProtocol, analysis: Mapping, f_grid, out
-) -> None:
-    """Single inverted pendulum (App. 1): simulated band-wise IP of ``appendix1.trials`` trials for each LQR
-    cost of ``appendix1.alpha``, and the closed form ``(j' W^2 + m g c) / (m c W^2)`` on ``f_grid``."""
+def appendix1_table(job: Job) -> None:
+    """Rule ``appendix1``: the single inverted pendulum (App. 1) of the body ``params.body``: simulated band-wise
+    IP (bands of ``params.analysis``) of ``params.appendix1.trials`` trials for each LQR cost of
+    ``params.appendix1.alpha`` (the protocol of ``params.simulation``), and the closed form
+    ``(j' W^2 + m g c) / (m c W^2)`` on ``params.closed_form.f_grid``, to ``output.table``."""
+    p = job.params
+    appendix1, protocol = p.appendix1, SingleProtocol.from_config(p.simulation, p.appendix1)
     name, trials = appendix1["body_model"], int(appendix1["trials"])
-    sip = single_from_body(body_from_config(name, body_spec))
-    ips = IPSettings.from_config(analysis)
+    sip = single_from_body(body_from_config(name, p.body))
+    ips = IPSettings.from_config(p.analysis)
     centers = ips.centers()
     frames = []
     for a in appendix1["alpha"]:
@@ -43,7 +44,7 @@ def appendix1_table(
                 }
             )
         )
-    f = frequency_grid(f_grid)
+    f = frequency_grid(p.closed_form["f_grid"])
     v = ip_single_closed_form(sip, f)
     frames.append(
         pd.DataFrame(
@@ -59,4 +60,4 @@ def appendix1_table(
         )
     )
     meta = {"m": sip.m, "c": sip.c, "j": sip.j, "g": sip.g, "ip_high_frequency": sip.ip_high_frequency()}
-    write_table(pd.concat(frames, ignore_index=True), out, metadata=meta)
+    write_table(pd.concat(frames, ignore_index=True), job.output.table, metadata=meta)

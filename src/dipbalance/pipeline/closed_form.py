@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -14,6 +14,7 @@ from ..core.ip import IPSettings
 from ..core.model import BodyParams
 from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_table
+from .job import Job
 
 __all__ = ["closed_form_curves", "set_feedback"]
 
@@ -31,26 +32,25 @@ def set_feedback(gains: Mapping, sigma2: float, fs: float) -> Feedback:
     )
 
 
-def closed_form_curves(
-    gains_paths: Sequence, fs: float, analysis: Mapping, f_grid: Sequence, out, *, sigma2: float
-) -> None:
-    """Closed-form IP curves (App. 4) of every set, plus the two bounds
-    (``sigma_r = 0`` and ``sigma_r = inf``) of every (body model, alpha, beta).
+def closed_form_curves(job: Job) -> None:
+    """Rule ``closed_form``: closed-form IP curves (App. 4) of every set (``input.gains``), plus the two bounds
+    (``sigma_r = 0`` and ``sigma_r = inf``) of every (body model, alpha, beta), to ``output.curves``.
 
-    Rows: ``kind = "pointwise"`` on the grid ``f_grid = [f_lo, f_hi, df]`` and
-    ``kind = "band_weighted"`` at the analysis band centres (what the
+    Rows: ``kind = "pointwise"`` on the grid ``params.closed_form.f_grid = [f_lo, f_hi, df]`` and
+    ``kind = "band_weighted"`` at the band centres of ``params.analysis`` (what the
     time-domain estimator measures). A set with a feedback delay or sensory noise
-    (:func:`set_feedback`; ``sigma2`` is ``simulation.sigma2``, the unit of the
+    (:func:`set_feedback`; ``params.simulation``: ``fs``, and ``sigma2``, the unit of the
     sensory noise) gets the curves of that loop; the bounds are always those of the
     paper's loop (no delay, no sensory noise), one pair per (body model, alpha, beta).
     """
-    ips = IPSettings.from_config(analysis)
+    fs, sigma2 = job.params.simulation["fs"], job.params.simulation["sigma2"]
+    ips = IPSettings.from_config(job.params.analysis)
     centers = ips.centers()
     # the band weights once for all sets (closed_form.ip_band_weighted computes them per call)
     weights = band_weights(fs, ips)
-    f = frequency_grid(f_grid)
+    f = frequency_grid(job.params.closed_form["f_grid"])
     frames, done_bounds = [], set()
-    for p in gains_paths:
+    for p in job.input.gains:
         g = read_json(p)
         if g["status"] != "ok":
             continue
@@ -80,4 +80,4 @@ def closed_form_curves(
                     pd.DataFrame({**base, "kind": "band_weighted", "f_hz": centers, "ip_m": vb, "ip_ratio": vb / h})
                 )
     cols = [*PSET_COLUMNS, "role", "kind", "f_hz", "ip_m", "ip_ratio"]
-    write_table(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols), out)
+    write_table(pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=cols), job.output.curves)

@@ -22,8 +22,6 @@ feedback delay and sensory-noise level of the config's ``delay_study``
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-
 import pandas as pd
 
 from ..fit.delay import (
@@ -39,6 +37,7 @@ from ..io import atomic_path, read_human_curve, read_table, write_table
 from ..plots.delay import plot_delay_effect
 from ..plots.style import save_figure
 from ..report.delay import delay_report
+from .job import Job
 
 __all__ = [
     "DELAY_COLUMNS",
@@ -50,35 +49,39 @@ __all__ = [
 ]
 
 
-def run_delay_closed_form(
-    settings: DelaySettings, model: ModelSettings, comparison: Mapping, human_path, out: Mapping
-) -> pd.DataFrame:
-    """Workflow stage (rule ``delay_closed_form``): :func:`~dipbalance.fit.delay.delay_closed_form` of the
-    study, the human curve read at the analysis band centres -> ``out["cells"]``
-    (:data:`~dipbalance.fit.delay.CLOSED_FORM_COLUMNS`), ``out["curves"]`` (the closed-form curves) and
-    ``out["margins"]`` (the delay margins per beta).
+def run_delay_closed_form(job: Job) -> pd.DataFrame:
+    """Rule ``delay_closed_form``: :func:`~dipbalance.fit.delay.delay_closed_form` of the study
+    (:class:`~dipbalance.fit.delay.DelaySettings` and :class:`~dipbalance.fit.model.ModelSettings` of the params),
+    the human curve ``input.human`` read at the analysis band centres -> ``output.cells``
+    (:data:`~dipbalance.fit.delay.CLOSED_FORM_COLUMNS`), ``output.curves`` (the closed-form curves) and
+    ``output.margins`` (the delay margins per beta).
     """
-    human = read_human_curve(human_path, model.bands.centers())
-    table, curves, margins = delay_closed_form(settings, model, comparison, human)
+    p, out = job.params, job.output
+    settings = DelaySettings.from_config(p.delay_study, p.bodies, p.fit, p.simulation, p.closed_form)
+    model = ModelSettings.from_config(p.simulation, p.analysis, p.controller)
+    human = read_human_curve(job.input.human, model.bands.centers())
+    table, curves, margins = delay_closed_form(settings, model, p.comparison, human)
     write_table(table, out["cells"])
     write_table(curves, out["curves"])
     write_table(margins, out["margins"])
     return table
 
 
-def run_delay_effect(inputs: Mapping, summaries: Sequence, check: SimulatedCheck, out: Mapping) -> pd.DataFrame:
-    """Workflow stage (rule ``delay_effect``): the closed-form cells and curves of
-    :func:`run_delay_closed_form` (``inputs["cells"]``, ``inputs["curves"]``) with the simulated cells' metrics
-    (:func:`~dipbalance.fit.delay.delay_effect`) -> ``out["csv"]``/``out["parquet"]``
+def run_delay_effect(job: Job) -> pd.DataFrame:
+    """Rule ``delay_effect``: the closed-form cells and curves of :func:`run_delay_closed_form`
+    (``input.cells``, ``input.curves``) with the simulated cells' metrics
+    (:func:`~dipbalance.fit.delay.delay_effect`) -> ``output.csv``/``output.parquet``
     (:data:`~dipbalance.fit.delay.DELAY_COLUMNS`), and every curve (closed form, simulated means with CI,
-    the human curve ``inputs["human"]``; ``kind`` says which) -> ``out["curves"]``.
+    the human curve ``input.human``; ``kind`` says which) -> ``output.curves``.
 
-    ``summaries``: the ``summary.parquet`` of every simulated cell (each names its set in column ``pset``);
-    ``check``: the band centres, comparison windows and ``fit.rmse_f_min`` (the simulated mean's largest z is
-    taken over bands from there up).
+    ``input.summaries``: the ``summary.parquet`` of every simulated cell (each names its set in column ``pset``);
+    the params: the band centres, comparison windows and ``fit.rmse_f_min`` (the simulated mean's largest z is
+    taken over bands from there up; :class:`~dipbalance.fit.delay.SimulatedCheck`).
     """
+    inputs, out, p = job.input, job.output, job.params
+    check = SimulatedCheck.from_config(p.analysis, p.comparison, p.fit)
     human = read_human_curve(inputs["human"], check.centers)
-    tables = {t["pset"].iloc[0]: t for t in map(read_table, summaries)}
+    tables = {t["pset"].iloc[0]: t for t in map(read_table, inputs.summaries)}
     table, curves = delay_effect(read_table(inputs["cells"]), read_table(inputs["curves"]), tables, check, human)
     write_table(table, out["csv"])
     write_table(table, out["parquet"])
@@ -86,17 +89,19 @@ def run_delay_effect(inputs: Mapping, summaries: Sequence, check: SimulatedCheck
     return table
 
 
-def render_delay_figure(table_path, curves_path, outputs: Sequence, figures: Mapping | None = None):
-    """Rule ``fig_delay``: :func:`~dipbalance.plots.delay.plot_delay_effect` of the study's table and curves."""
-    fig = plot_delay_effect(read_table(table_path), read_table(curves_path), figures)
-    save_figure(fig, outputs)
+def render_delay_figure(job: Job):
+    """Rule ``fig_delay``: :func:`~dipbalance.plots.delay.plot_delay_effect` of the study's table and curves
+    (``input.table``, ``input.curves``) in the style of ``params.figures``, to ``output.figures``."""
+    fig = plot_delay_effect(read_table(job.input.table), read_table(job.input.curves), job.params.figures)
+    save_figure(fig, job.output.figures)
     return fig
 
 
 # ============================================================================ report section
-def write_delay_report(table_path, margins_path, out) -> str:
-    """Rule ``delay_report``: :func:`dipbalance.report.delay.delay_report` of the study's tables -> markdown."""
-    text = delay_report(read_table(table_path), read_table(margins_path))
-    with atomic_path(out) as tmp:
+def write_delay_report(job: Job) -> str:
+    """Rule ``delay_report``: :func:`dipbalance.report.delay.delay_report` of the study's tables (``input.table``,
+    ``input.margins``) -> the Markdown section ``output.md``."""
+    text = delay_report(read_table(job.input.table), read_table(job.input.margins))
+    with atomic_path(job.output.md) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

@@ -3,56 +3,61 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
 
-from ..core.model import BodyParams
+from ..core.model import BodyParams, body_from_config
 from ..fit.grid import GridFitSettings, body_problem, fit_body_model
 from ..fit.model import ModelSettings
 from ..fit.sensitivity import SensitivitySettings, sensitivity
 from ..io import read_human_curve, write_json, write_table
+from .job import Job
 
 __all__ = ["run_fit_grid", "run_sensitivity"]
 
 
-def run_fit_grid(
-    body: BodyParams,
-    model: ModelSettings,
-    settings: GridFitSettings,
-    comparison: Mapping,
-    paper_best_fit: Mapping,
-    human_path,
-    out_grid,
-    out_optimum,
-) -> dict:
-    """Workflow stage: grid fit of one body model -> parquet grid and JSON optima.
+def _body_model(job: Job) -> tuple[BodyParams, ModelSettings]:
+    """The body model ``wildcards.body`` (its values ``params.body_spec``) and the curve model's settings
+    (:meth:`ModelSettings.from_config` of ``params.simulation``, ``params.analysis``, ``params.controller``)."""
+    p = job.params
+    return body_from_config(job.wildcards.body, p.body_spec), ModelSettings.from_config(
+        p.simulation, p.analysis, p.controller
+    )
 
-    ``settings`` (:meth:`GridFitSettings.from_config` of config ``fit``), ``model``
-    (:meth:`ModelSettings.from_config` of ``simulation``, ``analysis``, ``controller``), ``comparison`` (the
-    config section), ``paper_best_fit`` (config ``figures.best_fit``: ``beta``, ``sigma_r`` of the paper's
-    set). The JSON is :func:`~dipbalance.fit.grid.fit_body_model`'s with ``seconds``.
+
+def run_fit_grid(job: Job) -> dict:
+    """Rule ``fit_grid``: grid fit of one body model (``wildcards.body``, its values ``params.body_spec``) to the
+    human curve ``input.human`` -> ``output.grid`` (Parquet) and ``output.optimum`` (JSON optima).
+
+    ``params.fit``: :meth:`GridFitSettings.from_config`; ``params.comparison``: the config section;
+    ``params.figures.best_fit``: ``beta``, ``sigma_r`` of the paper's set. The JSON is
+    :func:`~dipbalance.fit.grid.fit_body_model`'s with ``seconds``.
     """
     t0 = time.perf_counter()
-    human = read_human_curve(human_path, model.bands.centers())
-    table, out = fit_body_model(body_problem(body, model, settings, human), comparison, settings, paper_best_fit)
+    (body, model), settings = _body_model(job), GridFitSettings.from_config(job.params.fit)
+    human = read_human_curve(job.input.human, model.bands.centers())
+    problem = body_problem(body, model, settings, human)
+    table, out = fit_body_model(problem, job.params.comparison, settings, job.params.figures["best_fit"])
     out["seconds"] = time.perf_counter() - t0
-    write_table(table, out_grid, metadata={k: out[k] for k in ("body_model", "alpha", "rmse_f_min", "beta_ref")})
-    write_json(out_optimum, out)
+    meta = {k: out[k] for k in ("body_model", "alpha", "rmse_f_min", "beta_ref")}
+    write_table(table, job.output.grid, metadata=meta)
+    write_json(job.output.optimum, out)
     return out
 
 
-def run_sensitivity(
-    body: BodyParams, model: ModelSettings, settings: SensitivitySettings, comparison: Mapping, human_path, out
-):
-    """Workflow stage: :func:`~dipbalance.fit.sensitivity.sensitivity` of one body model at the paper's best
-    fit -> parquet (``settings``: :meth:`SensitivitySettings.from_config` of config ``fit`` and
-    ``figures.best_fit``), with the wall and CPU time in its metadata."""
+def run_sensitivity(job: Job):
+    """Rule ``sensitivity``: :func:`~dipbalance.fit.sensitivity.sensitivity` of one body model
+    (``wildcards.body``, its values ``params.body_spec``) at the paper's best fit -> ``output.table`` (Parquet;
+    settings: :meth:`SensitivitySettings.from_config` of ``params.fit`` and ``params.figures.best_fit``), with the
+    wall and CPU time in its metadata."""
     t0, c0 = time.perf_counter(), time.process_time()
-    df = sensitivity(body, model, read_human_curve(human_path, model.bands.centers()), comparison, settings)
+    body, model = _body_model(job)
+    settings = SensitivitySettings.from_config(job.params.fit, job.params.figures["best_fit"])
+    human = read_human_curve(job.input.human, model.bands.centers())
+    df = sensitivity(body, model, human, job.params.comparison, settings)
     meta = {
         "body_model": body.name,
         "body": body.as_dict(),
         "seconds": time.perf_counter() - t0,
         "cpu_seconds": time.process_time() - c0,
     }
-    write_table(df, out, metadata=meta)
+    write_table(df, job.output.table, metadata=meta)
     return df

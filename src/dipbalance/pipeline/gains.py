@@ -14,8 +14,9 @@ from ..core.model import BodyParams
 from ..core.stability import delayed_loop
 from ..core.study import FITTED_KINDS, feedback_record, parse_pset_id, pset_id
 from ..io import read_json, read_table, write_json
+from .job import Job
 
-__all__ = ["gains_for_set", "fitted_parameters", "fitted_gains"]
+__all__ = ["gains", "gains_for_set", "fitted_parameters", "fitted_gains"]
 
 
 def _check_delayed_loop(rec: dict, body: BodyParams) -> None:
@@ -104,15 +105,25 @@ def fitted_parameters(kind: str, source, key: str | None = None, alpha: float | 
     return {**p, "pset": pid}
 
 
-def fitted_gains(name: str, fitted: Mapping, body_spec: Mapping, Q, out, fs: float | None = None) -> dict:
-    """Rule ``gains_fitted``: the LQR design (:func:`gains_for_set`) of the fitted set ``name``
-    (``fitted/<kind>-<name>[-<key>]``), whose parameters are read here from its fit's output.
+def gains(job: Job) -> dict:
+    """Rule ``gains``: :func:`gains_for_set` of the set ``params.pset`` with the body ``params.body``, ``Q`` of
+    ``params.controller`` and ``fs`` of ``params.simulation``, written to ``output.gains``."""
+    p = job.params
+    return gains_for_set(p.pset, p.body, p.controller["Q"], job.output.gains, fs=p.simulation["fs"])
 
-    ``fitted``: ``kind``, ``source`` (the fit's output file), ``key`` (grid fits; else None), ``alpha``
-    (recording fits; else None).
+
+def fitted_gains(job: Job) -> dict:
+    """Rule ``gains_fitted``: the LQR design (:func:`gains_for_set`) of the fitted set ``wildcards.pset``
+    (``fitted/<kind>-<name>[-<key>]``), whose parameters are read here from its fit's output ``input.source``.
+
+    ``params.fitted``: ``kind``, ``key`` (grid fits; else None), ``alpha`` (recording fits; else None);
+    ``params.body``, ``params.controller`` and ``params.simulation`` as for :func:`gains`.
     The record is that of the parameter set (its ``pset`` is the parameter-set id, which seeds the trials),
-    plus ``set`` (``name``) and ``fitted_from`` (kind, source, key).
+    plus ``set`` (the fitted set's name) and ``fitted_from`` (kind, source, key).
     """
-    p = fitted_parameters(fitted["kind"], fitted["source"], fitted["key"], fitted["alpha"])
-    src = {"kind": fitted["kind"], "source": str(fitted["source"]), "key": fitted["key"]}
-    return gains_for_set(p, body_spec, Q, out, fs, extra={"set": name, "fitted_from": src})
+    fitted, source = job.params.fitted, job.input.source
+    p = fitted_parameters(fitted["kind"], source, fitted["key"], fitted["alpha"])
+    src = {"kind": fitted["kind"], "source": str(source), "key": fitted["key"]}
+    extra = {"set": job.wildcards.pset, "fitted_from": src}
+    Q, fs = job.params.controller["Q"], job.params.simulation["fs"]
+    return gains_for_set(p, job.params.body, Q, job.output.gains, fs, extra=extra)

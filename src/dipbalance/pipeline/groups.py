@@ -2,7 +2,7 @@
 its simulated confirmation, the bias of the IP estimators at the paper's best-fit sets, and the
 report section "Younger and older adults".
 
-- :func:`run_group_fit` (checkpoint ``group_fit``): one group's grid and optimum;
+- :func:`run_group_fit` (rule ``group_fit``): one group's grid and optimum;
 - :func:`run_group_fits` (rule ``group_fits``): every group's optimum against the simulation of its
   set -> ``results/tables/group_fits.csv`` and the Fig. 4-style figure;
 - :func:`run_subject_fits` (rule ``subject_fits``): every subject's fit, the two-sample tests and the
@@ -19,7 +19,7 @@ The science is in :mod:`dipbalance.fit.groups`; the figures in :mod:`dipbalance.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -58,6 +58,7 @@ from ..io import (
 from ..plots.groups import plot_estimator_bias, plot_group_fits, plot_subject_fits
 from ..plots.style import save_figure
 from ..report.groups import groups_markdown
+from .job import Job
 
 __all__ = [
     "BIAS_COLUMNS",
@@ -75,79 +76,77 @@ BIAS_WINDOW = (0.45, 1.0)
 
 
 # ============================================================================ group fit
-def run_group_fit(
-    group: HumanGroup, model: ModelSettings, settings: GroupFitSettings, human_path, out_grid, out_optimum
-) -> dict:
-    """Rule ``group_fit``: closed-form fit of one human group's curve (:func:`~dipbalance.fit.groups.group_fit`).
+def _fit_settings(p: Mapping) -> tuple[ModelSettings, GroupFitSettings]:
+    """The curve model's settings (``simulation``, ``analysis``, ``controller``) and the group fit's (``fit``)
+    of a job's params."""
+    return ModelSettings.from_config(p.simulation, p.analysis, p.controller), GroupFitSettings.from_config(p.fit)
+
+
+def run_group_fit(job: Job) -> dict:
+    """Rule ``group_fit``: closed-form fit of the human group ``wildcards.group`` (its spec ``params.group``, its
+    body ``params.body_spec``) to its curve ``input.human`` (:func:`~dipbalance.fit.groups.group_fit`).
 
     The RMSE is over the frequencies of config ``fit.scoring`` (:func:`~dipbalance.fit.scoring.objective`:
     from ``fit.rmse_f_min`` or all of them, as the body-model fit of rule fit_grid); the model is the group's
     estimator's closed form for its body model, divided by the group's ``com_height`` (default the body's upright
     CoM height); the 1/SE^2 scoring takes the file's ``ip_ratio_sd`` where it has one.
-    Writes the grid (one row per (beta, sigma_r): ``rmse``, ``pset``) and a JSON with ``grid_optimum``,
+    Writes ``output.grid`` (one row per (beta, sigma_r): ``rmse``, ``pset``) and ``output.optimum``, a JSON with
+    ``grid_optimum``,
     ``refined`` (off the grid if ``fit.refine``), ``optimum`` (the refined one rounded to 3 significant
     digits, with its ``pset`` id: the set the workflow simulates), ``at_bound`` and ``curves``
     (frequencies, human, model at ``optimum``).
     """
     t0 = time.perf_counter()
+    group = HumanGroup.from_config(job.wildcards.group, job.params.group, job.params.body_spec)
+    (model, settings), human_path = _fit_settings(job.params), job.input.human
     cm = curve_model(group, settings.alpha, model)
     human = read_human_curve(human_path, cm.f)
     table = read_table(human_path)
     sd = table["ip_ratio_sd"].to_numpy(float) if "ip_ratio_sd" in table.columns else None
     grid, out = group_fit(group, FitProblem(cm, settings.grid, human[None], settings.scoring), settings, sd)
     out["seconds"] = time.perf_counter() - t0
-    write_table(grid, out_grid, metadata={"group": group.name, "body_model": out["body_model"]})
-    write_json(out_optimum, out)
+    write_table(grid, job.output.grid, metadata={"group": group.name, "body_model": out["body_model"]})
+    write_json(job.output.optimum, out)
     return out
 
 
 # ============================================================================ confirmation
-def run_group_fits(
-    names: Sequence[str],
-    optimum_paths: Sequence,
-    confirm_paths: Sequence,
-    human_paths: Sequence,
-    analysis: Mapping,
-    figures: Mapping,
-    out_csv,
-    fig_outputs: Sequence,
-) -> pd.DataFrame:
-    """Rule ``group_fits``: one row per group (:data:`GROUP_FIT_COLUMNS`) and the Fig. 4-style figure.
+def run_group_fits(job: Job) -> pd.DataFrame:
+    """Rule ``group_fits``: one row per group (:data:`GROUP_FIT_COLUMNS`, ``output.table``) and the Fig. 4-style
+    figure (``output.figures``, in the style of ``params.figures``).
 
-    ``optimum_paths``, ``confirm_paths`` (the simulated optimum's ``summary.parquet`` for a filter group,
-    ``spectral.parquet`` for a co-spectral one) and ``human_paths`` are in the order of ``names``.
+    ``input.optimum``, ``input.confirm`` (the simulated optimum's ``summary.parquet`` for a filter group,
+    ``spectral.parquet`` for a co-spectral one) and ``input.human`` are in the order of ``params.names``;
+    ``params.analysis.com_height``: the height the simulated ratios are of.
     """
     rows, curves = [], []
-    for name, op, cp, hp in zip(names, optimum_paths, confirm_paths, human_paths, strict=True):
+    i, height = job.input, job.params.analysis["com_height"]
+    for name, op, cp, hp in zip(job.params.names, i.optimum, i.confirm, i.human, strict=True):
         opt = read_json(op)
-        sim = confirmation(read_table(cp), opt, analysis["com_height"])
+        sim = confirmation(read_table(cp), opt, height)
         rows.append(group_fit_row(name, opt, sim))
         curves.append(group_fit_curves(name, opt, sim, read_table(hp)))
     fits = pd.DataFrame(rows, columns=GROUP_FIT_COLUMNS)
-    write_table(fits, out_csv)
-    save_figure(plot_group_fits(pd.concat(curves, ignore_index=True), fits, figures), fig_outputs)
+    write_table(fits, job.output.table)
+    save_figure(plot_group_fits(pd.concat(curves, ignore_index=True), fits, job.params.figures), job.output.figures)
     return fits
 
 
 # ============================================================================ subject fits
-def run_subject_fits(
-    groups: Sequence[HumanGroup],
-    model: ModelSettings,
-    settings: GroupFitSettings,
-    subject_paths: Sequence,
-    optimum_paths: Sequence,
-    figures: Mapping,
-    out: Mapping,
-) -> tuple[pd.DataFrame, pd.DataFrame]:
+def run_subject_fits(job: Job) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Rule ``subject_fits``: the group fit applied to each subject's mean curve (one ratio grid per group,
     :func:`~dipbalance.fit.groups.subject_fits`), the two-sample tests between groups
-    (:func:`~dipbalance.fit.groups.compare_groups`) and the figure -> ``out["fits"]``, ``out["tests"]``,
-    ``out["figures"]``.
+    (:func:`~dipbalance.fit.groups.compare_groups`) and the figure -> ``output.fits``, ``output.tests``,
+    ``output.figures``.
 
-    ``subject_paths`` and ``optimum_paths`` (the groups' own fits, drawn as diamonds) follow ``groups``.
+    The groups ``params.names`` (each's spec in ``params.groups``, its body model's values in
+    ``params.body_specs``); ``input.subjects`` and ``input.optimum`` (the groups' own fits, drawn as diamonds)
+    follow them.
     """
-    parts, own = [], []
-    for group, sp, op in zip(groups, subject_paths, optimum_paths, strict=True):
+    p, out = job.params, job.output
+    groups = [HumanGroup.from_config(n, p.groups[n], p.body_specs[p.groups[n]["body_model"]]) for n in p.names]
+    (model, settings), parts, own = _fit_settings(p), [], []
+    for group, sp, op in zip(groups, job.input.subjects, job.input.optimum, strict=True):
         cm = curve_model(group, settings.alpha, model)
         trials = read_human_subjects(sp, cm.f)
         subj, curves, n = subject_curves(trials, cm.f)
@@ -160,25 +159,18 @@ def run_subject_fits(
     tests = compare_groups(fits) if len(groups) > 1 else pd.DataFrame(columns=TEST_COLUMNS)
     write_table(fits, out["fits"])
     write_table(tests, out["tests"])
-    save_figure(plot_subject_fits(fits, tests, pd.DataFrame(own), figures), out["figures"])
+    save_figure(plot_subject_fits(fits, tests, pd.DataFrame(own), p.figures), out["figures"])
     return fits, tests
 
 
 # ============================================================================ estimator bias
-def run_estimator_bias(
-    trial_paths: Sequence,
-    gains_paths: Sequence,
-    base_seed: int,
-    analysis: Mapping,
-    figures: Mapping,
-    out_csv,
-    fig_outputs: Sequence,
-    workers: int = 1,
-) -> pd.DataFrame:
-    """Rule ``estimator_bias``: :func:`set_bias` of every set in ``gains_paths`` on its trials (``trial_paths``:
-    the trials 0, 1, ... of each set in turn, as many for every set, simulated under ``base_seed``; another set's,
-    trial's or seed's file is refused, :func:`~dipbalance.io.read_trial_metadata`; failed trials are left out
-    and counted in ``status``) -> :data:`BIAS_COLUMNS` and the figure."""
+def run_estimator_bias(job: Job) -> pd.DataFrame:
+    """Rule ``estimator_bias``: :func:`set_bias` (``params.analysis``, ``threads`` workers) of every set in
+    ``input.gains`` on its trials (``input.trials``: the trials 0, 1, ... of each set in turn, as many for every
+    set, simulated under the ``base_seed`` of ``params.simulation``; another set's, trial's or seed's file is
+    refused, :func:`~dipbalance.io.read_trial_metadata`; failed trials are left out and counted in ``status``)
+    -> :data:`BIAS_COLUMNS` (``output.table``) and the figure (``output.figures``)."""
+    trial_paths, gains_paths, base_seed = job.input.trials, job.input.gains, job.params.simulation["base_seed"]
     n, rest = divmod(len(trial_paths), max(len(gains_paths), 1))
     if rest:
         raise ValueError(f"{len(trial_paths)} trial files for {len(gains_paths)} sets: as many for every set expected")
@@ -196,32 +188,38 @@ def run_estimator_bias(
             np.stack([d["cop"] for d in data]),
             np.stack([d["theta_f"] for d in data]),
             float(metas[ok[0]]["fs"]),
-            analysis,
-            workers,
+            job.params.analysis,
+            job.threads,
         )
         if len(ok) < len(mine):
             df["status"] = f"{len(mine) - len(ok)} of {len(mine)} trials failed (left out)"
         frames.append(df)
     bias = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=BIAS_COLUMNS)
-    write_table(bias, out_csv)
-    save_figure(plot_estimator_bias(bias[bias["closed_form"] != "welch_kernel"], figures, BIAS_WINDOW), fig_outputs)
+    write_table(bias, job.output.table)
+    fig = plot_estimator_bias(bias[bias["closed_form"] != "welch_kernel"], job.params.figures, BIAS_WINDOW)
+    save_figure(fig, job.output.figures)
     return bias
 
 
 # ============================================================================ report section
-def write_groups_report(group_fits_path, optimum_path, out, subjects_path=None, tests_path=None, bias_path=None) -> str:
-    """Rule ``groups_report``: :func:`dipbalance.report.groups.groups_markdown` of the tables ->
-    ``results/report/groups.md`` (``optimum_path``: any group's ``optimum.json``, for the grid)."""
-    opt = read_json(optimum_path)
+def write_groups_report(job: Job) -> str:
+    """Rule ``groups_report``: :func:`dipbalance.report.groups.groups_markdown` of the tables (``input.fits``,
+    ``input.bias``, and ``input.subjects``, ``input.tests`` when there are subject fits) -> ``output.md``
+    (``results/report/groups.md``; ``input.optimum``: one group's ``optimum.json``, for the grid)."""
+    i = job.input
+
+    def table(name):
+        return None if i.get(name) is None else read_table(i[name])
+
     text = groups_markdown(
-        read_table(group_fits_path),
-        None if subjects_path is None else read_table(subjects_path),
-        None if tests_path is None else read_table(tests_path),
-        None if bias_path is None else read_table(bias_path),
-        opt.get("grid"),
+        read_table(i.fits),
+        table("subjects"),
+        table("tests"),
+        table("bias"),
+        read_json(i.optimum[0]).get("grid"),
         near=AMBIGUOUS_REL,
         bias_window=BIAS_WINDOW,
     )
-    with atomic_path(out) as tmp:
+    with atomic_path(job.output.md) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

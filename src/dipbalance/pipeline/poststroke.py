@@ -9,7 +9,7 @@ closed form) are :mod:`dipbalance.pipeline.recordings`; the statistics are :mod:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import pandas as pd
 
@@ -18,6 +18,7 @@ from ..io import atomic_path, read_table, write_table
 from ..plots.recordings import plot_poststroke, plot_records
 from ..plots.style import save_figure
 from ..report.poststroke import poststroke_markdown
+from .job import Job
 from .recordings import SKIPPED_COLUMNS
 
 __all__ = [
@@ -28,36 +29,25 @@ __all__ = [
 ]
 
 
-def poststroke_tables(
-    names: Sequence[str],
-    ip_paths: Sequence,
-    fit_paths: Sequence,
-    subject_paths: Sequence,
-    cmp: Mapping,
-    out: Mapping,
-    simulated_paths: Sequence = (),
-    skipped_paths: Sequence = (),
-) -> dict:
-    """Rule ``poststroke_tables``: the groups' ``ip_trials``, fits and subject fits (in the order of ``names``)
-    concatenated into ``out["ip"]``, ``out["fits"]`` (with :func:`with_simulated_rmse` of the groups'
-    ``simulated.parquet`` in ``simulated_paths``), ``out["subjects"]``, the records each group left out
-    (``skipped.csv`` in ``skipped_paths``) into ``out["skipped"]``, and :func:`comparisons` into
-    ``out["comparisons"]`` (CSV); with ``out["curve"]``, each group's mean +/- SD curve after the 3-SD rule
+def poststroke_tables(job: Job) -> dict:
+    """Rule ``poststroke_tables``: the groups' ``ip_trials``, fits and subject fits (``input.ip``,
+    ``input.fits``, ``input.subjects``, in the order of ``params.names``) concatenated into ``output.ip``,
+    ``output.fits`` (with :func:`with_simulated_rmse` of the groups' ``simulated.parquet`` in
+    ``input.simulated``, if any), ``output.subjects``, the records each group left out (``skipped.csv`` in
+    ``input.skipped``, if given) into ``output.skipped``, and :func:`comparisons` (``params.recordings.comparison``)
+    into ``output.comparisons`` (CSV); with ``output.curve``, each group's mean +/- SD curve after the 3-SD rule
     (:func:`group_mean_sd`, ratio and metres)."""
-    tables = {
-        "ip": pd.concat([read_table(p) for p in ip_paths], ignore_index=True),
-        "fits": pd.concat([read_table(p) for p in fit_paths], ignore_index=True),
-        "subjects": pd.concat([read_table(p) for p in subject_paths], ignore_index=True),
-    }
-    if skipped_paths:
-        tables["skipped"] = _concat_skipped([read_table(p) for p in skipped_paths])
-    if simulated_paths:
-        sim = pd.concat([read_table(p) for p in simulated_paths], ignore_index=True)
+    i, out, names = job.input, job.output, job.params.names
+    tables = {k: pd.concat([read_table(p) for p in i[k]], ignore_index=True) for k in ("ip", "fits", "subjects")}
+    if i.get("skipped"):
+        tables["skipped"] = _concat_skipped([read_table(p) for p in i.skipped])
+    if i.get("simulated"):
+        sim = pd.concat([read_table(p) for p in i.simulated], ignore_index=True)
         tables["fits"] = with_simulated_rmse(tables["fits"], tables["ip"], sim)
     for t in tables.values():
         if not set(t["group"]) <= set(names):
             raise ValueError(f"poststroke tables: groups {sorted(set(t['group']))}, expected {list(names)}")
-    tables["comparisons"] = comparisons(tables["subjects"], cmp)
+    tables["comparisons"] = comparisons(tables["subjects"], job.params.recordings["comparison"])
     if "curve" in out:
         tables["curve"] = group_mean_sd(tables["ip"])
     for key, t in tables.items():
@@ -71,43 +61,39 @@ def _concat_skipped(parts: Sequence[pd.DataFrame]) -> pd.DataFrame:
     return pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=SKIPPED_COLUMNS)
 
 
-def poststroke_figure(
-    ip_csv, fits_csv, subjects_csv, curve_paths: Sequence, figures: Mapping, outputs, simulated_paths: Sequence = ()
-) -> None:
-    """Rule ``fig_poststroke``: :func:`~dipbalance.plots.recordings.plot_poststroke` of the study tables, with
-    the simulated confirmations (mean and 95 % CI of the fitted sets' trials) of ``simulated_paths``."""
-    models = pd.concat([read_table(p) for p in curve_paths], ignore_index=True)
-    sims = (
-        simulated_mean_ci(pd.concat([read_table(p) for p in simulated_paths], ignore_index=True))
-        if simulated_paths
-        else None
-    )
-    fig = plot_poststroke(
-        group_mean_sd(read_table(ip_csv)), models, read_table(fits_csv), read_table(subjects_csv), figures, sims
-    )
-    save_figure(fig, outputs)
+def poststroke_figure(job: Job) -> None:
+    """Rule ``fig_poststroke``: :func:`~dipbalance.plots.recordings.plot_poststroke` of the study tables
+    (``input.ip``, ``input.fits``, ``input.subjects``) and the groups' fitted curves (``input.curves``), with the
+    simulated confirmations (mean and 95 % CI of the fitted sets' trials) of ``input.simulated``, if any."""
+    i, simulated = job.input, job.input.get("simulated")
+    models = pd.concat([read_table(p) for p in i.curves], ignore_index=True)
+    sims = simulated_mean_ci(pd.concat([read_table(p) for p in simulated], ignore_index=True)) if simulated else None
+    tables = [group_mean_sd(read_table(i.ip)), models, read_table(i.fits), read_table(i.subjects)]
+    save_figure(plot_poststroke(*tables, job.params.figures, sims), job.output.figures)
 
 
 # ============================================================================ report
-def records_figure(ip_csv, curve_csv, figures: Mapping, outputs) -> None:
-    """Rule ``fig_records``: :func:`~dipbalance.plots.recordings.plot_records` of ``recording_ip.csv`` and
-    ``recording_curve.csv``."""
-    save_figure(plot_records(read_table(ip_csv), read_table(curve_csv), figures), outputs)
+def records_figure(job: Job) -> None:
+    """Rule ``fig_records``: :func:`~dipbalance.plots.recordings.plot_records` of ``input.ip``
+    (``recording_ip.csv``) and ``input.curve`` (``recording_curve.csv``)."""
+    fig = plot_records(read_table(job.input.ip), read_table(job.input.curve), job.params.figures)
+    save_figure(fig, job.output.figures)
 
 
-def write_poststroke_report(
-    fits_csv, subjects_csv, comparisons_csv, skipped_csv, sources: Mapping, recordings: Mapping, out, masses=None
-) -> str:
-    """Rule ``poststroke_report``: :func:`dipbalance.report.poststroke.poststroke_markdown` of the tables (the
-    records left out: ``skipped_csv``) -> ``results/report/poststroke.md``; ``recordings`` holds the config's
-    ``comparison.confidence``, ``poststroke`` and ``mass_bmi``, ``masses`` the groups' masses taken from their
-    heights (``{group: kg}``)."""
-    cmp_table = pd.read_csv(comparisons_csv) if _has_rows(comparisons_csv) else pd.DataFrame()
-    fits, subjects, skipped = (read_table(p) for p in (fits_csv, subjects_csv, skipped_csv))
-    about = {"poststroke": recordings["poststroke"], "mass_bmi": recordings["mass_bmi"], "masses_from_height": masses}
+def write_poststroke_report(job: Job) -> str:
+    """Rule ``poststroke_report``: :func:`dipbalance.report.poststroke.poststroke_markdown` of the tables
+    (``input.fits``, ``input.subjects``, ``input.comparisons``; the records left out: ``input.skipped``) ->
+    ``output.md`` (``results/report/poststroke.md``); ``params.recordings`` holds the config's
+    ``comparison.confidence``, ``poststroke`` and ``mass_bmi``, ``params.sources`` each group's ``source``,
+    ``params.masses`` the groups' masses taken from their heights (``{group: kg}``)."""
+    i, p = job.input, job.params
+    recordings, sources = p.recordings, {g: v["source"] for g, v in p.sources.items()}
+    cmp_table = pd.read_csv(i.comparisons) if _has_rows(i.comparisons) else pd.DataFrame()
+    fits, subjects, skipped = (read_table(i[k]) for k in ("fits", "subjects", "skipped"))
+    about = {"poststroke": recordings["poststroke"], "mass_bmi": recordings["mass_bmi"], "masses_from_height": p.masses}
     level = recordings["comparison"]["confidence"]
     text = poststroke_markdown(fits, subjects, cmp_table, sources, level, skipped, about)
-    with atomic_path(out) as tmp:
+    with atomic_path(job.output.md) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text
 

@@ -2,16 +2,18 @@
 left out under ``on_bad_record: skip`` and why in ``skipped.csv``) and the three-parameter fits of the group's and
 each subject's curve (the post-stroke study).
 
-The stages take frozen settings (:class:`RecordingGroup`, :class:`~dipbalance.core.recordings.RecordingSettings`,
-:class:`~dipbalance.fit.recordings.GroupBody`, :class:`~dipbalance.fit.recordings.FitSettings`, each with
-``from_config``) and paths; rules ``recording_ip`` and ``recording_fit`` (``workflow/rules/recordings.smk``) call
-them per group; the fits themselves are :mod:`dipbalance.fit.recordings`.
+Each rule's stage takes its job (:class:`~dipbalance.pipeline.job.Job`) and builds the frozen settings it needs
+from the params (:class:`~dipbalance.recordings_io.RecordingGroup`,
+:class:`~dipbalance.core.recordings.RecordingSettings`, :class:`~dipbalance.fit.recordings.GroupBody`,
+:class:`~dipbalance.fit.recordings.FitSettings`, each with ``from_config``); :func:`group_ip_trials` takes them
+directly. The fits themselves are
+:mod:`dipbalance.fit.recordings`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -31,28 +33,20 @@ from ..fit.recordings import (
     simulated_table,
 )
 from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
-from ..recordings_io import (
-    Record,
-    RecordEntry,
-    RecordingSource,
-    check_rates,
-    entries_from_config,
-    on_bad_record,
-    read_record,
-    source_from_config,
-)
+from ..recordings_io import Record, RecordEntry, RecordingGroup, check_rates, read_record
+from .job import Job
 
 __all__ = [
     "simulated_recording_ip",
     "run_recording_sim",
     "IP_COLUMNS",
     "SKIPPED_COLUMNS",
-    "RecordingGroup",
     "leg_signals",
     "readable_records",
     "group_ip_trials",
     "run_recording_ip",
     "run_recording_fit",
+    "recording_group_body",
 ]
 
 #: Columns of ``ip_trials.parquet`` (one row per leg-record and band): the estimator (one of the six definitions
@@ -75,51 +69,6 @@ IP_COLUMNS = [
 ]
 #: Columns of ``skipped.csv`` (one row per record left out under ``on_bad_record: skip``, with the reason).
 SKIPPED_COLUMNS = ["group", "record", "subject", "trial", "path", "reason"]
-
-
-@dataclass(frozen=True)
-class RecordingGroup:
-    """One analysis group of recordings.
-
-    Attributes
-    ----------
-    name : str
-        Group name (``paretic``, ``nonparetic``, ``controls``).
-    manifest : str
-        Manifest CSV (``subject, trial, path, height_m``).
-    source : RecordingSource
-        Format and column map of the files.
-    legs : tuple of str
-        The legs of each record that belong to the group (the controls pool both legs); with
-        ``RecordingSettings.legs = "sum"`` they are summed into one foot force, leg ``"sum"``.
-    on_bad_record : {"error", "skip"}
-        A record that cannot be analysed stops the group (``error``) or is left out and listed (``skip``).
-    entries : tuple of RecordEntry
-        The records, when not read from ``manifest`` (a config's glob and file-name pattern).
-    """
-
-    name: str
-    manifest: str
-    source: RecordingSource
-    legs: tuple
-    on_bad_record: str
-    entries: tuple = ()
-
-    @classmethod
-    def from_config(cls, name: str, spec: Mapping, section: Mapping, base_dir=".") -> RecordingGroup:
-        """A validated ``recordings.groups.<name>`` mapping: its files, format, time column, the legs of its
-        column map and its ``on_bad_record`` (else that of ``section``, the ``recordings`` section); paths
-        relative to ``base_dir``."""
-        files = spec["files"]
-        entries = () if "manifest" in files else tuple(entries_from_config(files, base_dir))
-        manifest = str(Path(base_dir) / files["manifest"]) if "manifest" in files else ""
-        source = source_from_config(spec["format"], spec["columns"], spec["time"])
-        policy = on_bad_record(spec, section["on_bad_record"])
-        return cls(name, manifest, source, tuple(spec["columns"]), policy, entries)
-
-    def records(self) -> list[RecordEntry]:
-        """The group's records: ``entries``, or those of ``manifest`` (as the config check reads them)."""
-        return list(self.entries) if self.entries else entries_from_config({"manifest": self.manifest})
 
 
 def _record_rows(group: str, record: Record, legs, settings: RecordingSettings) -> tuple[list[dict], list]:
@@ -200,23 +149,31 @@ def group_ip_trials(group: RecordingGroup, settings: RecordingSettings, out, ski
     return df
 
 
-def run_recording_fit(ip_trials, body: GroupBody, settings: FitSettings, out_fit, out_subjects, out_curve) -> dict:
-    """Rule ``recording_fit``: the three-parameter fit of one group's curve and of each subject's
-    (:func:`~dipbalance.fit.recordings.fit_group`, :func:`~dipbalance.fit.recordings.fit_subjects`: the group's
-    body and CoM height, the subjects' masses not being in the data) -> ``out_fit`` (one row) and
-    ``out_subjects``, and the fitted closed form (:func:`~dipbalance.fit.recordings.fitted_curve`) ->
-    ``out_curve``. The closed form is that of the table's ``estimator``; masked values are left out, and the
-    group's row counts them (``n_masked``)."""
-    df = read_table(ip_trials)
+def recording_group_body(p: Mapping) -> GroupBody:
+    """The recording group's body of a job's params: ``body.body`` (``{mass_kg, height_m}`` or a body model's
+    name, its entry ``body_spec``) with the CoM height factor of ``recordings.estimator``."""
+    factor = p.recordings["estimator"]["com_height_factor"]
+    return GroupBody.from_config(p.body["body"], p.body_spec, factor)
+
+
+def run_recording_fit(job: Job) -> dict:
+    """Rule ``recording_fit``: the three-parameter fit (``params.recordings.fit``) of one group's curve and of each
+    subject's (:func:`~dipbalance.fit.recordings.fit_group`, :func:`~dipbalance.fit.recordings.fit_subjects`: the
+    group's body and CoM height, :func:`recording_group_body`, the subjects' masses not being in the data), from
+    its ``input.ip``, -> ``output.fit`` (one row) and ``output.subjects``, and the fitted closed form
+    (:func:`~dipbalance.fit.recordings.fitted_curve`) -> ``output.curve``. The closed form is that of the table's
+    ``estimator``; masked values are left out, and the group's row counts them (``n_masked``)."""
+    body, settings = recording_group_body(job.params), FitSettings.from_config(job.params.recordings["fit"])
+    df = read_table(job.input.ip)
     f, recs, index = record_curves(df)
     group, estimator = str(df["group"].iloc[0]), str(df["estimator"].iloc[0])
     model = recording_model(body, settings.alpha, f, estimator=estimator)
     row = {**fit_group(group, recs, index["subject"].to_numpy(), model, settings), "estimator": estimator}
     row["n_masked"] = int(df["masked"].astype(bool).sum())
-    write_table(pd.DataFrame([row]), out_fit)
-    write_table(fit_subjects(group, recs, index, model, settings), out_subjects)
+    write_table(pd.DataFrame([row]), job.output.fit)
+    write_table(fit_subjects(group, recs, index, model, settings), job.output.subjects)
     f_data = np.unique(df["f_hz"].to_numpy(float))
-    write_table(fitted_curve(group, row, f_data, body, settings.alpha, estimator=estimator), out_curve)
+    write_table(fitted_curve(group, row, f_data, body, settings.alpha, estimator=estimator), job.output.curve)
     return row
 
 
@@ -250,24 +207,28 @@ def simulated_recording_ip(
     return table
 
 
-def run_recording_sim(
-    group: str, trial_paths: Sequence, gains_path, base_seed: int, estimator: Mapping, body, body_spec, out
-) -> pd.DataFrame:
-    """Rule ``recording_sim``: :func:`simulated_recording_ip` of the trials of the set of ``gains_path`` with the
-    settings ``recordings.estimator`` and the group's ``body`` (``{mass_kg, height_m}``, or a body model name
-    with its entry ``body_spec``)."""
-    est = RecordingSettings.from_config(estimator)
-    group_body = GroupBody.from_config(body, body_spec, est.com_height_factor)
-    pset = read_json(gains_path)["pset"]
-    return simulated_recording_ip(group, trial_paths, pset, base_seed, est, group_body, out)
+def run_recording_sim(job: Job) -> pd.DataFrame:
+    """Rule ``recording_sim``: :func:`simulated_recording_ip` of the group ``wildcards.group``'s fitted set (the
+    trials ``input.trials`` of the set of ``input.gains``, under the ``base_seed`` of ``params.simulation``) with
+    the settings ``params.recordings.estimator`` and the group's body (:func:`recording_group_body`) ->
+    ``output.table``."""
+    p = job.params
+    est, pset = RecordingSettings.from_config(p.recordings["estimator"]), read_json(job.input.gains)["pset"]
+    base_seed = p.simulation["base_seed"]
+    return simulated_recording_ip(
+        job.wildcards.group, job.input.trials, pset, base_seed, est, recording_group_body(p), job.output.table
+    )
 
 
-def run_recording_ip(name: str, spec: Mapping, recordings: Mapping, out, skipped_out, base_dir=".") -> pd.DataFrame:
-    """Rule ``recording_ip``: :func:`group_ip_trials` of the config group ``spec`` (``recordings.groups.<name>``)
-    with the settings ``recordings.estimator`` and ``recordings.on_bad_record`` (``recordings``)."""
+def run_recording_ip(job: Job) -> pd.DataFrame:
+    """Rule ``recording_ip``: :func:`group_ip_trials` of the config group ``params.group``
+    (``recordings.groups.<wildcards.group>``; its files relative to the working directory) with the settings
+    ``recordings.estimator`` and ``recordings.on_bad_record`` (``params.recordings``) -> ``output.ip`` and
+    ``output.skipped``."""
+    recordings = job.params.recordings
     return group_ip_trials(
-        RecordingGroup.from_config(name, spec, recordings, base_dir),
+        RecordingGroup.from_config(job.wildcards.group, job.params.group, recordings),
         RecordingSettings.from_config(recordings["estimator"]),
-        out,
-        skipped_out,
+        job.output.ip,
+        job.output.get("skipped"),
     )

@@ -10,13 +10,13 @@ The IP is estimated by each definition of ``recordings.reliability.definitions``
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 import pandas as pd
 
 from ..core.recordings import RecordingSettings
-from ..fit.recordings import FitSettings, GroupBody
+from ..fit.recordings import FitSettings
 from ..fit.reliability import (
     LegRecord,
     ReliabilitySettings,
@@ -29,9 +29,10 @@ from ..fit.reliability import (
 from ..io import atomic_path, read_table, write_table
 from ..plots.reliability import plot_reliability
 from ..plots.style import save_figure
-from ..recordings_io import Record
+from ..recordings_io import Record, RecordingGroup
 from ..report.reliability import reliability_markdown
-from .recordings import RecordingGroup, leg_signals, readable_records
+from .job import Job
+from .recordings import leg_signals, readable_records, recording_group_body
 
 __all__ = [
     "TABLES",
@@ -58,15 +59,16 @@ def studied_definitions(recordings: Mapping) -> list[str]:
     return list(dict.fromkeys([recordings["estimator"]["estimator"], *recordings["reliability"]["definitions"]]))
 
 
-def run_reliability_records(
-    name: str, spec: Mapping, recordings: Mapping, out_curves, out_sway, base_dir="."
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Rule ``reliability_records``: the group ``name`` (``recordings.groups.<name>`` ``spec``) cut to each trial
-    length of ``recordings.reliability.trial_lengths``; each studied definition's (:func:`studied_definitions`)
-    IP ratio per leg-record and band -> ``out_curves``, the mean CoP velocity of each leg (each on its own) ->
-    ``out_sway``. A record that cannot be read stops the study or, under the group's ``on_bad_record: skip``, is
-    left out (as rule ``recording_ip`` leaves it out)."""
-    group = RecordingGroup.from_config(name, spec, recordings, base_dir)
+def run_reliability_records(job: Job) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Rule ``reliability_records``: the group ``recordings.reliability.group`` (its spec ``params.group``; its
+    files relative to the working directory) cut to each trial length of ``recordings.reliability.trial_lengths``
+    (``params.recordings``); each studied definition's (:func:`studied_definitions`) IP ratio per leg-record and
+    band -> ``output.curves``, the mean CoP velocity of each leg (each on its own) -> ``output.sway``. A record
+    that cannot be read stops the study or, under the group's ``on_bad_record: skip``, is left out (as rule
+    ``recording_ip`` leaves it out)."""
+    recordings = job.params.recordings
+    name = recordings["reliability"]["group"]
+    group = RecordingGroup.from_config(name, job.params.group, recordings)
     lengths = trial_lengths(recordings["reliability"]["trial_lengths"])
     records = readable_records(group)
     settings = RecordingSettings.from_config(recordings["estimator"])
@@ -75,52 +77,58 @@ def run_reliability_records(
     legs = [_leg_record(name, r, *s) for r in records for s in leg_signals(r, group.legs, settings)]
     curves = length_curves(definitions, legs, settings, lengths)
     sway = cop_velocities([_leg_record(name, r, leg, *r.legs[leg]) for r in records for leg in group.legs], lengths)
-    write_table(curves, out_curves, metadata={"group": name, "settings": dict(recordings["estimator"])})
-    write_table(sway, out_sway, metadata={"group": name})
+    write_table(curves, job.output.curves, metadata={"group": name, "settings": dict(recordings["estimator"])})
+    write_table(sway, job.output.sway, metadata={"group": name})
     return curves, sway
 
 
-def run_reliability_fits(curves_path, leg: str, body: tuple, recordings: Mapping, out) -> pd.DataFrame:
-    """Rule ``reliability_fits``: the three-parameter fit at the longest trial length of each record's leg ``leg``
-    by the definition ``recordings.estimator.estimator`` (:func:`~dipbalance.fit.reliability.record_fits`) with
-    the group's body ``body = (body, body_spec, com_height_factor)`` (as rule ``recording_fit``: a
-    ``{mass_kg, height_m}`` or a body model name with its entry ``body_spec``) and ``recordings.fit`` -> ``out``;
-    the length from ``recordings.reliability.trial_lengths``."""
-    group_body = GroupBody.from_config(*body)
+def run_reliability_fits(job: Job) -> pd.DataFrame:
+    """Rule ``reliability_fits``: the three-parameter fit at the longest trial length of each record's leg
+    ``wildcards.leg`` (of ``input.curves``) by the definition ``recordings.estimator.estimator``
+    (:func:`~dipbalance.fit.reliability.record_fits`) with the group's body (as rule ``recording_fit``:
+    :func:`~dipbalance.pipeline.recordings.recording_group_body`) and ``recordings.fit`` -> ``output.table``;
+    the length from ``recordings.reliability.trial_lengths`` (``params.recordings``)."""
+    recordings, leg = job.params.recordings, job.wildcards.leg
+    group_body = recording_group_body(job.params)
     length = max(trial_lengths(recordings["reliability"]["trial_lengths"]))
-    curves = read_table(curves_path)
+    curves = read_table(job.input.curves)
     mine = (curves["leg"] == leg) & (curves["estimator"] == recordings["estimator"]["estimator"])
     fits = record_fits(curves[mine], group_body, FitSettings.from_config(recordings["fit"]), length)
-    write_table(fits, out)
+    write_table(fits, job.output.table)
     return fits
 
 
-def run_reliability_tables(curves_path, sway_path, fit_paths: Sequence, rel: Mapping, out: Mapping) -> dict:
-    """Rule ``reliability_tables``: :func:`~dipbalance.fit.reliability.reliability_tables` of the per-record
-    tables (the fits of every leg, ``fit_paths``) -> ``out["bands"]``, ``out["curve"]``, ``out["measures"]``
-    (:data:`TABLES`)."""
-    settings = ReliabilitySettings.from_config(rel)
-    fits = pd.concat([read_table(p) for p in fit_paths], ignore_index=True)
-    tables = reliability_tables(read_table(curves_path), read_table(sway_path), fits, settings)
+def run_reliability_tables(job: Job) -> dict:
+    """Rule ``reliability_tables``: :func:`~dipbalance.fit.reliability.reliability_tables`
+    (``params.recordings.reliability``) of the per-record tables (``input.curves``, ``input.sway``, the fits of
+    every leg ``input.fits``) -> ``output.bands``, ``output.curve``, ``output.measures`` (:data:`TABLES`)."""
+    i = job.input
+    settings = ReliabilitySettings.from_config(job.params.recordings["reliability"])
+    fits = pd.concat([read_table(p) for p in i.fits], ignore_index=True)
+    tables = reliability_tables(read_table(i.curves), read_table(i.sway), fits, settings)
     for key, table in tables.items():
-        write_table(table, out[key])
+        write_table(table, job.output[key])
     return tables
 
 
-def reliability_figure(bands_csv, curve_csv, measures_csv, figures: Mapping, targets: Sequence, outputs) -> None:
+def _study_tables(job: Job) -> list[pd.DataFrame]:
+    """The study tables of a job's inputs: ``bands``, ``curve``, ``measures``."""
+    return [read_table(job.input[k]) for k in ("bands", "curve", "measures")]
+
+
+def reliability_figure(job: Job) -> None:
     """Rule ``fig_reliability``: :func:`~dipbalance.plots.reliability.plot_reliability` of the study tables,
-    with the target reliabilities ``targets`` (``recordings.reliability.targets``)."""
-    fig = plot_reliability(read_table(bands_csv), read_table(curve_csv), read_table(measures_csv), figures, targets)
-    save_figure(fig, outputs)
+    with the target reliabilities ``recordings.reliability.targets`` (``params.recordings``)."""
+    targets = job.params.recordings["reliability"]["targets"]
+    save_figure(plot_reliability(*_study_tables(job), job.params.figures, targets), job.output.figures)
 
 
-def write_reliability_report(bands_csv, curve_csv, measures_csv, rel: Mapping, source: str, out) -> str:
-    """Rule ``reliability_report``: :func:`~dipbalance.report.reliability.reliability_markdown` of the tables ->
-    ``results/report/reliability.md``."""
-    settings = ReliabilitySettings.from_config(rel)
-    text = reliability_markdown(
-        read_table(bands_csv), read_table(curve_csv), read_table(measures_csv), settings, source
-    )
-    with atomic_path(out) as tmp:
+def write_reliability_report(job: Job) -> str:
+    """Rule ``reliability_report``: :func:`~dipbalance.report.reliability.reliability_markdown` of the study
+    tables (``params.recordings.reliability``, the group's ``params.source``) -> ``output.md``
+    (``results/report/reliability.md``)."""
+    settings = ReliabilitySettings.from_config(job.params.recordings["reliability"])
+    text = reliability_markdown(*_study_tables(job), settings, job.params.source["source"])
+    with atomic_path(job.output.md) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return text

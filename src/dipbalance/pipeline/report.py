@@ -10,7 +10,6 @@ claims are evaluated by :mod:`dipbalance.claims`, the text is written by
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +35,9 @@ from ..io import atomic_path, read_human_curve, read_json, read_metadata, read_t
 from ..report.fit import fit_section, sensitivity_section
 from ..report.reproduction import render_markdown
 from ..report.sections import section_from_markdown
+from .job import Job, Named
 
-__all__ = ["ReportInputs", "ReportOutputs", "reproduction_report", "read_trial_set", "load_study"]
+__all__ = ["LISTED_INPUTS", "reproduction_report", "read_trial_set", "load_study"]
 
 BODY_ORDER = ("table1", "authors_code")  # the body models of the paper's claims (Table 1, the authors' code)
 
@@ -145,43 +145,11 @@ def _confirm_rows(optima, confirm, confirm_keys, comparison_table, human, center
     return fits, rows
 
 
-@dataclass(frozen=True)
-class ReportInputs:
-    """The artifacts rule ``reproduction`` reads (paths).
-
-    ``comparison`` (``human_comparison.csv``), ``summary`` (``ip_summary.parquet``), ``curves``
-    (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), ``bands`` (every set's
-    ``ip/{set}/bands.parquet``), ``optima`` / ``sensitivity`` (the fit's ``optimum.json`` and
-    ``sensitivity.parquet`` per body model), ``confirm`` (summaries of the simulated fit optima),
-    ``replicates`` (the ``bands.parquet`` of true replicate runs: for each of ``report.replicate_seeds`` in
-    order, every set's in the order of ``bands``) and
-    ``sections`` (the sections other stages wrote, ``results/report/<name>.md``, :mod:`dipbalance.report.sections`).
-    """
-
-    comparison: object
-    summary: object
-    curves: object
-    appendix1: object
-    human: object
-    bands: Sequence = ()
-    optima: Sequence = ()
-    sensitivity: Sequence = ()
-    confirm: Sequence = ()
-    replicates: Sequence = ()
-    sections: Sequence = ()
+#: The inputs of rule ``reproduction`` that are lists of paths, each empty when left out.
+LISTED_INPUTS = ("bands", "optima", "sensitivity", "confirm", "replicates", "sections")
 
 
-@dataclass(frozen=True)
-class ReportOutputs:
-    """What rule ``reproduction`` writes: the report ``md``, ``claims`` (``claims.csv``) and, if given, the
-    ``replicates`` table (written with no rows when there are no replicate runs)."""
-
-    md: object
-    claims: object
-    replicates: object = None
-
-
-def _replicate_runs(inputs: ReportInputs, study: Study, seeds: Sequence[int]) -> dict | None:
+def _replicate_runs(inputs: Mapping, study: Study, seeds: Sequence[int]) -> dict | None:
     """``{run: trial sets}`` of the main run and each replicate base seed, or None without replicates."""
     if not inputs.replicates:
         return None
@@ -195,7 +163,7 @@ def _replicate_runs(inputs: ReportInputs, study: Study, seeds: Sequence[int]) ->
     return runs
 
 
-def _beyond_sections(inputs: ReportInputs, study: Study, ctx: Context, confirm_keys, comparison_cfg) -> list:
+def _beyond_sections(inputs: Mapping, study: Study, ctx: Context, confirm_keys, comparison_cfg) -> list:
     """The report's sections beyond the paper: the fit, the sensitivity, and those other stages wrote."""
     out = []
     fits, confirm_rows = _confirm_rows(
@@ -218,41 +186,41 @@ def _beyond_sections(inputs: ReportInputs, study: Study, ctx: Context, confirm_k
     return out + [section_from_markdown(Path(p).stem, Path(p).read_text(encoding="utf-8")) for p in inputs.sections]
 
 
-def reproduction_report(
-    inputs: ReportInputs,
-    outputs: ReportOutputs,
-    *,
-    analysis: Mapping,
-    comparison_cfg: Mapping,
-    best_fit: Mapping,
-    confirm_keys: Sequence[str] = ("paper_procedure", "rmse"),
-    report_cfg: Mapping | None = None,
-    models: Sequence[str] | None = None,
-) -> list:
-    """Evaluate every claim (:func:`dipbalance.claims.evaluate`) and write the report
-    (:func:`dipbalance.report.reproduction.render_markdown`) and ``claims.csv``.
+def reproduction_report(job: Job) -> list:
+    """Rule ``reproduction``: evaluate every claim (:func:`dipbalance.claims.evaluate`) and write the report
+    (:func:`dipbalance.report.reproduction.render_markdown`) to ``output.md`` and ``claims.csv`` to
+    ``output.claims``.
 
-    Mappings: the config's ``analysis``, ``comparison``, ``figures.best_fit``, ``report`` (the normalised
-    section: every key of :class:`~dipbalance.claims.Settings`, defaults filled by the config schema);
-    ``confirm_keys``: ``fit.confirm``. True replicate runs (``inputs.replicates``) add a report section and the
-    replicates table. ``models``: body models to report (default: ``table1`` and ``authors_code``, those that
-    were run). Returns the claim rows.
+    Inputs (paths): ``comparison`` (``human_comparison.csv``), ``summary`` (``ip_summary.parquet``), ``curves``
+    (``closed_form/ip_curves.parquet``), ``appendix1``, ``human`` (the human curve CSV), and the lists
+    (:data:`LISTED_INPUTS`, each may be left out) ``bands`` (every set's ``ip/{set}/bands.parquet``), ``optima``
+    / ``sensitivity`` (the fit's ``optimum.json`` and ``sensitivity.parquet`` per body model), ``confirm``
+    (summaries of the simulated fit optima), ``replicates`` (the ``bands.parquet`` of true replicate runs: for
+    each of ``report.replicate_seeds`` in order, every set's in the order of ``bands``) and ``sections`` (the
+    sections other stages wrote, ``results/report/<name>.md``, :mod:`dipbalance.report.sections`).
+    Params: the config's ``analysis``, ``comparison``, ``figures`` (its ``best_fit``), ``fit`` (its ``confirm``),
+    ``report`` (the normalised section: every key of :class:`~dipbalance.claims.Settings`, defaults filled by the
+    config schema) and, if given, ``models``: body models to report (default: ``table1`` and ``authors_code``,
+    those that were run). True replicate runs add a report section and the replicates table
+    (``output.replicates``, if given: written with no rows when there are none). Returns the claim rows.
     """
-    settings = Settings.from_mapping(report_cfg)
-    study, _ = load_study(inputs.summary, inputs.curves, inputs.appendix1, inputs.human, inputs.bands, analysis)
+    inputs, outputs, p = Named({**{k: [] for k in LISTED_INPUTS}, **job.input}), job.output, job.params
+    settings = Settings.from_mapping(p.report)
+    study, _ = load_study(inputs.summary, inputs.curves, inputs.appendix1, inputs.human, inputs.bands, p.analysis)
     present = list(dict.fromkeys(s.body_model for s in study.sets))
+    models = p.get("models")
     if models is None:  # the paper's body models; any other only when neither was run
         models = [m for m in BODY_ORDER if m in present] or present
-    ctx = Context.from_config(comparison_cfg, best_fit)
+    ctx = Context.from_config(p.comparison, p.figures["best_fit"])
     rows = evaluate(study, ctx, settings, models)
     reps = None
     runs = _replicate_runs(inputs, study, settings.replicate_seeds)
     if runs is not None:
         reps = compare_replicates(study, runs, rows, ctx, settings, models)
         rows = with_seed_agreement(rows, reps, settings.stability)
-    if outputs.replicates is not None:  # written (empty) also without replicates, so the rule's output exists
+    if outputs.get("replicates") is not None:  # written (empty) also without replicates: the rule's output exists
         write_table(pd.DataFrame([r.csv() for r in reps or ()], columns=list(REPLICATE_COLUMNS)), outputs.replicates)
-    beyond = _beyond_sections(inputs, study, ctx, confirm_keys, comparison_cfg)
+    beyond = _beyond_sections(inputs, study, ctx, p.fit["confirm"], p.comparison)
     text = render_markdown(rows, ctx, settings, models, extra_sections=beyond, replicates=reps)
     write_table(pd.DataFrame([r.csv() for r in rows], columns=list(CSV_COLUMNS)), outputs.claims)
     with atomic_path(outputs.md) as tmp:

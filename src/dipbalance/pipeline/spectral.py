@@ -15,6 +15,7 @@ from ..core.stats import band_stats
 from ..core.study import PSET_COLUMNS
 from ..io import read_json, read_table, read_trial_columns, read_trial_metadata, write_table
 from .analysis import RATIO_STATS, _common_rate, _failed_tables, _heights, ratio_stats
+from .job import Job
 
 __all__ = ["SPECTRAL_STATS", "SPECTRAL_TRIAL_COLUMNS", "analyse_set_spectral", "build_spectral_table"]
 
@@ -36,23 +37,22 @@ SPECTRAL_STATS = [
 SPECTRAL_TRIAL_COLUMNS = [*PSET_COLUMNS, "estimator", "trial", "f_hz", "ip_m", "ip_ratio", "com_height_m", "gof"]
 
 
-def analyse_set_spectral(
-    trial_paths: Sequence, gains_path, base_seed: int, analysis: Mapping, out_trials, out_summary
-) -> None:
-    """Co-spectral IP (:mod:`dipbalance.core.spectral`) of every trial of one set, and per bin, by the
-    cross-spectral definition ``analysis.spectral.estimator``.
+def analyse_set_spectral(job: Job) -> None:
+    """Rule ``spectral``: co-spectral IP (:mod:`dipbalance.core.spectral`) of every trial of one set, and per
+    bin, by the cross-spectral definition ``analysis.spectral.estimator`` (``params.analysis``).
 
-    ``trial_paths[k]``: trial ``k`` of the set of ``gains_path``, simulated under ``base_seed``
-    (:func:`~dipbalance.io.read_trial_metadata` refuses another set's, trial's or seed's file).
-    Writes ``spectral_trials.parquet`` (:data:`SPECTRAL_TRIAL_COLUMNS`: ``ip_m``, ``ip_ratio``, ``gof`` per trial
-    and bin) and ``spectral.parquet`` (one row per bin, ``estimator`` and :data:`SPECTRAL_STATS`): the IP of the
+    ``input.trials[k]``: trial ``k`` of the set of ``input.gains``, simulated under the ``base_seed`` of
+    ``params.simulation`` (:func:`~dipbalance.io.read_trial_metadata` refuses another set's, trial's or seed's
+    file). Writes ``output.trials`` (:data:`SPECTRAL_TRIAL_COLUMNS`: ``ip_m``, ``ip_ratio``, ``gof`` per trial
+    and bin) and ``output.summary`` (one row per bin, ``estimator`` and :data:`SPECTRAL_STATS`): the IP of the
     trial-averaged cross-spectra (``*_pooled``) and the mean, SD, CI and t-test against 1 of the per-trial
     values, each divided by the CoM height of ``analysis.com_height``, and the goodness of fit.
     """
-    g = read_json(gains_path)
+    trial_paths, analysis = job.input.trials, job.params.analysis
+    g = read_json(job.input.gains)
     base = {**{k: g[k] for k in PSET_COLUMNS}, "estimator": analysis["spectral"]["estimator"]}
     settings = SpectralSettings.from_config(analysis["spectral"])
-    metas = read_trial_metadata(trial_paths, g["pset"], base_seed)
+    metas = read_trial_metadata(trial_paths, g["pset"], job.params.simulation["base_seed"])
     failed = [m for m in metas if m.get("status") != "ok"]
     if failed:
         _, summary = _failed_tables(base, settings.bins(), failed, len(metas), SPECTRAL_STATS, "f_hz")
@@ -63,8 +63,8 @@ def analyse_set_spectral(
         cols = {c: np.stack([d[c] for d in data]) for c in ("cop", "theta_f", "com_z")}
         h = _heights(analysis, cols["com_z"], BodyParams.from_dict(g["body"]).com_height_upright)
         trials, summary = _set_tables(base, [int(m["trial"]) for m in metas], cols, fs, h, analysis)
-    write_table(trials, out_trials)
-    write_table(summary, out_summary)
+    write_table(trials, job.output.trials)
+    write_table(summary, job.output.summary)
 
 
 def _set_tables(base: Mapping, ids: Sequence[int], cols: Mapping, fs: float, h: np.ndarray, analysis: Mapping):
@@ -102,8 +102,9 @@ def _set_tables(base: Mapping, ids: Sequence[int], cols: Mapping, fs: float, h: 
     return trials[SPECTRAL_TRIAL_COLUMNS], summary
 
 
-def build_spectral_table(summary_paths: Sequence, out_csv, out_parquet) -> None:
-    """Concatenate the per-set co-spectral summaries (``results/tables/spectral_summary.*``)."""
-    summ = pd.concat([read_table(p) for p in summary_paths], ignore_index=True)
-    write_table(summ, out_csv)
-    write_table(summ, out_parquet)
+def build_spectral_table(job: Job) -> None:
+    """Rule ``spectral_tables``: the per-set co-spectral summaries ``input.summaries`` concatenated
+    (``output.csv``, ``output.parquet``: ``results/tables/spectral_summary.*``)."""
+    summ = pd.concat([read_table(p) for p in job.input.summaries], ignore_index=True)
+    write_table(summ, job.output.csv)
+    write_table(summ, job.output.parquet)

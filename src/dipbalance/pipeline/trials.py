@@ -4,10 +4,7 @@ Run 40 times per set. A set with a feedback delay or sensory noise (beyond the
 paper, :mod:`dipbalance.core.delay`) is simulated with the delay line of the
 step loop and sensory noise from the trial's own ``SENSORY`` stream; its noise
 is seeded by the id of the same set without these options (``noise_set``), so
-every trial's motor noise is that of the same trial of the paper's set. The
-rule runs it in a worker of the pool of warm processes (``rules/common.smk:
-pooled``), so numpy, pyarrow and this package are imported once per workflow
-run, not once per trial.
+every trial's motor noise is that of the same trial of the paper's set.
 """
 
 from __future__ import annotations
@@ -24,8 +21,9 @@ from ..core.noise import MOTOR, RNG_DESCRIPTION, SENSORY, motor_noise, set_key, 
 from ..core.simulate import COLUMNS, KERNEL, simulate_trial
 from ..core.study import PSET_COLUMNS
 from ..io import read_json, write_trial
+from .job import Job
 
-__all__ = ["simulate_to_file", "trial_metadata"]
+__all__ = ["simulate", "simulate_to_file", "trial_metadata"]
 
 
 def trial_metadata(g: Mapping, trial: int, sim: Mapping) -> dict:
@@ -132,3 +130,13 @@ def simulate_to_file(gains_path, trial: int, sim: Mapping, out) -> dict:
         meta.update(status="failed", message=str(e))
     write_trial(out, cols, meta)
     return meta
+
+
+def simulate(job: Job) -> dict:
+    """Rules ``simulate`` and ``simulate_replicate``: :func:`simulate_to_file` of trial ``wildcards.trial`` of the
+    set of ``input.gains`` under ``params.simulation``, a replicate under the base seed ``wildcards.seed``, to
+    ``output.trial``."""
+    sim, w = dict(job.params.simulation), job.wildcards
+    if "seed" in w:
+        sim["base_seed"] = int(w.seed)
+    return simulate_to_file(job.input.gains, int(w.trial), sim, job.output.trial)

@@ -1,8 +1,9 @@
-"""Code digests from imports: what a rule's ``code`` param hashes.
+"""Code digests from imports: what the ``code`` of a rule's ``stage`` param hashes.
 
 Snakemake reruns a ``script:`` rule when its script changes, not when a module the script imports
-changes. A rule therefore passes ``code=code("<script>")`` (``workflow/rules/common.smk``), whose value
-changes whenever the code of the script or of a module of the ``dipbalance`` library it can load changes,
+changes. A rule therefore passes ``stage=stage("<module>.<function>")`` (``workflow/rules/common.smk``), whose
+``code`` is :func:`script_code` of the stage script with the stage's module: it changes whenever the code of the
+script, of the stage module or of a module of the ``dipbalance`` library they can load changes,
 or a data file of such a package (its text templates, the paper's numbers); an edit of a comment, a
 docstring or the layout changes nothing (the digest is of the syntax tree). The modules are found, not
 listed: :func:`module_closure` walks the ``import`` statements (``ast``) of the script and of every
@@ -265,9 +266,10 @@ def code_digest(modules: Iterable[str]) -> str:
     return h.hexdigest()[:16]
 
 
-def script_code(path) -> str:
-    """The ``code`` param of a rule with the script ``path``: 16 hex digits of the digest of every library
-    module the script can load (:func:`module_closure` of its imports) and of the script's own code."""
+def script_code(path, modules: Iterable[str] = ()) -> str:
+    """The code digest of the script ``path`` run with the library modules ``modules`` (a rule's stage module,
+    which the script imports by name): 16 hex digits of the digest of every library module the script and
+    ``modules`` can load (:func:`module_closure`) and of the script's own code."""
     p = Path(path)
-    digest = code_digest(module_closure(script_imports(p)))
+    digest = code_digest(module_closure(script_imports(p) | set(modules)))
     return hashlib.sha256(digest.encode() + b"\0" + _CACHE.code(p.read_text(), str(p))).hexdigest()[:16]

@@ -1,4 +1,4 @@
-"""The config keys a rule passes to its script, named in the rule.
+"""The config keys a rule passes to its stage, named in the rule.
 
 A rule's params name the keys its stage reads (``params: analysis=keys(config, "analysis", "f_min f_max")``
 in ``workflow/rules/*.smk``, through the ``keys`` of ``common.smk``), so that a reader of the rule sees them,

@@ -2,11 +2,12 @@
 
 Nothing here is listed by hand. Every rule names the config keys it passes (its params are
 :class:`~dipbalance_workflow.keys.ConfigKeys`, also those an input function returns per job), and every
-rule's script names the library modules it imports (its ``code`` digest, :mod:`.digest`). This module loads a
-study's rules through Snakemake's API, lists the study's jobs with a dry run of all of it (``--forceall``),
-evaluates each job's per-job params, and so knows, for every config leaf, the jobs whose params hold it; the
-rule graph (``--rulegraph``) gives what depends on them. ``python -m dipbalance_workflow reruns`` prints it;
-``tests/test_reruns.py`` checks it against what Snakemake itself reruns after each edit.
+rule's script and stage module name the library modules they import (the ``code`` digest of its ``stage``
+param, :mod:`.digest`). This module loads a study's rules through Snakemake's API, lists the study's jobs
+with a dry run of all of it (``--forceall``), evaluates each job's per-job params, and so knows, for every
+config leaf, the jobs whose params hold it; the rule graph (``--rulegraph``) gives what depends on them.
+``python -m dipbalance_workflow reruns`` prints it; ``tests/test_reruns.py`` checks it against what Snakemake
+itself reruns after each edit.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import yaml
 
 from .digest import module_closure, script_imports
 from .keys import ConfigKeys
+from .script import STAGE_PARAM
 
 __all__ = [
     "Study",
@@ -94,7 +96,7 @@ def parse_rulegraph(dot: str) -> dict[str, set[str]]:
 @dataclass
 class Study:
     """A study's rules and jobs: for each rule, the config paths its jobs' params hold and the library modules
-    its script can load, and which rules consume each rule's outputs."""
+    its script and stage can load, and which rules consume each rule's outputs."""
 
     config: dict
     paths: dict[str, dict[tuple, set[str]]]  # rule -> {job wildcards (sorted items): paths}
@@ -121,7 +123,7 @@ class Study:
         return [r for r in self.paths if r in seen - set(rules)]
 
     def module_reruns(self, module: str) -> list[str]:
-        """The rules whose ``code`` digest holds ``module``."""
+        """The rules whose stage's code digest holds ``module``."""
         return [r for r, mods in self.modules.items() if module in mods]
 
     def to_json(self) -> str:
@@ -196,10 +198,12 @@ def load_study(workdir, configfile) -> Study:
     modules = {}
     for name, r in by_name.items():
         script = getattr(r, "script", None)
+        modules[name] = set()
         if isinstance(script, str) and script.endswith(".py"):
-            modules[name] = module_closure(script_imports(Path(r.basedir.get_path_or_uri(secret_free=True)) / script))
-        else:
-            modules[name] = set()
+            stage = getattr(r.params, STAGE_PARAM, None)
+            named = {stage["function"].rsplit(".", 1)[0]} if isinstance(stage, Mapping) else set()
+            path = Path(r.basedir.get_path_or_uri(secret_free=True)) / script
+            modules[name] = module_closure(script_imports(path) | named)
     consumers = parse_rulegraph(_snakemake(workdir, configfile, "--rulegraph", "-F"))
     return Study(config=config, paths=paths, modules=modules, consumers=consumers)
 

@@ -1,9 +1,13 @@
-"""What every rule script runs under: the job's log and its errors.
+"""How every rule's script runs its stage: :func:`run_stage`, under the job's log and its errors.
 
 .. code-block:: python
 
-    with job_log(snakemake):
-        simulate_to_file(...)
+    run_stage(snakemake)  # workflow/scripts/stage.py, the script of every rule
+
+A rule names its stage function in its ``stage`` param (``stage=stage("trials.simulate")`` in the rule,
+``common.smk``); :func:`run_stage` imports that function's module and calls it with the job
+(:class:`dipbalance.pipeline.job.Job`: the named inputs, outputs, params and wildcards, and the threads), under
+:func:`job_log`.
 
 The job's messages (its stderr) go to its log (``log:`` of the rule). An expected failure (a corrupted
 artifact, a bad config value or recording, a diverged simulation: the library's own exceptions,
@@ -20,6 +24,7 @@ sums them). The same under Snakemake's own executor (a new interpreter per job) 
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import sys
 import time
@@ -28,8 +33,20 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 
 from dipbalance.core.errors import ArtifactError, ConfigError, RecordingError, SimulationError
+from dipbalance.pipeline.job import Job
 
-__all__ = ["ERRORS_ENV", "EXPECTED", "job_label", "job_log", "job_name", "logged_error", "one_line"]
+__all__ = [
+    "ERRORS_ENV",
+    "EXPECTED",
+    "STAGE_PARAM",
+    "job_label",
+    "job_log",
+    "job_name",
+    "job_of",
+    "logged_error",
+    "one_line",
+    "run_stage",
+]
 
 #: The library's expected failures: reported in one line, their traceback in the job's log only.
 EXPECTED = (ArtifactError, ConfigError, RecordingError, SimulationError)
@@ -37,6 +54,8 @@ EXPECTED = (ArtifactError, ConfigError, RecordingError, SimulationError)
 ERRORS_ENV = "DIPBALANCE_JOB_ERRORS"
 #: How the log's last entry of an expected failure begins.
 ERROR_PREFIX = "error: "
+#: The param that names a rule's stage function (``function``: ``module.name``) and its code digest (``code``).
+STAGE_PARAM = "stage"
 
 
 def job_label(rule: str, wildcards: Mapping) -> str:
@@ -96,3 +115,30 @@ def job_log(snakemake) -> Iterator:
             raise
         finally:
             sys.stderr = terminal
+
+
+def _named(values) -> dict:
+    """The named entries of one of Snakemake's lists (inputs, outputs, params, wildcards) as a plain dict, a
+    named range of files as a list."""
+    return {k: list(v) if isinstance(v, list) else v for k, v in values.items()}
+
+
+def job_of(snakemake) -> Job:
+    """The :class:`Job` of a job's ``snakemake`` object; its inputs and outputs must all be named (a stage function
+    reads them by name)."""
+    for kind in ("input", "output"):
+        files = getattr(snakemake, kind)
+        named = sum(len(v) if isinstance(v, list) else 1 for v in _named(files).values())
+        if named != len(files):
+            raise ValueError(f"rule {snakemake.rule}: every {kind} must be named ({named} of {len(files)} are)")
+    params = {k: v for k, v in _named(snakemake.params).items() if k != STAGE_PARAM}
+    return Job(
+        _named(snakemake.input), _named(snakemake.output), params, _named(snakemake.wildcards), snakemake.threads
+    )
+
+
+def run_stage(snakemake) -> None:
+    """Run the stage function the rule names (its ``stage`` param) on the job, under :func:`job_log`."""
+    with job_log(snakemake):
+        module, name = getattr(snakemake.params, STAGE_PARAM)["function"].rsplit(".", 1)
+        getattr(importlib.import_module(module), name)(job_of(snakemake))
