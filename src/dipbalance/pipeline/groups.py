@@ -91,9 +91,8 @@ def run_group_fit(job: Job) -> dict:
     estimator's closed form for its body model, divided by the group's ``com_height`` (default the body's upright
     CoM height); the 1/SE^2 scoring takes the file's ``ip_ratio_sd`` where it has one.
     Writes ``output.grid`` (one row per (beta, sigma_r): ``rmse``, ``pset``) and ``output.optimum``, a JSON with
-    ``grid_optimum``,
-    ``refined`` (off the grid if ``fit.refine``), ``optimum`` (the refined one rounded to 3 significant
-    digits, with its ``pset`` id: the set the workflow simulates), ``at_bound`` and ``curves``
+    ``grid_optimum``, ``refined`` (off the grid if ``fit.refine``), ``optimum`` (the refined one rounded to 3
+    significant digits, with its ``pset`` id: the set the workflow simulates), ``at_bound`` and ``curves``
     (frequencies, human, model at ``optimum``).
     """
     t0 = time.perf_counter()
