@@ -18,11 +18,11 @@ from pathlib import Path
 import pytest
 import yaml
 from dipbalance_workflow import digest
-from dipbalance_workflow.digest import SRC, module_closure, script_code, script_imports, source_file
+from dipbalance_workflow.digest import SRC, module_closure, script_code, script_imports, script_modules, source_file
 from dipbalance_workflow.keys import ConfigKeys, keys, restrict
 from dipbalance_workflow.reruns import Study, key_holds, leaf_paths, parse_jobs, parse_rulegraph
 from rerun_helpers import CannotEditAlone, config_param_changes, dry_run, edited, module_param_changes, planned
-from workflow_helpers import LIB, ROOT, env, snakemake
+from workflow_helpers import LIB, ROOT, env, rule_texts, snakemake, stage_functions
 
 from dipbalance.pipeline.config import check_config
 
@@ -35,30 +35,10 @@ def _validated(path) -> dict:
     return check_config(yaml.safe_load(Path(path).read_text()), SCHEMA, ROOT).config
 
 
-def _rule_texts() -> dict[str, str]:
-    """Every rule of workflow/rules with its body (nested in an ``if`` block or not)."""
-    out = {}
-    for smk in (ROOT / "workflow/rules").glob("*.smk"):
-        text = smk.read_text()
-        for m in re.finditer(r"^( *)rule (\w+):\n((?:\1[ \t]+.*\n|\n)*)", text, flags=re.M):
-            out[m.group(2)] = m.group(3)
-    return out
-
-
 # ============================================================================ the rules
-def _stages() -> dict[str, str]:
-    """Rule -> the stage function its ``stage`` param names (``<module>.<function>`` of dipbalance.pipeline)."""
-    out = {}
-    for name, body in _rule_texts().items():
-        m = re.search(r'stage=stage\("([\w.]+)"\)', body)
-        if m:
-            out[name] = m.group(1)
-    return out
-
-
 def _stage_modules() -> list[str]:
     """Every module of dipbalance.pipeline that holds a rule's stage function."""
-    return sorted({"dipbalance.pipeline." + f.rsplit(".", 1)[0] for f in _stages().values()})
+    return sorted({"dipbalance.pipeline." + f.rsplit(".", 1)[0] for f in stage_functions().values()})
 
 
 def _unnamed(block: str) -> list[str]:
@@ -74,8 +54,8 @@ def test_every_rule_runs_its_stage_function_through_the_one_script():
     and names its stage function in ``stage=stage("<module>.<function>")``: a function of dipbalance.pipeline
     that takes one job. Its inputs and outputs are all named (the stage reads them by name). The stage script is
     the only script."""
-    rules = {n: b for n, b in _rule_texts().items() if n != "all"}
-    stages = _stages()
+    rules = {n: b for n, b in rule_texts().items() if n != "all"}
+    stages = stage_functions()
     assert len(rules) > 30
     for name, body in rules.items():
         assert "    run:" not in body and "    shell:" not in body, f"rule {name} is not a script: rule"
@@ -217,7 +197,7 @@ def test_every_module_a_stage_loads_is_in_its_digest():
     for name, mods in scripts.items():
         got = loaded[" ".join(mods)]
         assert "dipbalance.pipeline" in got
-        missing = set(got) - module_closure(script_imports(STAGE_SCRIPT) | {name})
+        missing = set(got) - script_modules(STAGE_SCRIPT, [name])
         assert not missing, f"{name}: {sorted(missing)} loaded but not in its code digest"
 
 
@@ -229,8 +209,7 @@ def test_import_cache_gives_the_closures_of_a_full_parse(tmp_path, monkeypatch):
     scripts, stages = [STAGE_SCRIPT], _stage_modules()
 
     def closures():
-        entries = script_imports(STAGE_SCRIPT)
-        return {m: (module_closure(entries | {m}), script_code(STAGE_SCRIPT, [m])) for m in stages}
+        return {m: (script_modules(STAGE_SCRIPT, [m]), script_code(STAGE_SCRIPT, [m])) for m in stages}
 
     try:
         digest.use_import_cache(None)

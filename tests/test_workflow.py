@@ -15,7 +15,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 import workflow_helpers
-from workflow_helpers import dry_run_jobs, job_counts, snakemake, write_config
+from workflow_helpers import dry_run_jobs, job_counts, snakemake, stage_functions, write_config
 
 from dipbalance.core.noise import MOTOR, motor_noise, set_key, trial_rng
 from dipbalance.core.simulate import COLUMNS
@@ -206,7 +206,7 @@ def test_editing_a_stage_module_reruns_only_its_rules(study):
     file's time is put back after each change. A comment alone changes nothing."""
     wd, _, cfgfile = study
     script = wd / workflow_helpers.LIB / "dipbalance/pipeline/figures.py"
-    figures = {r for r, s in _stage_functions(wd).items() if s.startswith("figures.")}
+    figures = {r for r, s in stage_functions(wd).items() if s.startswith("figures.")}
     assert {"fig4", "fig5", "fig6", "figA1"} <= figures
     original, stat = script.read_text(), script.stat()
     try:
@@ -221,17 +221,6 @@ def test_editing_a_stage_module_reruns_only_its_rules(study):
         os.utime(script, ns=(stat.st_atime_ns, stat.st_mtime_ns))
     assert counts == {**{r: 1 for r in figures}, "all": 1}
     assert dry_run_jobs(wd, cfgfile)[0] == {}
-
-
-def _stage_functions(wd) -> dict[str, str]:
-    """Rule -> its stage function (``<module>.<function>``), read from the rules of the copy ``wd``."""
-    out = {}
-    for smk in (wd / "workflow/rules").glob("*.smk"):
-        for m in re.finditer(r"^( *)rule (\w+):\n((?:\1[ \t]+.*\n|\n)*)", smk.read_text(), flags=re.M):
-            s = re.search(r'stage=stage\("([\w.]+)"\)', m.group(3))
-            if s:
-                out[m.group(2)] = s.group(1)
-    return out
 
 
 def test_adding_a_trial_runs_only_the_new_trial(study):

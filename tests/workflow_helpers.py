@@ -28,6 +28,25 @@ TINY = ROOT / "config" / "test" / "tiny.yaml"
 LIB = ".lib"
 
 
+def rule_texts(root: Path = ROOT) -> dict[str, str]:
+    """Every rule of ``root``'s workflow/rules with its body (nested in an ``if`` block or not)."""
+    out = {}
+    for smk in (root / "workflow/rules").glob("*.smk"):
+        for m in re.finditer(r"^( *)rule (\w+):\n((?:\1[ \t]+.*\n|\n)*)", smk.read_text(), flags=re.M):
+            out[m.group(2)] = m.group(3)
+    return out
+
+
+def stage_functions(root: Path = ROOT) -> dict[str, str]:
+    """Rule -> the stage function its ``stage`` param names (``<module>.<function>`` of dipbalance.pipeline)."""
+    out = {}
+    for name, body in rule_texts(root).items():
+        m = re.search(r'stage=stage\("([\w.]+)"\)', body)
+        if m:
+            out[name] = m.group(1)
+    return out
+
+
 def copy_project(dest: Path) -> Path:
     """Copy the Snakefile, config, workflow (with its machinery, workflow/engine) and profiles into ``dest``,
     and a snapshot of the installed library into ``dest/.lib``, which every run in ``dest`` imports (:func:`env`).

@@ -12,6 +12,7 @@ from dipbalance.recordings_io import RecordCheckCache, entries_from_config
 from dipbalance_workflow.digest import script_code, use_import_cache
 from dipbalance_workflow.keys import ConfigKeys
 from dipbalance_workflow.keys import keys as config_keys
+from dipbalance_workflow.script import stage_target
 
 # a mistake raises ConfigError, whose one line (key or file, value, what is allowed) is all the console shows
 # (snakemake_logger_plugin_progress); what each record's check found is kept by file size and modification time
@@ -49,8 +50,8 @@ def stage(function):
     which the script of every rule (``workflow/scripts/stage.py``) runs on the job, and a digest of the code it
     runs (the script and every library module the stage's module can import), since Snakemake does not track
     imported modules (dipbalance_workflow/digest.py)."""
-    stage_module = f"dipbalance.pipeline.{function.rsplit('.', 1)[0]}"
-    return {"function": f"dipbalance.pipeline.{function}", "code": script_code(STAGE_SCRIPT, [stage_module])}
+    named = {"function": f"dipbalance.pipeline.{function}"}
+    return {**named, "code": script_code(STAGE_SCRIPT, [stage_target(named)[0]])}
 
 
 # The study's sections: the paper's sets (sweeps and the sections they need), the recordings, or both; the stages

@@ -6,8 +6,7 @@ Each rule's stage takes its job (:class:`~dipbalance.pipeline.job.Job`) and buil
 from the params (:class:`~dipbalance.recordings_io.RecordingGroup`,
 :class:`~dipbalance.core.recordings.RecordingSettings`, :class:`~dipbalance.fit.recordings.GroupBody`,
 :class:`~dipbalance.fit.recordings.FitSettings`, each with ``from_config``); :func:`group_ip_trials` takes them
-directly. The fits themselves are
-:mod:`dipbalance.fit.recordings`.
+directly. The fits themselves are :mod:`dipbalance.fit.recordings`.
 """
 
 from __future__ import annotations

@@ -45,6 +45,7 @@ __all__ = [
     "module_of",
     "use_import_cache",
     "save_import_cache",
+    "script_modules",
     "script_code",
 ]
 
@@ -266,10 +267,15 @@ def code_digest(modules: Iterable[str]) -> str:
     return h.hexdigest()[:16]
 
 
+def script_modules(path, modules: Iterable[str] = ()) -> set[str]:
+    """Every library module the script ``path`` can load when it runs with the library modules ``modules`` (a
+    rule's stage module, which the script imports by name): :func:`module_closure` of both."""
+    return module_closure(script_imports(path) | set(modules))
+
+
 def script_code(path, modules: Iterable[str] = ()) -> str:
-    """The code digest of the script ``path`` run with the library modules ``modules`` (a rule's stage module,
-    which the script imports by name): 16 hex digits of the digest of every library module the script and
-    ``modules`` can load (:func:`module_closure`) and of the script's own code."""
+    """The code digest of the script ``path`` run with the library modules ``modules``: 16 hex digits of the
+    digest of :func:`script_modules` and of the script's own code."""
     p = Path(path)
-    digest = code_digest(module_closure(script_imports(p) | set(modules)))
+    digest = code_digest(script_modules(p, modules))
     return hashlib.sha256(digest.encode() + b"\0" + _CACHE.code(p.read_text(), str(p))).hexdigest()[:16]

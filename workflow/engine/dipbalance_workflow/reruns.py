@@ -24,9 +24,9 @@ from pathlib import Path
 
 import yaml
 
-from .digest import module_closure, script_imports
+from .digest import script_modules
 from .keys import ConfigKeys
-from .script import STAGE_PARAM
+from .script import STAGE_PARAM, stage_target
 
 __all__ = [
     "Study",
@@ -201,9 +201,8 @@ def load_study(workdir, configfile) -> Study:
         modules[name] = set()
         if isinstance(script, str) and script.endswith(".py"):
             stage = getattr(r.params, STAGE_PARAM, None)
-            named = {stage["function"].rsplit(".", 1)[0]} if isinstance(stage, Mapping) else set()
-            path = Path(r.basedir.get_path_or_uri(secret_free=True)) / script
-            modules[name] = module_closure(script_imports(path) | named)
+            named = [stage_target(stage)[0]] if isinstance(stage, Mapping) else []
+            modules[name] = script_modules(Path(r.basedir.get_path_or_uri(secret_free=True)) / script, named)
     consumers = parse_rulegraph(_snakemake(workdir, configfile, "--rulegraph", "-F"))
     return Study(config=config, paths=paths, modules=modules, consumers=consumers)
 

@@ -46,6 +46,7 @@ __all__ = [
     "logged_error",
     "one_line",
     "run_stage",
+    "stage_target",
 ]
 
 #: The library's expected failures: reported in one line, their traceback in the job's log only.
@@ -126,19 +127,25 @@ def _named(values) -> dict:
 def job_of(snakemake) -> Job:
     """The :class:`Job` of a job's ``snakemake`` object; its inputs and outputs must all be named (a stage function
     reads them by name)."""
+    files = {}
     for kind in ("input", "output"):
-        files = getattr(snakemake, kind)
-        named = sum(len(v) if isinstance(v, list) else 1 for v in _named(files).values())
-        if named != len(files):
-            raise ValueError(f"rule {snakemake.rule}: every {kind} must be named ({named} of {len(files)} are)")
+        given = getattr(snakemake, kind)
+        files[kind] = _named(given)
+        named = sum(len(v) if isinstance(v, list) else 1 for v in files[kind].values())
+        if named != len(given):
+            raise ValueError(f"rule {snakemake.rule}: every {kind} must be named ({named} of {len(given)} are)")
     params = {k: v for k, v in _named(snakemake.params).items() if k != STAGE_PARAM}
-    return Job(
-        _named(snakemake.input), _named(snakemake.output), params, _named(snakemake.wildcards), snakemake.threads
-    )
+    return Job(files["input"], files["output"], params, _named(snakemake.wildcards), snakemake.threads)
+
+
+def stage_target(stage: Mapping) -> tuple[str, str]:
+    """The module and the name of the stage function a rule's ``stage`` param names."""
+    module, name = stage["function"].rsplit(".", 1)
+    return module, name
 
 
 def run_stage(snakemake) -> None:
     """Run the stage function the rule names (its ``stage`` param) on the job, under :func:`job_log`."""
     with job_log(snakemake):
-        module, name = getattr(snakemake.params, STAGE_PARAM)["function"].rsplit(".", 1)
+        module, name = stage_target(getattr(snakemake.params, STAGE_PARAM))
         getattr(importlib.import_module(module), name)(job_of(snakemake))
